@@ -1,0 +1,30 @@
+"""Symmetry specs and operators: the contract between the trainer and the verifier."""
+
+from symrl.symmetry.operators import (
+    Operators,
+    build_operators,
+    left_to_right,
+    merge_action,
+    mirror_act,
+    mirror_obs,
+    right_to_left,
+    split_action,
+    swap_onehot,
+)
+from symrl.symmetry.spec import (
+    Joint,
+    ObsBlock,
+    Spec,
+    SpecError,
+    SpecWarning,
+    load_spec,
+    resolve_spec_path,
+    spec_files,
+    tasks_dir,
+)
+
+__all__ = [
+    "Joint", "ObsBlock", "Operators", "Spec", "SpecError", "SpecWarning", "build_operators", "left_to_right",
+    "load_spec", "merge_action", "mirror_act", "mirror_obs", "resolve_spec_path", "right_to_left", "spec_files",
+    "split_action", "swap_onehot", "tasks_dir",
+]

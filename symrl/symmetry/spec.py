@@ -1,0 +1,317 @@
+"""Reading a task's symmetry spec (`tasks/*.toml`, format in docs/spec.md).
+
+The Rust verifier parses the same file independently; tests check that both readers build the
+same operators. Every problem with the file raises `SpecError` with one line:
+``<file>: <field>: <problem>``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tomllib
+import warnings
+from pathlib import Path
+from typing import Any
+
+SIDES = ("L", "R", "L+R")
+KINDS = ("intrinsic", "extrinsic")
+MODES = ("symmetric", "asymmetric")
+_JOINT_FIELDS = {"name", "side", "flip", "to"}
+_OBS_FIELDS = {"name", "dim", "kind", "joints", "flip", "flip_period", "to"}
+_TASK_FIELDS = {"name", "description", "platform", "source", "mode", "side_onehot", "total_obs", "total_act"}
+_KNOWN_FIELDS = {"field", "printed", "used", "note"}
+
+
+class SpecError(ValueError):
+    """A spec file that cannot be read; the message is one line naming file and field."""
+
+    def __init__(self, file: str | os.PathLike, field: str, problem: str):
+        self.file, self.field, self.problem = str(file), field, problem
+        super().__init__(f"{self.file}: {field}: {problem}")
+
+
+class SpecWarning(UserWarning):
+    """A printed inconsistency that the spec acknowledges under `known_inconsistencies`."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Joint:
+    """One row of the joint list (paper §7.1)."""
+
+    name: str
+    """MJCF joint name."""
+    side: str
+    """"L", "R" or "L+R" (on the symmetry plane)."""
+    flip: int
+    """F_joint, +1 or -1."""
+    to: int
+    """P_joint: index of the joint this row maps to."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ObsBlock:
+    """One observation block (an intrinsic or extrinsic table row)."""
+
+    name: str
+    dim: int
+    """Number of entries actually used (the joint count for a joint-indexed block)."""
+    kind: str
+    """"intrinsic" or "extrinsic"."""
+    joints: bool
+    """Joint-indexed: entry i follows joint i's F_joint and P_joint."""
+    flip: tuple[int, ...]
+    """Indices inside the block (within one period if `flip_period`) that change sign."""
+    flip_period: int | None
+    to: int
+    """Index of the block this one maps to (itself if the table has no `to`)."""
+    printed_dim: int
+    """The dimension as printed in the table."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Spec:
+    """A parsed, validated symmetry spec."""
+
+    path: str
+    name: str
+    mode: str
+    side_onehot: bool
+    joints: tuple[Joint, ...]
+    obs: tuple[ObsBlock, ...]
+    warnings: tuple[str, ...]
+    train: dict[str, Any]
+    env: dict[str, Any]
+    task: dict[str, Any]
+
+    @property
+    def act_dim(self) -> int:
+        return len(self.joints)
+
+    @property
+    def obs_dim(self) -> int:
+        return sum(b.dim for b in self.obs) + (2 if self.side_onehot else 0)
+
+    @property
+    def symmetric(self) -> bool:
+        return self.mode == "symmetric"
+
+    def operators(self):
+        from symrl.symmetry.operators import build_operators
+
+        return build_operators(self)
+
+    def block_slice(self, name: str) -> slice:
+        """Slice of the observation occupied by block `name`."""
+        off = 0
+        for b in self.obs:
+            if b.name == name:
+                return slice(off, off + b.dim)
+            off += b.dim
+        raise KeyError(f"{self.path}: no observation block named {name!r}; blocks: {[b.name for b in self.obs]}")
+
+    def joint_index(self, name: str) -> int:
+        for i, j in enumerate(self.joints):
+            if j.name == name:
+                return i
+        raise KeyError(f"{self.path}: no joint named {name!r}")
+
+
+def tasks_dir() -> Path:
+    """The folder of shipped spec files (``tasks/`` at the project root)."""
+    env = os.environ.get("SYMRL_TASKS")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[2] / "tasks"
+
+
+def spec_files() -> list[Path]:
+    """Every shipped spec: ``tasks/*.toml`` and the paper transcriptions ``tasks/paper/*.toml``."""
+    root = tasks_dir()
+    return sorted(root.glob("*.toml")) + sorted((root / "paper").glob("*.toml"))
+
+
+def resolve_spec_path(task_or_path: str | os.PathLike) -> Path:
+    """A path to an existing file, or a task name looked up in ``tasks/`` and ``tasks/paper/``."""
+    p = Path(task_or_path)
+    if p.suffix == ".toml" or p.exists():
+        return p
+    for cand in (tasks_dir() / f"{p}.toml", tasks_dir() / "paper" / f"{p}.toml"):
+        if cand.exists():
+            return cand
+    names = ", ".join(f.stem for f in spec_files())
+    raise SpecError(str(task_or_path), "task", f"no spec named {str(task_or_path)!r}; valid: {names}")
+
+
+def load_spec(task_or_path: str | os.PathLike, *, warn: bool = True) -> Spec:
+    """Parse and validate a spec file or a shipped task's spec.
+
+    Args:
+        task_or_path: a ``.toml`` path or a task name (``toy-reach``).
+        warn: emit a `SpecWarning` for each acknowledged printed inconsistency.
+
+    Raises:
+        SpecError: with one line ``<file>: <field>: <problem>``.
+    """
+    path = resolve_spec_path(task_or_path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise SpecError(path, "file", "not found") from None
+    except tomllib.TOMLDecodeError as e:
+        raise SpecError(path, "toml", " ".join(str(e).split())) from None
+    spec = _parse(str(path), raw)
+    if warn:
+        for w in spec.warnings:
+            warnings.warn(w, SpecWarning, stacklevel=2)
+    return spec
+
+
+def _get(raw: dict, key: str, typ, where: str, file: str, default=...):
+    if key not in raw:
+        if default is ...:
+            raise SpecError(file, where, "missing")
+        return default
+    val = raw[key]
+    ok = isinstance(val, typ) and not (typ is int and isinstance(val, bool))
+    if not ok:
+        names = typ.__name__ if isinstance(typ, type) else "/".join(t.__name__ for t in typ)
+        raise SpecError(file, where, f"expected {names}, got {type(val).__name__} {val!r}")
+    return val
+
+
+def _check_unknown(raw: dict, allowed: set, where: str, file: str):
+    extra = sorted(set(raw) - allowed)
+    if extra:
+        raise SpecError(file, f"{where}.{extra[0]}", f"unknown field; allowed: {', '.join(sorted(allowed))}")
+
+
+def _parse(file: str, raw: dict) -> Spec:
+    task = _get(raw, "task", dict, "task", file)
+    _check_unknown(task, _TASK_FIELDS, "task", file)
+    name = _get(task, "name", str, "task.name", file)
+    mode = _get(task, "mode", str, "task.mode", file)
+    if mode not in MODES:
+        raise SpecError(file, "task.mode", f"must be one of {', '.join(MODES)}, got {mode!r}")
+    onehot = _get(task, "side_onehot", bool, "task.side_onehot", file, True)
+
+    known: dict[str, dict] = {}
+    for i, k in enumerate(_get(raw, "known_inconsistencies", list, "known_inconsistencies", file, [])):
+        where = f"known_inconsistencies[{i}]"
+        if not isinstance(k, dict):
+            raise SpecError(file, where, "expected a table")
+        _check_unknown(k, _KNOWN_FIELDS, where, file)
+        field = _get(k, "field", str, f"{where}.field", file)
+        _get(k, "printed", int, f"{where}.printed", file)
+        _get(k, "used", int, f"{where}.used", file)
+        known[field] = k
+    warns: list[str] = []
+
+    def mismatch(field: str, where: str, printed: int, actual: int, what: str):
+        k = known.get(field)
+        if k is None:
+            raise SpecError(file, where, f"{what} (not listed in known_inconsistencies)")
+        if k["printed"] != printed or k["used"] != actual:
+            raise SpecError(file, where, f"{what}, but known_inconsistencies lists printed {k['printed']}, used {k['used']}")
+        warns.append(f"{file}: {field}: printed {printed}, using {actual} ({k.get('note', 'printed inconsistency')})")
+
+    rows = _get(raw, "joints", list, "joints", file)
+    if not rows:
+        raise SpecError(file, "joints", "the joint list is empty")
+    names: dict[str, int] = {}
+    for i, r in enumerate(rows):
+        if not isinstance(r, dict):
+            raise SpecError(file, f"joints[{i}]", "expected a table")
+        _check_unknown(r, _JOINT_FIELDS, f"joints[{i}]", file)
+        n = _get(r, "name", str, f"joints[{i}].name", file)
+        if n in names:
+            raise SpecError(file, f"joints[{i}].name", f"duplicate joint name {n!r} (also joints[{names[n]}])")
+        names[n] = i
+    joints, targeted = [], {}
+    for i, r in enumerate(rows):
+        side = _get(r, "side", str, f"joints[{i}].side", file)
+        if side not in SIDES:
+            raise SpecError(file, f"joints[{i}].side", f"must be one of L, R, L+R, got {side!r}")
+        flip = _get(r, "flip", int, f"joints[{i}].flip", file)
+        if flip not in (1, -1):
+            raise SpecError(file, f"joints[{i}].flip", f"must be 1 or -1, got {flip}")
+        to = _get(r, "to", str, f"joints[{i}].to", file)
+        if to not in names:
+            raise SpecError(file, f"joints[{i}].to", f"unknown joint {to!r}")
+        if to in targeted:
+            raise SpecError(file, f"joints[{i}].to", f"{to!r} is already the target of joints[{targeted[to]}]")
+        targeted[to] = i
+        joints.append(Joint(r["name"], side, flip, names[to]))
+
+    total_act = _get(task, "total_act", int, "task.total_act", file, None)
+    if total_act is not None and total_act != len(joints):
+        mismatch("task.total_act", "task.total_act", total_act, len(joints),
+                 f"printed {total_act} but the joint list has {len(joints)} entries")
+
+    brows = _get(raw, "obs", list, "obs", file)
+    bnames: dict[str, int] = {}
+    for i, r in enumerate(brows):
+        if not isinstance(r, dict):
+            raise SpecError(file, f"obs[{i}]", "expected a table")
+        _check_unknown(r, _OBS_FIELDS, f"obs[{i}]", file)
+        n = _get(r, "name", str, f"obs[{i}].name", file)
+        if n in bnames:
+            raise SpecError(file, f"obs[{i}].name", f"duplicate block name {n!r} (also obs[{bnames[n]}])")
+        bnames[n] = i
+    dims = []
+    for i, r in enumerate(brows):
+        d = _get(r, "dim", int, f"obs[{i}].dim", file)
+        if d < 1:
+            raise SpecError(file, f"obs[{i}].dim", f"must be at least 1, got {d}")
+        if _get(r, "joints", bool, f"obs[{i}].joints", file, False) and d != len(joints):
+            mismatch(f"obs.{r['name']}.dim", f"obs[{i}].dim", d, len(joints),
+                     f"joint-indexed block has dim {d} but the joint list has {len(joints)} entries")
+            d = len(joints)
+        dims.append(d)
+    blocks, btargeted = [], {}
+    for i, r in enumerate(brows):
+        kind = _get(r, "kind", str, f"obs[{i}].kind", file)
+        if kind not in KINDS:
+            raise SpecError(file, f"obs[{i}].kind", f"must be intrinsic or extrinsic, got {kind!r}")
+        is_j = r.get("joints", False)
+        if is_j:
+            for f in ("flip", "flip_period", "to"):
+                if f in r:
+                    raise SpecError(file, f"obs[{i}].{f}", "not allowed on a joint-indexed block (it follows the joint list)")
+        flip = _get(r, "flip", list, f"obs[{i}].flip", file, [])
+        period = _get(r, "flip_period", int, f"obs[{i}].flip_period", file, None)
+        if period is not None and (period < 1 or dims[i] % period):
+            raise SpecError(file, f"obs[{i}].flip_period", f"{period} does not divide dim {dims[i]}")
+        span = period or dims[i]
+        for x in flip:
+            if not isinstance(x, int) or isinstance(x, bool):
+                raise SpecError(file, f"obs[{i}].flip", f"indices must be integers, got {x!r}")
+            if not 0 <= x < span:
+                raise SpecError(file, f"obs[{i}].flip", f"index {x} out of range for {'period' if period else 'dim'} {span}")
+        if len(set(flip)) != len(flip):
+            raise SpecError(file, f"obs[{i}].flip", f"duplicate index in {flip}")
+        to = i
+        if "to" in r:
+            t = _get(r, "to", str, f"obs[{i}].to", file)
+            if t not in bnames:
+                raise SpecError(file, f"obs[{i}].to", f"unknown block {t!r}")
+            to = bnames[t]
+            if dims[to] != dims[i]:
+                raise SpecError(file, f"obs[{i}].to", f"block {t!r} has dim {dims[to]}, {r['name']!r} has dim {dims[i]}")
+        if to in btargeted:
+            raise SpecError(file, f"obs[{i}].to", f"{brows[to]['name']!r} is already the target of obs[{btargeted[to]}]")
+        btargeted[to] = i
+        blocks.append(ObsBlock(r["name"], dims[i], kind, bool(is_j), tuple(flip), period, to, r["dim"]))
+
+    total_obs = _get(task, "total_obs", int, "task.total_obs", file, None)
+    if total_obs is not None and total_obs != sum(dims):
+        mismatch("task.total_obs", "task.total_obs", total_obs, sum(dims),
+                 f"printed {total_obs} but the blocks sum to {sum(dims)}")
+    unused = sorted(set(known) - {w.split(": ")[1] for w in warns})
+    if unused:
+        raise SpecError(file, "known_inconsistencies", f"{unused[0]!r} is listed but the spec is consistent there")
+
+    return Spec(
+        path=file, name=name, mode=mode, side_onehot=onehot, joints=tuple(joints), obs=tuple(blocks),
+        warnings=tuple(warns), train=dict(raw.get("train", {})), env=dict(raw.get("env", {})), task=dict(task),
+    )
