@@ -1,0 +1,25 @@
+"""The README's two set-up commands are what CI runs."""
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def readme_commands() -> list[str]:
+    blocks = re.findall(r"```bash\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    return [b.strip() for b in blocks[:2]]
+
+
+def test_readme_has_two_setup_commands():
+    install, test = readme_commands()
+    assert "pip install" in install and "symrl" in install
+    assert "cargo test" in test and "pytest" in test
+
+
+def test_ci_runs_the_readme_test_command():
+    install, test = readme_commands()
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert test in ci.splitlines()
+    # CI installs exactly as the README does (the README's first command without its main job)
+    assert install.split(" && .venv/bin/symrl")[0] in ci
