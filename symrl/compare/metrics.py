@@ -1,0 +1,434 @@
+"""The paper's evaluation metrics (§3.4) over methods × seeds, in plain numpy.
+
+Input is one :class:`Curves` per method: ``returns[seed, k]``, the mean episode return logged at
+the k-th log point of training (NaN where no episode had finished yet), with the env steps and
+training iteration of each log point. Everything here is deterministic: the bootstrap uses a
+fixed RNG seed.
+
+Conventions (one rule each, used by every function, the table writers and the plots):
+
+- **Highest reward** of a seed: the maximum logged return over training (NaN-aware; NaN when the
+  seed never logged a finished episode).
+- **Normalisation** (:class:`Normaliser`): ``(R - R_ref) / (H_ppo - R_ref)``, where ``H_ppo`` is
+  the mean over PPO's seeds of their highest rewards and ``R_ref = min(0, R_start)``, with
+  ``R_start`` the lowest *first logged* return of every curve of the task (all methods, all
+  seeds). For the paper's tasks, whose returns are non-negative, ``R_ref = 0`` and this is the
+  paper's plain ratio ``R / H_ppo`` ("normalized by the value of the baseline PPO"). For tasks
+  with negative returns the ratio would flip sign or blow up, so the scale is shifted to start
+  at the worst initial return: 0 = the worst start of any run, 1 = PPO's mean highest reward.
+  The normalisation is affine and increasing, so rankings are those of the raw returns.
+- **Steps-to-threshold**: thresholds are fractions (50/75/90/100 %) of PPO's mean highest
+  reward *on the normalised scale*, i.e. raw ``R_ref + f·(H_ppo − R_ref)``. The value is the
+  first training iteration (1-based count of completed iterations) whose logged return reaches
+  the threshold, divided by the iteration budget; 1.0 when never reached within the budget.
+- **Spread over seeds**: mean ± sample standard deviation (``ddof=1``; NaN for one seed), and a
+  95 % percentile-bootstrap confidence interval of the mean (seeds resampled with replacement,
+  10 000 resamples, RNG seed 0). Non-finite per-seed values are left out of all three.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+METHODS = ("ppo", "aug", "emlp", "marl", "sym", "mirror")
+"""Canonical method order of tables and plots; other method names follow in the order given."""
+BASELINE = "ppo"
+THRESHOLDS = (0.5, 0.75, 0.9, 1.0)
+"""Steps-to-threshold fractions of PPO's mean highest reward (paper §3.4)."""
+CI_LEVEL = 0.95
+N_RESAMPLES = 10_000
+BOOTSTRAP_SEED = 0
+THRESHOLD_RTOL = 1e-9
+"""A return counts as reaching a threshold when ``R >= thr - THRESHOLD_RTOL * scale``: without it
+the PPO seed that defines the 100 % threshold could miss it by one ulp of the mean."""
+
+
+@dataclass(frozen=True, eq=False)
+class Curves:
+    """Training curves of one method on one task, over seeds.
+
+    ``returns`` is ``[seeds, T]``; ``env_steps`` and ``iterations`` are ``[T]`` and shared by the
+    seeds (seeds of one method train in lock-step). A 1-D ``returns`` is read as one seed.
+    """
+
+    returns: np.ndarray
+    """[seeds, T] float64: mean episode return at each log point; NaN where none finished yet."""
+    env_steps: np.ndarray | None = None
+    """[T] cumulative environment steps at each log point (x axis of the curve plot); defaults to
+    ``iterations``."""
+    iterations: np.ndarray | None = None
+    """[T] training iteration each log point was taken after, 1-based (the count of completed
+    iterations); defaults to ``1, 2, ..., T`` (one log per iteration)."""
+
+    def __post_init__(self):
+        r = np.array(self.returns, dtype=np.float64)  # a copy: callers keep their buffers
+        if r.ndim == 1:
+            r = r[None]
+        if r.ndim != 2:
+            raise ValueError(f"Curves.returns: expected [seeds, T], got shape {r.shape}")
+        t = r.shape[1]
+        it = np.arange(1, t + 1) if self.iterations is None else np.asarray(self.iterations)
+        steps = it if self.env_steps is None else np.asarray(self.env_steps)
+        for name, a in (("iterations", it), ("env_steps", steps)):
+            if a.shape != (t,):
+                raise ValueError(f"Curves.{name}: expected shape ({t},) to match returns {r.shape}, got {a.shape}")
+        if t > 1 and np.any(np.diff(it) <= 0):
+            raise ValueError("Curves.iterations: must be strictly increasing")
+        object.__setattr__(self, "returns", r)
+        object.__setattr__(self, "iterations", it.astype(np.int64))
+        object.__setattr__(self, "env_steps", steps.astype(np.float64))
+
+    @property
+    def n_seeds(self) -> int:
+        return int(self.returns.shape[0])
+
+    @property
+    def n_logs(self) -> int:
+        return int(self.returns.shape[1])
+
+    @classmethod
+    def stack(cls, per_seed: Sequence[np.ndarray], env_steps=None, iterations=None) -> Curves:
+        """Curves from one 1-D return array per seed; shorter ones (a run stopped early) are
+        padded with NaN to the longest. ``env_steps``/``iterations`` describe the longest."""
+        if not per_seed:
+            raise ValueError("Curves.stack: no seeds")
+        t = max(len(c) for c in per_seed)
+        out = np.full((len(per_seed), t), np.nan)
+        for i, c in enumerate(per_seed):
+            out[i, : len(c)] = np.asarray(c, dtype=np.float64)
+        return cls(out, env_steps, iterations)
+
+    def save(self, path: str | Path) -> None:
+        """Write ``returns``, ``env_steps``, ``iterations`` to an ``.npz`` file."""
+        np.savez(path, returns=self.returns, env_steps=self.env_steps, iterations=self.iterations)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Curves:
+        with np.load(path) as z:
+            return cls(z["returns"], z["env_steps"], z["iterations"])
+
+
+CurvesLike = Curves | np.ndarray | Sequence[Sequence[float]]
+
+
+def as_curves(x: CurvesLike) -> Curves:
+    """A :class:`Curves` from itself or a ``[seeds, T]`` (or ``[T]``) array."""
+    return x if isinstance(x, Curves) else Curves(np.asarray(x, dtype=np.float64))
+
+
+def highest_reward(curves: CurvesLike) -> np.ndarray:
+    """Maximum logged return over training, per seed.
+
+    Args:
+        curves: ``[seeds, T]`` returns (NaN allowed) or :class:`Curves`.
+
+    Returns:
+        ``[seeds]`` float64; NaN for a seed with no finite return.
+    """
+    r = as_curves(curves).returns
+    finite = np.isfinite(r)
+    best = np.where(finite, r, -np.inf).max(axis=1)
+    return np.where(finite.any(axis=1), best, np.nan)
+
+
+def first_return(curves: CurvesLike) -> np.ndarray:
+    """First finite logged return per seed, ``[seeds]`` (NaN if none)."""
+    r = as_curves(curves).returns
+    finite = np.isfinite(r)
+    first = np.argmax(finite, axis=1)
+    return np.where(finite.any(axis=1), r[np.arange(r.shape[0]), first], np.nan)
+
+
+def reference_return(*curves: CurvesLike) -> float:
+    """``R_ref = min(0, lowest first logged return of all the given curves)`` (module docstring)."""
+    starts = np.concatenate([first_return(c) for c in curves]) if curves else np.array([])
+    starts = starts[np.isfinite(starts)]
+    return float(min(0.0, starts.min())) if starts.size else 0.0
+
+
+@dataclass(frozen=True)
+class Normaliser:
+    """The affine map ``R -> (R - ref) / (baseline_highest - ref)`` of one task."""
+
+    ref: float
+    """R_ref = min(0, lowest first logged return of all runs of the task)."""
+    baseline_highest: float
+    """H_ppo: mean over the baseline's seeds of their highest rewards (raw)."""
+
+    def __post_init__(self):
+        if not np.isfinite(self.baseline_highest):
+            raise ValueError("Normaliser: the baseline has no finite highest reward (no episode finished)")
+        if not self.baseline_highest > self.ref:
+            raise ValueError(
+                f"Normaliser: baseline mean highest reward {self.baseline_highest:g} does not exceed the reference "
+                f"R_ref = {self.ref:g}; the normalisation is undefined"
+            )
+
+    @property
+    def scale(self) -> float:
+        return self.baseline_highest - self.ref
+
+    @classmethod
+    def from_curves(cls, baseline: CurvesLike, *others: CurvesLike) -> Normaliser:
+        """From the baseline's curves; ``R_ref`` is taken over the baseline and all ``others``."""
+        return cls(reference_return(baseline, *others), mean_std(highest_reward(baseline))[0])
+
+    def __call__(self, r):
+        return (np.asarray(r, dtype=np.float64) - self.ref) / self.scale
+
+    def raw_threshold(self, fraction: float) -> float:
+        """Raw return at normalised level ``fraction``; exactly ``baseline_highest`` for 1."""
+        return self.baseline_highest - (1.0 - fraction) * self.scale
+
+
+def normalised_highest_reward(
+    method_curves: CurvesLike, ppo_curves: CurvesLike, *, normaliser: Normaliser | None = None
+) -> np.ndarray:
+    """Highest reward per seed of a method on the scale where PPO's mean highest reward is 1.
+
+    Args:
+        method_curves: ``[seeds, T]`` returns of the method.
+        ppo_curves: ``[ppo_seeds, T']`` returns of PPO on the same task.
+        normaliser: the task's :class:`Normaliser`; by default built from these two methods
+            (``R_ref`` over both). :func:`summary_table` passes one built over all methods of the
+            task, so that every method shares one scale.
+
+    Returns:
+        ``[seeds]``: ``(H_i - R_ref) / (H_ppo - R_ref)``; for non-negative returns ``H_i / H_ppo``.
+    """
+    norm = normaliser or Normaliser.from_curves(ppo_curves, method_curves)
+    return norm(highest_reward(method_curves))
+
+
+def steps_to_threshold(curve, threshold: float, budget: int, iterations=None, *, atol: float = 0.0) -> float:
+    """First iteration whose logged return reaches ``threshold``, over the iteration budget.
+
+    Args:
+        curve: ``[T]`` returns of one seed (NaN never reaches).
+        threshold: raw return to reach (``>=``).
+        budget: the task's maximum number of training iterations.
+        iterations: ``[T]`` 1-based iteration of each entry; default ``1..T``. Entries past the
+            budget are ignored.
+        atol: slack: ``curve >= threshold - atol`` counts as reached.
+
+    Returns:
+        ``iteration / budget`` in ``(0, 1]``; ``1.0`` when never reached.
+    """
+    c = np.asarray(curve, dtype=np.float64)
+    if c.ndim != 1:
+        raise ValueError(f"steps_to_threshold: expected one seed's curve [T], got shape {c.shape}")
+    it = np.arange(1, c.size + 1) if iterations is None else np.asarray(iterations)
+    if budget <= 0:
+        raise ValueError(f"steps_to_threshold: budget must be positive, got {budget}")
+    hit = np.flatnonzero((c >= threshold - atol) & (it <= budget))  # NaN compares False
+    return float(it[hit[0]]) / budget if hit.size else 1.0
+
+
+def steps_to_thresholds(
+    curves: CurvesLike, normaliser: Normaliser, budget: int, thresholds: Sequence[float] = THRESHOLDS
+) -> np.ndarray:
+    """Steps-to-threshold of every seed at every fraction: ``[len(thresholds), seeds]``."""
+    c = as_curves(curves)
+    atol = THRESHOLD_RTOL * normaliser.scale
+    return np.array([
+        [steps_to_threshold(row, normaliser.raw_threshold(f), budget, c.iterations, atol=atol) for row in c.returns]
+        for f in thresholds
+    ])
+
+
+def mean_std(values) -> tuple[float, float]:
+    """Mean and sample standard deviation (``ddof=1``) of the finite values; std NaN for fewer
+    than two, both NaN for none."""
+    v = np.asarray(values, dtype=np.float64).ravel()
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return float("nan"), float("nan")
+    return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else float("nan")
+
+
+_CHUNK_ELEMS = 1 << 22
+
+
+@functools.lru_cache(maxsize=32)
+def _resamples(n: int, n_resamples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The bootstrap's resamples of ``n`` seeds as distinct count vectors ``[U, n]`` and their
+    multiplicities ``[U]`` (cached: every statistic over ``n`` seeds shares one set)."""
+    idx = np.random.default_rng(seed).integers(0, n, size=(n_resamples, n))
+    counts = np.bincount((idx + n * np.arange(n_resamples)[:, None]).ravel(), minlength=n_resamples * n)
+    draws, mult = np.unique(counts.reshape(n_resamples, n), axis=0, return_counts=True)
+    draws.setflags(write=False)
+    mult.setflags(write=False)
+    return draws, mult
+
+
+def _weighted_quantiles(draws, mult, v, qs):
+    """Linear-interpolation quantiles ``qs`` of the resample means, per column of ``v`` [n, t];
+    resample ``u`` (counts ``draws[u]``) occurs ``mult[u]`` times."""
+    finite = np.isfinite(v)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        means = (draws @ np.where(finite, v, 0.0)) / (draws @ finite)  # [U, t]; NaN: drew only NaN seeds
+    order = np.argsort(means, axis=0)  # NaN last
+    sorted_means = np.take_along_axis(means, order, axis=0)
+    w = np.where(np.isnan(sorted_means), 0, mult[order])
+    cum = np.cumsum(w, axis=0)  # resample j of the sorted expansion lies in run #(cum <= j)
+    total = cum[-1]
+
+    def expanded(j):  # j-th smallest resample mean, per column
+        k = np.minimum((cum <= j[None]).sum(axis=0), len(mult) - 1)
+        return np.take_along_axis(sorted_means, k[None], axis=0)[0]
+
+    out = []
+    for q in qs:
+        h = (np.maximum(total, 1) - 1) * q
+        j0 = np.floor(h)
+        j1 = np.minimum(j0 + 1, np.maximum(total - 1, 0))
+        x0, x1 = expanded(j0), expanded(j1)
+        out.append(np.where(total > 0, x0 + (h - j0) * (x1 - x0), np.nan))
+    return out
+
+
+def bootstrap_mean_ci(
+    values, level: float = CI_LEVEL, n_resamples: int = N_RESAMPLES, seed: int = BOOTSTRAP_SEED
+) -> tuple[np.ndarray, np.ndarray]:
+    """Percentile-bootstrap confidence interval of the mean over seeds, per column.
+
+    Seeds (rows) are resampled with replacement, the same ``n_resamples`` resamples for every
+    column (so a curve's band is one consistent set of resampled runs); NaN entries are left out
+    of each resample's mean, as in ``nanmean``. The quantiles equal ``np.nanquantile`` (linear
+    interpolation) of the ``n_resamples`` resample means; they are computed on the distinct
+    resamples with their multiplicities (126 of them for 5 seeds), which keeps a 10k-resample band
+    over thousands of log points cheap.
+
+    Args:
+        values: ``[seeds]`` or ``[seeds, T]``.
+        level: confidence level.
+        n_resamples: bootstrap resamples.
+        seed: RNG seed (the result is deterministic).
+
+    Returns:
+        ``(low, high)``, each of shape ``values.shape[1:]``; NaN where a column has no finite value.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    scalar = v.ndim == 1
+    v = v[:, None] if scalar else v
+    n = v.shape[0]
+    if n == 0:
+        raise ValueError("bootstrap_mean_ci: no seeds")
+    draws, mult = _resamples(n, n_resamples, seed)
+    q = ((1.0 - level) / 2.0, (1.0 + level) / 2.0)
+    step = max(1, _CHUNK_ELEMS // len(mult))  # columns per chunk: bounds memory at ~_CHUNK_ELEMS floats
+    parts = [_weighted_quantiles(draws, mult, v[:, s : s + step], q) for s in range(0, v.shape[1], step)]
+    low, high = (np.concatenate(p) for p in zip(*parts)) if parts else (np.empty(0), np.empty(0))
+    return (low[0], high[0]) if scalar else (low, high)
+
+
+def bootstrap_ci(
+    values, level: float = CI_LEVEL, n_resamples: int = N_RESAMPLES, seed: int = BOOTSTRAP_SEED
+) -> tuple[float, float]:
+    """Percentile-bootstrap CI of the mean of ``[seeds]`` values: ``(low, high)``."""
+    lo, hi = bootstrap_mean_ci(np.asarray(values, dtype=np.float64).ravel(), level, n_resamples, seed)
+    return float(lo), float(hi)
+
+
+@dataclass(frozen=True, eq=False)
+class Stat:
+    """One metric of one method over seeds."""
+
+    values: np.ndarray
+    """[seeds] per-seed values."""
+    mean: float
+    std: float
+    """Sample standard deviation, ddof=1."""
+    ci_low: float
+    ci_high: float
+
+    @property
+    def n(self) -> int:
+        """Number of finite per-seed values (those the statistics use)."""
+        return int(np.isfinite(self.values).sum())
+
+    @classmethod
+    def of(cls, values, level: float = CI_LEVEL, n_resamples: int = N_RESAMPLES, seed: int = BOOTSTRAP_SEED) -> Stat:
+        v = np.asarray(values, dtype=np.float64).ravel()
+        m, s = mean_std(v)
+        lo, hi = bootstrap_ci(v, level, n_resamples, seed) if np.isfinite(v).any() else (np.nan, np.nan)
+        return cls(v, m, s, lo, hi)
+
+
+@dataclass(frozen=True, eq=False)
+class Row:
+    """One line of the paper's Table 3: a method on a task."""
+
+    task: str
+    method: str
+    n_seeds: int
+    highest: Stat
+    """Normalised highest reward (PPO's mean = 1)."""
+    steps: tuple[Stat, ...]
+    """Steps-to-threshold, one per entry of ``thresholds``."""
+    thresholds: tuple[float, ...]
+    raw_highest: Stat
+    """Highest reward on the task's own scale."""
+    normaliser: Normaliser
+    budget: int
+    level: float = CI_LEVEL
+    n_resamples: int = N_RESAMPLES
+    extras: dict = field(default_factory=dict)
+    """Free-form annotations a caller may add (e.g. wall-clock); ignored by the writers."""
+
+
+def method_order(methods) -> list[str]:
+    """The canonical order of :data:`METHODS` first, then the others as given."""
+    methods = list(methods)
+    return [m for m in METHODS if m in methods] + [m for m in methods if m not in METHODS]
+
+
+def summary_table(
+    results: Mapping[str, CurvesLike],
+    budget: int,
+    *,
+    task: str = "",
+    baseline: str = BASELINE,
+    thresholds: Sequence[float] = THRESHOLDS,
+    level: float = CI_LEVEL,
+    n_resamples: int = N_RESAMPLES,
+    seed: int = BOOTSTRAP_SEED,
+) -> list[Row]:
+    """Table 3 rows of one task: per method, normalised highest reward and steps-to-threshold.
+
+    Args:
+        results: method name -> its curves (``[seeds, T]`` or :class:`Curves`); must include
+            ``baseline``.
+        budget: the task's maximum number of training iterations.
+        task: task name printed in the table.
+        baseline: the method that defines the scale and the thresholds.
+        thresholds: fractions of the baseline's mean highest reward.
+        level, n_resamples, seed: bootstrap CI settings.
+
+    Returns:
+        One :class:`Row` per method, in :func:`method_order`.
+    """
+    if baseline not in results:
+        raise ValueError(f"summary_table: baseline {baseline!r} missing; methods given: {', '.join(results) or 'none'}")
+    curves = {m: as_curves(c) for m, c in results.items()}
+    others = [c for m, c in curves.items() if m != baseline]
+    norm = Normaliser.from_curves(curves[baseline], *others)
+    thresholds = tuple(float(f) for f in thresholds)
+    kw = dict(level=level, n_resamples=n_resamples, seed=seed)
+    rows = []
+    for m in method_order(curves):
+        c = curves[m]
+        raw = highest_reward(c)
+        steps = steps_to_thresholds(c, norm, budget, thresholds)
+        rows.append(Row(
+            task=task, method=m, n_seeds=c.n_seeds, highest=Stat.of(norm(raw), **kw),
+            steps=tuple(Stat.of(s, **kw) for s in steps), thresholds=thresholds,
+            raw_highest=Stat.of(raw, **kw), normaliser=norm, budget=int(budget), level=level,
+            n_resamples=n_resamples,
+        ))
+    return rows

@@ -1,0 +1,333 @@
+"""Tables and plots of a comparison, in the forms of the paper's Table 3 and Figures 4–6.
+
+Tables take the :class:`~symrl.compare.metrics.Row` lists of :func:`summary_table` (concatenate
+the lists of several tasks for a multi-task table); the curve plot takes the curves themselves.
+Plots use matplotlib's object API on a bare :class:`~matplotlib.figure.Figure` (rendered by Agg
+when saved as PNG), so importing this module never changes the caller's pyplot backend. Each
+plot function returns its figure (for notebooks) and writes it when given a path.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from symrl.compare.metrics import (
+    BOOTSTRAP_SEED, CI_LEVEL, N_RESAMPLES, CurvesLike, Row, as_curves, bootstrap_mean_ci, method_order,
+)
+
+METHOD_LABELS = {"ppo": "PPO", "aug": "Aug", "emlp": "EMLP", "marl": "MARL", "sym": "Sym", "mirror": "Mirror"}
+"""Display names; ``sym`` is the paper's method (its "Ours")."""
+METHOD_COLORS = {
+    "ppo": "#7f7f7f", "aug": "#1f77b4", "emlp": "#2ca02c", "marl": "#ff7f0e", "sym": "#d62728", "mirror": "#9467bd",
+}
+"""One colour per method, the same in every figure."""
+_SPARE_COLORS = ("#8c564b", "#e377c2", "#bcbd22", "#17becf", "#393b79", "#637939")
+
+TABLE_HEADER_TEMPLATE = ("Task", "Method", "Highest Reward (↑)")
+DIGITS = 3
+"""Significant digits of table cells (the paper prints about three)."""
+
+
+def method_label(method: str) -> str:
+    return METHOD_LABELS.get(method, method)
+
+
+def method_colors(methods: Iterable[str]) -> dict[str, str]:
+    """Colour of each method: :data:`METHOD_COLORS`, then spare colours for unknown names in order."""
+    spare = itertools.cycle(_SPARE_COLORS)
+    return {m: METHOD_COLORS[m] if m in METHOD_COLORS else next(spare) for m in method_order(methods)}
+
+
+def _pct(f: float) -> str:
+    return f"{f * 100:g}%"
+
+
+def table_header(thresholds: Sequence[float]) -> list[str]:
+    """``Task, Method, Highest Reward (↑), 50%, 75%, 90%, 100%`` for the given fractions."""
+    return [*TABLE_HEADER_TEMPLATE, *(_pct(f) for f in thresholds)]
+
+
+def _fmt(x: float, digits: int = DIGITS) -> str:
+    return "nan" if not np.isfinite(x) else f"{x:.{digits}g}"
+
+
+def _cell(mean: float, std: float, digits: int = DIGITS) -> str:
+    return _fmt(mean, digits) if not np.isfinite(std) else f"{_fmt(mean, digits)} ± {_fmt(std, digits)}"
+
+
+def _group_by_task(rows: Iterable[Row]) -> dict[str, list[Row]]:
+    groups: dict[str, list[Row]] = {}
+    for r in rows:
+        groups.setdefault(r.task, []).append(r)
+    return groups
+
+
+def _thresholds(rows: Sequence[Row]) -> tuple[float, ...]:
+    ths = {r.thresholds for r in rows}
+    if len(ths) != 1:
+        raise ValueError(f"rows mix threshold sets {sorted(ths)}; one table needs one set")
+    return ths.pop()
+
+
+def _ranks(means: Sequence[float], higher_is_better: bool, digits: int) -> list[int]:
+    """0 = best, 1 = second best, 2 = other, compared at the printed precision (so printed ties
+    get the same mark). No marks for a single method."""
+    shown = [float(_fmt(m, digits)) if np.isfinite(m) else None for m in means]
+    levels = sorted({v for v in shown if v is not None}, reverse=higher_is_better)
+    if len(means) < 2:
+        return [2] * len(means)
+    return [2 if v is None else min(levels.index(v), 2) for v in shown]
+
+
+def _marked_cells(group: Sequence[Row], digits: int) -> list[list[tuple[str, int]]]:
+    """Per row, the (text, rank) of the highest-reward cell and each threshold cell."""
+    cols = [[(r.highest.mean, r.highest.std) for r in group]]
+    cols += [[(r.steps[j].mean, r.steps[j].std) for r in group] for j in range(len(group[0].thresholds))]
+    ranked = []
+    for k, col in enumerate(cols):
+        ranks = _ranks([m for m, _ in col], higher_is_better=(k == 0), digits=digits)
+        ranked.append([(_cell(m, s, digits), rk) for (m, s), rk in zip(col, ranks)])
+    return [list(cells) for cells in zip(*ranked)]
+
+
+def footnote(rows: Sequence[Row]) -> str:
+    """The table's footnote: how every number was computed (see :mod:`symrl.compare.metrics`)."""
+    rows = list(rows)
+    seeds = sorted({r.n_seeds for r in rows})
+    level = rows[0].level if rows else CI_LEVEL
+    n_res = rows[0].n_resamples if rows else N_RESAMPLES
+    lines = [
+        f"Mean ± sample standard deviation (ddof=1) over seeds (n = {', '.join(map(str, seeds))} per method). "
+        "Highest reward: the maximum logged episode return during training, normalised as "
+        "(R − R_ref) / (H_PPO − R_ref), where H_PPO is PPO's mean highest reward over its seeds and "
+        "R_ref = min(0, lowest first logged return of all runs of the task); with non-negative returns "
+        "R_ref = 0 and this is the paper's ratio R / H_PPO. "
+        "Steps-to-threshold: the first training iteration whose logged return reaches 50/75/90/100% of H_PPO "
+        "on this scale, divided by the task's iteration budget; 1 = never reached. "
+        "**Bold**: best, *italic*: second best (compared at the printed precision). "
+        f"{level:.0%} confidence intervals (percentile bootstrap of the mean over seeds, {n_res} resamples, "
+        "fixed RNG seed) are in the CSV.",
+    ]
+    for task, group in _group_by_task(rows).items():
+        n = group[0].normaliser
+        lines.append(
+            f"{task or '(task)'}: R_ref = {n.ref:.6g}, H_PPO = {n.baseline_highest:.6g}, "
+            f"budget = {group[0].budget} iterations."
+        )
+    return "\n".join(lines)
+
+
+def markdown_table(rows: Iterable[Row], digits: int = DIGITS, with_footnote: bool = True) -> str:
+    """Table 3 as Markdown: one line per (task, method), task name on the first line of its group."""
+    rows = list(rows)
+    if not rows:
+        raise ValueError("markdown_table: no rows")
+    header = table_header(_thresholds(rows))
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * 2 + ["---:"] * (len(header) - 2)) + "|"]
+    for task, group in _group_by_task(rows).items():
+        for i, (r, cells) in enumerate(zip(group, _marked_cells(group, digits))):
+            text = [f"**{t}**" if rk == 0 else f"*{t}*" if rk == 1 else t for t, rk in cells]
+            out.append("| " + " | ".join([task if i == 0 else "", method_label(r.method), *text]) + " |")
+    if with_footnote:
+        out += ["", footnote(rows)]
+    return "\n".join(out) + "\n"
+
+
+def write_markdown(rows: Iterable[Row], path: str | Path, digits: int = DIGITS) -> Path:
+    """Write :func:`markdown_table` (with footnote) to ``path``."""
+    path = Path(path)
+    path.write_text(markdown_table(rows, digits), encoding="utf-8")
+    return path
+
+
+def csv_header(thresholds: Sequence[float]) -> list[str]:
+    """Table 3's columns (as "mean ± std" text), then the numbers behind them, CIs included."""
+    cols = table_header(thresholds) + ["n_seeds"]
+    names = ["highest"] + [f"steps_{f * 100:g}" for f in thresholds]
+    for n in names:
+        cols += [f"{n}_mean", f"{n}_std", f"{n}_ci_low", f"{n}_ci_high"]
+    return cols + ["raw_highest_mean", "raw_highest_std", "r_ref", "ppo_highest", "budget"]
+
+
+def write_csv(rows: Iterable[Row], path: str | Path, digits: int = DIGITS) -> Path:
+    """Write Table 3 as CSV: one line per (task, method); the task is repeated on every line.
+
+    Text cells carry no best/second-best marks (CSV has no styling); the numeric columns are
+    written at full precision.
+    """
+    rows = list(rows)
+    if not rows:
+        raise ValueError("write_csv: no rows")
+    path = Path(path)
+    num = lambda x: repr(float(x))  # noqa: E731 - round-trips exactly; 'nan' for NaN
+    with path.open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(csv_header(_thresholds(rows)))
+        for r in rows:
+            stats = [r.highest, *r.steps]
+            line = [r.task, method_label(r.method), *(_cell(s.mean, s.std, digits) for s in stats), r.n_seeds]
+            for s in stats:
+                line += [num(s.mean), num(s.std), num(s.ci_low), num(s.ci_high)]
+            n = r.normaliser
+            line += [num(r.raw_highest.mean), num(r.raw_highest.std), num(n.ref), num(n.baseline_highest), r.budget]
+            w.writerow(line)
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+# plots
+
+
+def _figure(n_panels: int, ncols: int | None, panel_size=(4.2, 3.2)):
+    from matplotlib.figure import Figure
+
+    ncols = ncols or min(n_panels, 3)
+    nrows = -(-n_panels // ncols)
+    fig = Figure(figsize=(panel_size[0] * ncols, panel_size[1] * nrows), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
+    for ax in axes[n_panels:]:
+        ax.set_visible(False)
+    return fig, axes[:n_panels]
+
+
+def _save(fig, path: str | Path | None, dpi: int):
+    if path is not None:
+        fig.savefig(path, dpi=dpi, format="png")
+    return fig
+
+
+def curve_band(curves: CurvesLike, level: float = CI_LEVEL, n_resamples: int = N_RESAMPLES,
+               seed: int = BOOTSTRAP_SEED) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean over seeds and its bootstrap CI per log point: ``(mean, low, high)``, each ``[T]``
+    (NaN where no seed has a finite return yet)."""
+    r = as_curves(curves).returns
+    finite = np.isfinite(r)
+    cnt = finite.sum(axis=0)
+    with np.errstate(invalid="ignore"):
+        mean = np.where(finite, r, 0.0).sum(axis=0) / np.where(cnt > 0, cnt, np.nan)
+    low, high = bootstrap_mean_ci(r, level, n_resamples, seed)
+    return mean, low, high
+
+
+def plot_reward_curves(
+    curves_by_task: Mapping[str, Mapping[str, CurvesLike]],
+    path: str | Path | None = None,
+    *,
+    level: float = CI_LEVEL,
+    n_resamples: int = N_RESAMPLES,
+    seed: int = BOOTSTRAP_SEED,
+    ncols: int | None = None,
+    dpi: int = 120,
+):
+    """Figure 4: mean return over seeds vs env steps, with a bootstrap CI band, one panel per task.
+
+    Args:
+        curves_by_task: task -> method -> curves (:class:`Curves` for an env-step x axis; a bare
+            array is plotted against the iteration).
+        path: PNG to write, or None.
+
+    Returns:
+        The matplotlib Figure.
+    """
+    if not curves_by_task:
+        raise ValueError("plot_reward_curves: no tasks")
+    fig, axes = _figure(len(curves_by_task), ncols)
+    colors = method_colors({m for res in curves_by_task.values() for m in res})
+    for ax, (task, results) in zip(axes, curves_by_task.items()):
+        for m in method_order(results):
+            c = as_curves(results[m])
+            mean, low, high = curve_band(c, level, n_resamples, seed)
+            ax.plot(c.env_steps, mean, color=colors[m], lw=1.5, label=method_label(m))
+            ax.fill_between(c.env_steps, low, high, color=colors[m], alpha=0.2, lw=0)
+        ax.set_title(task)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel("episode return")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize="small")
+    return _save(fig, path, dpi)
+
+
+def _bars(ax, groups: Sequence[str], series: Mapping[str, list], colors: Mapping[str, str]):
+    """Grouped bars: ``series[method] = [(mean, low, high) per group]``; error bars from the CI."""
+    n = max(len(series), 1)
+    width = 0.8 / n
+    x = np.arange(len(groups))
+    for k, (m, vals) in enumerate(series.items()):
+        mean = np.array([v[0] for v in vals])
+        err = np.array([[v[0] - v[1], v[2] - v[0]] for v in vals]).T
+        err = np.where(np.isfinite(err), np.maximum(err, 0.0), 0.0)
+        ax.bar(x + (k - (n - 1) / 2) * width, mean, width, yerr=err, capsize=2, color=colors[m],
+               label=method_label(m), error_kw={"lw": 0.8})
+    ax.set_xticks(x, groups)
+    ax.grid(axis="y", alpha=0.3)
+
+
+def plot_highest_reward(rows: Iterable[Row], path: str | Path | None = None, *, dpi: int = 120):
+    """Figure 5: normalised highest reward per task and method, bars with CI error bars."""
+    rows = list(rows)
+    if not rows:
+        raise ValueError("plot_highest_reward: no rows")
+    groups = _group_by_task(rows)
+    methods = method_order(dict.fromkeys(r.method for r in rows))
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(max(4.0, 1.1 * len(groups) * max(len(methods), 2) / 2.5), 3.4), layout="constrained")
+    ax = fig.subplots()
+    nan3 = (np.nan, np.nan, np.nan)
+    series = {
+        m: [next(((r.highest.mean, r.highest.ci_low, r.highest.ci_high) for r in g if r.method == m), nan3)
+            for g in groups.values()]
+        for m in methods
+    }
+    _bars(ax, [t or "(task)" for t in groups], series, method_colors(methods))
+    ax.axhline(1.0, color="k", lw=0.8, ls="--")
+    ax.set_ylabel("highest reward (PPO = 1)")
+    ax.legend(fontsize="small", ncols=min(len(methods), 6), loc="upper center", bbox_to_anchor=(0.5, -0.1),
+              frameon=False)
+    return _save(fig, path, dpi)
+
+
+def plot_steps_to_threshold(rows: Iterable[Row], path: str | Path | None = None, *, ncols: int | None = None,
+                            dpi: int = 120):
+    """Figure 6: steps-to-threshold at each fraction, grouped bars per method, one panel per task."""
+    rows = list(rows)
+    if not rows:
+        raise ValueError("plot_steps_to_threshold: no rows")
+    groups = _group_by_task(rows)
+    ths = _thresholds(rows)
+    methods = method_order(dict.fromkeys(r.method for r in rows))
+    colors = method_colors(methods)
+    fig, axes = _figure(len(groups), ncols)
+    for ax, (task, group) in zip(axes, groups.items()):
+        by_m = {r.method: r for r in group}
+        series = {m: [(s.mean, s.ci_low, s.ci_high) for s in by_m[m].steps] for m in methods if m in by_m}
+        _bars(ax, [_pct(f) for f in ths], series, colors)
+        ax.set_ylim(0, 1.08)
+        ax.set_title(task or "(task)")
+        ax.set_xlabel("threshold (fraction of PPO's highest reward)")
+        ax.set_ylabel("iterations / budget")
+    axes[0].legend(fontsize="small")
+    return _save(fig, path, dpi)
+
+
+def write_report(rows: Iterable[Row], curves_by_task: Mapping[str, Mapping[str, CurvesLike]] | None,
+                 out_dir: str | Path, *, stem: str = "compare") -> dict[str, Path]:
+    """All outputs into ``out_dir``: ``{stem}.md``, ``{stem}.csv``, ``{stem}_highest.png``,
+    ``{stem}_steps.png`` and, given the curves, ``{stem}_curves.png``. Returns name -> path."""
+    rows = list(rows)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {
+        "markdown": write_markdown(rows, out / f"{stem}.md"),
+        "csv": write_csv(rows, out / f"{stem}.csv"),
+    }
+    plot_highest_reward(rows, paths.setdefault("highest", out / f"{stem}_highest.png"))
+    plot_steps_to_threshold(rows, paths.setdefault("steps", out / f"{stem}_steps.png"))
+    if curves_by_task:
+        plot_reward_curves(curves_by_task, paths.setdefault("curves", out / f"{stem}_curves.png"))
+    return paths

@@ -1,0 +1,220 @@
+"""symrl.compare: metrics of §3.4 on synthetic curves with known answers, table and plot writers."""
+
+import csv
+
+import numpy as np
+import pytest
+
+from symrl.compare import (
+    Curves, Normaliser, bootstrap_ci, bootstrap_mean_ci, csv_header, highest_reward, markdown_table, mean_std,
+    method_colors, normalised_highest_reward, plot_highest_reward, plot_reward_curves, plot_steps_to_threshold,
+    reference_return, steps_to_threshold, summary_table, table_header, write_csv, write_markdown, write_report,
+)
+
+BUDGET = 100
+
+
+def ramp(peak: float, reach_at: int, t: int = BUDGET) -> np.ndarray:
+    """[t]: linear from 0 at iteration 1 to ``peak`` at iteration ``reach_at`` (1-based), then flat."""
+    it = np.arange(1, t + 1)
+    return peak * np.minimum((it - 1) / (reach_at - 1), 1.0)
+
+
+@pytest.fixture
+def results():
+    # PPO highest rewards 90, 100, 110 -> mean 100; returns start at 0 so R_ref = 0 (plain ratio)
+    ppo = np.stack([ramp(90, 60), ramp(100, 80), ramp(110, 90)])
+    sym = np.stack([ramp(120, 40), ramp(130, 50), ramp(125, 45)])
+    aug = np.stack([ramp(80, 50), ramp(95, 50), ramp(60, 50)])  # never reaches 100
+    return {"sym": sym, "ppo": ppo, "aug": aug}
+
+
+def png_ok(path) -> bool:
+    data = path.read_bytes()
+    return len(data) > 1000 and data[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# --- highest reward and normalisation ------------------------------------------------------------
+
+def test_highest_reward_nan_aware():
+    r = np.array([[np.nan, 1.0, 3.0, 2.0], [np.nan, np.nan, np.nan, np.nan], [-5.0, np.nan, -4.0, -6.0]])
+    h = highest_reward(r)
+    assert h[0] == 3.0 and np.isnan(h[1]) and h[2] == -4.0
+    assert highest_reward(np.array([1.0, 7.0, 2.0])).tolist() == [7.0]  # one seed as [T]
+
+
+def test_normalised_highest_reward_of_ppo_has_mean_one(results):
+    v = normalised_highest_reward(results["ppo"], results["ppo"])
+    assert np.mean(v) == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_allclose(v, [0.9, 1.0, 1.1])
+    np.testing.assert_allclose(normalised_highest_reward(results["sym"], results["ppo"]), [1.2, 1.3, 1.25])
+
+
+def test_normalisation_shifts_negative_returns():
+    # returns from -200 up to -50 (PPO) and -20 (other): R_ref = -200, H_ppo = -50
+    ppo = np.stack([np.linspace(-200, -50, 10), np.linspace(-180, -50, 10)])
+    other = np.linspace(-190, -20, 10)[None]
+    assert reference_return(ppo, other) == -200.0
+    norm = Normaliser.from_curves(ppo, other)
+    assert (norm.ref, norm.baseline_highest) == (-200.0, -50.0)
+    np.testing.assert_allclose(normalised_highest_reward(other, ppo), [(-20 + 200) / 150])
+    assert norm.raw_threshold(1.0) == -50.0 and norm.raw_threshold(0.5) == -125.0
+    # positive starts keep the paper's plain ratio: R_ref = min(0, ...) = 0
+    assert reference_return(np.array([[5.0, 10.0]])) == 0.0
+    # the first *finite* return is the start
+    assert reference_return(np.array([[np.nan, -3.0, 10.0]])) == -3.0
+
+
+def test_normaliser_rejects_a_degenerate_baseline():
+    with pytest.raises(ValueError, match="does not exceed"):
+        Normaliser.from_curves(np.full((2, 5), -1.0))
+    with pytest.raises(ValueError, match="no finite"):
+        Normaliser.from_curves(np.full((2, 5), np.nan))
+
+
+# --- steps-to-threshold --------------------------------------------------------------------------
+
+def test_steps_to_threshold_known_iteration():
+    # PPO mean highest = 100; a curve that first exceeds 90 at iteration 37 (1-based)
+    curve = np.zeros(BUDGET)
+    curve[35] = 89.0
+    curve[36:] = 95.0
+    assert steps_to_threshold(curve, 90.0, BUDGET) == 37 / BUDGET
+    assert steps_to_threshold(curve, 100.0, BUDGET) == 1.0  # never reached
+    assert steps_to_threshold(curve, 95.0, BUDGET) == 37 / BUDGET  # >= counts
+    assert steps_to_threshold(curve, 90.0, 200) == 37 / 200  # curve shorter than the budget
+
+
+def test_steps_to_threshold_nan_and_budget_and_iterations():
+    curve = np.array([np.nan, np.nan, 5.0, 10.0])
+    assert steps_to_threshold(curve, 1.0, 10) == 3 / 10
+    assert steps_to_threshold(np.full(4, np.nan), -1e9, 10) == 1.0
+    # logged every 10 iterations: entry k is after iteration 10(k+1)
+    assert steps_to_threshold(curve, 10.0, 100, iterations=[10, 20, 30, 40]) == 0.4
+    assert steps_to_threshold(curve, 10.0, 35, iterations=[10, 20, 30, 40]) == 1.0  # past the budget
+
+
+def test_summary_table_thresholds(results):
+    rows = {r.method: r for r in summary_table(results, BUDGET, task="toy")}
+    assert list(rows) == ["ppo", "aug", "sym"]  # canonical order
+    sym = rows["sym"]
+    # sym seed 0: ramp to 120 over iterations 1..40 -> reaches f*100 at 1 + 39 * f*100/120
+    exp0 = [np.ceil(1 + 39 * f * 100 / 120 - 1e-9) / BUDGET for f in (0.5, 0.75, 0.9, 1.0)]
+    np.testing.assert_allclose([s.values[0] for s in sym.steps], exp0)
+    # aug never reaches 100 % (its best seed peaks at 95)
+    assert np.all(rows["aug"].steps[3].values == 1.0)
+    assert rows["aug"].steps[3].mean == 1.0 and rows["aug"].steps[3].std == 0.0
+    # PPO: the 100 % threshold is the mean (100): only seeds 1 (at iteration 80) and 2 reach it
+    ppo100 = rows["ppo"].steps[3].values
+    assert ppo100[0] == 1.0 and ppo100[1] == 80 / BUDGET and ppo100[2] < 1.0
+    assert rows["ppo"].highest.mean == pytest.approx(1.0)
+    np.testing.assert_allclose(rows["sym"].raw_highest.values, [120, 130, 125])
+
+
+# --- spread over seeds ---------------------------------------------------------------------------
+
+def test_mean_std_hand_computed():
+    m, s = mean_std([1.0, 2.0, 4.0])
+    assert m == pytest.approx(7 / 3)
+    assert s == pytest.approx(np.sqrt(((1 - 7 / 3) ** 2 + (2 - 7 / 3) ** 2 + (4 - 7 / 3) ** 2) / 2))  # ddof=1
+    m, s = mean_std([2.0, np.nan, 4.0])
+    assert (m, s) == (3.0, pytest.approx(np.sqrt(2)))
+    assert mean_std([5.0])[0] == 5.0 and np.isnan(mean_std([5.0])[1])
+    assert all(np.isnan(mean_std([np.nan])))
+
+
+def test_bootstrap_ci_contains_mean_and_is_deterministic():
+    v = np.array([0.8, 1.0, 1.1, 0.95, 1.3])
+    lo, hi = bootstrap_ci(v)
+    assert lo < v.mean() < hi
+    assert (lo, hi) == bootstrap_ci(v)
+    assert v.min() <= lo and hi <= v.max()
+    assert bootstrap_ci([3.0]) == (3.0, 3.0)
+    assert bootstrap_ci([2.0, np.nan, 4.0]) == bootstrap_ci([2.0, 4.0])  # NaN seeds left out
+
+
+def test_bootstrap_matches_direct_resampling():
+    """The multiplicity shortcut equals nanquantile of the 10k resample means, column by column."""
+    rng = np.random.default_rng(3)
+    v = rng.standard_normal((5, 40))
+    v[:, :2] = np.nan
+    v[1, 10:15] = np.nan
+    lo, hi = bootstrap_mean_ci(v)
+    idx = np.random.default_rng(0).integers(0, 5, size=(10_000, 5))
+    with np.errstate(invalid="ignore"), pytest.warns(RuntimeWarning):
+        means = np.nanmean(v[idx], axis=1)
+        ref = np.nanquantile(means, [0.025, 0.975], axis=0)
+    np.testing.assert_allclose(lo, ref[0], atol=1e-12)
+    np.testing.assert_allclose(hi, ref[1], atol=1e-12)
+    assert np.all(np.isnan(lo[:2]))
+
+
+# --- tables --------------------------------------------------------------------------------------
+
+def test_markdown_writer(tmp_path, results):
+    rows = summary_table(results, BUDGET, task="toy")
+    path = write_markdown(rows, tmp_path / "t.md")
+    lines = path.read_text().splitlines()
+    assert lines[0] == "| " + " | ".join(table_header((0.5, 0.75, 0.9, 1.0))) + " |"
+    assert lines[0] == "| Task | Method | Highest Reward (↑) | 50% | 75% | 90% | 100% |"
+    body = [line for line in lines[2:] if line.startswith("|")]
+    assert len(body) == 3  # one per method
+    assert [c.strip() for c in body[0].split("|")[1:3]] == ["toy", "PPO"]
+    # Sym has the best highest reward (bold), PPO is second (italic), Aug last (plain)
+    cells = {line.split("|")[2].strip(): line.split("|")[3].strip() for line in body}
+    assert cells["Sym"].startswith("**") and cells["PPO"].startswith("*") and not cells["PPO"].startswith("**")
+    assert not cells["Aug"].startswith("*")
+    assert cells["PPO"] == "*1 ± 0.1*"
+    assert "R_ref" in markdown_table(rows) and "ddof=1" in markdown_table(rows)
+
+
+def test_csv_writer(tmp_path, results):
+    rows = summary_table(results, BUDGET, task="toy") + summary_table(
+        {"ppo": results["ppo"], "sym": results["sym"]}, 2 * BUDGET, task="other")
+    path = write_csv(rows, tmp_path / "t.csv")
+    with path.open() as f:
+        table = list(csv.reader(f))
+    assert table[0] == csv_header((0.5, 0.75, 0.9, 1.0))
+    assert table[0][:7] == ["Task", "Method", "Highest Reward (↑)", "50%", "75%", "90%", "100%"]
+    assert {"highest_ci_low", "highest_ci_high", "steps_90_ci_low", "steps_100_ci_high"} <= set(table[0])
+    assert [(r[0], r[1]) for r in table[1:]] == [
+        ("toy", "PPO"), ("toy", "Aug"), ("toy", "Sym"), ("other", "PPO"), ("other", "Sym")]
+    rec = dict(zip(table[0], table[1]))
+    assert float(rec["highest_mean"]) == pytest.approx(1.0)
+    assert float(rec["highest_ci_low"]) < 1.0 < float(rec["highest_ci_high"])
+    assert float(rec["ppo_highest"]) == pytest.approx(100.0) and float(rec["r_ref"]) == 0.0
+
+
+# --- plots ---------------------------------------------------------------------------------------
+
+def test_plot_writers(tmp_path, results):
+    curves = {m: Curves(r, env_steps=np.arange(1, BUDGET + 1) * 1024.0) for m, r in results.items()}
+    curves["ppo"].returns[:, :3] = np.nan  # no episode finished yet
+    rows = summary_table(curves, BUDGET, task="toy")
+    plot_reward_curves({"toy": curves, "toy2": curves}, tmp_path / "curves.png")
+    plot_highest_reward(rows, tmp_path / "highest.png")
+    plot_steps_to_threshold(rows, tmp_path / "steps.png")
+    for name in ("curves", "highest", "steps"):
+        assert png_ok(tmp_path / f"{name}.png")
+    paths = write_report(rows, None, tmp_path / "out")  # no curves: no curve plot
+    assert set(paths) == {"markdown", "csv", "highest", "steps"}
+    assert all(p.stat().st_size > 0 for p in paths.values())
+
+
+def test_method_colours_are_stable():
+    a = method_colors(["sym", "ppo", "new"])
+    b = method_colors(["ppo", "aug", "emlp", "marl", "sym", "mirror", "new"])
+    assert a["sym"] == b["sym"] and a["ppo"] == b["ppo"] and a["new"] == b["new"]
+    assert len(set(b.values())) == len(b)
+
+
+def test_curves_container(tmp_path):
+    c = Curves.stack([np.arange(5.0), np.arange(3.0)], env_steps=np.arange(5) * 10.0)
+    assert c.returns.shape == (2, 5) and np.isnan(c.returns[1, 3:]).all()
+    assert c.iterations.tolist() == [1, 2, 3, 4, 5]
+    c.save(tmp_path / "c.npz")
+    d = Curves.load(tmp_path / "c.npz")
+    np.testing.assert_array_equal(d.returns, c.returns)
+    np.testing.assert_array_equal(d.env_steps, c.env_steps)
+    with pytest.raises(ValueError, match="env_steps"):
+        Curves(np.zeros((2, 5)), env_steps=np.zeros(4))
