@@ -1,0 +1,79 @@
+"""The environment interface: brax's `Env`, plus what a symmetric task needs.
+
+Every symrl environment is a `brax.envs.base.Env` (``reset(rng) -> State``, ``step(state, action)
+-> State``, ``observation_size``, ``action_size``, ``backend``), so brax's own trainers
+(``brax.training.agents.ppo.train``) run on it unchanged. Environments are *raw*, as brax's are:
+no time limit and no auto-reset inside; the trainer (or brax's wrappers) adds both, using
+`episode_length`.
+
+On top of brax's interface a `SymEnv` knows its spec (``tasks/<spec_name>.toml``) and can mirror
+its own simulator state (`mirror_state`), which the tests use to check the spec against the
+physics: ``obs(mirror_state(x)) == M_s(obs(x))`` and ``reward`` invariance.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import functools
+from typing import Any, ClassVar
+
+from brax.envs.base import Env, State
+
+__all__ = ["Env", "EnvParamError", "State", "SymEnv", "params_from_dict"]
+
+
+class EnvParamError(ValueError):
+    """An unknown or mistyped environment parameter (one line naming it)."""
+
+
+def params_from_dict(cls, values: dict[str, Any], where: str):
+    """Build the frozen params dataclass `cls` from a dict (the spec's [env] plus overrides).
+
+    Raises:
+        EnvParamError: an unknown key (naming it and the valid ones) or a value of the wrong type.
+    """
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    out = {}
+    for k, v in values.items():
+        if k not in fields:
+            raise EnvParamError(f"{where}: unknown env parameter {k!r}; valid: {', '.join(fields)}")
+        default = fields[k].default
+        if isinstance(default, bool):
+            if not isinstance(v, bool):
+                raise EnvParamError(f"{where}: env parameter {k!r} must be a bool, got {v!r}")
+        elif isinstance(default, (int, float)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise EnvParamError(f"{where}: env parameter {k!r} must be a number, got {v!r}")
+            if isinstance(default, int) and not float(v).is_integer():
+                raise EnvParamError(f"{where}: env parameter {k!r} must be an integer, got {v!r}")
+            v = type(default)(v)
+        out[k] = v
+    return cls(**out)
+
+
+class SymEnv(Env, abc.ABC):
+    """A brax environment whose symmetry is described by ``tasks/<spec_name>.toml``."""
+
+    spec_name: ClassVar[str]
+    """Name of the task spec (and of the registry entry)."""
+
+    @property
+    @abc.abstractmethod
+    def episode_length(self) -> int:
+        """Steps before the trainer truncates an episode (from the spec's ``[env]``)."""
+
+    @abc.abstractmethod
+    def mirror_state(self, state: State) -> State:
+        """The mirror image g·x of an (unbatched) env state, with the observation recomputed."""
+
+    @functools.cached_property
+    def spec(self):
+        """The task's parsed `symrl.symmetry.Spec`."""
+        from symrl.symmetry import load_spec
+
+        return load_spec(self.spec_name, warn=False)
+
+    @property
+    def backend(self) -> str:
+        return "jax"

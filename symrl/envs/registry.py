@@ -1,0 +1,57 @@
+"""Environment registry: task name -> factory. The name is also the spec's (``tasks/<name>.toml``).
+
+To add a task, add one line to `REGISTRY`. Use `lazy` for environments whose module is heavy to
+import (MJX), so that listing names stays cheap::
+
+    "humanoid-walk": lazy("symrl.envs.humanoid", "HumanoidWalk"),
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Callable
+
+from symrl.envs.base import SymEnv
+from symrl.envs.toy import ToyReach, ToyReachAsym
+
+
+class UnknownEnvError(KeyError):
+    """An environment name that is not registered; the message lists the valid ones."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+def lazy(module: str, attr: str) -> Callable[..., SymEnv]:
+    """A factory that imports ``module.attr`` only when called."""
+
+    def factory(**overrides) -> SymEnv:
+        return getattr(importlib.import_module(module), attr)(**overrides)
+
+    factory.__qualname__ = f"lazy({module}.{attr})"
+    return factory
+
+
+REGISTRY: dict[str, Callable[..., SymEnv]] = {
+    "toy-reach": ToyReach,
+    "toy-reach-asym": ToyReachAsym,
+}
+
+
+def names() -> list[str]:
+    """Registered task names, sorted."""
+    return sorted(REGISTRY)
+
+
+def load(name: str, **env_overrides) -> SymEnv:
+    """Build the environment `name`, its ``[env]`` parameters overridden by `env_overrides`.
+
+    Raises:
+        UnknownEnvError: `name` is not registered (the message lists the valid names).
+        symrl.envs.base.EnvParamError: an unknown or mistyped override.
+    """
+    try:
+        factory = REGISTRY[name]
+    except KeyError:
+        raise UnknownEnvError(f"unknown environment {name!r}; valid: {', '.join(names())}") from None
+    return factory(**env_overrides)

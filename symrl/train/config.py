@@ -1,0 +1,185 @@
+"""`TrainConfig`: every training hyper-parameter, with its defaults from the task's ``[train]``.
+
+Precedence: the field defaults below < the spec's ``[train]`` table < explicit overrides
+(``symrl train --set key=value``, ``--iterations``, ``--num-envs``). Defaults not in the spec follow
+rl_games' PPO as used by the paper (IsaacGym humanoid configs).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import typing
+from typing import Any, Mapping
+
+
+class ConfigError(ValueError):
+    """A bad training parameter; the message is one line naming it."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    method: str = "ppo"
+    """One of ppo, aug, emlp, marl, sym."""
+    actor_hidden: tuple[int, ...] = (64, 64)
+    """Hidden-layer widths of the actor MLP."""
+    critic_hidden: tuple[int, ...] = (64, 64)
+    """Hidden-layer widths of the critic MLP."""
+    activation: str = "elu"
+    """Hidden activation (paper: ELU)."""
+    clip: float = 0.2
+    """PPO clip range ε; also the clip of the value loss (rl_games uses e_clip for both)."""
+    gamma: float = 0.99
+    """Discount factor."""
+    gae_lambda: float = 0.95
+    """GAE λ."""
+    desired_kl: float = 0.008
+    """Target KL of the adaptive learning rate (rl_games' `kl_threshold`); 0 keeps it fixed."""
+    learning_rate: float = 3e-4
+    """Initial Adam learning rate."""
+    lr_min: float = 1e-6
+    """Lower clamp of the adaptive learning rate."""
+    lr_max: float = 1e-2
+    """Upper clamp of the adaptive learning rate."""
+    num_envs: int = 64
+    """Parallel (vmapped) environments per seed."""
+    unroll_length: int = 16
+    """Env steps per environment per iteration (the paper's "steps per iteration")."""
+    iterations: int = 100
+    """Training iterations (rollout + update)."""
+    num_minibatches: int = 4
+    """Minibatches per epoch; must divide num_envs * unroll_length."""
+    num_epochs: int = 5
+    """Passes over the iteration's batch (rl_games' mini_epochs)."""
+    entropy_coef: float = 0.0
+    """Weight of the entropy bonus."""
+    value_coef: float = 2.0
+    """Weight of the value loss (rl_games: 0.5 * critic_coef, critic_coef = 4)."""
+    bounds_coef: float = 1e-4
+    """Weight of rl_games' bounds loss on the action mean."""
+    bounds_soft: float = 1.1
+    """The bounds loss penalises a mean beyond ±bounds_soft (rl_games' soft bound, just outside
+    the action range [-1, 1])."""
+    max_grad_norm: float = 1.0
+    """Global gradient-norm clip."""
+    normalize_obs: bool = True
+    """Running mean/std observation normalisation (brax running_statistics)."""
+    normalize_value: bool = True
+    """Running mean/std normalisation of the value targets (rl_games' normalize_value)."""
+    normalize_advantage: bool = True
+    """Standardise advantages over the iteration's batch."""
+    obs_clip: float = 5.0
+    """Normalised observations are clipped to ±obs_clip."""
+    init_log_std: float = 0.0
+    """Initial state-independent log-std of the policy."""
+    eval_every: int = 0
+    """Run deterministic evaluation episodes every k iterations (0: only at the end)."""
+    eval_envs: int = 16
+    """Deterministic evaluation episodes per seed."""
+    checkpoint_every: int = 10
+    """Write a checkpoint every k iterations (and at the end)."""
+
+    @property
+    def batch_size(self) -> int:
+        """Transitions per iteration per seed."""
+        return self.num_envs * self.unroll_length
+
+    @property
+    def minibatch_size(self) -> int:
+        return self.batch_size // self.num_minibatches
+
+    def __post_init__(self):
+        from symrl.methods import METHODS
+
+        if self.method not in METHODS:
+            raise ConfigError(f"method: unknown method {self.method!r}; valid: {', '.join(METHODS)}")
+        for name in ("num_envs", "unroll_length", "num_minibatches", "num_epochs", "eval_envs"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name}: must be at least 1, got {getattr(self, name)}")
+        if self.iterations < 0:
+            raise ConfigError(f"iterations: must be non-negative, got {self.iterations}")
+        if self.batch_size % self.num_minibatches:
+            raise ConfigError(f"num_minibatches: {self.num_minibatches} does not divide num_envs * unroll_length "
+                              f"= {self.batch_size}")
+        if not 0.0 < self.lr_min <= self.learning_rate <= self.lr_max:
+            raise ConfigError(f"learning_rate: need 0 < lr_min <= learning_rate <= lr_max, got "
+                              f"{self.lr_min}, {self.learning_rate}, {self.lr_max}")
+        from symrl.methods.networks import ACTIVATIONS
+
+        if self.activation not in ACTIVATIONS:
+            raise ConfigError(f"activation: unknown {self.activation!r}; valid: {', '.join(ACTIVATIONS)}")
+
+    # --- construction ------------------------------------------------------------------------------
+
+    @classmethod
+    def keys(cls) -> list[str]:
+        return [f.name for f in dataclasses.fields(cls)]
+
+    @classmethod
+    def from_spec(cls, spec, overrides: Mapping[str, Any] | None = None) -> "TrainConfig":
+        """Defaults from `spec.train` (the task's ``[train]``), then `overrides`.
+
+        Raises:
+            ConfigError: an unknown key (in the spec or the overrides) or a value of the wrong type.
+        """
+        values = {k: _coerce(k, v, f"{spec.path}: [train]") for k, v in spec.train.items()}
+        values.update({k: _coerce(k, v, "override") for k, v in (overrides or {}).items()})
+        return cls(**values)
+
+    def replace(self, **overrides) -> "TrainConfig":
+        return dataclasses.replace(self, **{k: _coerce(k, v, "override") for k, v in overrides.items()})
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
+
+
+def parse_set(item: str) -> tuple[str, Any]:
+    """``"key=value"`` -> (key, value); the value is read as a TOML value (``3e-4``, ``[64, 64]``,
+    ``true``), else kept as a string (``elu``).
+
+    Raises:
+        ConfigError: no ``=``, or a key that is not a `TrainConfig` field.
+    """
+    if "=" not in item:
+        raise ConfigError(f"--set {item!r}: expected key=value")
+    key, raw = (s.strip() for s in item.split("=", 1))
+    if key not in TrainConfig.keys():
+        raise ConfigError(f"--set: unknown key {key!r}; valid: {', '.join(TrainConfig.keys())}")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+_HINTS = typing.get_type_hints(TrainConfig)
+
+
+def _coerce(key: str, value: Any, where: str):
+    if key not in _HINTS:
+        raise ConfigError(f"{where}: unknown key {key!r}; valid: {', '.join(TrainConfig.keys())}")
+    hint = _HINTS[key]
+    bad = ConfigError(f"{where}: {key}: expected {getattr(hint, '__name__', str(hint))}, got {value!r}")
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise bad
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not float(value).is_integer():
+            raise bad
+        return int(value)
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise bad
+        return value
+    # tuple[int, ...]
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [value]
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0
+                                                        for v in value):
+        raise bad
+    return tuple(value)

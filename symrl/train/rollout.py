@@ -1,0 +1,152 @@
+"""Rollouts: `lax.scan` over vmapped environments with time limits, auto-reset and a NaN guard."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from symrl.envs.base import Env, State
+from symrl.methods.base import Method
+
+
+@struct.dataclass
+class EnvCarry:
+    """Batched env state carried between steps and iterations. B = num_envs."""
+
+    state: State
+    """brax State with leading axis [B]."""
+    t: jax.Array
+    """[B] int32 steps taken in the current episode."""
+    ep_return: jax.Array
+    """[B] undiscounted return of the current episode so far."""
+    last_return: jax.Array
+    """[B] return of the last completed episode (NaN until one completes)."""
+
+
+@struct.dataclass
+class Transition:
+    """One rollout, time-major: T = unroll_length, B = num_envs, D = the method's sample size."""
+
+    obs: jax.Array
+    """[T, B, obs_dim]"""
+    sample: jax.Array
+    """[T, B, D] what the policy drew."""
+    logp: jax.Array
+    """[T, B, K] log-prob parts of the sample."""
+    mean: jax.Array
+    """[T, B, D] policy mean."""
+    log_std: jax.Array
+    """[T, B, D] policy log-std."""
+    reward: jax.Array
+    """[T, B]"""
+    terminal: jax.Array
+    """[T, B] bool: s'_t is absorbing (env termination, or a non-finite state)."""
+    done: jax.Array
+    """[T, B] bool: the episode ended at t (terminal or time limit); the env was reset."""
+    next_obs: jax.Array
+    """[T, B, obs_dim] observation reached at t, before any reset (zeros where non-finite)."""
+    nonfinite: jax.Array
+    """[T, B] bool: the env state became non-finite at t and was reset."""
+    episode_return: jax.Array
+    """[T, B] return of the episode that ended at t (0 where not done)."""
+
+
+def _finite(state: State):
+    """[B] bool: every float leaf of each env's state is finite."""
+    ok = None
+    for leaf in jax.tree_util.tree_leaves(state):
+        if not jnp.issubdtype(leaf.dtype, jnp.floating):
+            continue
+        leaf_ok = jnp.isfinite(leaf).reshape(leaf.shape[0], -1).all(axis=-1) if leaf.ndim else jnp.isfinite(leaf)
+        ok = leaf_ok if ok is None else ok & leaf_ok
+    return ok
+
+
+def _where(mask, a, b):
+    """Select per env between two batched pytrees. mask: [B]."""
+    return jax.tree_util.tree_map(lambda x, y: jnp.where(mask.reshape(mask.shape + (1,) * (x.ndim - 1)), x, y), a, b)
+
+
+def reset_envs(env: Env, key, num_envs: int) -> EnvCarry:
+    state = jax.vmap(env.reset)(jax.random.split(key, num_envs))
+    zeros = jnp.zeros((num_envs,), jnp.float32)
+    return EnvCarry(state=state, t=jnp.zeros((num_envs,), jnp.int32), ep_return=zeros,
+                    last_return=jnp.full((num_envs,), jnp.nan, jnp.float32))
+
+
+def env_step(env: Env, carry: EnvCarry, action, key, episode_length: int):
+    """Step every env; episodes that end (terminal, time limit or non-finite) restart from a fresh
+    reset. Returns (carry, (reward, terminal, done, next_obs, nonfinite, episode_return)).
+
+    Resets are drawn fresh for every ended episode (not replayed from a stored first state, as brax's
+    AutoResetWrapper does), so the initial-state distribution stays the task's. The reset is
+    computed for every env each step and selected where needed: cheap for the toy tasks; an MJX
+    task whose reset is costly may want a pool of pre-drawn resets instead.
+    """
+    b = carry.t.shape[0]
+    nxt = jax.vmap(env.step)(carry.state, action)
+    nonfinite = ~_finite(nxt)
+    reward = jnp.where(nonfinite, 0.0, nxt.reward)
+    terminal = (nxt.done > 0.5) | nonfinite
+    t = carry.t + 1
+    done = terminal | (t >= episode_length)
+    next_obs = jnp.where(nonfinite[:, None], 0.0, nxt.obs)
+    ep_return = carry.ep_return + reward
+    fresh = jax.vmap(env.reset)(jax.random.split(key, b))
+    # the stored done flag means "episode ended"; the state fed back is the fresh one where done
+    state = _where(done, fresh, nxt.replace(reward=reward, done=jnp.zeros_like(nxt.done)))
+    carry = EnvCarry(
+        state=state, t=jnp.where(done, 0, t), ep_return=jnp.where(done, 0.0, ep_return),
+        last_return=jnp.where(done, ep_return, carry.last_return),
+    )
+    return carry, (reward, terminal, done, next_obs, nonfinite, jnp.where(done, ep_return, 0.0))
+
+
+def rollout(env: Env, method: Method, params, obs_stats, carry: EnvCarry, key, unroll_length: int,
+            episode_length: int) -> tuple[EnvCarry, Transition]:
+    """Collect `unroll_length` steps from every env with the method's stochastic policy."""
+
+    def one_step(carry: EnvCarry, key):
+        k_act, k_reset = jax.random.split(key)
+        obs = carry.state.obs
+        dist = method.policy(params, obs_stats, obs)
+        sample = dist.sample(k_act)
+        action = jnp.clip(method.env_action(sample), -1.0, 1.0)
+        carry, (reward, terminal, done, next_obs, nonfinite, ep_ret) = env_step(env, carry, action, k_reset,
+                                                                                episode_length)
+        tr = Transition(
+            obs=obs, sample=sample, logp=method.log_prob(dist, sample), mean=dist.mean,
+            log_std=jnp.broadcast_to(dist.log_std, dist.mean.shape), reward=reward, terminal=terminal, done=done,
+            next_obs=next_obs, nonfinite=nonfinite, episode_return=ep_ret,
+        )
+        return carry, tr
+
+    return jax.lax.scan(one_step, carry, jax.random.split(key, unroll_length))
+
+
+def evaluate(env: Env, method: Method, params, obs_stats, key, num_envs: int, episode_length: int):
+    """Deterministic episodes (the policy mean) from fresh resets.
+
+    Returns:
+        (mean return, mean episode length) over `num_envs` episodes; a non-finite state ends its
+        episode.
+    """
+    state = jax.vmap(env.reset)(jax.random.split(key, num_envs))
+
+    def one_step(c, _):
+        state, alive, ret, length = c
+        dist = method.policy(params, obs_stats, state.obs)
+        action = jnp.clip(method.env_action(dist.mean), -1.0, 1.0)
+        nxt = jax.vmap(env.step)(state, action)
+        finite = _finite(nxt)
+        reward = jnp.where(finite, nxt.reward, 0.0)
+        ret = ret + alive * reward
+        length = length + alive
+        alive = alive * (finite & (nxt.done < 0.5))
+        state = _where(finite, nxt, state)
+        return (state, alive, ret, length), None
+
+    zeros = jnp.zeros((num_envs,), jnp.float32)
+    (_, _, ret, length), _ = jax.lax.scan(one_step, (state, zeros + 1.0, zeros, zeros), None, length=episode_length)
+    return jnp.mean(ret), jnp.mean(length)

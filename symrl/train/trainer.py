@@ -1,0 +1,171 @@
+"""`make_train`: one jit-compiled training iteration, and the pure `train(key)` built from it."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from symrl.envs.base import Env
+from symrl.methods import Method, make_method
+from symrl.methods.base import Batch
+from symrl.methods.networks import (denormalize_value, init_obs_stats, init_value_stats, update_obs_stats,
+                                    update_value_stats)
+from symrl.train.config import TrainConfig
+from symrl.train.gae import compute_gae
+from symrl.train.ppo import make_optimizer, sgd_update
+from symrl.train.rollout import EnvCarry, evaluate, reset_envs, rollout
+
+
+@struct.dataclass
+class TrainState:
+    """Everything one seed's training carries from iteration to iteration (checkpointed whole)."""
+
+    params: Any
+    """The method's network parameters."""
+    opt_state: Any
+    """optax state (Adam moments and the injected, adaptive learning rate)."""
+    obs_stats: Any
+    """brax running statistics of the observations."""
+    value_stats: Any
+    """brax running statistics of the value targets."""
+    env: EnvCarry
+    """The vmapped environments, mid-episode."""
+    key: jax.Array
+    """PRNG key (raw uint32[2]) for the next iteration."""
+    iteration: jax.Array
+    """int32: iterations completed."""
+
+
+@struct.dataclass
+class Metrics:
+    """Per-iteration scalars (per seed)."""
+
+    episode_return: jax.Array
+    """Mean over envs of the return of each env's last completed episode (NaN before any)."""
+    episodes: jax.Array
+    """Episodes completed during this iteration."""
+    reward: jax.Array
+    """Mean per-step reward in this iteration's rollout."""
+    policy_loss: jax.Array
+    value_loss: jax.Array
+    entropy: jax.Array
+    bounds_loss: jax.Array
+    kl: jax.Array
+    clip_frac: jax.Array
+    grad_norm: jax.Array
+    learning_rate: jax.Array
+    """Learning rate after this iteration's adaptation."""
+    value_mean: jax.Array
+    """Mean critic value (unnormalised) over the rollout."""
+    nan_resets: jax.Array
+    """Envs reset because their state became non-finite in this iteration."""
+
+
+class Trainer:
+    """What `make_train` returns: a callable ``train(key) -> (TrainState, Metrics[iterations])``.
+
+    The pieces, for an outer loop that logs and checkpoints between iterations:
+    - `init(key) -> TrainState`, `step(state) -> (state, Metrics)`: one seed, `step` jitted.
+    - `init_seeds(keys[N])`, `step_seeds(states)`: N seeds vmapped over a leading axis, one compile.
+    - `evaluate(state, key) -> (mean return, mean length)` and `evaluate_seeds`: deterministic
+      episodes with the policy mean.
+    """
+
+    def __init__(self, config: TrainConfig, env: Env, spec, method: Method):
+        self.config, self.env, self.spec, self.method = config, env, spec, method
+        self.ops = method.ops
+        self.optimizer = make_optimizer(config.learning_rate, config.max_grad_norm)
+        self.episode_length = int(getattr(env, "episode_length", 1000))
+        self.step = jax.jit(self._step)
+        self.step_seeds = jax.jit(jax.vmap(self._step))
+        self.init_seeds = jax.jit(jax.vmap(self.init))
+        self.evaluate = jax.jit(self._evaluate)
+        self.evaluate_seeds = jax.jit(jax.vmap(self._evaluate, in_axes=(0, None)))
+        self._train = jax.jit(self._train_impl)
+
+    @property
+    def env_steps_per_iteration(self) -> int:
+        return self.config.batch_size
+
+    def __call__(self, key):
+        """Pure: all `config.iterations` iterations in one `lax.scan`."""
+        return self._train(key)
+
+    def _train_impl(self, key):
+        return jax.lax.scan(lambda s, _: self._step(s), self.init(key), None, length=self.config.iterations)
+
+    def init(self, key) -> TrainState:
+        k_params, k_env, k_next = jax.random.split(key, 3)
+        params = self.method.init(k_params)
+        return TrainState(
+            params=params, opt_state=self.optimizer.init(params), obs_stats=init_obs_stats(self.ops.obs_dim),
+            value_stats=init_value_stats(), env=reset_envs(self.env, k_env, self.config.num_envs), key=k_next,
+            iteration=jnp.zeros((), jnp.int32),
+        )
+
+    def _value(self, state: TrainState, obs):
+        v = self.method.value(state.params, state.obs_stats, obs)
+        return denormalize_value(state.value_stats, v) if self.config.normalize_value else v
+
+    def _step(self, state: TrainState) -> tuple[TrainState, Metrics]:
+        cfg, method = self.config, self.method
+        key, k_roll, k_sgd = jax.random.split(state.key, 3)
+        env, tr = rollout(self.env, method, state.params, state.obs_stats, state.env, k_roll, cfg.unroll_length,
+                          self.episode_length)
+
+        values, next_values = self._value(state, tr.obs), self._value(state, tr.next_obs)
+        adv, returns = compute_gae(tr.reward, values, next_values, tr.terminal, tr.done, cfg.gamma, cfg.gae_lambda)
+        if cfg.normalize_advantage:
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        value_stats = update_value_stats(state.value_stats, returns) if cfg.normalize_value else state.value_stats
+
+        flat = lambda x: x.reshape((-1,) + x.shape[2:])  # [T, B, ...] -> [T*B, ...]
+        batch = Batch(obs=flat(tr.obs), sample=flat(tr.sample), old_logp=flat(tr.logp), old_mean=flat(tr.mean),
+                      old_log_std=flat(tr.log_std), advantage=flat(adv), returns=flat(returns),
+                      old_value=flat(values))
+        params, opt_state, aux, gnorm = sgd_update(method, cfg, self.optimizer, state.params, state.opt_state,
+                                                   state.obs_stats, value_stats, batch, k_sgd)
+        # The normaliser is updated after the SGD so that one iteration's rollout and SGD see the
+        # same statistics (the first epoch's ratio is exactly 1).
+        obs_stats = state.obs_stats
+        if cfg.normalize_obs:
+            obs_stats = update_obs_stats(obs_stats, tr.obs, self.ops if method.symmetric_stats else None)
+
+        new_state = TrainState(params=params, opt_state=opt_state, obs_stats=obs_stats, value_stats=value_stats,
+                               env=env, key=key, iteration=state.iteration + 1)
+        metrics = Metrics(
+            episode_return=jnp.nanmean(env.last_return), episodes=jnp.sum(tr.done),
+            reward=jnp.mean(tr.reward), policy_loss=aux.policy_loss, value_loss=aux.value_loss,
+            entropy=aux.entropy, bounds_loss=aux.bounds_loss, kl=aux.kl, clip_frac=aux.clip_frac, grad_norm=gnorm,
+            learning_rate=opt_state.hyperparams["learning_rate"], value_mean=jnp.mean(values),
+            nan_resets=jnp.sum(tr.nonfinite),
+        )
+        return new_state, metrics
+
+    def _evaluate(self, state: TrainState, key):
+        return evaluate(self.env, self.method, state.params, state.obs_stats, key, self.config.eval_envs,
+                        self.episode_length)
+
+
+def make_train(config: TrainConfig, env: Env, spec=None) -> Trainer:
+    """Build the trainer of `config.method` for `env`.
+
+    Args:
+        config: the hyper-parameters (`TrainConfig.from_spec(spec)` for a task's defaults).
+        env: a brax-compatible environment (`symrl.envs.load(name)`).
+        spec: the task's `Spec` (default: ``env.spec``); its operators define the symmetry.
+
+    Returns:
+        a `Trainer`: call it as ``train(key)`` for the pure, fully-jitted run.
+    """
+    spec = env.spec if spec is None else spec
+    ops = spec.operators()
+    if env.observation_size != ops.obs_dim or env.action_size != ops.act_dim:
+        raise ValueError(f"{spec.path}: spec has obs {ops.obs_dim} / act {ops.act_dim}, env has "
+                         f"{env.observation_size} / {env.action_size}")
+    method = make_method(config.method, ops, actor_hidden=config.actor_hidden, critic_hidden=config.critic_hidden,
+                         activation=config.activation, init_log_std=config.init_log_std, obs_clip=config.obs_clip)
+    return Trainer(config, env, spec, method)
