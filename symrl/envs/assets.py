@@ -1,0 +1,107 @@
+"""Model loading: dm_control suite MJCF files, edited in memory for MJX.
+
+The suite folder is found through the installed ``dm_control`` package (without importing it:
+its import pulls in rendering libraries) or, where dm_control is not installed (the GPU
+machine), through the environment variable ``SYMRL_DM_CONTROL_SUITE`` pointing at a copy
+(``.assets/dm_control_suite`` made by ``shared/gpu/prepare.sh``). The MJCF files are never
+copied into this repository; every edit (removed bodies, sensors, contacts) happens on a
+``mujoco.MjSpec`` in memory.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import mujoco
+import numpy as np
+
+SUITE_ENV = "SYMRL_DM_CONTROL_SUITE"
+
+
+def suite_dir() -> Path:
+    """The folder holding dm_control's suite MJCF files (``humanoid.xml``, ``common/`` ...)."""
+    env = os.environ.get(SUITE_ENV)
+    spec = importlib.util.find_spec("dm_control")
+    if spec is not None and spec.origin is not None:
+        d = Path(spec.origin).parent / "suite"
+        if (d / "humanoid.xml").is_file():
+            return d
+    if env:
+        d = Path(env).expanduser()
+        if (d / "humanoid.xml").is_file():
+            return d
+        raise FileNotFoundError(f"{SUITE_ENV}={env}: no humanoid.xml there (run shared/gpu/prepare.sh)")
+    raise FileNotFoundError(
+        f"dm_control's suite folder not found: install dm_control, or set {SUITE_ENV} to a copy of "
+        "its suite folder (shared/gpu/prepare.sh makes .assets/dm_control_suite)")
+
+
+def suite_spec(name: str) -> mujoco.MjSpec:
+    """A fresh, editable MjSpec of ``suite/<name>.xml`` (includes resolved relative to the file)."""
+    path = suite_dir() / f"{name}.xml"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such dm_control suite model")
+    return mujoco.MjSpec.from_file(str(path))
+
+
+def delete_named(spec: mujoco.MjSpec, kind: str, names: Iterable[str]) -> None:
+    """Delete elements (``kind`` in body, geom, site, sensor, actuator, hfield, tendon...) by name."""
+    for n in names:
+        el = getattr(spec, kind)(n)
+        if el is None:
+            raise KeyError(f"{spec.modelname}: no {kind} named {n!r}")
+        spec.delete(el)
+
+
+def keep_sensors(spec: mujoco.MjSpec, names: Sequence[str]) -> None:
+    """Delete every sensor not in ``names`` (MJX computes all of them every step)."""
+    keep = set(names)
+    for s in list(spec.sensors):
+        if s.name not in keep:
+            spec.delete(s)
+    missing = keep - {s.name for s in spec.sensors}
+    if missing:
+        raise KeyError(f"{spec.modelname}: no sensors {sorted(missing)}")
+
+
+def floor_pairs_only(spec: mujoco.MjSpec, floor: str, geoms: Sequence[str]) -> None:
+    """Disable every contact, then add explicit ``floor``–geom pairs for ``geoms``.
+
+    Contact parameters of each pair follow MuJoCo's own mixing for two geoms of equal priority
+    and solmix: condim and friction the maximum, solref and solimp the mean. So a kept contact
+    behaves as it did in the unedited model; the pruned ones simply no longer exist.
+    """
+    by_name = {g.name: g for g in spec.geoms}
+    for g in spec.geoms:
+        g.contype = 0
+        g.conaffinity = 0
+    f = by_name[floor]
+    for n in geoms:
+        g = by_name[n]
+        spec.add_pair(
+            name=f"{floor}_{n}", geomname1=floor, geomname2=n,
+            condim=int(max(f.condim, g.condim)),
+            friction=np.maximum(_friction5(f.friction), _friction5(g.friction)),
+            solref=(np.asarray(f.solref) + np.asarray(g.solref)) / 2,
+            solimp=(np.asarray(f.solimp) + np.asarray(g.solimp)) / 2,
+        )
+
+
+def _friction5(fr) -> np.ndarray:
+    """A geom's 3 friction coefficients as a pair's 5 (tangent, tangent, torsional, rolling, rolling)."""
+    fr = np.asarray(fr, np.float64)
+    return np.array([fr[0], fr[0], fr[1], fr[2], fr[2]])
+
+
+def set_solver(spec: mujoco.MjSpec, iterations: int, ls_iterations: int, timestep: float | None = None) -> None:
+    """Newton solver with few iterations (what MJX is fast with; see shared/gpu/README.md)."""
+    spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
+    spec.option.iterations = iterations
+    spec.option.ls_iterations = ls_iterations
+    # Euler damping makes the integrator solve a linear system per step; MJX recommends off.
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+    if timestep is not None:
+        spec.option.timestep = timestep

@@ -1,0 +1,324 @@
+"""Physical mirroring across the sagittal plane (y -> -y) of MuJoCo models and MJX states.
+
+With the reflection S = diag(1, -1, 1):
+- polar vectors (positions, linear velocities, forces) map to S v: y flips;
+- pseudovectors (angular velocities, torques, hinge axes) map to -S w: x and z flip;
+- a rotation R maps to S R S; a unit quaternion (w, x, y, z) to (w, -x, y, -z);
+- a hinge joint with world axis u and anchor p maps onto the joint whose anchor is S p and
+  whose axis is -S u (same angle, F = +1) or S u (opposite angle, F = -1).
+
+Joint tables are **derived from the model's kinematics** in its default pose (``qpos0``), never
+typed in: ``derive_hinge_table`` matches every hinge's mirrored anchor and axis against all
+hinges; ``derive_actuator_table`` carries that through each actuator's transmission (a joint, or
+a fixed tendon whose mirrored coefficient list must match another tendon's). The task specs in
+``tasks/`` must agree with these tables (tests/test_mjx_envs.py checks it).
+
+``DataMirror`` applies the mirror to an ``mjx.Data``: the state that defines the next step
+(qpos, qvel, act, ctrl, warm start) and the derived fields that observations and rewards read
+(body poses, actuator forces, sensors). Other derived fields are left as they are; the next
+``mjx.step`` recomputes them from the mirrored state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Mapping
+
+import mujoco
+import numpy as np
+
+S = np.diag([1.0, -1.0, 1.0])
+POLAR = np.array([1.0, -1.0, 1.0])   # sign pattern of a mirrored polar vector
+PSEUDO = np.array([-1.0, 1.0, -1.0])  # ... of a mirrored pseudovector
+QUAT = np.array([1.0, -1.0, 1.0, -1.0])  # ... of a mirrored unit quaternion (w, x, y, z)
+
+
+@dataclasses.dataclass(frozen=True)
+class MirrorRow:
+    """One derived row: ``name`` maps onto ``partner`` with sign ``flip``; ``side`` L, R or L+R."""
+
+    name: str
+    partner: str
+    flip: int
+    side: str
+
+
+# --- jit-able helpers on raw arrays --------------------------------------------------------------
+
+def mirror_free_qpos(q):
+    """Free-joint qpos [..., 7] = (x, y, z, qw, qx, qy, qz) -> mirrored."""
+    import jax.numpy as jnp
+
+    return q * jnp.asarray(np.concatenate([POLAR, QUAT]), q.dtype)
+
+
+def mirror_free_qvel(v):
+    """Free-joint qvel [..., 6] = (world linear velocity, body-frame angular velocity) -> mirrored.
+
+    The world linear velocity is polar (y flips). The body-frame angular velocity is a
+    pseudovector expressed in a frame that itself mirrors (R -> S R S), so it maps to -S w too.
+    """
+    import jax.numpy as jnp
+
+    return v * jnp.asarray(np.concatenate([POLAR, PSEUDO]), v.dtype)
+
+
+def side_of(y: float, tol: float) -> str:
+    return "L" if y > tol else ("R" if y < -tol else "L+R")
+
+
+# --- derivation from the model -------------------------------------------------------------------
+
+def _default_kinematics(model: mujoco.MjModel) -> mujoco.MjData:
+    data = mujoco.MjData(model)
+    data.qpos[:] = model.qpos0
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    return data
+
+
+def _match(points: np.ndarray, target: np.ndarray, tol: float) -> np.ndarray:
+    return np.nonzero(np.linalg.norm(points - target, axis=-1) < tol)[0]
+
+
+def derive_hinge_table(model: mujoco.MjModel, tol: float = 1e-6) -> dict[str, MirrorRow]:
+    """Partner and sign of every hinge joint, from anchors and axes in the default pose.
+
+    Raises ValueError naming the joint if a hinge has no mirror image (the model is not
+    left-right symmetric about y = 0).
+    """
+    data = _default_kinematics(model)
+    hinges = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    anchors = data.xanchor[hinges]
+    axes = data.xaxis[hinges] / np.linalg.norm(data.xaxis[hinges], axis=1, keepdims=True)
+    rows = {}
+    for k, j in enumerate(hinges):
+        name = model.joint(j).name
+        m_anchor, m_axis = S @ anchors[k], -S @ axes[k]
+        found = []
+        for c in _match(anchors, m_anchor, tol):
+            dot = float(axes[c] @ m_axis)
+            if abs(abs(dot) - 1.0) < tol:
+                found.append((c, 1 if dot > 0 else -1))
+        if len(found) != 1:
+            raise ValueError(f"joint {name!r}: {len(found)} hinges at its mirrored anchor "
+                             f"{m_anchor.round(4)} with axis ±{m_axis.round(4)} (need exactly one)")
+        c, flip = found[0]
+        partner = model.joint(hinges[c]).name
+        rows[name] = MirrorRow(name, partner, flip, "L+R" if partner == name else side_of(anchors[k][1], tol))
+    return rows
+
+
+def _tendon_terms(model: mujoco.MjModel, t: int) -> dict[int, float]:
+    if model.tendon_num[t] == 0 or any(
+            model.wrap_type[model.tendon_adr[t] + i] != mujoco.mjtWrap.mjWRAP_JOINT for i in range(model.tendon_num[t])):
+        raise ValueError(f"tendon {model.tendon(t).name!r}: only fixed tendons are supported")
+    adr = model.tendon_adr[t]
+    return {int(model.wrap_objid[adr + i]): float(model.wrap_prm[adr + i]) for i in range(model.tendon_num[t])}
+
+
+def derive_tendon_table(model: mujoco.MjModel, hinge: Mapping[str, MirrorRow] | None = None,
+                        tol: float = 1e-9) -> dict[str, MirrorRow]:
+    """Partner and sign of every fixed tendon: L = sum c_j q_j mirrors to sum c_j F_j q_P(j)."""
+    hinge = hinge or derive_hinge_table(model)
+    terms = [_tendon_terms(model, t) for t in range(model.ntendon)]
+    rows = {}
+    for t in range(model.ntendon):
+        name = model.tendon(t).name
+        mirrored = {model.joint(hinge[model.joint(j).name].partner).id: c * hinge[model.joint(j).name].flip
+                    for j, c in terms[t].items()}
+        found = []
+        for u in range(model.ntendon):
+            if set(terms[u]) != set(mirrored):
+                continue
+            for flip in (1, -1):
+                if all(abs(terms[u][j] - flip * c) < tol for j, c in mirrored.items()):
+                    found.append((u, flip))
+        if len(found) != 1:
+            raise ValueError(f"tendon {name!r}: {len(found)} tendons match its mirror image (need exactly one)")
+        u, flip = found[0]
+        sides = {hinge[model.joint(j).name].side for j in terms[t]}
+        side = sides.pop() if len(sides) == 1 else "L+R"
+        rows[name] = MirrorRow(name, model.tendon(u).name, flip, side)
+    return rows
+
+
+def derive_actuator_table(model: mujoco.MjModel, tol: float = 1e-6) -> dict[str, MirrorRow]:
+    """Partner and sign of every actuator, through its transmission (hinge joint or fixed tendon).
+
+    Also checks that partners are mirror images as actuators: equal gear, gain, bias and dynamics
+    parameters, and control ranges that map onto each other (``-reversed`` for F = -1). A
+    control mapped to itself with F = -1 must have a range symmetric about 0.
+    """
+    hinge = derive_hinge_table(model)
+    tendon = derive_tendon_table(model, hinge) if model.ntendon else {}
+    by_trn = {}
+    for a in range(model.nu):
+        by_trn[(int(model.actuator_trntype[a]), int(model.actuator_trnid[a, 0]))] = a
+    rows = {}
+    for a in range(model.nu):
+        name = model.actuator(a).name
+        typ, obj = int(model.actuator_trntype[a]), int(model.actuator_trnid[a, 0])
+        if typ == mujoco.mjtTrn.mjTRN_JOINT:
+            r = hinge[model.joint(obj).name]
+            key = (typ, model.joint(r.partner).id)
+        elif typ == mujoco.mjtTrn.mjTRN_TENDON:
+            r = tendon[model.tendon(obj).name]
+            key = (typ, model.tendon(r.partner).id)
+        else:
+            raise ValueError(f"actuator {name!r}: transmission type {typ} not supported")
+        if key not in by_trn:
+            raise ValueError(f"actuator {name!r}: no actuator drives its mirror image {r.partner!r}")
+        b = by_trn[key]
+        for field in ("actuator_gear", "actuator_gainprm", "actuator_biasprm", "actuator_dynprm",
+                      "actuator_dyntype", "actuator_gaintype", "actuator_biastype"):
+            if not np.allclose(getattr(model, field)[a], getattr(model, field)[b], atol=tol):
+                raise ValueError(f"actuator {name!r}: {field} differs from its partner {model.actuator(b).name!r}")
+        lo, hi = model.actuator_ctrlrange[a]
+        want = model.actuator_ctrlrange[b] if r.flip > 0 else -model.actuator_ctrlrange[b][::-1]
+        if model.actuator_ctrllimited[a] and not np.allclose([lo, hi], want, atol=tol):
+            raise ValueError(f"actuator {name!r}: ctrlrange {[lo, hi]} does not mirror onto {list(want)}")
+        if r.flip < 0 and model.actuator_biasprm[a, 0] != 0:
+            raise ValueError(f"actuator {name!r}: a constant bias term does not change sign under F = -1")
+        rows[name] = MirrorRow(name, model.actuator(b).name, r.flip, r.side)
+    return rows
+
+
+def _frame_partners(pos: np.ndarray, mat: np.ndarray, names: list[str], what: str, tol: float,
+                    only=None) -> np.ndarray:
+    """Partner index of each frame (position + orientation) under the mirror; [n] int.
+
+    ``only``: indices to match (the others keep themselves), e.g. the sites that carry sensors.
+    """
+    perm = np.arange(len(pos))
+    for i in (range(len(pos)) if only is None else only):
+        cand = _match(pos, S @ pos[i], tol)
+        target = S @ mat[i].reshape(3, 3) @ S
+        cand = [c for c in cand if np.allclose(mat[c].reshape(3, 3), target, atol=1e-5)]
+        if len(cand) != 1:
+            raise ValueError(f"{what} {names[i]!r}: {len(cand)} {what}s at its mirror image (need exactly one)")
+        perm[i] = cand[0]
+    return perm
+
+
+def derive_body_partners(model: mujoco.MjModel, tol: float = 1e-6) -> np.ndarray:
+    """[nbody] partner body of each body (by frame position and orientation in the default pose)."""
+    data = _default_kinematics(model)
+    return _frame_partners(data.xpos, data.xmat, [model.body(i).name for i in range(model.nbody)], "body", tol)
+
+
+_SENSOR_SIGN = {
+    int(mujoco.mjtSensor.mjSENS_FORCE): POLAR, int(mujoco.mjtSensor.mjSENS_VELOCIMETER): POLAR,
+    int(mujoco.mjtSensor.mjSENS_ACCELEROMETER): POLAR, int(mujoco.mjtSensor.mjSENS_TORQUE): PSEUDO,
+    int(mujoco.mjtSensor.mjSENS_GYRO): PSEUDO,
+}
+
+
+def derive_sensor_map(model: mujoco.MjModel, tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """(perm, sign) over ``sensordata``: each site sensor maps to the same-type sensor on the
+    mirrored site, in that site's (mirrored) frame. Supports force, torque, gyro, velocimeter,
+    accelerometer."""
+    data = _default_kinematics(model)
+    sensor_sites = sorted({int(model.sensor_objid[s]) for s in range(model.nsensor)
+                           if model.sensor_objtype[s] == mujoco.mjtObj.mjOBJ_SITE})
+    site_partner = _frame_partners(data.site_xpos, data.site_xmat,
+                                   [model.site(i).name for i in range(model.nsite)], "site", tol, sensor_sites)
+    by_key = {(int(model.sensor_type[s]), int(model.sensor_objid[s])): s for s in range(model.nsensor)}
+    perm = np.arange(model.nsensordata)
+    sign = np.ones(model.nsensordata)
+    for s in range(model.nsensor):
+        typ = int(model.sensor_type[s])
+        if typ not in _SENSOR_SIGN or model.sensor_objtype[s] != mujoco.mjtObj.mjOBJ_SITE:
+            raise ValueError(f"sensor {model.sensor(s).name!r}: type {typ} has no mirror rule here")
+        p = by_key.get((typ, int(site_partner[model.sensor_objid[s]])))
+        if p is None:
+            raise ValueError(f"sensor {model.sensor(s).name!r}: no sensor of its type on the mirrored site")
+        a, b = model.sensor_adr[s], model.sensor_adr[p]
+        perm[a:a + 3] = np.arange(b, b + 3)
+        sign[a:a + 3] = _SENSOR_SIGN[typ]
+    return perm, sign
+
+
+# --- the state mirror ----------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class DataMirror:
+    """Index/sign tables mirroring an ``mjx.Data`` of one model (see module docstring).
+
+    All arrays are numpy constants, closed over by jit.
+    """
+
+    qpos_perm: np.ndarray
+    qpos_sign: np.ndarray
+    dof_perm: np.ndarray
+    dof_sign: np.ndarray
+    ctrl_perm: np.ndarray
+    ctrl_sign: np.ndarray
+    act_perm: np.ndarray
+    act_sign: np.ndarray
+    body_perm: np.ndarray
+    sensor_perm: np.ndarray
+    sensor_sign: np.ndarray
+
+    @classmethod
+    def build(cls, model: mujoco.MjModel) -> "DataMirror":
+        hinge = derive_hinge_table(model)
+        actuator = derive_actuator_table(model) if model.nu else {}
+        qpos_perm, qpos_sign = np.arange(model.nq), np.ones(model.nq)
+        dof_perm, dof_sign = np.arange(model.nv), np.ones(model.nv)
+        for j in range(model.njnt):
+            qa, da = model.jnt_qposadr[j], model.jnt_dofadr[j]
+            typ = model.jnt_type[j]
+            if typ == mujoco.mjtJoint.mjJNT_FREE:
+                if model.jnt_bodyid[j] != 1 and model.body_parentid[model.jnt_bodyid[j]] != 0:
+                    raise ValueError("only a free joint on a root body is supported")
+                qpos_sign[qa:qa + 7] = np.concatenate([POLAR, QUAT])
+                dof_sign[da:da + 6] = np.concatenate([POLAR, PSEUDO])
+            elif typ == mujoco.mjtJoint.mjJNT_HINGE:
+                r = hinge[model.joint(j).name]
+                p = model.joint(r.partner).id
+                if model.qpos0[qa] != 0 or model.qpos0[model.jnt_qposadr[p]] != 0:
+                    raise ValueError(f"joint {r.name!r}: mirroring assumes qpos0 = 0 for hinges")
+                qpos_perm[qa], qpos_sign[qa] = model.jnt_qposadr[p], r.flip
+                dof_perm[da], dof_sign[da] = model.jnt_dofadr[p], r.flip
+            else:
+                raise ValueError(f"joint {model.joint(j).name!r}: type {typ} not supported")
+        ctrl_perm, ctrl_sign = np.arange(model.nu), np.ones(model.nu)
+        act_perm, act_sign = np.arange(model.na), np.ones(model.na)
+        for a in range(model.nu):
+            r = actuator[model.actuator(a).name]
+            b = model.actuator(r.partner).id
+            ctrl_perm[a], ctrl_sign[a] = b, r.flip
+            if model.actuator_actnum[a]:
+                n, aa, ba = model.actuator_actnum[a], model.actuator_actadr[a], model.actuator_actadr[b]
+                act_perm[aa:aa + n], act_sign[aa:aa + n] = np.arange(ba, ba + n), r.flip
+        sensor_perm, sensor_sign = derive_sensor_map(model)
+        f32 = lambda x: np.asarray(x, np.float32)  # noqa: E731
+        i32 = lambda x: np.asarray(x, np.int32)  # noqa: E731
+        return cls(i32(qpos_perm), f32(qpos_sign), i32(dof_perm), f32(dof_sign), i32(ctrl_perm), f32(ctrl_sign),
+                   i32(act_perm), f32(act_sign), i32(derive_body_partners(model)), i32(sensor_perm), f32(sensor_sign))
+
+    def __call__(self, d):
+        """Mirror an ``mjx.Data`` (jit-able)."""
+        import jax.numpy as jnp
+
+        polar = jnp.asarray(POLAR, jnp.float32)
+        quat = jnp.asarray(QUAT, jnp.float32)
+        smat = jnp.asarray(S, jnp.float32)
+        dof = lambda x: x[..., self.dof_perm] * self.dof_sign  # noqa: E731
+        body = lambda x: x[..., self.body_perm, :]  # noqa: E731
+        six = jnp.asarray(np.concatenate([POLAR, PSEUDO]), jnp.float32)
+        mat = lambda x: smat @ body(x) @ smat  # noqa: E731  (MJX keeps rotations as [..., nbody, 3, 3])
+        return d.replace(
+            qpos=d.qpos[..., self.qpos_perm] * self.qpos_sign,
+            qvel=dof(d.qvel), qacc=dof(d.qacc), qacc_warmstart=dof(d.qacc_warmstart),
+            qfrc_applied=dof(d.qfrc_applied), qfrc_actuator=dof(d.qfrc_actuator),
+            act=d.act[..., self.act_perm] * self.act_sign,
+            ctrl=d.ctrl[..., self.ctrl_perm] * self.ctrl_sign,
+            actuator_force=d.actuator_force[..., self.ctrl_perm] * self.ctrl_sign,
+            # xfrc_applied rows are (world force, world torque) on each body.
+            xfrc_applied=body(d.xfrc_applied) * six,
+            xpos=body(d.xpos) * polar, xipos=body(d.xipos) * polar, subtree_com=body(d.subtree_com) * polar,
+            xquat=body(d.xquat) * quat, xmat=mat(d.xmat), ximat=mat(d.ximat),
+            sensordata=d.sensordata[..., self.sensor_perm] * self.sensor_sign,
+        )
