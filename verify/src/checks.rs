@@ -1,0 +1,573 @@
+//! Static checks of a task's operators: each reports its residual and the tolerance it used.
+//!
+//! Index checks count violations (tolerance 0); matrix checks compute dense residuals with faer
+//! and use a dimension-scaled tolerance `n · ε · 8`. Every failing check names its worst entries.
+
+use std::collections::BTreeMap;
+
+use faer::Mat;
+
+use crate::error::VerifyError;
+use crate::ops::{fmt_index, Operators};
+use crate::spec::Side;
+
+/// How many offending entries a `detail` names before "and N more".
+const MAX_NAMED: usize = 3;
+
+/// The outcome of one check.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Check {
+    pub name: String,
+    /// The measured error (a count for index checks, a max-abs for matrix checks).
+    pub residual: f64,
+    /// The largest residual that passes.
+    pub tolerance: f64,
+    pub passed: bool,
+    /// What was checked, or the worst offending entries.
+    pub detail: String,
+}
+
+impl Check {
+    fn new(name: &str, residual: f64, tolerance: f64, detail: String) -> Check {
+        let residual = if residual.is_nan() { f64::INFINITY } else { residual };
+        Check {
+            name: name.to_owned(),
+            residual,
+            tolerance,
+            passed: residual <= tolerance,
+            detail,
+        }
+    }
+}
+
+/// All checks of one spec (or one set of raw arrays), plus the spec's warnings.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Report {
+    pub checks: Vec<Check>,
+    /// Accepted known inconsistencies of the spec, one line each.
+    pub warnings: Vec<String>,
+}
+
+impl Report {
+    /// True when every check passed (warnings do not fail a report).
+    pub fn passed(&self) -> bool {
+        self.checks.iter().all(|c| c.passed)
+    }
+
+    /// The check called `name`, if it ran.
+    pub fn check(&self, name: &str) -> Option<&Check> {
+        self.checks.iter().find(|c| c.name == name)
+    }
+}
+
+/// The names of the checks [`static_checks`] runs, in order.
+pub const CHECK_NAMES: [&str; 12] = [
+    "obs_permutation",
+    "act_permutation",
+    "obs_signs",
+    "act_signs",
+    "obs_involution",
+    "act_involution",
+    "obs_orthogonal",
+    "act_orthogonal",
+    "split_inverse",
+    "split_consistency",
+    "split_sides",
+    "onehot_swap",
+];
+
+/// Runs every static check on `ops`.
+pub fn static_checks(ops: &Operators) -> Result<Report, VerifyError> {
+    let obs = Which::Obs;
+    let act = Which::Act;
+    let m_s = ops.m_s();
+    let m_a = ops.m_a();
+    let checks = vec![
+        permutation_check("obs_permutation", ops, obs),
+        permutation_check("act_permutation", ops, act),
+        sign_check("obs_signs", ops, obs),
+        sign_check("act_signs", ops, act),
+        involution_check("obs_involution", ops, obs, &m_s),
+        involution_check("act_involution", ops, act, &m_a),
+        orthogonal_check("obs_orthogonal", ops, obs, &m_s),
+        orthogonal_check("act_orthogonal", ops, act, &m_a),
+        split_inverse_check(ops),
+        split_consistency_check(ops, &m_a),
+        split_sides_check(ops),
+        onehot_check(ops, &m_s),
+    ];
+    debug_assert!(checks.iter().map(|c| c.name.as_str()).eq(CHECK_NAMES));
+    Ok(Report {
+        checks,
+        warnings: Vec::new(),
+    })
+}
+
+/// Builds operators from raw arrays and runs [`static_checks`] on them.
+pub fn check_arrays(
+    obs_perm: &[i64],
+    obs_sign: &[f64],
+    act_perm: &[i64],
+    act_sign: &[f64],
+    left: &[i64],
+    onehot: Option<(i64, i64)>,
+) -> Result<Report, VerifyError> {
+    let ops = Operators::from_arrays(obs_perm, obs_sign, act_perm, act_sign, left, onehot)?;
+    static_checks(&ops)
+}
+
+/// Which operator a check is about (observation M_s or action M_a).
+#[derive(Clone, Copy)]
+enum Which {
+    Obs,
+    Act,
+}
+
+impl Which {
+    fn perm<'a>(&self, ops: &'a Operators) -> &'a [usize] {
+        match self {
+            Which::Obs => &ops.obs_perm,
+            Which::Act => &ops.act_perm,
+        }
+    }
+
+    fn sign<'a>(&self, ops: &'a Operators) -> &'a [f64] {
+        match self {
+            Which::Obs => &ops.obs_sign,
+            Which::Act => &ops.act_sign,
+        }
+    }
+
+    /// `"obs q[3] (left_knee)"` / `"joint left_knee"`.
+    fn entry(&self, ops: &Operators, i: usize) -> String {
+        match self {
+            Which::Obs => format!("obs {}", ops.obs_name(i)),
+            Which::Act => format!("joint {}", ops.joint_name(i)),
+        }
+    }
+
+    /// Just the name, for the second mention in a sentence.
+    fn bare(&self, ops: &Operators, i: usize) -> String {
+        match self {
+            Which::Obs => ops.obs_name(i),
+            Which::Act => ops.joint_name(i),
+        }
+    }
+
+    fn sign_label(&self) -> &'static str {
+        match self {
+            Which::Obs => "sign",
+            Which::Act => "F",
+        }
+    }
+
+    fn what(&self) -> &'static str {
+        match self {
+            Which::Obs => "M_s",
+            Which::Act => "M_a",
+        }
+    }
+}
+
+fn tol(n: usize) -> f64 {
+    n.max(1) as f64 * f64::EPSILON * 8.0
+}
+
+/// Joins up to [`MAX_NAMED`] items, then "and N more".
+fn name_some(items: Vec<String>) -> String {
+    let n = items.len();
+    let mut s = items.into_iter().take(MAX_NAMED).collect::<Vec<_>>().join("; ");
+    if n > MAX_NAMED {
+        s.push_str(&format!("; and {} more", n - MAX_NAMED));
+    }
+    s
+}
+
+/// Row indices of `m` whose max-abs exceeds `tol`, worst first.
+fn worst_rows(m: &Mat<f64>, tol: f64) -> Vec<usize> {
+    let mut rows: Vec<(usize, f64)> = (0..m.nrows())
+        .map(|i| {
+            let r = (0..m.ncols()).map(|j| m[(i, j)].abs()).fold(0.0, nan_max);
+            (i, r)
+        })
+        .filter(|&(_, r)| exceeds(r, tol))
+        .collect();
+    rows.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    rows.into_iter().map(|(i, _)| i).collect()
+}
+
+/// `r > tol`, with NaN counting as exceeding.
+fn exceeds(r: f64, tol: f64) -> bool {
+    r.is_nan() || r > tol
+}
+
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
+fn max_abs(m: &Mat<f64>) -> f64 {
+    let mut r: f64 = 0.0;
+    for j in 0..m.ncols() {
+        for i in 0..m.nrows() {
+            r = nan_max(r, m[(i, j)].abs());
+        }
+    }
+    r
+}
+
+fn minus_identity(mut m: Mat<f64>) -> Mat<f64> {
+    for i in 0..m.nrows().min(m.ncols()) {
+        m[(i, i)] -= 1.0;
+    }
+    m
+}
+
+fn fmt_sign(s: f64) -> String {
+    format!("{s}")
+}
+
+fn permutation_check(name: &str, ops: &Operators, side: Which) -> Check {
+    let perm = side.perm(ops);
+    let n = perm.len();
+    let mut readers: Vec<Vec<usize>> = vec![Vec::new(); n];
+    let mut problems = Vec::new();
+    let mut count = 0usize;
+    for (i, &p) in perm.iter().enumerate() {
+        if p < n {
+            readers[p].push(i);
+        } else {
+            count += 1;
+            problems.push(format!(
+                "{} reads index {} (out of range for dim {n})",
+                side.entry(ops, i),
+                fmt_index(p)
+            ));
+        }
+    }
+    for (v, r) in readers.iter().enumerate() {
+        match r.len() {
+            0 => {
+                count += 1;
+                problems.push(format!("{} is read by no entry", side.entry(ops, v)));
+            }
+            1 => {}
+            k => {
+                count += k - 1;
+                let who: Vec<String> = r.iter().map(|&i| side.bare(ops, i)).collect();
+                problems.push(format!("{} is read by {k} entries ({})", side.entry(ops, v), who.join(", ")));
+            }
+        }
+    }
+    let detail = if count == 0 {
+        format!("{n} entries, each read exactly once")
+    } else {
+        name_some(problems)
+    };
+    Check::new(name, count as f64, 0.0, detail)
+}
+
+fn sign_check(name: &str, ops: &Operators, side: Which) -> Check {
+    let sign = side.sign(ops);
+    let n = sign.len();
+    let t = tol(n);
+    let dev: Vec<f64> = sign.iter().map(|s| (s.abs() - 1.0).abs()).collect();
+    let residual = dev.iter().copied().fold(0.0, nan_max);
+    let mut bad: Vec<usize> = (0..n).filter(|&i| exceeds(dev[i], t)).collect();
+    bad.sort_by(|&a, &b| dev[b].total_cmp(&dev[a]).then(a.cmp(&b)));
+    let detail = if bad.is_empty() {
+        format!("{n} signs, all ±1")
+    } else {
+        name_some(
+            bad.iter()
+                .map(|&i| format!("{}: {} {}", side.entry(ops, i), side.sign_label(), fmt_sign(sign[i])))
+                .collect(),
+        )
+    };
+    Check::new(name, residual, t, detail)
+}
+
+/// Why row `i` of M² is not row `i` of the identity, from the index arrays.
+fn involution_reason(ops: &Operators, side: Which, i: usize) -> String {
+    let (perm, sign) = (side.perm(ops), side.sign(ops));
+    let n = perm.len();
+    let sl = side.sign_label();
+    let p = perm[i];
+    if p >= n {
+        return format!("{} reads index {} (out of range)", side.entry(ops, i), fmt_index(p));
+    }
+    let q = perm[p];
+    if q != i {
+        let back = if q < n { side.bare(ops, q) } else { format!("index {}", fmt_index(q)) };
+        return format!(
+            "{} maps to {}, but {} maps to {} (not back)",
+            side.entry(ops, i),
+            side.bare(ops, p),
+            side.bare(ops, p),
+            back
+        );
+    }
+    if p == i {
+        return format!(
+            "{} maps to itself with {sl}={} (squares to {})",
+            side.entry(ops, i),
+            fmt_sign(sign[i]),
+            fmt_sign(sign[i] * sign[i])
+        );
+    }
+    format!(
+        "{}: {sl}={} but partner {} has {sl}={}",
+        side.entry(ops, i),
+        fmt_sign(sign[i]),
+        side.bare(ops, p),
+        fmt_sign(sign[p])
+    )
+}
+
+fn involution_check(name: &str, ops: &Operators, side: Which, m: &Mat<f64>) -> Check {
+    let n = m.nrows();
+    let t = tol(n);
+    let d = minus_identity(m * m);
+    let residual = max_abs(&d);
+    let bad = worst_rows(&d, t);
+    let detail = if bad.is_empty() {
+        format!("{}² = I ({n} × {n})", side.what())
+    } else {
+        name_some(bad.iter().map(|&i| involution_reason(ops, side, i)).collect())
+    };
+    Check::new(name, residual, t, detail)
+}
+
+fn orthogonal_check(name: &str, ops: &Operators, side: Which, m: &Mat<f64>) -> Check {
+    let n = m.nrows();
+    let t = tol(n);
+    let d = minus_identity(m.transpose() * m);
+    let residual = max_abs(&d);
+    let bad = worst_rows(&d, t);
+    let (perm, sign) = (side.perm(ops), side.sign(ops));
+    let detail = if bad.is_empty() {
+        format!("{}ᵀ{} = I ({n} × {n})", side.what(), side.what())
+    } else {
+        name_some(
+            bad.iter()
+                .map(|&c| {
+                    let readers: Vec<usize> = (0..n).filter(|&r| perm[r] == c).collect();
+                    match readers.as_slice() {
+                        [] => format!("{} is read by no entry", side.entry(ops, c)),
+                        [r] => format!(
+                            "{} is read by {} with {}={}",
+                            side.entry(ops, c),
+                            side.bare(ops, *r),
+                            side.sign_label(),
+                            fmt_sign(sign[*r])
+                        ),
+                        rs => format!(
+                            "{} is read by {} entries ({})",
+                            side.entry(ops, c),
+                            rs.len(),
+                            rs.iter().map(|&r| side.bare(ops, r)).collect::<Vec<_>>().join(", ")
+                        ),
+                    }
+                })
+                .collect(),
+        )
+    };
+    Check::new(name, residual, t, detail)
+}
+
+/// `M_split⁻¹ · M_split = I`: every joint is recovered from its copies in the two halves.
+fn split_inverse_check(ops: &Operators) -> Check {
+    let n = ops.act_dim;
+    let t = tol(n.max(2 * ops.half_dim()));
+    let d = minus_identity(ops.m_split_inv() * ops.m_split());
+    let residual = max_abs(&d);
+    let bad = worst_rows(&d, t);
+    let detail = if bad.is_empty() {
+        format!("M_split⁻¹ · M_split = I (n = {n}, h = {})", ops.half_dim())
+    } else {
+        name_some(
+            bad.iter()
+                .map(|&j| format!("joint {} is in neither half", ops.joint_name(j)))
+                .collect(),
+        )
+    };
+    Check::new("split_inverse", residual, t, detail)
+}
+
+/// Renders one row of a matrix over the joints as `-left_knee + 0.5·torso`.
+fn render_row(ops: &Operators, m: &Mat<f64>, i: usize) -> String {
+    let mut terms = Vec::new();
+    for j in 0..m.ncols() {
+        let c = m[(i, j)];
+        if c == 0.0 {
+            continue;
+        }
+        let name = ops.joint_name(j);
+        let term = if c == 1.0 {
+            format!("+{name}")
+        } else if c == -1.0 {
+            format!("-{name}")
+        } else {
+            format!("{c:+}·{name}")
+        };
+        terms.push(term);
+    }
+    if terms.is_empty() {
+        "0".into()
+    } else {
+        terms.join(" ")
+    }
+}
+
+/// eq. 3: `M_a = M_split⁻¹ · [[0, M̂_a⁻¹], [M̂_a, 0]] · M_split`, row blocks (left, right).
+fn split_consistency_check(ops: &Operators, m_a: &Mat<f64>) -> Check {
+    let h = ops.half_dim();
+    let n = ops.act_dim;
+    let t = tol(n.max(2 * h));
+    let mut swap = Mat::<f64>::zeros(2 * h, 2 * h);
+    for k in 0..h {
+        swap[(k, h + k)] = 1.0 / ops.half_sign[k]; // M̂_a⁻¹ (diagonal)
+        swap[(h + k, k)] = ops.half_sign[k]; // M̂_a
+    }
+    let rebuilt = ops.m_split_inv() * (&swap * ops.m_split());
+    let d = m_a - &rebuilt;
+    let residual = max_abs(&d);
+    let bad = worst_rows(&d, t);
+    let (perm, sign) = (&ops.act_perm, &ops.act_sign);
+    let detail = if bad.is_empty() {
+        format!("M_a = M_split⁻¹ · swap(M̂_a⁻¹, M̂_a) · M_split (n = {n}, h = {h})")
+    } else {
+        name_some(
+            bad.iter()
+                .map(|&j| {
+                    let p = perm[j];
+                    if p < n && p != j && perm[p] == j && sign[p] != sign[j] {
+                        format!(
+                            "joint {}: F={} but partner {} has F={}",
+                            ops.joint_name(j),
+                            fmt_sign(sign[j]),
+                            ops.joint_name(p),
+                            fmt_sign(sign[p])
+                        )
+                    } else {
+                        format!(
+                            "joint {}: M_a gives {} but the split gives {}",
+                            ops.joint_name(j),
+                            render_row(ops, m_a, j),
+                            render_row(ops, &rebuilt, j)
+                        )
+                    }
+                })
+                .collect(),
+        )
+    };
+    Check::new("split_consistency", residual, t, detail)
+}
+
+/// The halves match the side labels: `left` is the L ∪ L+R joints in table order, each L joint's
+/// partner is an R joint, each L+R joint is its own partner, and `right` is exactly R ∪ L+R.
+fn split_sides_check(ops: &Operators) -> Check {
+    let n = ops.act_dim;
+    let sides = &ops.joint_sides;
+    let mut problems = Vec::new();
+    let mut count = 0usize;
+    let jn = |j: usize| ops.joint_name(j);
+
+    // left: the L and L+R joints, in table order.
+    let expected_left: Vec<usize> = (0..n).filter(|&j| sides[j] != Side::R).collect();
+    if ops.left != expected_left {
+        for (pos, &l) in ops.left.iter().enumerate() {
+            if pos > 0 && l <= ops.left[pos - 1] {
+                count += 1;
+                problems.push(format!("left[{pos}] = {} is not in joint-table order", jn(l)));
+            }
+        }
+        for &j in &expected_left {
+            if !ops.left.contains(&j) {
+                count += 1;
+                problems.push(format!("joint {} ({}) is missing from the left half", jn(j), sides[j]));
+            }
+        }
+    }
+
+    let mut in_right: BTreeMap<usize, usize> = BTreeMap::new();
+    for (k, (&l, &r)) in ops.left.iter().zip(&ops.right).enumerate() {
+        if r >= n {
+            count += 1;
+            problems.push(format!("right[{k}] (partner of {}) is out of range", jn(l)));
+            continue;
+        }
+        *in_right.entry(r).or_default() += 1;
+        match sides[l] {
+            Side::LR if r != l => {
+                count += 1;
+                problems.push(format!("L+R joint {} maps to {}, not to itself", jn(l), jn(r)));
+            }
+            Side::L if sides[r] != Side::R => {
+                count += 1;
+                problems.push(format!("L joint {} has partner {} with side {}, not R", jn(l), jn(r), sides[r]));
+            }
+            _ => {}
+        }
+    }
+    for (&r, &times) in &in_right {
+        if times > 1 {
+            count += times - 1;
+            problems.push(format!("joint {} appears {times} times in the right half", jn(r)));
+        }
+    }
+    for (j, &side) in sides.iter().enumerate() {
+        if side != Side::L && !in_right.contains_key(&j) {
+            count += 1;
+            problems.push(format!("{side} joint {} is missing from the right half", jn(j)));
+        }
+    }
+    let n_l = sides.iter().filter(|&&s| s == Side::L).count();
+    let n_r = sides.iter().filter(|&&s| s == Side::R).count();
+    if n_l != n_r {
+        count += n_l.abs_diff(n_r);
+        problems.push(format!("{n_l} L joints but {n_r} R joints"));
+    }
+    let n_lr = n - n_l - n_r;
+    let detail = if count == 0 {
+        format!("h = {} ({n_l} L/R pairs + {n_lr} L+R joints)", ops.half_dim())
+    } else {
+        name_some(problems)
+    };
+    Check::new("split_sides", count as f64, 0.0, detail)
+}
+
+/// M_s swaps the one-hot pair: `M_s e_i = e_j` and `M_s e_j = e_i`.
+fn onehot_check(ops: &Operators, m_s: &Mat<f64>) -> Check {
+    let n = ops.obs_dim;
+    let t = tol(n);
+    let Some((i, j)) = ops.onehot else {
+        return Check::new("onehot_swap", 0.0, t, "no one-hot (side_onehot = false): skipped".into());
+    };
+    let e = |k: usize| Mat::<f64>::from_fn(n, 1, |r, _| if r == k { 1.0 } else { 0.0 });
+    let r1 = max_abs(&(m_s * e(i) - e(j)));
+    let r2 = max_abs(&(m_s * e(j) - e(i)));
+    let residual = nan_max(r1, r2);
+    let detail = if residual <= t {
+        format!("M_s swaps {} ↔ {}", ops.obs_name(i), ops.obs_name(j))
+    } else {
+        let mut p = Vec::new();
+        for (from, to, r) in [(i, j, r1), (j, i, r2)] {
+            if exceeds(r, t) {
+                p.push(format!(
+                    "M_s does not map {} to {} (entry {} reads {} with sign {})",
+                    ops.obs_name(from),
+                    ops.obs_name(to),
+                    ops.obs_name(to),
+                    if ops.obs_perm[to] < n { ops.obs_name(ops.obs_perm[to]) } else { "out of range".into() },
+                    fmt_sign(ops.obs_sign[to])
+                ));
+            }
+        }
+        p.join("; ")
+    };
+    Check::new("onehot_swap", residual, t, detail)
+}

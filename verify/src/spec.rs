@@ -1,0 +1,714 @@
+//! Parsing and validation of a task's symmetry spec (`tasks/*.toml`, see `docs/spec.md`).
+//!
+//! serde (through the `toml` crate) parses the file into a table; the rows are then read field by
+//! field so that every problem is reported as one line naming the file, the field path
+//! (`task.mode`, `joints[3].to`, `obs[2].flip`, `known_inconsistencies[0]`, 0-based) and what is
+//! wrong. `[train]`, `[env]` and any other top-level table are ignored; unknown fields inside
+//! `[task]`, a `[[joints]]` row, an `[[obs]]` row or a `[[known_inconsistencies]]` row are errors.
+
+use std::collections::HashMap;
+use std::fmt;
+use std::path::Path;
+
+use toml::{Table, Value};
+
+use crate::error::{one_line, VerifyError};
+
+type Result<T> = std::result::Result<T, VerifyError>;
+
+/// `task.mode`: whether extrinsic blocks are permuted (eq. 8) or only flipped (eq. 9).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// eq. 8: extrinsic blocks permute (`to`) and flip.
+    Symmetric,
+    /// eq. 9: extrinsic blocks only flip; their `to` is ignored.
+    Asymmetric,
+}
+
+/// `joints[i].side`: which half of the body a joint belongs to (§2.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Side {
+    L,
+    R,
+    /// On the symmetry plane: the joint appears in both halves as two virtual copies.
+    LR,
+}
+
+impl fmt::Display for Side {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Side::L => "L",
+            Side::R => "R",
+            Side::LR => "L+R",
+        })
+    }
+}
+
+/// `obs[i].kind` (§2.5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Intrinsic,
+    Extrinsic,
+}
+
+/// The `[task]` table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Task {
+    pub name: String,
+    pub description: Option<String>,
+    pub platform: Option<String>,
+    pub source: Option<String>,
+    pub mode: Mode,
+    /// Append the §2.5 one-hot `(1, 0)` after the last block (default `true`).
+    pub side_onehot: bool,
+    /// The printed observation total (without the one-hot), if given.
+    pub total_obs: Option<usize>,
+    /// The printed number of joints, if given.
+    pub total_act: Option<usize>,
+}
+
+/// One `[[joints]]` row (one action entry).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Joint {
+    pub name: String,
+    pub side: Side,
+    /// F_joint, `1` or `-1`.
+    pub flip: i8,
+    /// P_joint: index (into the joint list) of the joint this row maps to.
+    pub to: usize,
+}
+
+/// One `[[obs]]` row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObsBlock {
+    pub name: String,
+    /// The dimension the operators use (`printed_dim` unless overridden in
+    /// `known_inconsistencies`).
+    pub dim: usize,
+    /// The dimension as written in the spec.
+    pub printed_dim: usize,
+    pub kind: Kind,
+    /// Joint-indexed: entry i follows joints[i] (F_joint, P_joint).
+    pub joints: bool,
+    /// 0-based indices inside the block (or inside one period) that change sign.
+    pub flip: Vec<usize>,
+    pub flip_period: Option<usize>,
+    /// Index (into the block list) of the block this one maps to; `None` = itself.
+    pub to: Option<usize>,
+}
+
+impl ObsBlock {
+    /// The sign of entry `i` of this block: `-1` if `i` (modulo `flip_period`) is in `flip`.
+    pub fn sign(&self, i: usize) -> f64 {
+        let j = match self.flip_period {
+            Some(p) => i % p,
+            None => i,
+        };
+        if self.flip.contains(&j) {
+            -1.0
+        } else {
+            1.0
+        }
+    }
+}
+
+/// Which printed number a `[[known_inconsistencies]]` row is about.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum KnownField {
+    TotalObs,
+    TotalAct,
+    /// `obs.<name>.dim`, by block index.
+    ObsDim(usize),
+}
+
+/// One `[[known_inconsistencies]]` row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KnownInconsistency {
+    /// As written, e.g. `obs.q.dim`.
+    pub field: String,
+    pub target: KnownField,
+    pub printed: i64,
+    pub used: i64,
+    pub note: String,
+}
+
+/// A validated spec.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Spec {
+    /// The file name used in messages.
+    pub file: String,
+    pub task: Task,
+    pub joints: Vec<Joint>,
+    pub obs: Vec<ObsBlock>,
+    pub known_inconsistencies: Vec<KnownInconsistency>,
+    /// One line per listed inconsistency: it is accepted, but reported.
+    pub warnings: Vec<String>,
+}
+
+/// Reads and validates the spec at `path`; messages name the file as `path` is written.
+pub fn load(path: impl AsRef<Path>) -> Result<Spec> {
+    let path = path.as_ref();
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| VerifyError::Io {
+        file: file.clone(),
+        msg: one_line(&format!("cannot read: {e}")),
+    })?;
+    parse(&text, &file)
+}
+
+/// Parses and validates spec text; `file` is only used in messages.
+pub fn parse(text: &str, file: &str) -> Result<Spec> {
+    let root: Table = toml::from_str(text).map_err(|e| toml_error(text, file, &e))?;
+
+    let task_t = match root.get("task") {
+        None => return Err(VerifyError::spec(file, "task", "missing table [task]")),
+        Some(Value::Table(t)) => t,
+        Some(v) => {
+            return Err(VerifyError::spec(file, "task", format!("expected a table, got {}", describe(v))))
+        }
+    };
+    let task = parse_task(&Row::new(file, "task".into(), task_t))?;
+
+    let joint_rows = rows(file, &root, "joints", true)?;
+    let joints = parse_joints(file, &joint_rows)?;
+
+    let obs_rows = rows(file, &root, "obs", true)?;
+    let (mut obs, obs_to_names, block_index) = parse_obs(file, &obs_rows)?;
+
+    let known_rows = rows(file, &root, "known_inconsistencies", false)?;
+    let known = parse_known(file, &known_rows, &block_index)?;
+
+    let mut spec = Spec {
+        file: file.to_owned(),
+        task,
+        joints,
+        obs: Vec::new(),
+        known_inconsistencies: known,
+        warnings: Vec::new(),
+    };
+    resolve_dims(&mut spec, &mut obs)?;
+    resolve_obs_to(file, &mut obs, &obs_to_names, &block_index)?;
+    spec.obs = obs;
+    check_totals(&mut spec)?;
+    Ok(spec)
+}
+
+/// Malformed TOML: `toml: line L, column C: <parser message>`.
+fn toml_error(text: &str, file: &str, e: &toml::de::Error) -> VerifyError {
+    let msg = one_line(e.message());
+    let problem = match e.span() {
+        Some(span) => {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+            format!("line {line}, column {col}: {msg}")
+        }
+        None => msg,
+    };
+    VerifyError::spec(file, "toml", problem)
+}
+
+fn describe(v: &Value) -> String {
+    match v {
+        Value::String(s) => format!("string {s:?}"),
+        Value::Integer(i) => format!("integer {i}"),
+        Value::Float(x) => format!("float {x}"),
+        Value::Boolean(b) => format!("boolean {b}"),
+        Value::Datetime(d) => format!("datetime {d}"),
+        Value::Array(_) => "an array".into(),
+        Value::Table(_) => "a table".into(),
+    }
+}
+
+/// The rows of an array of tables (`[[joints]]`).
+fn rows<'a>(file: &str, root: &'a Table, key: &str, required: bool) -> Result<Vec<&'a Table>> {
+    match root.get(key) {
+        None if required => Err(VerifyError::spec(
+            file,
+            key,
+            format!("missing: the spec lists no [[{key}]] rows"),
+        )),
+        None => Ok(Vec::new()),
+        Some(Value::Array(items)) => {
+            if items.is_empty() && required {
+                return Err(VerifyError::spec(file, key, format!("empty: the spec lists no [[{key}]] rows")));
+            }
+            items
+                .iter()
+                .enumerate()
+                .map(|(i, v)| match v {
+                    Value::Table(t) => Ok(t),
+                    other => Err(VerifyError::spec(
+                        file,
+                        format!("{key}[{i}]"),
+                        format!("expected a table ([[{key}]] row), got {}", describe(other)),
+                    )),
+                })
+                .collect()
+        }
+        Some(v) => Err(VerifyError::spec(
+            file,
+            key,
+            format!("expected an array of tables ([[{key}]]), got {}", describe(v)),
+        )),
+    }
+}
+
+/// Typed access to one table with field paths in its errors.
+struct Row<'a> {
+    file: &'a str,
+    path: String,
+    t: &'a Table,
+}
+
+impl<'a> Row<'a> {
+    fn new(file: &'a str, path: String, t: &'a Table) -> Self {
+        Row { file, path, t }
+    }
+
+    fn field(&self, key: &str) -> String {
+        format!("{}.{key}", self.path)
+    }
+
+    fn err(&self, key: &str, problem: impl Into<String>) -> VerifyError {
+        VerifyError::spec(self.file, self.field(key), problem)
+    }
+
+    fn deny_unknown(&self, allowed: &[&str]) -> Result<()> {
+        for key in self.t.keys() {
+            if !allowed.contains(&key.as_str()) {
+                return Err(self.err(key, format!("unknown field (expected one of: {})", allowed.join(", "))));
+            }
+        }
+        Ok(())
+    }
+
+    fn required<T>(&self, key: &str, v: Option<T>) -> Result<T> {
+        v.ok_or_else(|| self.err(key, "missing field"))
+    }
+
+    fn string(&self, key: &str) -> Result<Option<String>> {
+        match self.t.get(key) {
+            None => Ok(None),
+            Some(Value::String(s)) => Ok(Some(s.clone())),
+            Some(v) => Err(self.err(key, format!("expected a string, got {}", describe(v)))),
+        }
+    }
+
+    fn int(&self, key: &str) -> Result<Option<i64>> {
+        match self.t.get(key) {
+            None => Ok(None),
+            Some(Value::Integer(i)) => Ok(Some(*i)),
+            Some(v) => Err(self.err(key, format!("expected an integer, got {}", describe(v)))),
+        }
+    }
+
+    /// A non-negative integer (`min` or more).
+    fn count(&self, key: &str, min: i64) -> Result<Option<usize>> {
+        match self.int(key)? {
+            None => Ok(None),
+            Some(i) if i < min => Err(self.err(key, format!("must be at least {min}, got {i}"))),
+            Some(i) => Ok(Some(i as usize)),
+        }
+    }
+
+    fn bool(&self, key: &str) -> Result<Option<bool>> {
+        match self.t.get(key) {
+            None => Ok(None),
+            Some(Value::Boolean(b)) => Ok(Some(*b)),
+            Some(v) => Err(self.err(key, format!("expected a boolean, got {}", describe(v)))),
+        }
+    }
+
+    fn index_list(&self, key: &str) -> Result<Option<Vec<usize>>> {
+        match self.t.get(key) {
+            None => Ok(None),
+            Some(Value::Array(items)) => items
+                .iter()
+                .enumerate()
+                .map(|(k, v)| match v {
+                    Value::Integer(i) if *i >= 0 => Ok(*i as usize),
+                    Value::Integer(i) => Err(self.err(key, format!("index {i} (entry {k}) is negative"))),
+                    other => Err(self.err(
+                        key,
+                        format!("entry {k}: expected a non-negative integer, got {}", describe(other)),
+                    )),
+                })
+                .collect::<Result<Vec<_>>>()
+                .map(Some),
+            Some(v) => Err(self.err(key, format!("expected a list of integers, got {}", describe(v)))),
+        }
+    }
+}
+
+fn parse_task(row: &Row) -> Result<Task> {
+    row.deny_unknown(&[
+        "name",
+        "description",
+        "platform",
+        "source",
+        "mode",
+        "side_onehot",
+        "total_obs",
+        "total_act",
+    ])?;
+    let name = row.required("name", row.string("name")?)?;
+    if name.is_empty() {
+        return Err(row.err("name", "must not be empty"));
+    }
+    let mode = match row.required("mode", row.string("mode")?)?.as_str() {
+        "symmetric" => Mode::Symmetric,
+        "asymmetric" => Mode::Asymmetric,
+        other => {
+            return Err(row.err(
+                "mode",
+                format!("unknown mode '{other}' (expected \"symmetric\" or \"asymmetric\")"),
+            ))
+        }
+    };
+    Ok(Task {
+        name,
+        description: row.string("description")?,
+        platform: row.string("platform")?,
+        source: row.string("source")?,
+        mode,
+        side_onehot: row.bool("side_onehot")?.unwrap_or(true),
+        total_obs: row.count("total_obs", 0)?,
+        total_act: row.count("total_act", 0)?,
+    })
+}
+
+/// First pass over unique names: `<kind>[i].name: duplicate name 'x' (also <kind>[j])`.
+fn unique_names(file: &str, kind: &str, names: &[String]) -> Result<HashMap<String, usize>> {
+    let mut index = HashMap::new();
+    for (i, name) in names.iter().enumerate() {
+        if name.is_empty() {
+            return Err(VerifyError::spec(file, format!("{kind}[{i}].name"), "must not be empty"));
+        }
+        if let Some(j) = index.insert(name.clone(), i) {
+            return Err(VerifyError::spec(
+                file,
+                format!("{kind}[{i}].name"),
+                format!("duplicate name '{name}' (also {kind}[{j}])"),
+            ));
+        }
+    }
+    Ok(index)
+}
+
+fn parse_joints(file: &str, rows: &[&Table]) -> Result<Vec<Joint>> {
+    struct Raw {
+        name: String,
+        side: Side,
+        flip: i8,
+        to: String,
+    }
+    let mut raw = Vec::with_capacity(rows.len());
+    for (i, t) in rows.iter().enumerate() {
+        let row = Row::new(file, format!("joints[{i}]"), t);
+        row.deny_unknown(&["name", "side", "flip", "to"])?;
+        let name = row.required("name", row.string("name")?)?;
+        let side = match row.required("side", row.string("side")?)?.as_str() {
+            "L" => Side::L,
+            "R" => Side::R,
+            "L+R" => Side::LR,
+            other => {
+                return Err(row.err(
+                    "side",
+                    format!("unknown side '{other}' (expected \"L\", \"R\" or \"L+R\")"),
+                ))
+            }
+        };
+        let flip = match row.required("flip", row.int("flip")?)? {
+            1 => 1,
+            -1 => -1,
+            other => return Err(row.err("flip", format!("must be 1 or -1, got {other}"))),
+        };
+        let to = row.required("to", row.string("to")?)?;
+        raw.push(Raw { name, side, flip, to });
+    }
+    let names: Vec<String> = raw.iter().map(|r| r.name.clone()).collect();
+    let index = unique_names(file, "joints", &names)?;
+    let mut target_of: HashMap<usize, usize> = HashMap::new();
+    let mut joints = Vec::with_capacity(raw.len());
+    for (i, r) in raw.into_iter().enumerate() {
+        let field = format!("joints[{i}].to");
+        let Some(&to) = index.get(&r.to) else {
+            return Err(VerifyError::spec(file, field, format!("unknown joint '{}'", r.to)));
+        };
+        if let Some(j) = target_of.insert(to, i) {
+            return Err(VerifyError::spec(
+                file,
+                field,
+                format!("'{}' is already the target of joints[{j}]", r.to),
+            ));
+        }
+        joints.push(Joint {
+            name: r.name,
+            side: r.side,
+            flip: r.flip,
+            to,
+        });
+    }
+    Ok(joints)
+}
+
+type ObsParse = (Vec<ObsBlock>, Vec<Option<String>>, HashMap<String, usize>);
+
+fn parse_obs(file: &str, rows: &[&Table]) -> Result<ObsParse> {
+    let mut blocks = Vec::with_capacity(rows.len());
+    let mut to_names = Vec::with_capacity(rows.len());
+    for (i, t) in rows.iter().enumerate() {
+        let row = Row::new(file, format!("obs[{i}]"), t);
+        row.deny_unknown(&["name", "dim", "kind", "joints", "flip", "flip_period", "to"])?;
+        let name = row.required("name", row.string("name")?)?;
+        let dim = row.required("dim", row.count("dim", 1)?)?;
+        let kind = match row.required("kind", row.string("kind")?)?.as_str() {
+            "intrinsic" => Kind::Intrinsic,
+            "extrinsic" => Kind::Extrinsic,
+            other => {
+                return Err(row.err(
+                    "kind",
+                    format!("unknown kind '{other}' (expected \"intrinsic\" or \"extrinsic\")"),
+                ))
+            }
+        };
+        let joints = row.bool("joints")?.unwrap_or(false);
+        let flip = row.index_list("flip")?;
+        let flip_period = row.count("flip_period", 1)?;
+        let to = row.string("to")?;
+        if joints {
+            for (key, present) in [
+                ("flip", flip.is_some()),
+                ("flip_period", flip_period.is_some()),
+                ("to", to.is_some()),
+            ] {
+                if present {
+                    return Err(row.err(
+                        key,
+                        "not allowed on a joint-indexed block (it follows the joint table's F and P)",
+                    ));
+                }
+            }
+        }
+        blocks.push(ObsBlock {
+            name,
+            dim,
+            printed_dim: dim,
+            kind,
+            joints,
+            flip: flip.unwrap_or_default(),
+            flip_period,
+            to: None,
+        });
+        to_names.push(to);
+    }
+    let names: Vec<String> = blocks.iter().map(|b| b.name.clone()).collect();
+    let index = unique_names(file, "obs", &names)?;
+    Ok((blocks, to_names, index))
+}
+
+fn parse_known(
+    file: &str,
+    rows: &[&Table],
+    block_index: &HashMap<String, usize>,
+) -> Result<Vec<KnownInconsistency>> {
+    let mut out: Vec<KnownInconsistency> = Vec::with_capacity(rows.len());
+    for (i, t) in rows.iter().enumerate() {
+        let row = Row::new(file, format!("known_inconsistencies[{i}]"), t);
+        row.deny_unknown(&["field", "printed", "used", "note"])?;
+        let field = row.required("field", row.string("field")?)?;
+        let printed = row.required("printed", row.int("printed")?)?;
+        let used = row.required("used", row.int("used")?)?;
+        let note = row.string("note")?.unwrap_or_default();
+        let target = match field.as_str() {
+            "task.total_obs" => KnownField::TotalObs,
+            "task.total_act" => KnownField::TotalAct,
+            f => match f.strip_prefix("obs.").and_then(|r| r.strip_suffix(".dim")) {
+                Some(block) => match block_index.get(block) {
+                    Some(&b) => KnownField::ObsDim(b),
+                    None => return Err(row.err("field", format!("unknown block '{block}' in '{f}'"))),
+                },
+                None => {
+                    return Err(row.err(
+                        "field",
+                        format!(
+                            "unknown field '{f}' (expected \"task.total_obs\", \"task.total_act\" or \"obs.<block>.dim\")"
+                        ),
+                    ))
+                }
+            },
+        };
+        if let Some(j) = out.iter().position(|k| k.target == target) {
+            return Err(row.err(
+                "field",
+                format!("'{field}' is already listed in known_inconsistencies[{j}]"),
+            ));
+        }
+        if printed == used {
+            return Err(VerifyError::spec(
+                file,
+                format!("known_inconsistencies[{i}]"),
+                format!("printed and used are both {printed}: nothing to reconcile"),
+            ));
+        }
+        out.push(KnownInconsistency {
+            field,
+            target,
+            printed,
+            used,
+            note,
+        });
+    }
+    Ok(out)
+}
+
+fn known_warning(file: &str, k: &KnownInconsistency) -> String {
+    let mut s = format!("{file}: {}: printed {}, using {} (known inconsistency", k.field, k.printed, k.used);
+    if !k.note.is_empty() {
+        s.push_str(": ");
+        s.push_str(&one_line(&k.note));
+    }
+    s.push(')');
+    s
+}
+
+/// Applies `obs.<block>.dim` entries, checks joint-indexed dims and flip indices.
+fn resolve_dims(spec: &mut Spec, obs: &mut [ObsBlock]) -> Result<()> {
+    let file = spec.file.clone();
+    let n = spec.joints.len();
+    for (i, k) in spec.known_inconsistencies.iter().enumerate() {
+        let KnownField::ObsDim(b) = k.target else { continue };
+        let path = format!("known_inconsistencies[{i}]");
+        let block = &mut obs[b];
+        if k.printed != block.printed_dim as i64 {
+            return Err(VerifyError::spec(
+                &file,
+                format!("{path}.printed"),
+                format!("{} but obs[{b}].dim is {}", k.printed, block.printed_dim),
+            ));
+        }
+        if block.joints && k.used != n as i64 {
+            return Err(VerifyError::spec(
+                &file,
+                format!("{path}.used"),
+                format!("{} but the joint list has {n} entries", k.used),
+            ));
+        }
+        if k.used < 1 {
+            return Err(VerifyError::spec(&file, format!("{path}.used"), format!("must be at least 1, got {}", k.used)));
+        }
+        block.dim = k.used as usize;
+        spec.warnings.push(known_warning(&file, k));
+    }
+    for (b, block) in obs.iter().enumerate() {
+        if block.joints && block.dim != n {
+            return Err(VerifyError::spec(
+                &file,
+                format!("obs[{b}].dim"),
+                format!(
+                    "joint-indexed block has dim {} but the joint list has {n} entries (not listed in known_inconsistencies)",
+                    block.dim
+                ),
+            ));
+        }
+        let (limit, what) = match block.flip_period {
+            Some(p) => {
+                if block.dim % p != 0 {
+                    return Err(VerifyError::spec(
+                        &file,
+                        format!("obs[{b}].flip_period"),
+                        format!("dim {} is not a multiple of flip_period {p}", block.dim),
+                    ));
+                }
+                (p, "flip_period")
+            }
+            None => (block.dim, "dim"),
+        };
+        if let Some(&bad) = block.flip.iter().find(|&&i| i >= limit) {
+            return Err(VerifyError::spec(
+                &file,
+                format!("obs[{b}].flip"),
+                format!("index {bad} out of range for {what} {limit}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn resolve_obs_to(
+    file: &str,
+    obs: &mut [ObsBlock],
+    to_names: &[Option<String>],
+    index: &HashMap<String, usize>,
+) -> Result<()> {
+    for (b, to) in to_names.iter().enumerate() {
+        let Some(to) = to else { continue };
+        let field = format!("obs[{b}].to");
+        let Some(&t) = index.get(to) else {
+            return Err(VerifyError::spec(file, field, format!("unknown block '{to}'")));
+        };
+        if obs[t].dim != obs[b].dim {
+            return Err(VerifyError::spec(
+                file,
+                field,
+                format!(
+                    "block '{}' has dim {}, '{}' has dim {}",
+                    obs[b].name, obs[b].dim, obs[t].name, obs[t].dim
+                ),
+            ));
+        }
+        obs[b].to = Some(t);
+    }
+    Ok(())
+}
+
+fn check_totals(spec: &mut Spec) -> Result<()> {
+    let file = spec.file.clone();
+    let n = spec.joints.len();
+    let sum: usize = spec.obs.iter().map(|b| b.dim).sum();
+    let known = |t: KnownField| {
+        spec.known_inconsistencies
+            .iter()
+            .enumerate()
+            .find(|(_, k)| k.target == t)
+            .map(|(i, k)| (i, k.clone()))
+    };
+    for (target, printed, actual, field, what) in [
+        (KnownField::TotalObs, spec.task.total_obs, sum, "task.total_obs", format!("the blocks sum to {sum}")),
+        (KnownField::TotalAct, spec.task.total_act, n, "task.total_act", format!("the joint list has {n} entries")),
+    ] {
+        match (known(target), printed) {
+            (Some((i, _)), None) => {
+                return Err(VerifyError::spec(
+                    &file,
+                    format!("known_inconsistencies[{i}].field"),
+                    format!("{field} is not given in [task]"),
+                ))
+            }
+            (Some((i, k)), Some(p)) => {
+                let path = format!("known_inconsistencies[{i}]");
+                if k.printed != p as i64 {
+                    return Err(VerifyError::spec(
+                        &file,
+                        format!("{path}.printed"),
+                        format!("{} but {field} is {p}", k.printed),
+                    ));
+                }
+                if k.used != actual as i64 {
+                    return Err(VerifyError::spec(&file, format!("{path}.used"), format!("{} but {what}", k.used)));
+                }
+                spec.warnings.push(known_warning(&file, &k));
+            }
+            (None, Some(p)) if p != actual => {
+                return Err(VerifyError::spec(
+                    &file,
+                    field,
+                    format!("printed {p} but {what} (not listed in known_inconsistencies)"),
+                ))
+            }
+            (None, _) => {}
+        }
+    }
+    Ok(())
+}
