@@ -143,7 +143,9 @@ class ToyReach(SymEnv):
         qdot = p.smoothing * x.qdot + (1.0 - p.smoothing) * p.max_speed * a
         x = x.replace(q=x.q + p.dt * qdot, qdot=qdot)
         reward, metrics = self._reward(x, a)
-        return state.replace(pipeline_state=x, obs=self._obs(x), reward=reward, done=jnp.zeros(()), metrics=metrics)
+        # keep keys that wrappers added (brax's EvalWrapper stores 'reward' there), as brax envs do
+        return state.replace(pipeline_state=x, obs=self._obs(x), reward=reward, done=jnp.zeros(()),
+                             metrics={**state.metrics, **metrics})
 
     # --- symmetry ---------------------------------------------------------------------------------
 

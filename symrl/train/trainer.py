@@ -79,9 +79,10 @@ class Trainer:
         self.ops = method.ops
         self.optimizer = make_optimizer(config.learning_rate, config.max_grad_norm)
         self.episode_length = int(getattr(env, "episode_length", 1000))
+        self.init = jax.jit(self._init)
         self.step = jax.jit(self._step)
+        self.init_seeds = jax.jit(jax.vmap(self._init))
         self.step_seeds = jax.jit(jax.vmap(self._step))
-        self.init_seeds = jax.jit(jax.vmap(self.init))
         self.evaluate = jax.jit(self._evaluate)
         self.evaluate_seeds = jax.jit(jax.vmap(self._evaluate, in_axes=(0, None)))
         self._train = jax.jit(self._train_impl)
@@ -95,9 +96,9 @@ class Trainer:
         return self._train(key)
 
     def _train_impl(self, key):
-        return jax.lax.scan(lambda s, _: self._step(s), self.init(key), None, length=self.config.iterations)
+        return jax.lax.scan(lambda s, _: self._step(s), self._init(key), None, length=self.config.iterations)
 
-    def init(self, key) -> TrainState:
+    def _init(self, key) -> TrainState:
         k_params, k_env, k_next = jax.random.split(key, 3)
         params = self.method.init(k_params)
         return TrainState(

@@ -1,0 +1,91 @@
+"""`symrl train TASK --method M`: train one method on one task (N seeds vmapped in one process)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def register(sub) -> None:
+    from symrl.methods import names as method_names
+
+    p = sub.add_parser(
+        "train", help="train a policy (ppo, aug, emlp, marl, sym) on a task",
+        description="Train METHOD on TASK with the task's [train] defaults. Runs the static symmetry audit "
+                    "first and refuses a failing spec (exit 1) unless --no-audit. Exit 2 on bad input.",
+    )
+    p.add_argument("task", metavar="TASK", help="registered task name (tasks/<TASK>.toml)")
+    p.add_argument("--method", required=True, choices=method_names())
+    p.add_argument("--seeds", type=int, default=1, metavar="N", help="train N seeds in one process (vmapped)")
+    p.add_argument("--seed", type=int, default=0, help="seed i uses PRNGKey(seed + i) (default 0)")
+    p.add_argument("--iterations", type=int, metavar="K", help="override [train].iterations")
+    p.add_argument("--num-envs", type=int, metavar="E", help="override [train].num_envs")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any training parameter (repeatable), e.g. --set learning_rate=1e-3")
+    p.add_argument("--out", metavar="DIR", help="run folder (default runs/<TASK>-<METHOD>)")
+    p.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
+    p.add_argument("--no-audit", action="store_true", help="skip the static symmetry audit")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _audit(task: str) -> int | None:
+    """Exit status 1 if the static audit fails, else None (passed, or not available)."""
+    try:
+        from symrl.audit import static_audit
+    except ModuleNotFoundError as e:
+        if e.name and "symrl.audit".startswith(e.name):
+            return None
+        raise
+    try:
+        report = static_audit(task)
+    except RuntimeError as e:  # the native verifier is not built
+        print(f"warning: static audit not run: {e}", file=sys.stderr)
+        return None
+    if not report.passed:
+        failed = [c.name for c in report.checks if not c.passed]
+        print(f"error: {task}: static symmetry audit failed ({', '.join(failed)}); see `symrl audit {task} --static`, "
+              f"or pass --no-audit", file=sys.stderr)
+        return 1
+    return None
+
+
+def run(args) -> int:
+    from symrl.cli import UsageError
+    from symrl.envs import EnvParamError, UnknownEnvError, load, names
+    from symrl.train.config import ConfigError, TrainConfig, parse_set
+    from symrl.train.loop import ResumeError, run_training
+
+    if args.task not in names():
+        raise UsageError(f"symrl train: unknown task {args.task!r}; valid: {', '.join(names())}")
+    if args.seeds < 1:
+        raise UsageError(f"symrl train: --seeds must be at least 1, got {args.seeds}")
+    try:
+        overrides = dict(parse_set(s) for s in args.set)
+        overrides["method"] = args.method
+        if args.iterations is not None:
+            overrides["iterations"] = args.iterations
+        if args.num_envs is not None:
+            overrides["num_envs"] = args.num_envs
+        env = load(args.task)
+        config = TrainConfig.from_spec(env.spec, overrides)
+    except (ConfigError, EnvParamError, UnknownEnvError) as e:
+        raise UsageError(f"symrl train: {e}") from None
+
+    out = Path(args.out or Path("runs") / f"{args.task}-{args.method}")
+    from symrl.train.checkpoint import CHECKPOINT
+
+    if not args.resume and (out / CHECKPOINT).exists():
+        raise UsageError(f"symrl train: {out} already holds a run; pass --resume or another --out")
+    if not args.no_audit:
+        status = _audit(args.task)
+        if status is not None:
+            return status
+    try:
+        result = run_training(config, env, out, seeds=args.seeds, seed=args.seed, resume=args.resume,
+                              progress=not args.no_progress, task=args.task)
+    except ResumeError as e:
+        raise UsageError(f"symrl train: {e}") from None
+    rets = ", ".join(f"{r:.2f}" for r in result.eval_return)
+    print(f"{args.task} {args.method}: deterministic eval return per seed [{rets}]; run folder {out}")
+    return 0

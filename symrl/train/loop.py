@@ -1,0 +1,137 @@
+"""The outer Python loop: progress bar, logs, checkpoints, evaluation, plot.
+
+Everything per iteration runs in the trainer's one jitted (and seed-vmapped) step; this loop only
+moves scalars to the host between iterations.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from symrl.train.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
+from symrl.train.config import TrainConfig
+from symrl.train.logging import RunLogger, plot_rewards
+from symrl.train.trainer import Trainer, make_train
+
+CONFIG_JSON = "config.json"
+SUMMARY_JSON = "summary.json"
+# configuration that may change on --resume (the run is extended, not changed)
+_RESUMABLE = {"iterations", "eval_every", "checkpoint_every"}
+
+
+class ResumeError(ValueError):
+    """--resume without a checkpoint, or with one from a different run (one line)."""
+
+
+@dataclasses.dataclass
+class RunResult:
+    out_dir: Path
+    state: Any
+    """Final `TrainState`, with a leading seed axis [N]."""
+    eval_return: list[float]
+    """Deterministic evaluation return per seed at the end."""
+    summary: dict[str, Any]
+
+
+def seed_keys(seed: int, seeds: int):
+    """Seed i trains from ``PRNGKey(seed + i)``, so a single run with that key reproduces it."""
+    return jnp.stack([jax.random.PRNGKey(seed + i) for i in range(seeds)])
+
+
+def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 1, seed: int = 0, resume: bool = False,
+                 progress: bool = True, trainer: Trainer | None = None, task: str | None = None) -> RunResult:
+    """Train `config.method` on `env` for `config.iterations` iterations, N = `seeds` seeds vmapped.
+
+    Writes to `out_dir`: config.json, metrics.jsonl / metrics.csv (one row per iteration and seed),
+    eval.jsonl, tb/ (TensorBoard), checkpoint.msgpack (every `checkpoint_every` iterations and at
+    the end), reward.png and summary.json.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    task = task or getattr(env, "spec_name", type(env).__name__)
+    trainer = trainer or make_train(config, env)
+    meta = {"task": task, "method": config.method, "seeds": seeds, "seed": seed, "config": config.to_dict()}
+
+    state = trainer.init_seeds(seed_keys(seed, seeds))
+    start = 0
+    ckpt = out / CHECKPOINT
+    if resume:
+        if not ckpt.exists():
+            raise ResumeError(f"--resume: no checkpoint at {ckpt}")
+        state, saved = load_checkpoint(ckpt, state)
+        _check_resumable(saved, meta, ckpt)
+        state = jax.tree_util.tree_map(jnp.asarray, state)
+        start = int(np.asarray(state.iteration).reshape(-1)[0])
+    (out / CONFIG_JSON).write_text(json.dumps(meta, indent=2) + "\n")
+
+    logger = RunLogger(out, resume_from=start if resume else None)
+    eval_key = jax.random.PRNGKey(seed + 1_000_003)  # the same evaluation episodes at every evaluation
+    total = config.iterations
+    per_iter = trainer.env_steps_per_iteration
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=start, desc=f"{task} {config.method}", unit="it", dynamic_ncols=True)
+    first_time, times = None, []
+    try:
+        for it in range(start, total):
+            t0 = time.perf_counter()
+            state, metrics = trainer.step_seeds(state)
+            m = jax.device_get(metrics)
+            dt = time.perf_counter() - t0
+            if first_time is None:
+                first_time = dt  # includes compilation
+            else:
+                times.append(dt)
+            rows = [{k: float(v[i]) for k, v in dataclasses.asdict(m).items()} for i in range(seeds)]
+            logger.log(it + 1, (it + 1) * per_iter, rows)
+            if config.eval_every and (it + 1) % config.eval_every == 0 and it + 1 < total:
+                _evaluate(trainer, state, eval_key, logger, it + 1, per_iter)
+            if (it + 1) % config.checkpoint_every == 0 and it + 1 < total:
+                save_checkpoint(ckpt, state, {**meta, "iteration": it + 1})
+            if bar is not None:
+                sps = per_iter * seeds / dt
+                done = [r["episode_return"] for r in rows if not np.isnan(r["episode_return"])]
+                ret = f"{np.mean(done):.2f}" if done else "n/a"
+                bar.set_postfix_str(f"{sps:,.0f} env-steps/s, return {ret}")
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    save_checkpoint(ckpt, state, {**meta, "iteration": total})
+    returns = _evaluate(trainer, state, eval_key, logger, total, per_iter)
+    logger.close()
+    plot_rewards(out, title=f"{task}: {config.method}, {seeds} seed(s)")
+    summary = {
+        **meta, "iterations": total, "env_steps_per_seed": total * per_iter,
+        "first_iteration_s": first_time, "env_steps_per_s": (per_iter * seeds * len(times) / sum(times)) if times else None,
+        "eval_return": returns,
+    }
+    (out / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n")
+    return RunResult(out, state, returns, summary)
+
+
+def _evaluate(trainer: Trainer, state, key, logger: RunLogger, iteration: int, per_iter: int) -> list[float]:
+    ret, length = jax.device_get(trainer.evaluate_seeds(state, key))
+    returns = [float(r) for r in np.atleast_1d(ret)]
+    logger.log_eval(iteration, iteration * per_iter, returns, [float(n) for n in np.atleast_1d(length)])
+    return returns
+
+
+def _check_resumable(saved: dict, meta: dict, path: Path) -> None:
+    for k in ("task", "method", "seeds", "seed"):
+        if saved.get(k) != meta[k]:
+            raise ResumeError(f"--resume: {path} is from {k} {saved.get(k)!r}, this run has {meta[k]!r}")
+    old, new = saved.get("config", {}), meta["config"]
+    for k in sorted(set(old) | set(new)):
+        if k not in _RESUMABLE and old.get(k) != new.get(k):
+            raise ResumeError(f"--resume: {path} was trained with {k}={old.get(k)!r}, this run has {new.get(k)!r}")

@@ -1,0 +1,16 @@
+"""Shared test set-up: a JAX persistent compilation cache outside the repository.
+
+XLA compile time dominates these tests on CPU. The cache (default ``~/.cache/symrl/jax``, or
+``$SYMRL_JAX_CACHE``) lets repeated runs, and tests within one run that build identical programs,
+skip recompiling. Every test passes with an empty cache, only slower.
+"""
+
+import os
+
+import jax
+
+_CACHE = os.environ.get("SYMRL_JAX_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "symrl", "jax"))
+os.makedirs(_CACHE, exist_ok=True)
+jax.config.update("jax_compilation_cache_dir", _CACHE)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
