@@ -96,12 +96,17 @@ def _friction5(fr) -> np.ndarray:
     return np.array([fr[0], fr[0], fr[1], fr[2], fr[2]])
 
 
-def set_solver(spec: mujoco.MjSpec, iterations: int, ls_iterations: int, timestep: float | None = None) -> None:
-    """Newton solver with few iterations (what MJX is fast with; see shared/gpu/README.md)."""
+def set_solver(spec: mujoco.MjSpec, iterations: int, ls_iterations: int, timestep: float | None = None,
+               implicit_damping: bool = False) -> None:
+    """Newton solver with few iterations (what MJX is fast with; see shared/gpu/README.md).
+
+    ``implicit_damping=False`` disables Euler's implicit joint damping (one fewer linear solve per
+    step), fine where joint damping is small; heavily damped joints (the quadruped's 30) keep it.
+    """
     spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
     spec.option.iterations = iterations
     spec.option.ls_iterations = ls_iterations
-    # Euler damping makes the integrator solve a linear system per step; MJX recommends off.
-    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+    if not implicit_damping:
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
     if timestep is not None:
         spec.option.timestep = timestep

@@ -304,11 +304,15 @@ class DataMirror:
 
         polar = jnp.asarray(POLAR, jnp.float32)
         quat = jnp.asarray(QUAT, jnp.float32)
-        smat = jnp.asarray(S, jnp.float32)
         dof = lambda x: x[..., self.dof_perm] * self.dof_sign  # noqa: E731
-        body = lambda x: x[..., self.body_perm, :]  # noqa: E731
+
+        def body(x, trailing=1):
+            return jnp.take(x, self.body_perm, axis=x.ndim - 1 - trailing)
+
         six = jnp.asarray(np.concatenate([POLAR, PSEUDO]), jnp.float32)
-        mat = lambda x: smat @ body(x) @ smat  # noqa: E731  (MJX keeps rotations as [..., nbody, 3, 3])
+        # S R S = R * outer(s, s) elementwise, s = (1, -1, 1); rotations are [nbody, 3, 3] in MJX
+        smat = np.outer(POLAR, POLAR).astype(np.float32)
+        mat = lambda x: body(x, 2) * smat  # noqa: E731
         return d.replace(
             qpos=d.qpos[..., self.qpos_perm] * self.qpos_sign,
             qvel=dof(d.qvel), qacc=dof(d.qacc), qacc_warmstart=dof(d.qacc_warmstart),
@@ -322,3 +326,285 @@ class DataMirror:
             xquat=body(d.xquat) * quat, xmat=mat(d.xmat), ximat=mat(d.ximat),
             sensordata=d.sensordata[..., self.sensor_perm] * self.sensor_sign,
         )
+
+
+# --- symmetric domain randomisation --------------------------------------------------------------
+
+def partner_classes(perm: np.ndarray) -> np.ndarray:
+    """[n] class index of each element: an element and its mirror partner share one class, so one
+    draw per class gives a randomisation that is itself mirror symmetric."""
+    perm = np.asarray(perm)
+    return np.minimum(np.arange(len(perm)), perm).astype(np.int32)
+
+
+# --- rotation helpers (jit-able) -----------------------------------------------------------------
+
+def quat_to_mat(q):
+    """Unit quaternion (w, x, y, z) [4] -> rotation matrix [3, 3]."""
+    import jax.numpy as jnp
+
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return jnp.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def joint_table_mismatches(spec, model: mujoco.MjModel) -> list[str]:
+    """Rows of ``spec``'s joint table that disagree with the table derived from ``model``.
+
+    Each spec row names an actuator of the model (for a joint-driven actuator its name is also
+    the joint's). Returns one line per disagreement (empty when the spec matches the kinematics).
+    """
+    derived = derive_actuator_table(model)
+    out = []
+    names = [j.name for j in spec.joints]
+    if sorted(names) != sorted(derived):
+        out.append(f"joints: spec rows {sorted(set(names) ^ set(derived))} are not exactly the model's actuators")
+    for j in spec.joints:
+        d = derived.get(j.name)
+        if d is None:
+            continue
+        got = (spec.joints[j.to].name, j.flip, j.side)
+        want = (d.partner, d.flip, d.side)
+        if got != want:
+            out.append(f"joint {j.name!r}: spec (to, flip, side) = {got}, kinematics give {want}")
+    return out
+
+
+# --- the shared MJX task base --------------------------------------------------------------------
+
+import jax  # noqa: E402  (the derivation above needs only numpy and mujoco)
+import jax.numpy as jnp  # noqa: E402
+from brax.envs.base import PipelineEnv, State  # noqa: E402
+from mujoco import mjx  # noqa: E402
+
+from symrl.envs.base import SymEnv, params_from_dict  # noqa: E402
+
+
+@dataclasses.dataclass(frozen=True)
+class MjxParams:
+    """Parameters shared by the MJX tasks; each task's spec ``[env]`` overrides the defaults and
+    keyword arguments of the env override those (``HumanoidRun(randomize=True)``)."""
+
+    episode_length: int = 1000
+    """Steps before the trainer truncates an episode."""
+    n_frames: int = 3
+    """Physics steps per control step (action repeat inside the env)."""
+    timestep: float = 0.005
+    """Physics time step [s]."""
+    contacts: str = "feet"
+    """Which floor contacts exist: "feet" (feet/toes only, the fast default) or "body" (every body geom)."""
+    solver_iterations: int = 1
+    """Newton iterations of the constraint solver."""
+    ls_iterations: int = 4
+    """Line-search iterations of the constraint solver."""
+    reset_noise: float = 0.01
+    """Half-width of the uniform noise on initial hinge angles [rad] and all velocities."""
+    randomize: bool = False
+    """Domain randomisation (friction, masses, damping, pushes); every draw is mirror symmetric."""
+    friction_range: float = 0.3
+    """Contact friction scale ~ U[1 - r, 1 + r], one draw per episode for every contact pair."""
+    mass_range: float = 0.1
+    """Body mass and inertia scale ~ U[1 - r, 1 + r], one draw per mirror pair of bodies."""
+    damping_range: float = 0.2
+    """Joint damping scale ~ U[1 - r, 1 + r], one draw per mirror pair of joints."""
+    push_speed: float = 0.5
+    """Random push: the root's horizontal velocity is kicked by U([-v, v]^2) [m/s] (symmetric in y)."""
+    push_interval_min: int = 200
+    """Steps between pushes ~ U{min, ..., max}."""
+    push_interval_max: int = 400
+
+
+class MjxSymEnv(SymEnv, PipelineEnv):
+    """A symmetric task on an edited dm_control model, stepped with raw MJX.
+
+    ``pipeline_state`` is an ``mjx.Data`` (no brax ``System``: brax's MJX pipeline would add
+    body transforms and contact reformatting to every step). Actions follow the spec's joint
+    table order; each row names an actuator. Subclasses define `build_model`, `_obs_parts`,
+    `_reward`, and optionally `_reset_task` and `_mirror_info`.
+    """
+
+    params_cls: type = MjxParams
+
+    def __init__(self, params: MjxParams | None = None, **overrides):
+        if params is None:
+            table = dict(self.spec.env)
+            table.update(overrides)
+            params = params_from_dict(self.params_cls, table, self.spec_name)
+        self.params = params
+        mj = self.build_model(params)
+        self.mj_model = mj
+        PipelineEnv.__init__(self, mjx.put_model(mj, impl="jax"), backend="mjx", n_frames=params.n_frames)
+        bad = joint_table_mismatches(self.spec, mj)
+        if bad:
+            raise ValueError(f"{self.spec.path}: joint table does not match the model's kinematics: " + "; ".join(bad))
+        self.ops = self.spec.operators()
+        self.mirror_tables = DataMirror.build(mj)
+        self._aid = np.array([mj.actuator(j.name).id for j in self.spec.joints], np.int32)
+        # the initial pose: qpos0 with the robot lowered onto the floor (see `_init_qpos`)
+        qpos0 = self._init_qpos(mj)
+        d = mujoco.MjData(mj)
+        d.qpos[:] = qpos0
+        mujoco.mj_forward(mj, d)
+        self._data0 = mjx.put_data(mj, d, impl="jax")
+        self._qpos0 = jnp.asarray(qpos0, jnp.float32)
+        hinge_q = np.zeros(mj.nq, bool)
+        for j in range(mj.njnt):
+            if mj.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
+                hinge_q[mj.jnt_qposadr[j]] = True
+        self._hinge_q = jnp.asarray(hinge_q, jnp.float32)
+        self._body_class = partner_classes(self.mirror_tables.body_perm)
+        self._dof_class = partner_classes(self.mirror_tables.dof_perm)
+
+    # --- to define per task -----------------------------------------------------------------------
+
+    @classmethod
+    def build_model(cls, params) -> mujoco.MjModel:
+        raise NotImplementedError
+
+    def _obs_parts(self, data, info) -> list:
+        raise NotImplementedError
+
+    def _reward(self, data0, data, info0, info, action) -> tuple[jax.Array, jax.Array, dict]:
+        """(reward, done, metrics) of the transition (data0, info0) -> (data, info) under ``action``."""
+        raise NotImplementedError
+
+    def _reset_task(self, rng, data, info):
+        return data, info
+
+    def _update_task(self, data, info) -> dict:
+        """Task information after a step (e.g. the backflip's pitch progress); before the reward."""
+        return info
+
+    def _mirror_info(self, info: dict) -> dict:
+        return info
+
+    @staticmethod
+    def _init_qpos(mj: mujoco.MjModel) -> np.ndarray:
+        """qpos0 with the root lowered until the lowest geom that can touch the floor rests on it."""
+        d = mujoco.MjData(mj)
+        d.qpos[:] = mj.qpos0
+        mujoco.mj_forward(mj, d)
+        floor = mj.pair_geom1[0]
+        lowest = min(d.geom_xpos[g, 2] - mj.geom_size[g, 0] for g in set(mj.pair_geom2.tolist()))
+        q = mj.qpos0.copy()
+        q[2] -= lowest - d.geom_xpos[floor, 2]
+        return q
+
+    # --- brax Env ---------------------------------------------------------------------------------
+
+    @property
+    def observation_size(self) -> int:
+        return self.spec.obs_dim
+
+    @property
+    def action_size(self) -> int:
+        return self.spec.act_dim
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def episode_length(self) -> int:
+        return self.params.episode_length
+
+    def pipeline_init(self, q, qd, act=None, ctrl=None):
+        d = self._data0.replace(qpos=q, qvel=qd)
+        return d if ctrl is None else d.replace(ctrl=ctrl)
+
+    def pipeline_step(self, data, ctrl, model=None):
+        model = self.sys if model is None else model
+        data = data.replace(ctrl=ctrl)
+        return jax.lax.scan(lambda d, _: (mjx.step(model, d), None), data, (), self._n_frames)[0]
+
+    def reset(self, rng: jax.Array) -> State:
+        p = self.params
+        rng, k_q, k_v, k_dr, k_task = jax.random.split(rng, 5)
+        nq, nv = self.mj_model.nq, self.mj_model.nv
+        qpos = self._qpos0 + self._hinge_q * jax.random.uniform(k_q, (nq,), minval=-p.reset_noise, maxval=p.reset_noise)
+        qvel = jax.random.uniform(k_v, (nv,), minval=-p.reset_noise, maxval=p.reset_noise)
+        # No forward pass: the derived fields are the nominal pose's (within reset_noise of the
+        # truth) until the first step recomputes them; the trainer resets every env every step.
+        data = self.pipeline_init(qpos, qvel)
+        info = {"prev_action": jnp.zeros(self.action_size), "rng": rng}
+        if p.randomize:
+            info.update(self._sample_randomization(k_dr))
+        data, info = self._reset_task(k_task, data, info)
+        _, _, metrics = self._reward(data, data, info, info, jnp.zeros(self.action_size))
+        zero = jnp.zeros(())
+        return State(data, self._obs(data, info), zero, zero, {k: zero for k in metrics}, info)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        a = jnp.clip(action, -1.0, 1.0)
+        data0 = state.pipeline_state
+        info0 = state.info
+        info = dict(info0)
+        data = self.pipeline_step(data0, self._ctrl(a), self._model(info))
+        if self.params.randomize:
+            data, info = self._push(data, info)
+        info["prev_action"] = a
+        info = self._update_task(data, info)
+        reward, done, metrics = self._reward(data0, data, info0, info, a)
+        obs = self._obs(data, info)
+        done = jnp.maximum(done, jnp.any(~jnp.isfinite(obs)).astype(jnp.float32))
+        return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
+
+    def _ctrl(self, a):
+        """Action (spec joint order, in [-1, 1]) -> ctrl (actuator order), clipped to ctrlrange."""
+        lo, hi = self.mj_model.actuator_ctrlrange.T
+        ctrl = jnp.zeros(self.mj_model.nu).at[self._aid].set(a)
+        return jnp.clip(ctrl, lo, hi)
+
+    def _obs(self, data, info):
+        parts = self._obs_parts(data, info)
+        if self.spec.side_onehot:
+            parts.append(jnp.array([1.0, 0.0]))
+        return jnp.concatenate(parts)
+
+    # --- symmetry ---------------------------------------------------------------------------------
+
+    def mirror_state(self, state: State) -> State:
+        """g·x: the MJX state reflected across y = 0 by `DataMirror` (body poses, sensors and
+        actuator forces included, in the same after-step convention as the original), task
+        information (previous action, commands) mirrored, observation recomputed. Reward, done
+        and metrics belong to the transition into ``state`` and are invariant; the randomisation
+        draws (``info["dr"]``) are symmetric by construction and stay; ``info["rng"]`` stays, so
+        a mirrored env draws the same (not mirrored) future pushes, from a symmetric law."""
+        data = self.mirror_tables(state.pipeline_state)
+        info = dict(state.info)
+        info["prev_action"] = info["prev_action"][..., self.ops.act_perm] * self.ops.act_sign
+        info = self._mirror_info(info)
+        return state.replace(pipeline_state=data, obs=self._obs(data, info), info=info)
+
+    # --- domain randomisation ---------------------------------------------------------------------
+
+    def _sample_randomization(self, rng) -> dict:
+        p = self.params
+        k_f, k_m, k_d, k_p = jax.random.split(rng, 4)
+        mj = self.mj_model
+        u = lambda k, n, r: jax.random.uniform(k, (n,), minval=1.0 - r, maxval=1.0 + r)  # noqa: E731
+        return {"dr": {
+            "friction": u(k_f, 1, p.friction_range)[0],
+            "mass": u(k_m, mj.nbody, p.mass_range)[self._body_class],
+            "damping": u(k_d, mj.nv, p.damping_range)[self._dof_class],
+        }, "push_countdown": jax.random.randint(k_p, (), p.push_interval_min, p.push_interval_max + 1)}
+
+    def _model(self, info):
+        if not self.params.randomize:
+            return self.sys
+        dr, m = info["dr"], self.sys
+        return m.replace(pair_friction=m.pair_friction * dr["friction"], body_mass=m.body_mass * dr["mass"],
+                         body_inertia=m.body_inertia * dr["mass"][:, None], dof_damping=m.dof_damping * dr["damping"])
+
+    def _push(self, data, info):
+        p = self.params
+        rng, k_v, k_t = jax.random.split(info["rng"], 3)
+        countdown = info["push_countdown"] - 1
+        fire = countdown <= 0
+        kick = jax.random.uniform(k_v, (2,), minval=-p.push_speed, maxval=p.push_speed)
+        data = data.replace(qvel=data.qvel.at[0:2].add(jnp.where(fire, kick, 0.0)))
+        nxt = jax.random.randint(k_t, (), p.push_interval_min, p.push_interval_max + 1)
+        return data, {**info, "rng": rng, "push_countdown": jnp.where(fire, nxt, countdown)}

@@ -1,0 +1,229 @@
+"""CG humanoid tasks on dm_control's ``suite/humanoid.xml`` (paper §7.2, Tables 9-13).
+
+The model's 21 actuated hinges are exactly Table 9's joints; the action is in Table 9's order
+and is a normalised torque: τ = τ_max · a with τ_max the motor's gear (ctrlrange [-1, 1]), as eq.
+(10). The joint table in ``tasks/humanoid-*.toml`` is the one derived from the model's
+kinematics (`symrl.envs.mirror.derive_actuator_table`); it differs from the printed Table 9 in
+the shoulders (see the spec files).
+
+Observation (Tables 10-12 adapted; the spec's blocks in this order):
+``h`` torso height (1) | ``v_loc`` torso linear velocity in the torso frame (3) | ``w_loc`` torso
+angular velocity in the torso frame (3) | ``quat`` torso orientation (w, x, y, z) (4) | ``q``,
+``qdot`` actuated joint angles and speeds (21 + 21) | ``tau`` joint torques = qfrc_actuator at
+the joints (21) | ``f_L``, ``f_R`` foot force/torque (6 + 6) | ``a_prev`` (21) | task extrinsic
+| side one-hot (2).
+
+Foot force/torque: MuJoCo's ``force``/``torque`` sensors on the model's ``left_ankle`` /
+``right_ankle`` sites (each at the origin of its foot body, in the foot frame): the wrench the
+shin exerts on the foot through the ankle (foot weight, inertia and ground reaction together),
+computed by MJX's ``sensor_acc`` from ``cfrc_int``. After a step they hold the values of the
+last physics substep's forward pass, like every derived MJX field.
+
+What was pruned for MJX speed (and why):
+* Contacts: every geom has contype = conaffinity = 0; only explicit floor pairs exist. With
+  ``contacts = "feet"`` (default) those are the four foot capsules (8 contacts); ``"body"`` adds
+  every other body geom against the floor (35 contacts). No self-collisions in either. Measured
+  on an H100 (shared/gpu/README.md): 2.10M sim steps/s at 4096 envs with foot pairs and 1
+  solver iteration, 0.45M with all contacts. Falling bodies that would need the missing contacts
+  end the episode instead (torso-height band; the backflip also ends when the head or hands come
+  within 0.2 m of the floor), so pruned contacts cannot be exploited.
+* Sensors: only the four ankle force/torque sensors are kept (touch, accelerometer, velocimeter,
+  gyro and subtree sensors are dropped; the torso velocities come from qvel).
+* Solver: Newton, 1 iteration, 4 line-search iterations; Euler without implicit damping (joint
+  damping here is 0.2-5, explicit is stable at dt = 5 ms). Control at 1/(3 × 5 ms) ≈ 67 Hz
+  (the paper's 60 Hz, rounded to whole physics steps).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from symrl.envs import assets
+from symrl.envs.mirror import MjxParams, MjxSymEnv, quat_to_mat
+
+FEET = ("right_right_foot", "left_right_foot", "left_left_foot", "right_left_foot")
+FT_SENSORS = ("left_ankle_force", "left_ankle_torque", "right_ankle_force", "right_ankle_torque")
+
+
+@functools.lru_cache(maxsize=8)
+def make_model(contacts: str = "feet", solver_iterations: int = 1, ls_iterations: int = 4,
+               timestep: float = 0.005) -> mujoco.MjModel:
+    """dm_control's humanoid with pruned contacts and sensors (see the module docstring)."""
+    spec = assets.suite_spec("humanoid")
+    assets.keep_sensors(spec, FT_SENSORS)
+    if contacts == "feet":
+        geoms = FEET
+    elif contacts == "body":
+        geoms = [g.name for g in spec.geoms if g.name != "floor"]
+    else:
+        raise ValueError(f"humanoid: contacts must be 'feet' or 'body', got {contacts!r}")
+    assets.floor_pairs_only(spec, "floor", geoms)
+    assets.set_solver(spec, solver_iterations, ls_iterations, timestep)
+    return spec.compile()
+
+
+@dataclasses.dataclass(frozen=True)
+class HumanoidParams(MjxParams):
+    """Humanoid parameters (spec ``[env]`` and keyword overrides)."""
+
+    n_frames: int = 3
+    forward_weight: float = 1.25
+    """Reward per m/s of centre-of-mass velocity along +x (run)."""
+    alive_bonus: float = 5.0
+    """Reward per step while the episode goes on."""
+    ctrl_cost: float = 0.1
+    """Weight of |a|^2."""
+    min_height: float = 0.9
+    """The episode ends when the torso height leaves [min_height, max_height] [m]."""
+    max_height: float = 2.0
+
+
+class HumanoidEnv(MjxSymEnv):
+    """Shared model, control and intrinsic observation of the humanoid tasks."""
+
+    params_cls = HumanoidParams
+
+    @classmethod
+    def build_model(cls, params) -> mujoco.MjModel:
+        return make_model(params.contacts, params.solver_iterations, params.ls_iterations, params.timestep)
+
+    def __init__(self, params=None, **overrides):
+        super().__init__(params, **overrides)
+        mj = self.mj_model
+        jid = [mj.actuator_trnid[a, 0] for a in self._aid]
+        self._qadr = np.asarray(mj.jnt_qposadr[jid], np.int32)
+        self._vadr = np.asarray(mj.jnt_dofadr[jid], np.int32)
+        adr = {n: int(mj.sensor(n).adr[0]) for n in FT_SENSORS}
+        self._ft_l = np.r_[adr["left_ankle_force"]:adr["left_ankle_force"] + 3,
+                           adr["left_ankle_torque"]:adr["left_ankle_torque"] + 3].astype(np.int32)
+        self._ft_r = np.r_[adr["right_ankle_force"]:adr["right_ankle_force"] + 3,
+                           adr["right_ankle_torque"]:adr["right_ankle_torque"] + 3].astype(np.int32)
+        self._torso = mj.body("torso").id
+        self._head = mj.body("head").id
+        self._hands = np.array([mj.body("left_hand").id, mj.body("right_hand").id], np.int32)
+
+    def _intrinsic(self, data, info):
+        qpos, qvel = data.qpos, data.qvel
+        rot = quat_to_mat(qpos[3:7])
+        return [qpos[2:3], rot.T @ qvel[0:3], qvel[3:6], qpos[3:7], qpos[self._qadr], qvel[self._vadr],
+                data.qfrc_actuator[self._vadr], data.sensordata[self._ft_l], data.sensordata[self._ft_r],
+                info["prev_action"]]
+
+    def _healthy(self, data):
+        z = data.qpos[2]
+        return (z > self.params.min_height) & (z < self.params.max_height)
+
+
+class HumanoidRun(HumanoidEnv):
+    """``humanoid-run``: run toward +x (Table 11: heading angle, up and forward projections).
+
+    Reward (brax's humanoid running reward): forward_weight · v_x(centre of mass) + alive_bonus
+    - ctrl_cost · |a|^2; the episode ends when the torso height leaves [min_height, max_height].
+    Every term is invariant under the mirror (v_x and |a|^2 are).
+    """
+
+    spec_name = "humanoid-run"
+
+    def _obs_parts(self, data, info):
+        rot = quat_to_mat(data.qpos[3:7])
+        heading = jnp.arctan2(rot[1, 0], rot[0, 0])  # angle of the torso's forward axis from +x
+        return self._intrinsic(data, info) + [heading[None], rot[2, 2:3], rot[0, 0:1]]
+
+    def _reward(self, data0, data, info0, info, action):
+        p = self.params
+        vel = (data.subtree_com[self._torso] - data0.subtree_com[self._torso]) / self.dt
+        healthy = self._healthy(data)
+        forward = p.forward_weight * vel[0]
+        ctrl = p.ctrl_cost * jnp.sum(jnp.square(action))
+        reward = forward + p.alive_bonus - ctrl
+        metrics = {"forward_reward": forward, "ctrl_cost": ctrl, "x_velocity": vel[0], "torso_height": data.qpos[2]}
+        return reward, 1.0 - healthy.astype(jnp.float32), metrics
+
+
+@dataclasses.dataclass(frozen=True)
+class BackflipParams(HumanoidParams):
+    """Backflip parameters."""
+
+    alive_bonus: float = 1.0
+    ctrl_cost: float = 0.01
+    rotation_weight: float = 10.0
+    """Reward per radian of new backward pitch progress (the running maximum)."""
+    height_weight: float = 2.0
+    """Reward per metre of torso height above stand_height during the flip (phases 1-3)."""
+    stand_height: float = 1.25
+    """Nominal standing torso height [m]."""
+    complete_bonus: float = 50.0
+    """One-off reward on reaching the landing phase."""
+    landing_weight: float = 5.0
+    """Per step in the landing phase: landing_weight · (upright projection) while healthy."""
+    min_height: float = 0.6
+    max_height: float = 3.0
+    min_limb_height: float = 0.2
+    """The episode ends when the head or a hand comes this close to the floor [m] (they have no contacts by default)."""
+    phase_degrees: tuple = (90.0, 180.0, 270.0, 330.0)
+    """Pitch progress at which phases 1 (rotated 90°), 2 (180°), 3 (270°) and 4 (landing) begin."""
+
+
+class HumanoidBackflip(HumanoidEnv):
+    """``humanoid-backflip``: a standing backflip; extrinsic = five-phase one-hot (Table 12).
+
+    Pitch progress φ: the backward rotation of the torso in the sagittal plane, from its up axis
+    z_t as α = atan2(-z_t,x, z_t,z), unwrapped step to step (so a full flip reaches 2π); its
+    running maximum φ_max only grows. Phase = number of ``phase_degrees`` thresholds φ_max has
+    passed: 0 standing, 1 rotated 90°, 2 180°, 3 270°, 4 landing. z_t's x and z components do not
+    change under the y-reflection, so φ and the phase are mirror invariant (Table 12: no flip).
+
+    Reward: rotation_weight · (increase of φ_max) + height_weight · (torso height above
+    stand_height) in phases 1-3 + complete_bonus on entering phase 4 + landing_weight · upright
+    projection in phase 4 + alive_bonus - ctrl_cost |a|^2. Ends when the torso height leaves
+    [min_height, max_height] or the head or a hand is within min_limb_height of the floor.
+    """
+
+    spec_name = "humanoid-backflip"
+    params_cls = BackflipParams
+
+    def _pitch(self, data):
+        rot = quat_to_mat(data.qpos[3:7])
+        return jnp.arctan2(-rot[0, 2], rot[2, 2])
+
+    def _phase(self, pitch_max):
+        th = jnp.deg2rad(jnp.asarray(self.params.phase_degrees, jnp.float32))
+        return jnp.sum(pitch_max >= th).astype(jnp.int32)
+
+    def _reset_task(self, rng, data, info):
+        pitch = self._pitch(data)
+        return data, {**info, "pitch": pitch, "pitch_max": jnp.maximum(pitch, 0.0), "phase": jnp.zeros((), jnp.int32)}
+
+    def _obs_parts(self, data, info):
+        return self._intrinsic(data, info) + [jax.nn.one_hot(info["phase"], 5)]
+
+    def _update_task(self, data, info):
+        delta = jnp.mod(self._pitch(data) - info["pitch"] + math.pi, 2 * math.pi) - math.pi
+        pitch = info["pitch"] + delta
+        pitch_max = jnp.maximum(info["pitch_max"], pitch)
+        return {**info, "pitch": pitch, "pitch_max": pitch_max, "phase": self._phase(pitch_max)}
+
+    def _reward(self, data0, data, info0, info, action):
+        p = self.params
+        phase = info["phase"]
+        z = data.qpos[2]
+        rot = quat_to_mat(data.qpos[3:7])
+        flying = (phase >= 1) & (phase <= 3)
+        landed = phase == 4
+        entered = landed & (info0["phase"] < 4)
+        reward = (p.rotation_weight * (info["pitch_max"] - info0["pitch_max"])
+                  + p.height_weight * jnp.where(flying, jnp.maximum(z - p.stand_height, 0.0), 0.0)
+                  + p.complete_bonus * entered
+                  + p.landing_weight * jnp.where(landed, rot[2, 2], 0.0)
+                  + p.alive_bonus - p.ctrl_cost * jnp.sum(jnp.square(action)))
+        limbs = jnp.minimum(data.xpos[self._head, 2], jnp.min(data.xpos[self._hands, 2]))
+        done = ~self._healthy(data) | (limbs < p.min_limb_height)
+        metrics = {"pitch_max": info["pitch_max"], "phase": phase.astype(jnp.float32), "torso_height": z}
+        return reward, done.astype(jnp.float32), metrics
