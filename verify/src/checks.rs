@@ -248,11 +248,13 @@ fn permutation_check(name: &str, ops: &Operators, side: Which) -> Check {
             ));
         }
     }
+    // Duplicates first: they name the entries that read the wrong place.
+    let mut missing = Vec::new();
     for (v, r) in readers.iter().enumerate() {
         match r.len() {
             0 => {
                 count += 1;
-                problems.push(format!("{} is read by no entry", side.entry(ops, v)));
+                missing.push(format!("{} is read by no entry", side.entry(ops, v)));
             }
             1 => {}
             k => {
@@ -262,6 +264,7 @@ fn permutation_check(name: &str, ops: &Operators, side: Which) -> Check {
             }
         }
     }
+    problems.extend(missing);
     let detail = if count == 0 {
         format!("{n} entries, each read exactly once")
     } else {
