@@ -25,8 +25,8 @@ What was pruned for MJX speed (and why):
   every other body geom against the floor (35 contacts). No self-collisions in either. Measured
   on an H100 (shared/gpu/README.md): 2.10M sim steps/s at 4096 envs with foot pairs and 1
   solver iteration, 0.45M with all contacts. Falling bodies that would need the missing contacts
-  end the episode instead (torso-height band; the backflip also ends when the head or hands come
-  within 0.2 m of the floor), so pruned contacts cannot be exploited.
+  end the episode instead (torso-height band, and any body but the feet within 0.15 m of the
+  floor), so pruned contacts cannot be exploited.
 * Sensors: only the four ankle force/torque sensors are kept (touch, accelerometer, velocimeter,
   gyro and subtree sensors are dropped; the torso velocities come from qvel).
 * Solver: Newton, 1 iteration, 4 line-search iterations; Euler without implicit damping (joint
@@ -81,8 +81,11 @@ class HumanoidParams(MjxParams):
     ctrl_cost: float = 0.1
     """Weight of |a|^2."""
     min_height: float = 0.9
-    """The episode ends when the torso height leaves [min_height, max_height] [m]."""
+    """The episode ends when the torso height leaves [min_height, max_height] [m] ..."""
     max_height: float = 2.0
+    min_body_height: float = 0.15
+    """... or when any body but the feet has its origin this close to the floor [m]: those bodies
+    have no floor contacts by default, so touching the floor ends the episode instead."""
 
 
 class HumanoidEnv(MjxSymEnv):
@@ -106,8 +109,8 @@ class HumanoidEnv(MjxSymEnv):
         self._ft_r = np.r_[adr["right_ankle_force"]:adr["right_ankle_force"] + 3,
                            adr["right_ankle_torque"]:adr["right_ankle_torque"] + 3].astype(np.int32)
         self._torso = mj.body("torso").id
-        self._head = mj.body("head").id
-        self._hands = np.array([mj.body("left_hand").id, mj.body("right_hand").id], np.int32)
+        feet = {mj.body("left_foot").id, mj.body("right_foot").id}
+        self._upper = np.array([b for b in range(1, mj.nbody) if b not in feet], np.int32)
 
     def _intrinsic(self, data, info):
         qpos, qvel = data.qpos, data.qvel
@@ -117,15 +120,16 @@ class HumanoidEnv(MjxSymEnv):
                 info["prev_action"]]
 
     def _healthy(self, data):
-        z = data.qpos[2]
-        return (z > self.params.min_height) & (z < self.params.max_height)
+        p, z = self.params, data.qpos[2]
+        return (z > p.min_height) & (z < p.max_height) & (jnp.min(data.xpos[self._upper, 2]) > p.min_body_height)
 
 
 class HumanoidRun(HumanoidEnv):
     """``humanoid-run``: run toward +x (Table 11: heading angle, up and forward projections).
 
     Reward (brax's humanoid running reward): forward_weight · v_x(centre of mass) + alive_bonus
-    - ctrl_cost · |a|^2; the episode ends when the torso height leaves [min_height, max_height].
+    - ctrl_cost · |a|^2; the episode ends when the torso height leaves [min_height, max_height]
+    or a body other than the feet comes within min_body_height of the floor.
     Every term is invariant under the mirror (v_x and |a|^2 are).
     """
 
@@ -165,8 +169,6 @@ class BackflipParams(HumanoidParams):
     """Per step in the landing phase: landing_weight · (upright projection) while healthy."""
     min_height: float = 0.6
     max_height: float = 3.0
-    min_limb_height: float = 0.2
-    """The episode ends when the head or a hand comes this close to the floor [m] (they have no contacts by default)."""
     phase_degrees: tuple = (90.0, 180.0, 270.0, 330.0)
     """Pitch progress at which phases 1 (rotated 90°), 2 (180°), 3 (270°) and 4 (landing) begin."""
 
@@ -182,8 +184,8 @@ class HumanoidBackflip(HumanoidEnv):
 
     Reward: rotation_weight · (increase of φ_max) + height_weight · (torso height above
     stand_height) in phases 1-3 + complete_bonus on entering phase 4 + landing_weight · upright
-    projection in phase 4 + alive_bonus - ctrl_cost |a|^2. Ends when the torso height leaves
-    [min_height, max_height] or the head or a hand is within min_limb_height of the floor.
+    projection in phase 4 + alive_bonus - ctrl_cost |a|^2. Ends as `HumanoidRun` does (with a
+    wider torso-height band).
     """
 
     spec_name = "humanoid-backflip"
@@ -223,7 +225,6 @@ class HumanoidBackflip(HumanoidEnv):
                   + p.complete_bonus * entered
                   + p.landing_weight * jnp.where(landed, rot[2, 2], 0.0)
                   + p.alive_bonus - p.ctrl_cost * jnp.sum(jnp.square(action)))
-        limbs = jnp.minimum(data.xpos[self._head, 2], jnp.min(data.xpos[self._hands, 2]))
-        done = ~self._healthy(data) | (limbs < p.min_limb_height)
+        done = ~self._healthy(data)
         metrics = {"pitch_max": info["pitch_max"], "phase": phase.astype(jnp.float32), "torso_height": z}
         return reward, done.astype(jnp.float32), metrics

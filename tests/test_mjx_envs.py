@@ -1,0 +1,168 @@
+"""MJX humanoid and quadruped tasks: smoke, physical mirror vs the spec's operators, contact
+pruning, and the spec's joint table against the model's kinematics.
+
+XLA compile time dominates on CPU (about a minute per task on 2 cores), so each task compiles ONE
+function: reset, then a T-step `lax.scan` that at every step mirrors the current state x and
+steps the pair (x, g·x) with (a, M_a a) in one vmapped call. It runs twice, with zero and with
+random actions (same shapes, so no recompile), and every assertion reads those two rollouts.
+
+Tolerances (float32):
+* obs(g·x) == swap_onehot(M_s(obs(x))): atol 1e-4 + rtol 1e-5 (seen: ~1e-7). The mirrored state
+  is a physical state, so its side one-hot is (1, 0) like every observation; M_s swaps the
+  one-hot, hence `swap_onehot` on the right-hand side.
+* reward(g·x, M_a a) == reward(x, a) after one step: atol 1e-3 + rtol 1e-4 (seen: ~1e-5). The two
+  steps are two runs of the contact solver (1-2 Newton iterations, not converged, with
+  data-dependent line-search exits) on mirror-image problems; they agree to rounding, amplified
+  a little by contact stiffness.
+"""
+
+import functools
+import importlib
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from symrl.symmetry import load_spec, mirror_act, mirror_obs, swap_onehot
+
+TASKS = {
+    "humanoid-run": ("symrl.envs.humanoid", "HumanoidRun"),
+    "humanoid-backflip": ("symrl.envs.humanoid", "HumanoidBackflip"),
+    "quadruped-locomotion": ("symrl.envs.quadruped", "QuadrupedLocomotion"),
+    "quadruped-handstand": ("symrl.envs.quadruped", "QuadrupedHandstand"),
+}
+T = 100
+# Compile for speed of compilation: these programs run 100 steps once or twice.
+FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
+
+
+def make_env(task, **kw):
+    module, cls = TASKS[task]
+    return getattr(importlib.import_module(module), cls)(**kw)
+
+
+def _program(env):
+    ops = env.ops
+
+    def run(key, actions):
+        state = env.reset(key)
+
+        def one(x, a):
+            gx = env.mirror_state(x)
+            pair = jax.tree.map(lambda u, v: jnp.stack([u, v]), x, gx)
+            nxt = jax.vmap(env.step)(pair, jnp.stack([a, mirror_act(a, ops)]))
+            out = {"obs": x.obs, "mirror_obs": gx.obs, "reward": nxt.reward, "done": nxt.done,
+                   "next_min_body_z": jnp.min(nxt.pipeline_state.xpos[0, 1:, 2])}
+            return jax.tree.map(lambda u: u[0], nxt), out
+
+        return jax.lax.scan(one, state, actions)[1]
+
+    return jax.jit(run, compiler_options=FAST_COMPILE)
+
+
+@functools.lru_cache(maxsize=None)
+def rollouts(task):
+    """(env, zero-action rollout, random-action rollout) as numpy, computed once per task."""
+    env = make_env(task)
+    run = _program(env)
+    zero = run(jax.random.PRNGKey(0), jnp.zeros((T, env.action_size)))
+    rand = run(jax.random.PRNGKey(1), jax.random.uniform(jax.random.PRNGKey(2), (T, env.action_size),
+                                                         minval=-1.0, maxval=1.0))
+    return env, jax.tree.map(np.asarray, zero), jax.tree.map(np.asarray, rand)
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_smoke_dims_and_finite(task):
+    env, zero, rand = rollouts(task)
+    spec = load_spec(task, warn=False)
+    assert env.observation_size == spec.obs_dim == zero["obs"].shape[-1]
+    assert env.action_size == spec.act_dim
+    assert env.backend == "mjx"
+    for out in (zero, rand):
+        assert all(np.isfinite(v).all() for v in out.values())
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_mirror_state_obs_matches_spec_operator(task):
+    env, zero, rand = rollouts(task)
+    for out in (zero, rand):
+        want = np.asarray(swap_onehot(jnp.asarray(mirror_obs(out["obs"], env.ops)), env.ops))
+        np.testing.assert_allclose(out["mirror_obs"], want, atol=1e-4, rtol=1e-5)
+    # the rollout left the initial pose: the check ran on states that are not mirror-symmetric
+    assert np.abs(rand["obs"][-1] - np.asarray(mirror_obs(rand["obs"][-1], env.ops))).max() > 1e-2
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_reward_invariant_under_mirror(task):
+    _, zero, rand = rollouts(task)
+    for out in (zero, rand):
+        r = out["reward"]
+        np.testing.assert_allclose(r[:, 1], r[:, 0], atol=1e-3, rtol=1e-4)
+        np.testing.assert_array_equal(out["done"][:, 1], out["done"][:, 0])
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_pruned_contacts_hold_the_body_above_the_floor(task):
+    """No body origin below z = -0.05 in any state the episode reaches, up to and including the
+    terminal one: a body that would need a pruned contact ends the episode before it can sink.
+    (The humanoid, unpowered, squats down and ends at about step 60 of 100; stepped on past its
+    end, its hands and then the rest pass through the floor, which no training episode sees.)"""
+    _, zero, rand = rollouts(task)
+    for out in (zero, rand):
+        done = out["done"][:, 0] > 0.5
+        end = int(np.argmax(done)) if done.any() else T - 1
+        assert out["next_min_body_z"][:end + 1].min() > -0.05
+    if task.startswith("quadruped"):  # it stands on its toes with a zero action: all 100 steps
+        assert not (zero["done"][:, 0] > 0.5).any()
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_spec_joint_table_is_the_kinematics_derived_one(task):
+    from symrl.envs.mirror import joint_table_mismatches
+
+    env = make_env(task)
+    assert joint_table_mismatches(load_spec(task, warn=False), env.mj_model) == []
+
+
+def test_derived_humanoid_table_differs_from_printed_table9_only_in_the_shoulders():
+    from pathlib import Path
+
+    from symrl.envs.humanoid import make_model
+    from symrl.envs.mirror import derive_actuator_table
+
+    printed = Path(__file__).parents[1] / "tasks" / "paper" / "cg-humanoid-locomotion.toml"
+    if not printed.exists():
+        pytest.skip("paper transcription not present")
+    paper = load_spec(printed, warn=False)
+    derived = derive_actuator_table(make_model())
+    differ = {j.name for j in paper.joints
+              if (derived[j.name].flip, derived[j.name].partner) != (j.flip, paper.joints[j.to].name)}
+    assert differ == {"left_shoulder1", "left_shoulder2", "right_shoulder1", "right_shoulder2"}
+    assert all(derived[n].flip == -1 for n in differ)
+
+
+def test_derived_quadruped_table_has_table29_pattern():
+    from symrl.envs.mirror import derive_actuator_table
+    from symrl.envs.quadruped import make_model
+
+    derived = derive_actuator_table(make_model())
+    for name, row in derived.items():
+        kind, leg = name.split("_", 1)
+        assert row.flip == (-1 if kind == "yaw" else 1)
+        assert row.partner == f"{kind}_{leg.replace('left', 'X').replace('right', 'left').replace('X', 'right')}"
+        assert row.side == ("L" if leg.endswith("left") else "R")
+
+
+@pytest.mark.parametrize("task", ["humanoid-run", "quadruped-locomotion"])
+def test_randomisation_is_mirror_symmetric(task):
+    env = make_env(task, randomize=True)
+    info = jax.jit(env.reset)(jax.random.PRNGKey(3)).info
+    dr = jax.tree.map(np.asarray, info["dr"])
+    t = env.mirror_tables
+    np.testing.assert_array_equal(dr["mass"], dr["mass"][t.body_perm])
+    np.testing.assert_array_equal(dr["damping"], dr["damping"][t.dof_perm])
+    assert np.ptp(dr["mass"][1:]) > 0 and dr["friction"].shape == ()
+    # the randomised model is built per env from these draws
+    m = env._model(info)
+    np.testing.assert_allclose(np.asarray(m.body_mass), env.mj_model.body_mass * dr["mass"], rtol=1e-6)
