@@ -35,6 +35,10 @@ def lazy(module: str, attr: str) -> Callable[..., SymEnv]:
 REGISTRY: dict[str, Callable[..., SymEnv]] = {
     "toy-reach": ToyReach,
     "toy-reach-asym": ToyReachAsym,
+    "humanoid-run": lazy("symrl.envs.humanoid", "HumanoidRun"),
+    "humanoid-backflip": lazy("symrl.envs.humanoid", "HumanoidBackflip"),
+    "quadruped-locomotion": lazy("symrl.envs.quadruped", "QuadrupedLocomotion"),
+    "quadruped-handstand": lazy("symrl.envs.quadruped", "QuadrupedHandstand"),
 }
 
 
