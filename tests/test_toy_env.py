@@ -29,18 +29,29 @@ def test_env_overrides_and_bad_override():
         envs.load("toy-reach", episode_length=2.5)
 
 
-@pytest.mark.parametrize("name", ["toy-reach", "toy-reach-asym"])
-def test_every_toy_env_matches_its_spec(name):
+@pytest.mark.parametrize("name", envs.names())
+def test_every_registered_env_matches_its_spec(name):
+    """Registry-wide smoke test: a brax Env whose sizes are its spec's, that resets and steps."""
     env = envs.load(name)
     assert isinstance(env, Env) and env.spec_name == name
     spec = load_spec(name)
     assert env.spec.path == spec.path
     assert env.observation_size == spec.obs_dim and env.action_size == spec.act_dim
-    assert env.episode_length == spec.env["episode_length"]
+    assert env.episode_length > 0
     s = jax.jit(env.reset)(jax.random.PRNGKey(0))
     s2 = jax.jit(env.step)(s, jnp.zeros(env.action_size))
     assert s.obs.shape == (spec.obs_dim,) and s2.reward.shape == () and s2.done.shape == ()
-    np.testing.assert_array_equal(s.obs[-2:], [1.0, 0.0])  # the §2.5 one-hot, appended by the env
+    assert np.all(np.isfinite(s2.obs))
+    if spec.side_onehot:
+        np.testing.assert_array_equal(s.obs[-2:], [1.0, 0.0])  # the §2.5 one-hot, appended by the env
+    m = jax.jit(env.mirror_state)(s)
+    assert m.obs.shape == s.obs.shape
+
+
+def test_toy_env_reads_its_env_table():
+    env = envs.load("toy-reach-asym")
+    assert env.episode_length == env.spec.env["episode_length"]
+    assert env.params.left_angle_min == env.spec.env["left_angle_min"]
     assert env.backend == "jax"
 
 

@@ -36,6 +36,11 @@ def save_checkpoint(path: str | os.PathLike, state, meta: dict[str, Any] | None 
     return path
 
 
+def read_meta(path: str | os.PathLike) -> dict[str, Any]:
+    """The JSON metadata saved with a checkpoint (task, method, seeds, config, iteration)."""
+    return json.loads(serialization.msgpack_restore(Path(path).read_bytes())["meta"])
+
+
 def load_checkpoint(path: str | os.PathLike, template):
     """Restore a checkpoint into the structure of `template` (e.g. a freshly initialised state).
 

@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from symrl.train.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
+from symrl.train.checkpoint import CHECKPOINT, load_checkpoint, read_meta, save_checkpoint
 from symrl.train.config import TrainConfig
 from symrl.train.logging import RunLogger, plot_rewards
 from symrl.train.trainer import Trainer, make_train
@@ -66,8 +66,8 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     if resume:
         if not ckpt.exists():
             raise ResumeError(f"--resume: no checkpoint at {ckpt}")
-        state, saved = load_checkpoint(ckpt, state)
-        _check_resumable(saved, meta, ckpt)
+        _check_resumable(read_meta(ckpt), meta, ckpt)
+        state, _ = load_checkpoint(ckpt, state)
         state = jax.tree_util.tree_map(jnp.asarray, state)
         start = int(np.asarray(state.iteration).reshape(-1)[0])
     (out / CONFIG_JSON).write_text(json.dumps(meta, indent=2) + "\n")

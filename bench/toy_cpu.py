@@ -1,0 +1,149 @@
+"""Training throughput of every method on toy-reach on this machine's CPU.
+
+    PYTHONPATH=. python bench/toy_cpu.py [--iterations 20] [--repeats 3] [--out bench/toy_cpu.md]
+
+For each XLA flag set (XLA's defaults, and the faster-compiling ``--xla_cpu_use_fusion_emitters=false``
+that tests/conftest.py uses) and each method, a fresh process builds the trainer with toy-reach's
+default config (tasks/toy-reach.toml), compiles one training iteration (timed separately: wall and
+CPU seconds), then times `--iterations` iterations `--repeats` times and keeps the fastest (the
+machine may be shared). The ceiling, sim-only env steps/s of the same vmapped env with the same
+auto-reset and batch, is measured the same way. Writes a Markdown report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+METHODS = ("ppo", "aug", "emlp", "marl", "sym")
+FLAG_SETS = {"default": "", "fast-compile": "--xla_cpu_use_fusion_emitters=false"}
+
+
+def _worker(method: str, iterations: int, repeats: int) -> dict:
+    import jax
+    import jax.numpy as jnp
+
+    from symrl.envs import load
+    from symrl.train.config import TrainConfig
+    from symrl.train.rollout import env_step, reset_envs
+    from symrl.train.trainer import make_train
+
+    env = load("toy-reach")
+    cfg = TrainConfig.from_spec(env.spec, {"method": "ppo" if method == "sim" else method})
+    if method == "sim":  # the ceiling: env steps with auto-reset, no policy, no learning
+        carry = reset_envs(env, jax.random.PRNGKey(0), cfg.num_envs)
+        action = jnp.zeros((cfg.num_envs, env.action_size))
+
+        def f(carry, key):
+            def body(c, k):
+                return env_step(env, c, action, k, env.episode_length)[0], None
+            return jax.lax.scan(body, carry, jax.random.split(key, cfg.unroll_length))[0]
+
+        w0, c0 = time.perf_counter(), time.process_time()
+        step = jax.jit(f).lower(carry, jax.random.PRNGKey(1)).compile()
+        compile_wall, compile_cpu = time.perf_counter() - w0, time.process_time() - c0
+        run = lambda c, i: step(c, jax.random.PRNGKey(i))  # noqa: E731
+        state = carry
+    else:
+        tr = make_train(cfg, env)
+        state = tr.init(jax.random.PRNGKey(0))
+        w0, c0 = time.perf_counter(), time.process_time()
+        step = jax.jit(tr._step).lower(state).compile()
+        compile_wall, compile_cpu = time.perf_counter() - w0, time.process_time() - c0
+        run = lambda s, i: step(s)[0]  # noqa: E731
+    state = jax.block_until_ready(run(state, 0))
+    best = float("inf")
+    for r in range(repeats):
+        t0 = time.perf_counter()
+        for i in range(iterations):
+            state = run(state, i)
+        jax.block_until_ready(state)
+        best = min(best, time.perf_counter() - t0)
+    return {"method": method, "compile_wall_s": compile_wall, "compile_cpu_s": compile_cpu,
+            "iteration_s": best / iterations, "env_steps_per_s": cfg.batch_size * iterations / best,
+            "batch": cfg.batch_size, "num_envs": cfg.num_envs, "unroll_length": cfg.unroll_length}
+
+
+def _machine() -> str:
+    cpu = platform.processor() or "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import jax
+
+    return (f"{cpu}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}, "
+            f"Python {platform.python_version()}, jax {jax.__version__}")
+
+
+def main() -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument("--iterations", type=int, default=20)
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--out", default="bench/toy_cpu.md")
+    p.add_argument("--worker", help=argparse.SUPPRESS)
+    args = p.parse_args()
+    if args.worker:
+        print(json.dumps(_worker(args.worker, args.iterations, args.repeats)))
+        return 0
+
+    results: dict[str, dict[str, dict]] = {}
+    load_before = os.getloadavg()
+    for flags_name, flags in FLAG_SETS.items():
+        results[flags_name] = {}
+        for method in ("sim",) + METHODS:
+            env = {**os.environ, "XLA_FLAGS": flags}
+            out = subprocess.run([sys.executable, __file__, "--worker", method, "--iterations", str(args.iterations),
+                                  "--repeats", str(args.repeats)], env=env, capture_output=True, text=True, check=True)
+            row = json.loads(out.stdout.strip().splitlines()[-1])
+            results[flags_name][method] = row
+            print(flags_name, json.dumps(row), flush=True)
+    load_after = os.getloadavg()
+
+    first = results["default"]["ppo"]
+    lines = [
+        "# toy-reach training throughput on CPU",
+        "",
+        "Command (from the repository root):",
+        "",
+        "```bash",
+        f"PYTHONPATH=. python bench/toy_cpu.py --iterations {args.iterations} --repeats {args.repeats}",
+        "```",
+        "",
+        f"Machine: {_machine()}. Load average before/after: {load_before[0]:.1f} / {load_after[0]:.1f} "
+        "(the machine was shared with other jobs; throughput is the fastest of the repeats).",
+        "",
+        f"Config: tasks/toy-reach.toml defaults: {first['num_envs']} envs × {first['unroll_length']} steps = "
+        f"{first['batch']} env steps per iteration, 5 epochs × 4 minibatches, actor/critic [64, 64] ELU. "
+        "One iteration = rollout + GAE + update, one jitted call. `sim` is the ceiling: the same vmapped "
+        "env steps with the same auto-reset and no policy or learning.",
+        "",
+    ]
+    for flags_name, flags in FLAG_SETS.items():
+        res = results[flags_name]
+        ppo_t = res["ppo"]["iteration_s"]
+        lines += [f"## XLA flags: {flags_name} (`{flags or 'none'}`)", "",
+                  "| method | compile wall (s) | compile CPU (s) | ms / iteration | env-steps/s | time per step vs ppo |",
+                  "|---|---:|---:|---:|---:|---:|"]
+        for method in ("sim",) + METHODS:
+            r = res[method]
+            rel = "-" if method == "sim" else f"{r['iteration_s'] / ppo_t:.2f}×"
+            lines.append(f"| {method} | {r['compile_wall_s']:.1f} | {r['compile_cpu_s']:.1f} | "
+                         f"{1e3 * r['iteration_s']:.1f} | {r['env_steps_per_s']:,.0f} | {rel} |")
+        lines.append("")
+    Path(args.out).write_text("\n".join(lines) + "\n")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,243 @@
+"""symrl.train: learning on toy-reach, kill-and-resume, vmapped seeds, the NaN guard, the CLI.
+
+Compile time dominates on CPU, so the tests share trainers: every test that can uses toy-reach's
+default config (tasks/toy-reach.toml), so `trainer("ppo")` compiles once, and the CLI's runs hit
+the persistent compilation cache set up in conftest.py (they build the same programs).
+"""
+
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import symrl.envs as envs
+from symrl.cli import main
+from symrl.train.checkpoint import load_checkpoint, save_checkpoint
+from symrl.train.config import ConfigError, TrainConfig, parse_set
+from symrl.train.loop import run_training
+from symrl.train.trainer import make_train
+
+TASK = "toy-reach"
+_TRAINERS = {}
+
+# Learning threshold on the deterministic evaluation return (16 episodes of 50 steps). Reference
+# points on toy-reach (tests/test_toy_env.py): uniform random actions about -78, zero actions -76,
+# the scripted analytic-IK reacher about +27 (both arms at their targets after ~10 steps).
+# -20 closes more than half of the random-to-scripted gap: a policy must bring both fingertips
+# most of the way to targets drawn over a half-disc, which a policy that ignores the targets cannot
+# (it would need to guess them). With the default config ppo and sym reach about +10 in 100
+# iterations (409,600 env steps), so the margin is wide.
+THRESHOLD = -20.0
+
+
+def env():
+    return envs.load(TASK)
+
+
+def config(**overrides) -> TrainConfig:
+    return TrainConfig.from_spec(envs.load(TASK).spec, overrides)
+
+
+def trainer(method: str):
+    if method not in _TRAINERS:
+        _TRAINERS[method] = make_train(config(method=method), env())
+    return _TRAINERS[method]
+
+
+def _leaves(state):
+    return [np.asarray(x) for x in jax.tree_util.tree_leaves(state)]
+
+
+def _assert_trees_close(a, b, atol=1e-6):
+    for x, y in zip(_leaves(a), _leaves(b), strict=True):
+        if np.issubdtype(x.dtype, np.floating):
+            np.testing.assert_allclose(x, y, atol=atol, rtol=1e-6, equal_nan=True)
+        else:
+            np.testing.assert_array_equal(x, y)
+
+
+def _run(tr, key, iterations):
+    state = tr.init(key)
+    for _ in range(iterations):
+        state, metrics = tr.step(state)
+    return state, metrics
+
+
+# --- learning ------------------------------------------------------------------------------------
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["ppo", "sym"])
+def test_learns_toy_reach(method):
+    tr = trainer(method)
+    state, metrics = _run(tr, jax.random.PRNGKey(0), tr.config.iterations)
+    ret, length = tr.evaluate(state, jax.random.PRNGKey(123))
+    assert float(length) == tr.episode_length
+    assert float(ret) > THRESHOLD, f"{method}: eval return {float(ret):.2f} <= {THRESHOLD}"
+    assert math.isfinite(float(metrics.episode_return)) and float(metrics.nan_resets) == 0
+
+
+# --- determinism: resume, seeds, the pure train(key) ---------------------------------------------
+
+def test_kill_and_resume_matches_uninterrupted_run(tmp_path):
+    tr = trainer("ppo")
+    k, K = 3, 6
+    straight, _ = _run(tr, jax.random.PRNGKey(0), K)
+    first, _ = _run(tr, jax.random.PRNGKey(0), k)
+    save_checkpoint(tmp_path / "ckpt.msgpack", first, {"iteration": k})
+    del first  # "killed"
+    template = tr.init(jax.random.PRNGKey(99))
+    resumed, meta = load_checkpoint(tmp_path / "ckpt.msgpack", template)
+    assert meta == {"iteration": k} and int(resumed.iteration) == k
+    resumed = jax.tree_util.tree_map(jnp.asarray, resumed)
+    for _ in range(K - k):
+        resumed, _ = tr.step(resumed)
+    _assert_trees_close(resumed, straight, atol=0.0)  # bitwise on CPU
+
+
+def test_resume_through_run_training(tmp_path):
+    """--resume semantics of the outer loop: 2 then resumed to 4 iterations == 4 straight (2 seeds)."""
+    tr = trainer("ppo")
+    a = run_training(tr.config.replace(iterations=2), tr.env, tmp_path / "a", seeds=2, progress=False, trainer=tr)
+    a = run_training(tr.config.replace(iterations=4), tr.env, tmp_path / "a", seeds=2, resume=True, progress=False,
+                     trainer=tr)
+    b = run_training(tr.config.replace(iterations=4), tr.env, tmp_path / "b", seeds=2, progress=False, trainer=tr)
+    _assert_trees_close(a.state, b.state, atol=0.0)
+    rows = [json.loads(line) for line in (tmp_path / "a" / "metrics.jsonl").read_text().splitlines()]
+    assert [(r["iteration"], r["seed"]) for r in rows] == [(i, s) for i in range(1, 5) for s in range(2)]
+
+
+def test_vmapped_seeds_match_single_seed_runs():
+    tr = trainer("ppo")
+    keys = jnp.stack([jax.random.PRNGKey(i) for i in range(2)])
+    states = tr.init_seeds(keys)
+    for _ in range(3):
+        states, _ = tr.step_seeds(states)
+    p0, p1 = (jax.tree_util.tree_map(lambda x: x[i], states.params) for i in range(2))
+    assert max(float(jnp.max(jnp.abs(x - y))) for x, y in zip(jax.tree_util.tree_leaves(p0),
+                                                              jax.tree_util.tree_leaves(p1))) > 1e-3
+    for i in range(2):
+        single, _ = _run(tr, jax.random.PRNGKey(i), 3)
+        # vmapping may batch matmuls differently: equal to float32 rounding, not bitwise
+        _assert_trees_close(jax.tree_util.tree_map(lambda x: x[i], states.params), single.params, atol=1e-5)
+
+
+def test_pure_train_equals_the_stepped_loop():
+    tr = trainer("ppo")
+    pure = make_train(tr.config.replace(iterations=3), tr.env)
+    final, metrics = pure(jax.random.PRNGKey(0))
+    assert metrics.kl.shape == (3,)
+    stepped, _ = _run(tr, jax.random.PRNGKey(0), 3)
+    _assert_trees_close(final.params, stepped.params, atol=1e-5)
+
+
+# --- NaN guard -----------------------------------------------------------------------------------
+
+class _NaNReach(envs.ToyReach):
+    """toy-reach whose state turns NaN whenever the left shoulder spins fast."""
+
+    spec_name = "toy-reach"
+
+    def step(self, state, action):
+        nxt = super().step(state, action)
+        bad = nxt.pipeline_state.qdot[0] > 1.5
+        x = nxt.pipeline_state
+        return nxt.replace(pipeline_state=x.replace(q=jnp.where(bad, jnp.nan, x.q)),
+                           obs=jnp.where(bad, jnp.nan, nxt.obs))
+
+
+def test_nan_states_are_reset_and_counted():
+    tr = make_train(config(method="ppo"), _NaNReach())
+    state = tr.init(jax.random.PRNGKey(0))
+    total = 0.0
+    for _ in range(3):
+        state, metrics = tr.step(state)
+        total += float(metrics.nan_resets)
+    assert total > 0
+    assert all(np.all(np.isfinite(x)) for x in _leaves(state.params))
+    assert np.all(np.isfinite(np.asarray(state.env.state.obs)))
+    assert math.isfinite(float(metrics.policy_loss)) and math.isfinite(float(metrics.value_loss))
+
+
+# --- config --------------------------------------------------------------------------------------
+
+def test_config_defaults_come_from_the_spec_and_overrides_win():
+    spec = envs.load(TASK).spec
+    cfg = TrainConfig.from_spec(spec)
+    for k, v in spec.train.items():
+        assert getattr(cfg, k) == (tuple(v) if isinstance(v, list) else v), k
+    cfg = TrainConfig.from_spec(spec, dict([parse_set("learning_rate=1e-3"), parse_set("actor_hidden=[8, 8]"),
+                                            parse_set("activation=tanh")]))
+    assert cfg.learning_rate == 1e-3 and cfg.actor_hidden == (8, 8) and cfg.activation == "tanh"
+    with pytest.raises(ConfigError, match="no_such_key"):
+        parse_set("no_such_key=1")
+    with pytest.raises(ConfigError, match="num_envs"):
+        TrainConfig.from_spec(spec, {"num_envs": "many"})
+    with pytest.raises(ConfigError, match="num_minibatches"):
+        TrainConfig.from_spec(spec, {"num_minibatches": 3, "num_envs": 5, "unroll_length": 1})
+    with pytest.raises(AttributeError):
+        cfg.clip = 0.1  # frozen
+
+
+# --- CLI -----------------------------------------------------------------------------------------
+
+def _cli(capsys, *argv):
+    status = main(list(argv))
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["train", TASK, "--method", "ppo", "--bogus-flag"], "--bogus-flag"),
+    (["train", "no-such-task", "--method", "ppo"], "no-such-task"),
+    (["train", TASK, "--method", "no-such-method"], "no-such-method"),
+    (["train", TASK, "--method", "ppo", "--set", "no_such_key=1"], "no_such_key"),
+    (["train", TASK, "--method", "ppo", "--set", "num_envs=many"], "num_envs"),
+    (["train", TASK, "--method", "ppo", "--set", "novalue"], "novalue"),
+])
+def test_cli_bad_input_is_one_line_and_exit_2(capsys, argv, needle):
+    status, out, err = _cli(capsys, *argv)
+    assert status == 2
+    assert err.count("\n") == 1 and needle in err, err
+
+
+def test_cli_refuses_a_spec_failing_the_static_audit(capsys, monkeypatch, tmp_path):
+    import symrl.audit
+
+    class Failing:
+        passed = False
+        checks = [type("Row", (), {"name": "involution_M_s", "passed": False})()]
+
+        def render(self):
+            return "FAIL"
+
+    monkeypatch.setattr(symrl.audit, "static_audit", lambda task: Failing())
+    status, out, err = _cli(capsys, "train", TASK, "--method", "ppo", "--out", str(tmp_path / "r"), "--no-progress")
+    assert status == 1 and err.count("\n") == 1 and "involution_M_s" in err
+    assert not (tmp_path / "r" / "checkpoint.msgpack").exists()
+
+
+def test_cli_trains_resumes_and_writes_the_run_folder(capsys, tmp_path):
+    out = tmp_path / "run"
+    common = ["--seeds", "2", "--out", str(out), "--no-progress", "--no-audit"]
+    status, stdout, err = _cli(capsys, "train", TASK, "--method", "ppo", "--iterations", "2", *common)
+    assert status == 0, err
+    for name in ("checkpoint.msgpack", "metrics.jsonl", "metrics.csv", "eval.jsonl", "reward.png", "config.json",
+                 "summary.json"):
+        assert (out / name).exists(), name
+    assert any((out / "tb").iterdir())
+    # a second run into the same folder must say --resume
+    status, _, err = _cli(capsys, "train", TASK, "--method", "ppo", "--iterations", "2", *common)
+    assert status == 2 and "--resume" in err
+    status, _, err = _cli(capsys, "train", TASK, "--method", "ppo", "--iterations", "3", "--resume", *common)
+    assert status == 0, err
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [(r["iteration"], r["seed"]) for r in rows] == [(i, s) for i in (1, 2, 3) for s in (0, 1)]
+    assert len((out / "metrics.csv").read_text().splitlines()) == 1 + 6
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["iterations"] == 3 and len(summary["eval_return"]) == 2
+    # resuming with another method is refused
+    status, _, err = _cli(capsys, "train", TASK, "--method", "sym", "--iterations", "3", "--resume", *common)
+    assert status == 2 and "method" in err
