@@ -183,8 +183,11 @@ fn name_some(items: Vec<String>) -> String {
     s
 }
 
-/// Row indices of `m` whose max-abs exceeds `tol`, worst first.
+/// Row indices of `m` whose max-abs exceeds `tol`, worst first (empty when `‖m‖_max ≤ tol`).
 fn worst_rows(m: &Mat<f64>, tol: f64) -> Vec<usize> {
+    if !exceeds(max_abs(m), tol) {
+        return Vec::new();
+    }
     let mut rows: Vec<(usize, f64)> = (0..m.nrows())
         .map(|i| {
             let r = (0..m.ncols()).map(|j| m[(i, j)].abs()).fold(0.0, nan_max);
@@ -209,14 +212,14 @@ fn nan_max(a: f64, b: f64) -> f64 {
     }
 }
 
+/// `‖m‖_max` (faer); NaN if any entry is NaN.
 fn max_abs(m: &Mat<f64>) -> f64 {
-    let mut r: f64 = 0.0;
-    for j in 0..m.ncols() {
-        for i in 0..m.nrows() {
-            r = nan_max(r, m[(i, j)].abs());
-        }
+    let r = m.norm_max();
+    if r.is_nan() {
+        f64::NAN
+    } else {
+        r
     }
-    r
 }
 
 fn minus_identity(mut m: Mat<f64>) -> Mat<f64> {

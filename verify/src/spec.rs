@@ -189,7 +189,15 @@ pub fn parse(text: &str, file: &str) -> Result<Spec> {
     resolve_dims(&mut spec, &mut obs)?;
     resolve_obs_to(file, &mut obs, &obs_to_names, &block_index)?;
     spec.obs = obs;
-    check_totals(&mut spec)?;
+    check_totals(&spec)?;
+    // One warning per listed inconsistency: total_act, the blocks in order, then total_obs.
+    let mut known: Vec<&KnownInconsistency> = spec.known_inconsistencies.iter().collect();
+    known.sort_by_key(|k| match k.target {
+        KnownField::TotalAct => 0,
+        KnownField::ObsDim(b) => 1 + b,
+        KnownField::TotalObs => usize::MAX,
+    });
+    spec.warnings = known.iter().map(|k| known_warning(file, k)).collect();
     Ok(spec)
 }
 
@@ -563,14 +571,10 @@ fn parse_known(
     Ok(out)
 }
 
+/// `<file>: <field>: printed P, using U (<note>)`, the same line the Python reader writes.
 fn known_warning(file: &str, k: &KnownInconsistency) -> String {
-    let mut s = format!("{file}: {}: printed {}, using {} (known inconsistency", k.field, k.printed, k.used);
-    if !k.note.is_empty() {
-        s.push_str(": ");
-        s.push_str(&one_line(&k.note));
-    }
-    s.push(')');
-    s
+    let note = if k.note.is_empty() { "printed inconsistency".to_owned() } else { one_line(&k.note) };
+    format!("{file}: {}: printed {}, using {} ({note})", k.field, k.printed, k.used)
 }
 
 /// Applies `obs.<block>.dim` entries, checks joint-indexed dims and flip indices.
@@ -588,18 +592,24 @@ fn resolve_dims(spec: &mut Spec, obs: &mut [ObsBlock]) -> Result<()> {
                 format!("{} but obs[{b}].dim is {}", k.printed, block.printed_dim),
             ));
         }
-        if block.joints && k.used != n as i64 {
+        if !block.joints {
+            return Err(VerifyError::spec(
+                &file,
+                format!("{path}.field"),
+                format!(
+                    "block '{}' is not joint-indexed: only a joint-indexed block's dim can differ from the one used",
+                    block.name
+                ),
+            ));
+        }
+        if k.used != n as i64 {
             return Err(VerifyError::spec(
                 &file,
                 format!("{path}.used"),
                 format!("{} but the joint list has {n} entries", k.used),
             ));
         }
-        if k.used < 1 {
-            return Err(VerifyError::spec(&file, format!("{path}.used"), format!("must be at least 1, got {}", k.used)));
-        }
         block.dim = k.used as usize;
-        spec.warnings.push(known_warning(&file, k));
     }
     for (b, block) in obs.iter().enumerate() {
         if block.joints && block.dim != n {
@@ -625,6 +635,9 @@ fn resolve_dims(spec: &mut Spec, obs: &mut [ObsBlock]) -> Result<()> {
             }
             None => (block.dim, "dim"),
         };
+        if let Some((_, &dup)) = block.flip.iter().enumerate().find(|(k, i)| block.flip[..*k].contains(i)) {
+            return Err(VerifyError::spec(&file, format!("obs[{b}].flip"), format!("index {dup} listed twice")));
+        }
         if let Some(&bad) = block.flip.iter().find(|&&i| i >= limit) {
             return Err(VerifyError::spec(
                 &file,
@@ -660,10 +673,22 @@ fn resolve_obs_to(
         }
         obs[b].to = Some(t);
     }
+    // Like joints, two blocks may not map to the same block (a block without `to` maps to itself).
+    let mut target_of: HashMap<usize, usize> = HashMap::new();
+    for b in 0..obs.len() {
+        let t = obs[b].to.unwrap_or(b);
+        if let Some(j) = target_of.insert(t, b) {
+            return Err(VerifyError::spec(
+                file,
+                format!("obs[{b}].to"),
+                format!("'{}' is already the target of obs[{j}]", obs[t].name),
+            ));
+        }
+    }
     Ok(())
 }
 
-fn check_totals(spec: &mut Spec) -> Result<()> {
+fn check_totals(spec: &Spec) -> Result<()> {
     let file = spec.file.clone();
     let n = spec.joints.len();
     let sum: usize = spec.obs.iter().map(|b| b.dim).sum();
@@ -698,7 +723,6 @@ fn check_totals(spec: &mut Spec) -> Result<()> {
                 if k.used != actual as i64 {
                     return Err(VerifyError::spec(&file, format!("{path}.used"), format!("{} but {what}", k.used)));
                 }
-                spec.warnings.push(known_warning(&file, &k));
             }
             (None, Some(p)) if p != actual => {
                 return Err(VerifyError::spec(

@@ -249,6 +249,13 @@ fn flip_period_problems() {
 }
 
 #[test]
+fn duplicate_flip_index() {
+    let mut b = blocks();
+    b[1] = obs("f_L", 3, "intrinsic", "[1, 2, 1]", Some("f_R"));
+    expect_error(&render(TASK, &joints(), &b, ""), "obs[1].flip", "index 1 listed twice");
+}
+
+#[test]
 fn flip_period_repeats_the_flips() {
     // 2 fingertips × 3 entries, entry 1 of each flips.
     let mut b = blocks();
@@ -296,8 +303,9 @@ fn listed_inconsistencies_become_warnings_and_use_the_used_value() {
     let mut b = blocks();
     b[0] = obs_joints("q", 4);
     let task = TASK.replace("total_obs = 13", "total_obs = 12");
-    let known = "[[known_inconsistencies]]\nfield = \"obs.q.dim\"\nprinted = 4\nused = 5\nnote = \"Table 1 prints 4.\"\n\n\
-                 [[known_inconsistencies]]\nfield = \"task.total_obs\"\nprinted = 12\nused = 13\n\n";
+    // Listed in another order than the warnings come out (total_act, blocks, total_obs).
+    let known = "[[known_inconsistencies]]\nfield = \"task.total_obs\"\nprinted = 12\nused = 13\n\n\
+                 [[known_inconsistencies]]\nfield = \"obs.q.dim\"\nprinted = 4\nused = 5\nnote = \"Table 1 prints 4.\"\n\n";
     let text = render(&task, &joints(), &b, known);
     let (path, r) = load(&text);
     let r = r.unwrap();
@@ -305,8 +313,8 @@ fn listed_inconsistencies_become_warnings_and_use_the_used_value() {
     assert_eq!(
         r.warnings,
         [
-            format!("{path}: obs.q.dim: printed 4, using 5 (known inconsistency: Table 1 prints 4.)"),
-            format!("{path}: task.total_obs: printed 12, using 13 (known inconsistency)"),
+            format!("{path}: obs.q.dim: printed 4, using 5 (Table 1 prints 4.)"),
+            format!("{path}: task.total_obs: printed 12, using 13 (printed inconsistency)"),
         ]
     );
     let spec = verify::spec::load(Path::new(&path)).unwrap();
@@ -351,6 +359,11 @@ fn bad_known_inconsistency_rows() {
         &render(TASK, &joints(), &b, &twice),
         "known_inconsistencies[1].field",
         "'obs.q.dim' is already listed in known_inconsistencies[0]",
+    );
+    expect_error(
+        &render(TASK, &joints(), &blocks(), &row("obs.ball.dim", 2, 3)),
+        "known_inconsistencies[0].field",
+        "block 'ball' is not joint-indexed: only a joint-indexed block's dim can differ from the one used",
     );
     let task = TASK.replace("total_act = 5\n", "");
     expect_error(
@@ -433,13 +446,17 @@ fn blocks_with_different_flips() {
 
 #[test]
 fn one_way_block_to() {
+    // f_L -> f_R but f_R (no `to`) maps to itself: f_R is the target of two blocks.
     let mut b = blocks();
     b[2] = obs("f_R", 3, "intrinsic", "[1]", None);
-    let r = failing(&render(TASK, &joints(), &b, ""));
-    assert!(!r.check("obs_permutation").unwrap().passed);
+    expect_error(&render(TASK, &joints(), &b, ""), "obs[2].to", "'f_R' is already the target of obs[1]");
+    // The same operator handed over as arrays is caught by the checks, naming the entries.
+    let perm = [2, 3, 0, 1, 4, 8, 9, 10, 8, 9, 10, 11, 12];
+    let sign = [1.0; 13];
+    let r = verify::check_arrays(&perm, &sign, &[0], &[1.0], &[0], None).unwrap();
     let c = r.check("obs_permutation").unwrap();
-    assert!(c.detail.contains("obs f_R[0] is read by 2 entries (f_L[0], f_R[0])"), "{}", c.detail);
-    assert_eq!(c.residual, 6.0); // 3 duplicated + 3 never read
+    assert_eq!(c.residual, 6.0); // 3 read twice + 3 never read
+    assert!(c.detail.starts_with("obs s[8] is read by 2 entries (s[5], s[8])"), "{}", c.detail);
     assert!(c.detail.ends_with("; and 3 more"), "{}", c.detail);
 }
 
