@@ -9,9 +9,20 @@ fn main() {
                 println!("{e}");
             }
             Ok(r) => {
-                println!("{path}: {} ({:.1} ms)", if r.passed() { "passed" } else { "FAILED" }, t.elapsed().as_secs_f64() * 1e3);
+                println!(
+                    "{path}: {} ({:.1} ms)",
+                    if r.passed() { "passed" } else { "FAILED" },
+                    t.elapsed().as_secs_f64() * 1e3
+                );
                 for c in &r.checks {
-                    println!("  {:18} {:5} residual {:.3e} tol {:.3e}  {}", c.name, if c.passed { "ok" } else { "FAIL" }, c.residual, c.tolerance, c.detail);
+                    println!(
+                        "  {:18} {:5} residual {:.3e} tol {:.3e}  {}",
+                        c.name,
+                        if c.passed { "ok" } else { "FAIL" },
+                        c.residual,
+                        c.tolerance,
+                        c.detail
+                    );
                 }
                 for w in &r.warnings {
                     println!("  warning: {w}");

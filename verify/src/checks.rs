@@ -29,7 +29,11 @@ pub struct Check {
 
 impl Check {
     fn new(name: &str, residual: f64, tolerance: f64, detail: String) -> Check {
-        let residual = if residual.is_nan() { f64::INFINITY } else { residual };
+        let residual = if residual.is_nan() {
+            f64::INFINITY
+        } else {
+            residual
+        };
         Check {
             name: name.to_owned(),
             residual,
@@ -176,7 +180,11 @@ fn tol(n: usize) -> f64 {
 /// Joins up to [`MAX_NAMED`] items, then "and N more".
 fn name_some(items: Vec<String>) -> String {
     let n = items.len();
-    let mut s = items.into_iter().take(MAX_NAMED).collect::<Vec<_>>().join("; ");
+    let mut s = items
+        .into_iter()
+        .take(MAX_NAMED)
+        .collect::<Vec<_>>()
+        .join("; ");
     if n > MAX_NAMED {
         s.push_str(&format!("; and {} more", n - MAX_NAMED));
     }
@@ -263,7 +271,11 @@ fn permutation_check(name: &str, ops: &Operators, side: Which) -> Check {
             k => {
                 count += k - 1;
                 let who: Vec<String> = r.iter().map(|&i| side.bare(ops, i)).collect();
-                problems.push(format!("{} is read by {k} entries ({})", side.entry(ops, v), who.join(", ")));
+                problems.push(format!(
+                    "{} is read by {k} entries ({})",
+                    side.entry(ops, v),
+                    who.join(", ")
+                ));
             }
         }
     }
@@ -289,7 +301,14 @@ fn sign_check(name: &str, ops: &Operators, side: Which) -> Check {
     } else {
         name_some(
             bad.iter()
-                .map(|&i| format!("{}: {} {}", side.entry(ops, i), side.sign_label(), fmt_sign(sign[i])))
+                .map(|&i| {
+                    format!(
+                        "{}: {} {}",
+                        side.entry(ops, i),
+                        side.sign_label(),
+                        fmt_sign(sign[i])
+                    )
+                })
                 .collect(),
         )
     };
@@ -303,11 +322,19 @@ fn involution_reason(ops: &Operators, side: Which, i: usize) -> String {
     let sl = side.sign_label();
     let p = perm[i];
     if p >= n {
-        return format!("{} reads index {} (out of range)", side.entry(ops, i), fmt_index(p));
+        return format!(
+            "{} reads index {} (out of range)",
+            side.entry(ops, i),
+            fmt_index(p)
+        );
     }
     let q = perm[p];
     if q != i {
-        let back = if q < n { side.bare(ops, q) } else { format!("index {}", fmt_index(q)) };
+        let back = if q < n {
+            side.bare(ops, q)
+        } else {
+            format!("index {}", fmt_index(q))
+        };
         return format!(
             "{} maps to {}, but {} maps to {} (not back)",
             side.entry(ops, i),
@@ -342,7 +369,11 @@ fn involution_check(name: &str, ops: &Operators, side: Which, m: &Mat<f64>) -> C
     let detail = if bad.is_empty() {
         format!("{}² = I ({n} × {n})", side.what())
     } else {
-        name_some(bad.iter().map(|&i| involution_reason(ops, side, i)).collect())
+        name_some(
+            bad.iter()
+                .map(|&i| involution_reason(ops, side, i))
+                .collect(),
+        )
     };
     Check::new(name, residual, t, detail)
 }
@@ -374,7 +405,10 @@ fn orthogonal_check(name: &str, ops: &Operators, side: Which, m: &Mat<f64>) -> C
                             "{} is read by {} entries ({})",
                             side.entry(ops, c),
                             rs.len(),
-                            rs.iter().map(|&r| side.bare(ops, r)).collect::<Vec<_>>().join(", ")
+                            rs.iter()
+                                .map(|&r| side.bare(ops, r))
+                                .collect::<Vec<_>>()
+                                .join(", ")
                         ),
                     }
                 })
@@ -488,13 +522,20 @@ fn split_sides_check(ops: &Operators) -> Check {
         for (pos, &l) in ops.left.iter().enumerate() {
             if pos > 0 && l <= ops.left[pos - 1] {
                 count += 1;
-                problems.push(format!("left[{pos}] = {} is not in joint-table order", jn(l)));
+                problems.push(format!(
+                    "left[{pos}] = {} is not in joint-table order",
+                    jn(l)
+                ));
             }
         }
         for &j in &expected_left {
             if !ops.left.contains(&j) {
                 count += 1;
-                problems.push(format!("joint {} ({}) is missing from the left half", jn(j), sides[j]));
+                problems.push(format!(
+                    "joint {} ({}) is missing from the left half",
+                    jn(j),
+                    sides[j]
+                ));
             }
         }
     }
@@ -510,11 +551,20 @@ fn split_sides_check(ops: &Operators) -> Check {
         match sides[l] {
             Side::LR if r != l => {
                 count += 1;
-                problems.push(format!("L+R joint {} maps to {}, not to itself", jn(l), jn(r)));
+                problems.push(format!(
+                    "L+R joint {} maps to {}, not to itself",
+                    jn(l),
+                    jn(r)
+                ));
             }
             Side::L if sides[r] != Side::R => {
                 count += 1;
-                problems.push(format!("L joint {} has partner {} with side {}, not R", jn(l), jn(r), sides[r]));
+                problems.push(format!(
+                    "L joint {} has partner {} with side {}, not R",
+                    jn(l),
+                    jn(r),
+                    sides[r]
+                ));
             }
             _ => {}
         }
@@ -522,13 +572,19 @@ fn split_sides_check(ops: &Operators) -> Check {
     for (&r, &times) in &in_right {
         if times > 1 {
             count += times - 1;
-            problems.push(format!("joint {} appears {times} times in the right half", jn(r)));
+            problems.push(format!(
+                "joint {} appears {times} times in the right half",
+                jn(r)
+            ));
         }
     }
     for (j, &side) in sides.iter().enumerate() {
         if side != Side::L && !in_right.contains_key(&j) {
             count += 1;
-            problems.push(format!("{side} joint {} is missing from the right half", jn(j)));
+            problems.push(format!(
+                "{side} joint {} is missing from the right half",
+                jn(j)
+            ));
         }
     }
     let n_l = sides.iter().filter(|&&s| s == Side::L).count();
@@ -539,7 +595,10 @@ fn split_sides_check(ops: &Operators) -> Check {
     }
     let n_lr = n - n_l - n_r;
     let detail = if count == 0 {
-        format!("h = {} ({n_l} L/R pairs + {n_lr} L+R joints)", ops.half_dim())
+        format!(
+            "h = {} ({n_l} L/R pairs + {n_lr} L+R joints)",
+            ops.half_dim()
+        )
     } else {
         name_some(problems)
     };
@@ -551,7 +610,12 @@ fn onehot_check(ops: &Operators, m_s: &Mat<f64>) -> Check {
     let n = ops.obs_dim;
     let t = tol(n);
     let Some((i, j)) = ops.onehot else {
-        return Check::new("onehot_swap", 0.0, t, "no one-hot (side_onehot = false): skipped".into());
+        return Check::new(
+            "onehot_swap",
+            0.0,
+            t,
+            "no one-hot (side_onehot = false): skipped".into(),
+        );
     };
     let e = |k: usize| Mat::<f64>::from_fn(n, 1, |r, _| if r == k { 1.0 } else { 0.0 });
     let r1 = max_abs(&(m_s * e(i) - e(j)));
@@ -568,7 +632,11 @@ fn onehot_check(ops: &Operators, m_s: &Mat<f64>) -> Check {
                     ops.obs_name(from),
                     ops.obs_name(to),
                     ops.obs_name(to),
-                    if ops.obs_perm[to] < n { ops.obs_name(ops.obs_perm[to]) } else { "out of range".into() },
+                    if ops.obs_perm[to] < n {
+                        ops.obs_name(ops.obs_perm[to])
+                    } else {
+                        "out of range".into()
+                    },
                     fmt_sign(ops.obs_sign[to])
                 ));
             }

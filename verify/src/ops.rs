@@ -161,7 +161,9 @@ impl Operators {
         let mut left_u = Vec::with_capacity(left.len());
         for (k, &v) in left.iter().enumerate() {
             if v < 0 || v as usize >= act_dim {
-                return input(format!("left[{k}] = {v} is out of range for act_dim {act_dim}"));
+                return input(format!(
+                    "left[{k}] = {v} is out of range for act_dim {act_dim}"
+                ));
             }
             left_u.push(v as usize);
         }
@@ -170,7 +172,9 @@ impl Operators {
             Some((i, j)) => {
                 for (name, v) in [("onehot[0]", i), ("onehot[1]", j)] {
                     if v < 0 || v as usize >= obs_dim {
-                        return input(format!("{name} = {v} is out of range for obs_dim {obs_dim}"));
+                        return input(format!(
+                            "{name} = {v} is out of range for obs_dim {obs_dim}"
+                        ));
                     }
                 }
                 if i == j {
@@ -232,7 +236,9 @@ impl Operators {
                 let i = idx - o;
                 let name = &self.block_names[b];
                 return match self.block_joint_indexed[b] {
-                    true if i < self.joint_names.len() => format!("{name}[{i}] ({})", self.joint_names[i]),
+                    true if i < self.joint_names.len() => {
+                        format!("{name}[{i}] ({})", self.joint_names[i])
+                    }
                     _ => format!("{name}[{i}]"),
                 };
             }

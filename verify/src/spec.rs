@@ -164,7 +164,11 @@ pub fn parse(text: &str, file: &str) -> Result<Spec> {
         None => return Err(VerifyError::spec(file, "task", "missing table [task]")),
         Some(Value::Table(t)) => t,
         Some(v) => {
-            return Err(VerifyError::spec(file, "task", format!("expected a table, got {}", describe(v))))
+            return Err(VerifyError::spec(
+                file,
+                "task",
+                format!("expected a table, got {}", describe(v)),
+            ))
         }
     };
     let task = parse_task(&Row::new(file, "task".into(), task_t))?;
@@ -239,7 +243,11 @@ fn rows<'a>(file: &str, root: &'a Table, key: &str, required: bool) -> Result<Ve
         None => Ok(Vec::new()),
         Some(Value::Array(items)) => {
             if items.is_empty() && required {
-                return Err(VerifyError::spec(file, key, format!("empty: the spec lists no [[{key}]] rows")));
+                return Err(VerifyError::spec(
+                    file,
+                    key,
+                    format!("empty: the spec lists no [[{key}]] rows"),
+                ));
             }
             items
                 .iter()
@@ -257,7 +265,10 @@ fn rows<'a>(file: &str, root: &'a Table, key: &str, required: bool) -> Result<Ve
         Some(v) => Err(VerifyError::spec(
             file,
             key,
-            format!("expected an array of tables ([[{key}]]), got {}", describe(v)),
+            format!(
+                "expected an array of tables ([[{key}]]), got {}",
+                describe(v)
+            ),
         )),
     }
 }
@@ -285,7 +296,10 @@ impl<'a> Row<'a> {
     fn deny_unknown(&self, allowed: &[&str]) -> Result<()> {
         for key in self.t.keys() {
             if !allowed.contains(&key.as_str()) {
-                return Err(self.err(key, format!("unknown field (expected one of: {})", allowed.join(", "))));
+                return Err(self.err(
+                    key,
+                    format!("unknown field (expected one of: {})", allowed.join(", ")),
+                ));
             }
         }
         Ok(())
@@ -336,15 +350,23 @@ impl<'a> Row<'a> {
                 .enumerate()
                 .map(|(k, v)| match v {
                     Value::Integer(i) if *i >= 0 => Ok(*i as usize),
-                    Value::Integer(i) => Err(self.err(key, format!("index {i} (entry {k}) is negative"))),
+                    Value::Integer(i) => {
+                        Err(self.err(key, format!("index {i} (entry {k}) is negative")))
+                    }
                     other => Err(self.err(
                         key,
-                        format!("entry {k}: expected a non-negative integer, got {}", describe(other)),
+                        format!(
+                            "entry {k}: expected a non-negative integer, got {}",
+                            describe(other)
+                        ),
                     )),
                 })
                 .collect::<Result<Vec<_>>>()
                 .map(Some),
-            Some(v) => Err(self.err(key, format!("expected a list of integers, got {}", describe(v)))),
+            Some(v) => Err(self.err(
+                key,
+                format!("expected a list of integers, got {}", describe(v)),
+            )),
         }
     }
 }
@@ -391,7 +413,11 @@ fn unique_names(file: &str, kind: &str, names: &[String]) -> Result<HashMap<Stri
     let mut index = HashMap::new();
     for (i, name) in names.iter().enumerate() {
         if name.is_empty() {
-            return Err(VerifyError::spec(file, format!("{kind}[{i}].name"), "must not be empty"));
+            return Err(VerifyError::spec(
+                file,
+                format!("{kind}[{i}].name"),
+                "must not be empty",
+            ));
         }
         if let Some(j) = index.insert(name.clone(), i) {
             return Err(VerifyError::spec(
@@ -433,7 +459,12 @@ fn parse_joints(file: &str, rows: &[&Table]) -> Result<Vec<Joint>> {
             other => return Err(row.err("flip", format!("must be 1 or -1, got {other}"))),
         };
         let to = row.required("to", row.string("to")?)?;
-        raw.push(Raw { name, side, flip, to });
+        raw.push(Raw {
+            name,
+            side,
+            flip,
+            to,
+        });
     }
     let names: Vec<String> = raw.iter().map(|r| r.name.clone()).collect();
     let index = unique_names(file, "joints", &names)?;
@@ -442,7 +473,11 @@ fn parse_joints(file: &str, rows: &[&Table]) -> Result<Vec<Joint>> {
     for (i, r) in raw.into_iter().enumerate() {
         let field = format!("joints[{i}].to");
         let Some(&to) = index.get(&r.to) else {
-            return Err(VerifyError::spec(file, field, format!("unknown joint '{}'", r.to)));
+            return Err(VerifyError::spec(
+                file,
+                field,
+                format!("unknown joint '{}'", r.to),
+            ));
         };
         if let Some(j) = target_of.insert(to, i) {
             return Err(VerifyError::spec(
@@ -573,8 +608,15 @@ fn parse_known(
 
 /// `<file>: <field>: printed P, using U (<note>)`, the same line the Python reader writes.
 fn known_warning(file: &str, k: &KnownInconsistency) -> String {
-    let note = if k.note.is_empty() { "printed inconsistency".to_owned() } else { one_line(&k.note) };
-    format!("{file}: {}: printed {}, using {} ({note})", k.field, k.printed, k.used)
+    let note = if k.note.is_empty() {
+        "printed inconsistency".to_owned()
+    } else {
+        one_line(&k.note)
+    };
+    format!(
+        "{file}: {}: printed {}, using {} ({note})",
+        k.field, k.printed, k.used
+    )
 }
 
 /// Applies `obs.<block>.dim` entries, checks joint-indexed dims and flip indices.
@@ -582,7 +624,9 @@ fn resolve_dims(spec: &mut Spec, obs: &mut [ObsBlock]) -> Result<()> {
     let file = spec.file.clone();
     let n = spec.joints.len();
     for (i, k) in spec.known_inconsistencies.iter().enumerate() {
-        let KnownField::ObsDim(b) = k.target else { continue };
+        let KnownField::ObsDim(b) = k.target else {
+            continue;
+        };
         let path = format!("known_inconsistencies[{i}]");
         let block = &mut obs[b];
         if k.printed != block.printed_dim as i64 {
@@ -635,8 +679,17 @@ fn resolve_dims(spec: &mut Spec, obs: &mut [ObsBlock]) -> Result<()> {
             }
             None => (block.dim, "dim"),
         };
-        if let Some((_, &dup)) = block.flip.iter().enumerate().find(|(k, i)| block.flip[..*k].contains(i)) {
-            return Err(VerifyError::spec(&file, format!("obs[{b}].flip"), format!("index {dup} listed twice")));
+        if let Some((_, &dup)) = block
+            .flip
+            .iter()
+            .enumerate()
+            .find(|(k, i)| block.flip[..*k].contains(i))
+        {
+            return Err(VerifyError::spec(
+                &file,
+                format!("obs[{b}].flip"),
+                format!("index {dup} listed twice"),
+            ));
         }
         if let Some(&bad) = block.flip.iter().find(|&&i| i >= limit) {
             return Err(VerifyError::spec(
@@ -659,7 +712,11 @@ fn resolve_obs_to(
         let Some(to) = to else { continue };
         let field = format!("obs[{b}].to");
         let Some(&t) = index.get(to) else {
-            return Err(VerifyError::spec(file, field, format!("unknown block '{to}'")));
+            return Err(VerifyError::spec(
+                file,
+                field,
+                format!("unknown block '{to}'"),
+            ));
         };
         if obs[t].dim != obs[b].dim {
             return Err(VerifyError::spec(
@@ -700,8 +757,20 @@ fn check_totals(spec: &Spec) -> Result<()> {
             .map(|(i, k)| (i, k.clone()))
     };
     for (target, printed, actual, field, what) in [
-        (KnownField::TotalObs, spec.task.total_obs, sum, "task.total_obs", format!("the blocks sum to {sum}")),
-        (KnownField::TotalAct, spec.task.total_act, n, "task.total_act", format!("the joint list has {n} entries")),
+        (
+            KnownField::TotalObs,
+            spec.task.total_obs,
+            sum,
+            "task.total_obs",
+            format!("the blocks sum to {sum}"),
+        ),
+        (
+            KnownField::TotalAct,
+            spec.task.total_act,
+            n,
+            "task.total_act",
+            format!("the joint list has {n} entries"),
+        ),
     ] {
         match (known(target), printed) {
             (Some((i, _)), None) => {
@@ -721,7 +790,11 @@ fn check_totals(spec: &Spec) -> Result<()> {
                     ));
                 }
                 if k.used != actual as i64 {
-                    return Err(VerifyError::spec(&file, format!("{path}.used"), format!("{} but {what}", k.used)));
+                    return Err(VerifyError::spec(
+                        &file,
+                        format!("{path}.used"),
+                        format!("{} but {what}", k.used),
+                    ));
                 }
             }
             (None, Some(p)) if p != actual => {

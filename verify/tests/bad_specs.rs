@@ -42,7 +42,11 @@ fn blocks() -> Vec<String> {
 }
 
 fn render(task: &str, joints: &[String], blocks: &[String], extra: &str) -> String {
-    format!("{task}{}{}{extra}\n[train]\nclip = 0.2\n\n[env]\nepisode_length = 10\n", joints.concat(), blocks.concat())
+    format!(
+        "{task}{}{}{extra}\n[train]\nclip = 0.2\n\n[env]\nepisode_length = 10\n",
+        joints.concat(),
+        blocks.concat()
+    )
 }
 
 /// Writes the spec to a temp `tasks/x.toml` and returns (path, result).
@@ -74,21 +78,33 @@ fn the_base_spec_is_valid() {
 fn unknown_joint() {
     let mut j = joints();
     j[3] = joint("right_knee", "R", 1, "left_hipp");
-    expect_error(&render(TASK, &j, &blocks(), ""), "joints[3].to", "unknown joint 'left_hipp'");
+    expect_error(
+        &render(TASK, &j, &blocks(), ""),
+        "joints[3].to",
+        "unknown joint 'left_hipp'",
+    );
 }
 
 #[test]
 fn flip_index_out_of_range() {
     let mut b = blocks();
     b[2] = obs("f_R", 3, "intrinsic", "[1, 4]", Some("f_L"));
-    expect_error(&render(TASK, &joints(), &b, ""), "obs[2].flip", "index 4 out of range for dim 3");
+    expect_error(
+        &render(TASK, &joints(), &b, ""),
+        "obs[2].flip",
+        "index 4 out of range for dim 3",
+    );
 }
 
 #[test]
 fn joint_flip_not_unit() {
     let mut j = joints();
     j[4] = joint("waist", "L+R", 2, "waist");
-    expect_error(&render(TASK, &j, &blocks(), ""), "joints[4].flip", "must be 1 or -1, got 2");
+    expect_error(
+        &render(TASK, &j, &blocks(), ""),
+        "joints[4].flip",
+        "must be 1 or -1, got 2",
+    );
 }
 
 #[test]
@@ -106,7 +122,11 @@ fn duplicated_target() {
 fn to_between_blocks_of_different_dim() {
     let mut b = blocks();
     b[2] = obs("f_R", 2, "intrinsic", "[1]", Some("f_L"));
-    expect_error(&render(TASK, &joints(), &b, ""), "obs[1].to", "block 'f_L' has dim 3, 'f_R' has dim 2");
+    expect_error(
+        &render(TASK, &joints(), &b, ""),
+        "obs[1].to",
+        "block 'f_L' has dim 3, 'f_R' has dim 2",
+    );
 }
 
 #[test]
@@ -141,7 +161,10 @@ fn malformed_toml_is_one_line() {
     let text = render(TASK, &joints(), &blocks(), "").replace("name = \"x\"", "name = \"x");
     let (path, r) = load(&text);
     let msg = r.unwrap_err().to_string();
-    assert!(msg.starts_with(&format!("{path}: toml: line 2, column ")), "{msg}");
+    assert!(
+        msg.starts_with(&format!("{path}: toml: line 2, column ")),
+        "{msg}"
+    );
     assert!(!msg.contains('\n'), "{msg:?}");
     let text = render(TASK, &joints(), &blocks(), "").replace("[[obs]]", "[[obs]");
     let (path, r) = load(&text);
@@ -154,19 +177,35 @@ fn malformed_toml_is_one_line() {
 fn missing_and_mistyped_fields() {
     let mut j = joints();
     j[1] = "[[joints]]\nname = \"left_knee\"\nflip = 1\nto = \"right_knee\"\n\n".into();
-    expect_error(&render(TASK, &j, &blocks(), ""), "joints[1].side", "missing field");
+    expect_error(
+        &render(TASK, &j, &blocks(), ""),
+        "joints[1].side",
+        "missing field",
+    );
 
     let mut j = joints();
     j[0] = j[0].replace("flip = -1", "flip = \"-1\"");
-    expect_error(&render(TASK, &j, &blocks(), ""), "joints[0].flip", "expected an integer, got string \"-1\"");
+    expect_error(
+        &render(TASK, &j, &blocks(), ""),
+        "joints[0].flip",
+        "expected an integer, got string \"-1\"",
+    );
 
     let mut b = blocks();
     b[3] = b[3].replace("dim = 2", "dim = 2.0");
-    expect_error(&render(TASK, &joints(), &b, ""), "obs[3].dim", "expected an integer, got float 2");
+    expect_error(
+        &render(TASK, &joints(), &b, ""),
+        "obs[3].dim",
+        "expected an integer, got float 2",
+    );
 
     let mut b = blocks();
     b[3] = b[3].replace("dim = 2\n", "");
-    expect_error(&render(TASK, &joints(), &b, ""), "obs[3].dim", "missing field");
+    expect_error(
+        &render(TASK, &joints(), &b, ""),
+        "obs[3].dim",
+        "missing field",
+    );
 
     let mut b = blocks();
     b[3] = b[3].replace("flip = [0]", "flip = [\"x\"]");
@@ -178,17 +217,41 @@ fn missing_and_mistyped_fields() {
 
     let mut b = blocks();
     b[0] = b[0].replace("joints = true", "joints = \"yes\"");
-    expect_error(&render(TASK, &joints(), &b, ""), "obs[0].joints", "expected a boolean, got string \"yes\"");
+    expect_error(
+        &render(TASK, &joints(), &b, ""),
+        "obs[0].joints",
+        "expected a boolean, got string \"yes\"",
+    );
 
     let task = TASK.replace("name = \"x\"\n", "");
-    expect_error(&render(&task, &joints(), &blocks(), ""), "task.name", "missing field");
+    expect_error(
+        &render(&task, &joints(), &blocks(), ""),
+        "task.name",
+        "missing field",
+    );
 
     let task = TASK.replace("mode = \"symmetric\"\n", "");
-    expect_error(&render(&task, &joints(), &blocks(), ""), "task.mode", "missing field");
+    expect_error(
+        &render(&task, &joints(), &blocks(), ""),
+        "task.mode",
+        "missing field",
+    );
 
-    expect_error(&render("", &joints(), &blocks(), ""), "task", "missing table [task]");
-    expect_error(&render(TASK, &[], &blocks(), ""), "joints", "missing: the spec lists no [[joints]] rows");
-    expect_error(&render(TASK, &joints(), &[], ""), "obs", "missing: the spec lists no [[obs]] rows");
+    expect_error(
+        &render("", &joints(), &blocks(), ""),
+        "task",
+        "missing table [task]",
+    );
+    expect_error(
+        &render(TASK, &[], &blocks(), ""),
+        "joints",
+        "missing: the spec lists no [[joints]] rows",
+    );
+    expect_error(
+        &render(TASK, &joints(), &[], ""),
+        "obs",
+        "missing: the spec lists no [[obs]] rows",
+    );
 }
 
 #[test]
@@ -219,19 +282,35 @@ fn bad_side_kind_and_mode_strings() {
 fn duplicate_names() {
     let mut j = joints();
     j[4] = joint("left_hip", "L+R", -1, "left_hip");
-    expect_error(&render(TASK, &j, &blocks(), ""), "joints[4].name", "duplicate name 'left_hip' (also joints[0])");
+    expect_error(
+        &render(TASK, &j, &blocks(), ""),
+        "joints[4].name",
+        "duplicate name 'left_hip' (also joints[0])",
+    );
     let mut b = blocks();
     b[3] = obs("f_L", 2, "extrinsic", "[0]", None);
-    expect_error(&render(TASK, &joints(), &b, ""), "obs[3].name", "duplicate name 'f_L' (also obs[1])");
+    expect_error(
+        &render(TASK, &joints(), &b, ""),
+        "obs[3].name",
+        "duplicate name 'f_L' (also obs[1])",
+    );
 }
 
 #[test]
 fn flip_or_to_on_a_joint_block() {
     let not_allowed = "not allowed on a joint-indexed block (it follows the joint table's F and P)";
-    for (key, line) in [("flip", "flip = [1]"), ("to", "to = \"f_L\""), ("flip_period", "flip_period = 5")] {
+    for (key, line) in [
+        ("flip", "flip = [1]"),
+        ("to", "to = \"f_L\""),
+        ("flip_period", "flip_period = 5"),
+    ] {
         let mut b = blocks();
         b[0] = b[0].replace("joints = true\n", &format!("joints = true\n{line}\n"));
-        expect_error(&render(TASK, &joints(), &b, ""), &format!("obs[0].{key}"), not_allowed);
+        expect_error(
+            &render(TASK, &joints(), &b, ""),
+            &format!("obs[0].{key}"),
+            not_allowed,
+        );
     }
 }
 
@@ -239,20 +318,36 @@ fn flip_or_to_on_a_joint_block() {
 fn flip_period_problems() {
     let mut b = blocks();
     b[1] = b[1].replace("flip = [1]", "flip = [1]\nflip_period = 2");
-    expect_error(&render(TASK, &joints(), &b, ""), "obs[1].flip_period", "dim 3 is not a multiple of flip_period 2");
+    expect_error(
+        &render(TASK, &joints(), &b, ""),
+        "obs[1].flip_period",
+        "dim 3 is not a multiple of flip_period 2",
+    );
     let mut b = blocks();
     b[1] = b[1].replace("flip = [1]", "flip = [3]\nflip_period = 3");
-    expect_error(&render(TASK, &joints(), &b, ""), "obs[1].flip", "index 3 out of range for flip_period 3");
+    expect_error(
+        &render(TASK, &joints(), &b, ""),
+        "obs[1].flip",
+        "index 3 out of range for flip_period 3",
+    );
     let mut b = blocks();
     b[1] = b[1].replace("flip = [1]", "flip = [0]\nflip_period = 0");
-    expect_error(&render(TASK, &joints(), &b, ""), "obs[1].flip_period", "must be at least 1, got 0");
+    expect_error(
+        &render(TASK, &joints(), &b, ""),
+        "obs[1].flip_period",
+        "must be at least 1, got 0",
+    );
 }
 
 #[test]
 fn duplicate_flip_index() {
     let mut b = blocks();
     b[1] = obs("f_L", 3, "intrinsic", "[1, 2, 1]", Some("f_R"));
-    expect_error(&render(TASK, &joints(), &b, ""), "obs[1].flip", "index 1 listed twice");
+    expect_error(
+        &render(TASK, &joints(), &b, ""),
+        "obs[1].flip",
+        "index 1 listed twice",
+    );
 }
 
 #[test]
@@ -288,7 +383,11 @@ fn unknown_fields_in_rows_and_unknown_blocks() {
     );
     let mut b = blocks();
     b[1] = obs("f_L", 3, "intrinsic", "[1]", Some("f_X"));
-    expect_error(&render(TASK, &joints(), &b, ""), "obs[1].to", "unknown block 'f_X'");
+    expect_error(
+        &render(TASK, &joints(), &b, ""),
+        "obs[1].to",
+        "unknown block 'f_X'",
+    );
 }
 
 #[test]
@@ -385,7 +484,10 @@ fn unreadable_file_is_an_io_error() {
     let err = verify::static_audit(&path).unwrap_err();
     assert!(matches!(err, VerifyError::Io { .. }));
     let msg = err.to_string();
-    assert!(msg.starts_with(&format!("{}: cannot read: ", path.display())), "{msg}");
+    assert!(
+        msg.starts_with(&format!("{}: cannot read: ", path.display())),
+        "{msg}"
+    );
     assert!(!msg.contains('\n'));
 }
 
@@ -405,12 +507,30 @@ fn partner_with_a_different_flip() {
     let r = failing(&render(TASK, &j, &blocks(), ""));
     let c = r.check("act_involution").unwrap();
     assert!(!c.passed && c.residual == 2.0);
-    assert!(c.detail.contains("joint left_knee: F=1 but partner right_knee has F=-1"), "{}", c.detail);
+    assert!(
+        c.detail
+            .contains("joint left_knee: F=1 but partner right_knee has F=-1"),
+        "{}",
+        c.detail
+    );
     let c = r.check("split_consistency").unwrap();
-    assert_eq!(c.detail, "joint right_knee: F=-1 but partner left_knee has F=1");
+    assert_eq!(
+        c.detail,
+        "joint right_knee: F=-1 but partner left_knee has F=1"
+    );
     let c = r.check("obs_involution").unwrap();
-    assert!(c.detail.contains("obs q[1] (left_knee): sign=1 but partner q[3] (right_knee) has sign=-1"), "{}", c.detail);
-    for name in ["act_permutation", "act_orthogonal", "split_sides", "split_inverse"] {
+    assert!(
+        c.detail
+            .contains("obs q[1] (left_knee): sign=1 but partner q[3] (right_knee) has sign=-1"),
+        "{}",
+        c.detail
+    );
+    for name in [
+        "act_permutation",
+        "act_orthogonal",
+        "split_sides",
+        "split_inverse",
+    ] {
         assert!(r.check(name).unwrap().passed, "{name}");
     }
 }
@@ -428,7 +548,13 @@ fn non_mutual_to() {
     let r = failing(&render(TASK, &j, &blocks(), ""));
     let c = r.check("act_involution").unwrap();
     assert!(!c.passed);
-    assert!(c.detail.contains("joint left_hip maps to right_hip, but right_hip maps to left_knee (not back)"), "{}", c.detail);
+    assert!(
+        c.detail.contains(
+            "joint left_hip maps to right_hip, but right_hip maps to left_knee (not back)"
+        ),
+        "{}",
+        c.detail
+    );
     assert!(r.check("act_permutation").unwrap().passed);
     assert!(!r.check("split_consistency").unwrap().passed);
 }
@@ -440,7 +566,12 @@ fn blocks_with_different_flips() {
     let r = failing(&render(TASK, &joints(), &b, ""));
     let c = r.check("obs_involution").unwrap();
     assert_eq!(c.residual, 2.0);
-    assert!(c.detail.starts_with("obs f_L[1]: sign=-1 but partner f_R[1] has sign=1"), "{}", c.detail);
+    assert!(
+        c.detail
+            .starts_with("obs f_L[1]: sign=-1 but partner f_R[1] has sign=1"),
+        "{}",
+        c.detail
+    );
     assert!(r.check("act_involution").unwrap().passed);
 }
 
@@ -449,14 +580,23 @@ fn one_way_block_to() {
     // f_L -> f_R but f_R (no `to`) maps to itself: f_R is the target of two blocks.
     let mut b = blocks();
     b[2] = obs("f_R", 3, "intrinsic", "[1]", None);
-    expect_error(&render(TASK, &joints(), &b, ""), "obs[2].to", "'f_R' is already the target of obs[1]");
+    expect_error(
+        &render(TASK, &joints(), &b, ""),
+        "obs[2].to",
+        "'f_R' is already the target of obs[1]",
+    );
     // The same operator handed over as arrays is caught by the checks, naming the entries.
     let perm = [2, 3, 0, 1, 4, 8, 9, 10, 8, 9, 10, 11, 12];
     let sign = [1.0; 13];
     let r = verify::check_arrays(&perm, &sign, &[0], &[1.0], &[0], None).unwrap();
     let c = r.check("obs_permutation").unwrap();
     assert_eq!(c.residual, 6.0); // 3 read twice + 3 never read
-    assert!(c.detail.starts_with("obs s[8] is read by 2 entries (s[5], s[8])"), "{}", c.detail);
+    assert!(
+        c.detail
+            .starts_with("obs s[8] is read by 2 entries (s[5], s[8])"),
+        "{}",
+        c.detail
+    );
     assert!(c.detail.ends_with("; and 3 more"), "{}", c.detail);
 }
 
@@ -472,8 +612,17 @@ fn wrong_side_labels() {
     let r = failing(&render(TASK, &j, &blocks(), ""));
     let c = r.check("split_sides").unwrap();
     assert!(!c.passed);
-    assert!(c.detail.contains("L joint left_hip has partner right_hip with side L, not R"), "{}", c.detail);
-    assert!(c.detail.contains("3 L joints but 1 R joints"), "{}", c.detail);
+    assert!(
+        c.detail
+            .contains("L joint left_hip has partner right_hip with side L, not R"),
+        "{}",
+        c.detail
+    );
+    assert!(
+        c.detail.contains("3 L joints but 1 R joints"),
+        "{}",
+        c.detail
+    );
     // Involutions are fine: only the side labels are wrong.
     assert!(r.check("act_involution").unwrap().passed);
 }
@@ -489,7 +638,12 @@ fn central_joint_mapping_elsewhere() {
     ];
     let r = failing(&render(TASK, &j, &blocks(), ""));
     let c = r.check("split_sides").unwrap();
-    assert!(c.detail.contains("L+R joint left_knee maps to right_knee, not to itself"), "{}", c.detail);
+    assert!(
+        c.detail
+            .contains("L+R joint left_knee maps to right_knee, not to itself"),
+        "{}",
+        c.detail
+    );
 }
 
 #[test]

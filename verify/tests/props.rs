@@ -11,9 +11,21 @@ enum Block {
     /// Follows the joint table.
     Joints,
     /// Maps to itself: `dim` entries, `flips` inside one period.
-    SelfMapped { period: usize, reps: usize, flips: Vec<usize>, periodic: bool, extrinsic: bool },
+    SelfMapped {
+        period: usize,
+        reps: usize,
+        flips: Vec<usize>,
+        periodic: bool,
+        extrinsic: bool,
+    },
     /// Two blocks `p<k>_l`, `p<k>_r` that swap with identical flips.
-    Pair { period: usize, reps: usize, flips: Vec<usize>, periodic: bool, extrinsic: bool },
+    Pair {
+        period: usize,
+        reps: usize,
+        flips: Vec<usize>,
+        periodic: bool,
+        extrinsic: bool,
+    },
 }
 
 #[derive(Debug, Clone)]
@@ -30,13 +42,25 @@ struct GenSpec {
 }
 
 fn flips_of(mask: &[bool]) -> Vec<usize> {
-    mask.iter().enumerate().filter(|(_, &b)| b).map(|(i, _)| i).collect()
+    mask.iter()
+        .enumerate()
+        .filter(|(_, &b)| b)
+        .map(|(i, _)| i)
+        .collect()
 }
 
 fn block() -> impl Strategy<Value = Block> {
-    let shape = (1usize..4, 1usize..4, any::<bool>(), any::<bool>()).prop_flat_map(|(p, r, periodic, ext)| {
-        (Just(p), Just(r), prop::collection::vec(any::<bool>(), p), Just(periodic), Just(ext))
-    });
+    let shape = (1usize..4, 1usize..4, any::<bool>(), any::<bool>()).prop_flat_map(
+        |(p, r, periodic, ext)| {
+            (
+                Just(p),
+                Just(r),
+                prop::collection::vec(any::<bool>(), p),
+                Just(periodic),
+                Just(ext),
+            )
+        },
+    );
     prop_oneof![
         1 => Just(Block::Joints),
         2 => shape.clone().prop_map(|(period, reps, m, periodic, extrinsic)| Block::SelfMapped {
@@ -52,7 +76,10 @@ fn gen_spec() -> impl Strategy<Value = GenSpec> {
     let joints = (0usize..5, 0usize..3)
         .prop_filter("at least one joint", |(p, c)| p + c > 0)
         .prop_flat_map(|(pairs, central)| {
-            (prop::collection::vec(any::<bool>(), pairs), prop::collection::vec(any::<bool>(), central))
+            (
+                prop::collection::vec(any::<bool>(), pairs),
+                prop::collection::vec(any::<bool>(), central),
+            )
         })
         .prop_map(|(pair_flips, central_flips)| {
             let f = |b: bool| if b { -1i8 } else { 1 };
@@ -68,28 +95,63 @@ fn gen_spec() -> impl Strategy<Value = GenSpec> {
         })
         .prop_shuffle();
     let blocks = prop::collection::vec(block(), 1..6);
-    (joints, blocks, any::<bool>(), any::<bool>(), any::<bool>(), any::<u64>()).prop_flat_map(
-        |(joints, blocks, asymmetric, onehot, totals, seed)| {
-            let halves: usize = blocks.iter().map(|b| if matches!(b, Block::Pair { .. }) { 2 } else { 1 }).sum();
-            let order = Just((0..halves).collect::<Vec<_>>()).prop_shuffle();
-            (Just(joints), Just(blocks), Just(asymmetric), Just(onehot), Just(totals), order, Just(seed))
-        },
-    )
-    .prop_map(|(joints, blocks, asymmetric, onehot, totals, order, seed)| GenSpec {
+    (
         joints,
         blocks,
-        asymmetric,
-        onehot,
-        totals,
-        order,
-        seed,
-    })
+        any::<bool>(),
+        any::<bool>(),
+        any::<bool>(),
+        any::<u64>(),
+    )
+        .prop_flat_map(|(joints, blocks, asymmetric, onehot, totals, seed)| {
+            let halves: usize = blocks
+                .iter()
+                .map(|b| {
+                    if matches!(b, Block::Pair { .. }) {
+                        2
+                    } else {
+                        1
+                    }
+                })
+                .sum();
+            let order = Just((0..halves).collect::<Vec<_>>()).prop_shuffle();
+            (
+                Just(joints),
+                Just(blocks),
+                Just(asymmetric),
+                Just(onehot),
+                Just(totals),
+                order,
+                Just(seed),
+            )
+        })
+        .prop_map(
+            |(joints, blocks, asymmetric, onehot, totals, order, seed)| GenSpec {
+                joints,
+                blocks,
+                asymmetric,
+                onehot,
+                totals,
+                order,
+                seed,
+            },
+        )
 }
 
-fn obs_row(name: &str, dim: usize, extrinsic: bool, flips: &[usize], period: Option<usize>, to: Option<&str>) -> String {
+fn obs_row(
+    name: &str,
+    dim: usize,
+    extrinsic: bool,
+    flips: &[usize],
+    period: Option<usize>,
+    to: Option<&str>,
+) -> String {
     let kind = if extrinsic { "extrinsic" } else { "intrinsic" };
     let flips: Vec<String> = flips.iter().map(|i| i.to_string()).collect();
-    let mut s = format!("[[obs]]\nname = \"{name}\"\ndim = {dim}\nkind = \"{kind}\"\nflip = [{}]\n", flips.join(", "));
+    let mut s = format!(
+        "[[obs]]\nname = \"{name}\"\ndim = {dim}\nkind = \"{kind}\"\nflip = [{}]\n",
+        flips.join(", ")
+    );
     if let Some(p) = period {
         s.push_str(&format!("flip_period = {p}\n"));
     }
@@ -106,15 +168,32 @@ fn render(g: &GenSpec) -> String {
     for (k, b) in g.blocks.iter().enumerate() {
         match b {
             Block::Joints => rows.push((
-                format!("[[obs]]\nname = \"q{k}\"\ndim = {n}\nkind = \"intrinsic\"\njoints = true\n\n"),
+                format!(
+                    "[[obs]]\nname = \"q{k}\"\ndim = {n}\nkind = \"intrinsic\"\njoints = true\n\n"
+                ),
                 n,
             )),
-            Block::SelfMapped { period, reps, flips, periodic, extrinsic } => {
+            Block::SelfMapped {
+                period,
+                reps,
+                flips,
+                periodic,
+                extrinsic,
+            } => {
                 let dim = period * reps;
                 let p = periodic.then_some(*period);
-                rows.push((obs_row(&format!("b{k}"), dim, *extrinsic, flips, p, None), dim));
+                rows.push((
+                    obs_row(&format!("b{k}"), dim, *extrinsic, flips, p, None),
+                    dim,
+                ));
             }
-            Block::Pair { period, reps, flips, periodic, extrinsic } => {
+            Block::Pair {
+                period,
+                reps,
+                flips,
+                periodic,
+                extrinsic,
+            } => {
                 let dim = period * reps;
                 let p = periodic.then_some(*period);
                 let (l, r) = (format!("p{k}_l"), format!("p{k}_r"));
@@ -124,14 +203,23 @@ fn render(g: &GenSpec) -> String {
         }
     }
     let total_obs: usize = rows.iter().map(|r| r.1).sum();
-    let mode = if g.asymmetric { "asymmetric" } else { "symmetric" };
-    let mut s = format!("[task]\nname = \"gen\"\nmode = \"{mode}\"\nside_onehot = {}\n", g.onehot);
+    let mode = if g.asymmetric {
+        "asymmetric"
+    } else {
+        "symmetric"
+    };
+    let mut s = format!(
+        "[task]\nname = \"gen\"\nmode = \"{mode}\"\nside_onehot = {}\n",
+        g.onehot
+    );
     if g.totals {
         s.push_str(&format!("total_obs = {total_obs}\ntotal_act = {n}\n"));
     }
     s.push('\n');
     for (name, side, flip, to) in &g.joints {
-        s.push_str(&format!("[[joints]]\nname = \"{name}\"\nside = \"{side}\"\nflip = {flip}\nto = \"{to}\"\n\n"));
+        s.push_str(&format!(
+            "[[joints]]\nname = \"{name}\"\nside = \"{side}\"\nflip = {flip}\nto = \"{to}\"\n\n"
+        ));
     }
     for &i in &g.order {
         s.push_str(&rows[i].0);

@@ -22,7 +22,9 @@ fn every_shipped_spec_passes_all_static_checks() {
     let mut specs = specs_in(tasks.clone());
     specs.extend(specs_in(tasks.join("paper")));
     assert!(
-        specs.iter().any(|p| p.file_name().unwrap() == "toy-reach.toml"),
+        specs
+            .iter()
+            .any(|p| p.file_name().unwrap() == "toy-reach.toml"),
         "tasks/toy-reach.toml is missing"
     );
     let mut failures = Vec::new();
@@ -43,7 +45,12 @@ fn every_shipped_spec_passes_all_static_checks() {
             }
         }
     }
-    assert!(failures.is_empty(), "{} problem(s):\n{}", failures.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} problem(s):\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
 }
 
 #[test]

@@ -18,12 +18,27 @@ fn parses_the_table() {
     assert_eq!(s.task.total_obs, Some(16));
     assert_eq!(s.task.total_act, Some(4));
     let names: Vec<&str> = s.joints.iter().map(|j| j.name.as_str()).collect();
-    assert_eq!(names, ["left_shoulder", "left_elbow", "right_shoulder", "right_elbow"]);
-    assert_eq!(s.joints.iter().map(|j| j.to).collect::<Vec<_>>(), [2, 3, 0, 1]);
+    assert_eq!(
+        names,
+        [
+            "left_shoulder",
+            "left_elbow",
+            "right_shoulder",
+            "right_elbow"
+        ]
+    );
+    assert_eq!(
+        s.joints.iter().map(|j| j.to).collect::<Vec<_>>(),
+        [2, 3, 0, 1]
+    );
     assert!(s.joints.iter().all(|j| j.flip == -1));
     assert_eq!(s.joints[0].side, Side::L);
     assert_eq!(s.joints[3].side, Side::R);
-    let blocks: Vec<(&str, usize, bool)> = s.obs.iter().map(|b| (b.name.as_str(), b.dim, b.joints)).collect();
+    let blocks: Vec<(&str, usize, bool)> = s
+        .obs
+        .iter()
+        .map(|b| (b.name.as_str(), b.dim, b.joints))
+        .collect();
     assert_eq!(
         blocks,
         [
@@ -74,7 +89,11 @@ fn dense_matrices_match_the_index_arrays() {
     assert_eq!((d.mhat_a.nrows(), d.mhat_a.ncols()), (2, 2));
     for i in 0..18 {
         for j in 0..18 {
-            let want = if o.obs_perm[i] == j { o.obs_sign[i] } else { 0.0 };
+            let want = if o.obs_perm[i] == j {
+                o.obs_sign[i]
+            } else {
+                0.0
+            };
             assert_eq!(d.m_s[(i, j)], want, "M_s[{i}, {j}]");
         }
     }
@@ -86,7 +105,9 @@ fn dense_matrices_match_the_index_arrays() {
     assert_eq!(d.mhat_a[(0, 1)], 0.0);
     // Mirroring a vector with the gather equals the matrix product.
     let s: Vec<f64> = (0..18).map(|i| i as f64 * 0.5 - 3.0).collect();
-    let via_mat: Vec<f64> = (0..18).map(|i| (0..18).map(|j| d.m_s[(i, j)] * s[j]).sum()).collect();
+    let via_mat: Vec<f64> = (0..18)
+        .map(|i| (0..18).map(|j| d.m_s[(i, j)] * s[j]).sum())
+        .collect();
     assert_eq!(o.mirror_obs(&s), via_mat);
 }
 
@@ -96,7 +117,11 @@ fn all_static_checks_pass() {
     let names: Vec<&str> = r.checks.iter().map(|c| c.name.as_str()).collect();
     assert_eq!(names, CHECK_NAMES);
     for c in &r.checks {
-        assert!(c.passed, "{}: residual {} > {} ({})", c.name, c.residual, c.tolerance, c.detail);
+        assert!(
+            c.passed,
+            "{}: residual {} > {} ({})",
+            c.name, c.residual, c.tolerance, c.detail
+        );
         assert!(c.residual.is_finite() && c.tolerance >= 0.0);
     }
     assert!(r.passed());
@@ -174,7 +199,10 @@ fn raw_arrays_of_toy_reach_pass_and_bad_lengths_are_input_errors() {
     .unwrap();
     assert!(r.passed(), "{r:#?}");
     let e = verify::check_arrays(&[0, 1], &[1.0], &[0], &[1.0], &[0], None).unwrap_err();
-    assert_eq!(e.to_string(), "obs_sign has length 1 but obs_perm has length 2");
+    assert_eq!(
+        e.to_string(),
+        "obs_sign has length 1 but obs_perm has length 2"
+    );
     let e = verify::check_arrays(&[0], &[1.0], &[0], &[1.0], &[3], None).unwrap_err();
     assert_eq!(e.to_string(), "left[0] = 3 is out of range for act_dim 1");
     let e = verify::check_arrays(&[0], &[1.0], &[0], &[1.0], &[0], Some((0, 1))).unwrap_err();
@@ -188,13 +216,28 @@ fn raw_arrays_report_named_failures() {
     let inv = r.check("act_involution").unwrap();
     assert!(!inv.passed);
     assert_eq!(inv.residual, 2.0);
-    assert!(inv.detail.contains("joint a[0]: F=-1 but partner a[1] has F=1"), "{}", inv.detail);
+    assert!(
+        inv.detail
+            .contains("joint a[0]: F=-1 but partner a[1] has F=1"),
+        "{}",
+        inv.detail
+    );
     let split = r.check("split_consistency").unwrap();
     assert!(!split.passed);
-    assert!(split.detail.contains("joint a[1]: F=1 but partner a[0] has F=-1"), "{}", split.detail);
+    assert!(
+        split
+            .detail
+            .contains("joint a[1]: F=1 but partner a[0] has F=-1"),
+        "{}",
+        split.detail
+    );
     // A negative index is "out of range", not a crash.
     let r = verify::check_arrays(&[-1, 0], &[1.0, 1.0], &[0], &[1.0], &[0], None).unwrap();
     let p = r.check("obs_permutation").unwrap();
     assert_eq!(p.residual, 2.0); // s[0] reads <negative>; s[1] is read by no entry
-    assert!(p.detail.contains("obs s[0] reads index <negative>"), "{}", p.detail);
+    assert!(
+        p.detail.contains("obs s[0] reads index <negative>"),
+        "{}",
+        p.detail
+    );
 }
