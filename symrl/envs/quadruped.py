@@ -24,8 +24,9 @@ What was pruned for MJX speed (and why):
   toe spheres with ``contacts = "toes"`` (default, 4 contacts), every body geom with ``"body"``.
   No self-collisions. An episode ends when the torso drops below ``min_height`` or turns over
   (locomotion), so a body that would need a pruned contact ends the episode instead.
-* Solver: Newton, 2 iterations, 4 line-search iterations (shared/gpu/README.md: 1.44M sim
-  steps/s at 4096 envs on an H100); implicit joint damping kept (joint damping is 30).
+* Solver: Newton, 2 iterations, 4 line-search iterations; implicit joint damping kept (joint
+  damping is 30). On an H100 at 4096 envs (bench/sim_gpu_h100.md): 0.62M env-steps/s (2.5M
+  physics steps/s) with the toe pairs, 0.40M with ``"body"``.
 """
 
 from __future__ import annotations
