@@ -29,7 +29,12 @@ def test_env_overrides_and_bad_override():
         envs.load("toy-reach", episode_length=2.5)
 
 
-@pytest.mark.parametrize("name", envs.names())
+def _registered():
+    """Every registered env; the MJX ones are `slow` (tens of seconds of XLA compile each on CPU)."""
+    return [n if n.startswith("toy-") else pytest.param(n, marks=pytest.mark.slow) for n in envs.names()]
+
+
+@pytest.mark.parametrize("name", _registered())
 def test_every_registered_env_matches_its_spec(name):
     """Registry-wide smoke test: a brax Env whose sizes are its spec's, that resets and steps."""
     env = envs.load(name)

@@ -25,12 +25,12 @@ _TRAINERS = {}
 
 # Learning threshold on the deterministic evaluation return (16 episodes of 50 steps). Reference
 # points on toy-reach (tests/test_toy_env.py): uniform random actions about -78, zero actions -76,
-# the scripted analytic-IK reacher about +27 (both arms at their targets after ~10 steps).
-# -20 closes more than half of the random-to-scripted gap: a policy must bring both fingertips
-# most of the way to targets drawn over a half-disc, which a policy that ignores the targets cannot
-# (it would need to guess them). With the default config ppo and sym reach about +10 in 100
-# iterations (409,600 env steps), so the margin is wide.
-THRESHOLD = -20.0
+# the scripted analytic-IK reacher about +27 (both arms on target after ~10 steps and collecting
+# the success bonus). -10 closes two thirds of that gap: both fingertips must reach targets drawn
+# over a half-disc within the first ~20 steps, which no target-agnostic policy can. With the
+# default config (60 iterations, 245,760 env steps) seeds 0-2 reach +13..+21 with ppo and
+# +22..+24 with sym, so the margin is more than 20.
+THRESHOLD = -10.0
 
 
 def env():
