@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use faer::Mat;
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyReadonlyArray1};
+use numpy::{AllowTypeChange, IntoPyArray, PyArrayLike1, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -160,16 +160,21 @@ fn slice<'a, T: numpy::Element + Copy>(a: &'a PyReadonlyArray1<'_, T>) -> Cow<'a
     }
 }
 
-/// Runs every static check on operators given as arrays: int64 `obs_perm`, `act_perm`, `left`;
-/// float64 `obs_sign`, `act_sign`; `onehot` = `(i, j)` or None.
+/// Arrays of the requested dtype (int64 indices, float64 signs) are borrowed without a copy;
+/// other array-likes (int32 arrays, float32 signs, lists) are converted by NumPy first.
+type Indices<'py> = PyArrayLike1<'py, i64, AllowTypeChange>;
+type Signs<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
+
+/// Runs every static check on operators given as arrays: `obs_perm`, `act_perm`, `left`
+/// (indices), `obs_sign`, `act_sign` (signs); `onehot` = `(i, j)` or None.
 #[pyfunction]
 #[pyo3(signature = (obs_perm, obs_sign, act_perm, act_sign, left, onehot=None))]
 fn check_operators(
-    obs_perm: PyReadonlyArray1<'_, i64>,
-    obs_sign: PyReadonlyArray1<'_, f64>,
-    act_perm: PyReadonlyArray1<'_, i64>,
-    act_sign: PyReadonlyArray1<'_, f64>,
-    left: PyReadonlyArray1<'_, i64>,
+    obs_perm: Indices<'_>,
+    obs_sign: Signs<'_>,
+    act_perm: Indices<'_>,
+    act_sign: Signs<'_>,
+    left: Indices<'_>,
     onehot: Option<(i64, i64)>,
 ) -> PyResult<PyReport> {
     crate::check_arrays(
