@@ -166,3 +166,15 @@ def test_randomisation_is_mirror_symmetric(task):
     # the randomised model is built per env from these draws
     m = env._model(info)
     np.testing.assert_allclose(np.asarray(m.body_mass), env.mj_model.body_mass * dr["mass"], rtol=1e-6)
+
+
+def test_env_state_round_trips_through_flax_serialization():
+    """The trainer checkpoints envs mid-episode with flax.serialization (msgpack)."""
+    from flax import serialization
+
+    env = make_env("quadruped-locomotion")
+    state = jax.device_get(jax.jit(env.reset)(jax.random.PRNGKey(0)))
+    raw = serialization.msgpack_serialize(serialization.to_state_dict(state))
+    back = serialization.from_state_dict(state, serialization.msgpack_restore(raw))
+    for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(back), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

@@ -417,6 +417,36 @@ class MjxParams:
     push_interval_max: int = 400
 
 
+_FLAX_REGISTERED: set = set()
+
+
+def register_flax_serialization(tree) -> None:
+    """Let ``flax.serialization`` (the trainer's checkpoints) handle the MJX dataclasses in ``tree``.
+
+    ``mjx.Data`` and its implementation parts are mujoco's own dataclasses, unknown to flax; each
+    one found in ``tree`` is registered as a dict of its fields (public flax API, idempotent).
+    """
+    from flax import serialization
+
+    def visit(x):
+        cls = type(x)
+        if not dataclasses.is_dataclass(x) or isinstance(x, type):
+            return
+        if cls not in _FLAX_REGISTERED:
+            _FLAX_REGISTERED.add(cls)
+            names = [f.name for f in dataclasses.fields(cls)]
+            serialization.register_serialization_state(
+                cls,
+                lambda v, names=names: {k: serialization.to_state_dict(getattr(v, k)) for k in names},
+                lambda v, sd, names=names: v.replace(**{k: serialization.from_state_dict(getattr(v, k), sd[k])
+                                                       for k in names}),
+                override=True)
+        for f in dataclasses.fields(cls):
+            visit(getattr(x, f.name))
+
+    visit(tree)
+
+
 class MjxSymEnv(SymEnv, PipelineEnv):
     """A symmetric task on an edited dm_control model, stepped with raw MJX.
 
@@ -449,6 +479,7 @@ class MjxSymEnv(SymEnv, PipelineEnv):
         d.qpos[:] = qpos0
         mujoco.mj_forward(mj, d)
         self._data0 = mjx.put_data(mj, d, impl="jax")
+        register_flax_serialization(self._data0)
         self._qpos0 = jnp.asarray(qpos0, jnp.float32)
         hinge_q = np.zeros(mj.nq, bool)
         for j in range(mj.njnt):
