@@ -722,9 +722,10 @@ fn resolve_obs_to(
             return Err(VerifyError::spec(
                 file,
                 field,
+                // The block this field names first, as the Python reader words it.
                 format!(
                     "block '{}' has dim {}, '{}' has dim {}",
-                    obs[b].name, obs[b].dim, obs[t].name, obs[t].dim
+                    obs[t].name, obs[t].dim, obs[b].name, obs[b].dim
                 ),
             ));
         }

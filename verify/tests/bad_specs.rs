@@ -125,7 +125,7 @@ fn to_between_blocks_of_different_dim() {
     expect_error(
         &render(TASK, &joints(), &b, ""),
         "obs[1].to",
-        "block 'f_L' has dim 3, 'f_R' has dim 2",
+        "block 'f_R' has dim 2, 'f_L' has dim 3",
     );
 }
 
