@@ -3,11 +3,12 @@
     PYTHONPATH=. python bench/toy_cpu.py [--iterations 20] [--repeats 3] [--out bench/toy_cpu.md]
 
 For each XLA flag set (XLA's defaults, and the faster-compiling ``--xla_cpu_use_fusion_emitters=false``
-that tests/conftest.py uses) and each method, a fresh process builds the trainer with toy-reach's
-default config (tasks/toy-reach.toml), compiles one training iteration (timed separately: wall and
-CPU seconds), then times `--iterations` iterations `--repeats` times and keeps the fastest (the
-machine may be shared). The ceiling, sim-only env steps/s of the same vmapped env with the same
-auto-reset and batch, is measured the same way. Writes a Markdown report.
+that tests/conftest.py uses) a fresh process builds every method's trainer with toy-reach's default
+config (tasks/toy-reach.toml) and compiles one training iteration each (timed separately: wall and
+CPU seconds). It then runs `--repeats` rounds; each round times `--iterations` iterations of every
+method in turn (interleaved, so a fluctuating background load hits all methods alike) and the
+fastest round is kept. The ceiling, sim-only env steps/s of the same vmapped env with the same
+auto-reset and batch, is measured the same way ("sim"). Writes a Markdown report.
 """
 
 from __future__ import annotations
@@ -25,7 +26,9 @@ METHODS = ("ppo", "aug", "emlp", "marl", "sym")
 FLAG_SETS = {"default": "", "fast-compile": "--xla_cpu_use_fusion_emitters=false"}
 
 
-def _worker(method: str, iterations: int, repeats: int) -> dict:
+def _build(method: str):
+    """(compiled step, initial state, compile wall s, compile CPU s, batch) for a method, or for
+    "sim": the same vmapped env steps with the same auto-reset, no policy and no learning."""
     import jax
     import jax.numpy as jnp
 
@@ -36,38 +39,55 @@ def _worker(method: str, iterations: int, repeats: int) -> dict:
 
     env = load("toy-reach")
     cfg = TrainConfig.from_spec(env.spec, {"method": "ppo" if method == "sim" else method})
-    if method == "sim":  # the ceiling: env steps with auto-reset, no policy, no learning
-        carry = reset_envs(env, jax.random.PRNGKey(0), cfg.num_envs)
+    if method == "sim":
+        state = (reset_envs(env, jax.random.PRNGKey(0), cfg.num_envs), jax.random.PRNGKey(1))
         action = jnp.zeros((cfg.num_envs, env.action_size))
 
-        def f(carry, key):
+        def fn(state):
+            carry, key = state
+            key, sub = jax.random.split(key)
+
             def body(c, k):
                 return env_step(env, c, action, k, env.episode_length)[0], None
-            return jax.lax.scan(body, carry, jax.random.split(key, cfg.unroll_length))[0]
 
-        w0, c0 = time.perf_counter(), time.process_time()
-        step = jax.jit(f).lower(carry, jax.random.PRNGKey(1)).compile()
-        compile_wall, compile_cpu = time.perf_counter() - w0, time.process_time() - c0
-        run = lambda c, i: step(c, jax.random.PRNGKey(i))  # noqa: E731
-        state = carry
+            return jax.lax.scan(body, carry, jax.random.split(sub, cfg.unroll_length))[0], key
     else:
         tr = make_train(cfg, env)
         state = tr.init(jax.random.PRNGKey(0))
-        w0, c0 = time.perf_counter(), time.process_time()
-        step = jax.jit(tr._step).lower(state).compile()
-        compile_wall, compile_cpu = time.perf_counter() - w0, time.process_time() - c0
-        run = lambda s, i: step(s)[0]  # noqa: E731
-    state = jax.block_until_ready(run(state, 0))
-    best = float("inf")
-    for r in range(repeats):
-        t0 = time.perf_counter()
-        for i in range(iterations):
-            state = run(state, i)
-        jax.block_until_ready(state)
-        best = min(best, time.perf_counter() - t0)
-    return {"method": method, "compile_wall_s": compile_wall, "compile_cpu_s": compile_cpu,
-            "iteration_s": best / iterations, "env_steps_per_s": cfg.batch_size * iterations / best,
-            "batch": cfg.batch_size, "num_envs": cfg.num_envs, "unroll_length": cfg.unroll_length}
+        fn = lambda s: tr._step(s)[0]  # noqa: E731
+    w0, c0 = time.perf_counter(), time.process_time()
+    step = jax.jit(fn).lower(state).compile()
+    return step, state, time.perf_counter() - w0, time.process_time() - c0, cfg
+
+
+def _worker(iterations: int, repeats: int) -> list[dict]:
+    """All methods in one process; timing rounds interleave the methods so that a fluctuating
+    background load affects them alike. Keeps each method's fastest round (wall) and its CPU time."""
+    import jax
+
+    names = ("sim",) + METHODS
+    built = {m: _build(m) for m in names}
+    states = {m: jax.block_until_ready(built[m][0](built[m][1])) for m in names}  # warm up
+    wall = {m: float("inf") for m in names}
+    cpu = {m: float("inf") for m in names}
+    for _ in range(repeats):
+        for m in names:
+            step, state = built[m][0], states[m]
+            w0, c0 = time.perf_counter(), time.process_time()
+            for _ in range(iterations):
+                state = step(state)
+            jax.block_until_ready(state)
+            wall[m] = min(wall[m], time.perf_counter() - w0)
+            cpu[m] = min(cpu[m], time.process_time() - c0)
+            states[m] = state
+    rows = []
+    for m in names:
+        cfg = built[m][4]
+        rows.append({"method": m, "compile_wall_s": built[m][2], "compile_cpu_s": built[m][3],
+                     "iteration_s": wall[m] / iterations, "iteration_cpu_s": cpu[m] / iterations,
+                     "env_steps_per_s": cfg.batch_size * iterations / wall[m], "batch": cfg.batch_size,
+                     "num_envs": cfg.num_envs, "unroll_length": cfg.unroll_length})
+    return rows
 
 
 def _machine() -> str:
@@ -90,22 +110,21 @@ def main() -> int:
     p.add_argument("--iterations", type=int, default=20)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--out", default="bench/toy_cpu.md")
-    p.add_argument("--worker", help=argparse.SUPPRESS)
+    p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.worker:
-        print(json.dumps(_worker(args.worker, args.iterations, args.repeats)))
+        print(json.dumps(_worker(args.iterations, args.repeats)))
         return 0
 
     results: dict[str, dict[str, dict]] = {}
     load_before = os.getloadavg()
     for flags_name, flags in FLAG_SETS.items():
         results[flags_name] = {}
-        for method in ("sim",) + METHODS:
-            env = {**os.environ, "XLA_FLAGS": flags}
-            out = subprocess.run([sys.executable, __file__, "--worker", method, "--iterations", str(args.iterations),
-                                  "--repeats", str(args.repeats)], env=env, capture_output=True, text=True, check=True)
-            row = json.loads(out.stdout.strip().splitlines()[-1])
-            results[flags_name][method] = row
+        env = {**os.environ, "XLA_FLAGS": flags}
+        out = subprocess.run([sys.executable, __file__, "--worker", "--iterations", str(args.iterations),
+                              "--repeats", str(args.repeats)], env=env, capture_output=True, text=True, check=True)
+        for row in json.loads(out.stdout.strip().splitlines()[-1]):
+            results[flags_name][row["method"]] = row
             print(flags_name, json.dumps(row), flush=True)
     load_after = os.getloadavg()
 
@@ -132,13 +151,15 @@ def main() -> int:
         res = results[flags_name]
         ppo_t = res["ppo"]["iteration_s"]
         lines += [f"## XLA flags: {flags_name} (`{flags or 'none'}`)", "",
-                  "| method | compile wall (s) | compile CPU (s) | ms / iteration | env-steps/s | time per step vs ppo |",
-                  "|---|---:|---:|---:|---:|---:|"]
+                  "| method | compile wall (s) | compile CPU (s) | ms / iteration (wall) | ms / iteration (CPU) "
+                  "| env-steps/s | time per step vs ppo |",
+                  "|---|---:|---:|---:|---:|---:|---:|"]
         for method in ("sim",) + METHODS:
             r = res[method]
             rel = "-" if method == "sim" else f"{r['iteration_s'] / ppo_t:.2f}×"
             lines.append(f"| {method} | {r['compile_wall_s']:.1f} | {r['compile_cpu_s']:.1f} | "
-                         f"{1e3 * r['iteration_s']:.1f} | {r['env_steps_per_s']:,.0f} | {rel} |")
+                         f"{1e3 * r['iteration_s']:.1f} | {1e3 * r['iteration_cpu_s']:.1f} | "
+                         f"{r['env_steps_per_s']:,.0f} | {rel} |")
         lines.append("")
     Path(args.out).write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out}")

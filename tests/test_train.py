@@ -241,3 +241,10 @@ def test_cli_trains_resumes_and_writes_the_run_folder(capsys, tmp_path):
     # resuming with another method is refused
     status, _, err = _cli(capsys, "train", TASK, "--method", "sym", "--iterations", "3", "--resume", *common)
     assert status == 2 and "method" in err
+
+
+def test_cli_method_names_match_the_registry():
+    from symrl.methods import METHODS
+    from symrl.train.command import METHOD_NAMES
+
+    assert tuple(METHODS) == METHOD_NAMES

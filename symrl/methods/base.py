@@ -118,6 +118,9 @@ class Method(abc.ABC):
     def normalize(self, obs_stats, obs):
         return normalize_obs(obs_stats, obs, self.obs_clip)
 
-    def normalize_both(self, obs_stats, obs):
-        """(normalised s, normalised M_s s)."""
-        return self.normalize(obs_stats, obs), self.normalize(obs_stats, mirror_obs(obs, self.ops))
+    def on_both(self, fn, obs_stats, obs):
+        """(fn(n(s)), fn(n(M_s s))) with one call of `fn` on a doubled batch: one matmul of 2B rows
+        per layer instead of two of B rows. obs: [..., obs_dim]."""
+        x = jnp.stack([obs, mirror_obs(obs, self.ops)])  # [2, ..., obs_dim]
+        out = fn(self.normalize(obs_stats, x))
+        return out[0], out[1]

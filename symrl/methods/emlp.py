@@ -35,10 +35,9 @@ class EMLP(PPO):
         return 0.5 * (ls + ls[self.ops.act_perm])
 
     def policy(self, params, obs_stats, obs) -> Gaussian:
-        x, xm = self.normalize_both(obs_stats, obs)
-        mean = 0.5 * (self.actor(params, x) + mirror_act(self.actor(params, xm), self.ops))
-        return Gaussian(mean, self.symmetric_log_std(params))
+        f, f_mirror = self.on_both(lambda x: self.actor(params, x), obs_stats, obs)
+        return Gaussian(0.5 * (f + mirror_act(f_mirror, self.ops)), self.symmetric_log_std(params))
 
     def value(self, params, obs_stats, obs):
-        x, xm = self.normalize_both(obs_stats, obs)
-        return 0.5 * (self.critic(params, x) + self.critic(params, xm))
+        v, v_mirror = self.on_both(lambda x: self.critic(params, x), obs_stats, obs)
+        return 0.5 * (v + v_mirror)

@@ -53,10 +53,9 @@ class Sym(PPO):
 
     def policy(self, params, obs_stats, obs) -> Gaussian:
         """The joint distribution of the virtual sample (a_l, a'_r): [..., 2h]."""
-        x, xm = self.normalize_both(obs_stats, obs)
+        mu_l, mu_r_virtual = self.on_both(lambda x: self.actor(params, x), obs_stats, obs)
         ls = params["log_std"]
-        return Gaussian(jnp.concatenate([self.actor(params, x), self.actor(params, xm)], axis=-1),
-                        jnp.concatenate([ls, ls]))
+        return Gaussian(jnp.concatenate([mu_l, mu_r_virtual], axis=-1), jnp.concatenate([ls, ls]))
 
     def split_sample(self, sample):
         """(a_l, a'_r), each [..., h]."""
@@ -74,8 +73,8 @@ class Sym(PPO):
 
     def value(self, params, obs_stats, obs):
         """V_sym(s) = (V(s) + V(M_s s)) / 2."""
-        x, xm = self.normalize_both(obs_stats, obs)
-        return 0.5 * (self.critic(params, x) + self.critic(params, xm))
+        v, v_mirror = self.on_both(lambda x: self.critic(params, x), obs_stats, obs)
+        return 0.5 * (v + v_mirror)
 
     def objective(self, logp, old_logp, advantage, clip: float):
         return j_sym(logp[..., 0], logp[..., 1], old_logp[..., 0], old_logp[..., 1], advantage, clip)

@@ -6,16 +6,19 @@ import sys
 from pathlib import Path
 
 
-def register(sub) -> None:
-    from symrl.methods import names as method_names
+# The method names, kept here so that building the parser imports no jax (tests check that this
+# matches symrl.methods.METHODS).
+METHOD_NAMES = ("ppo", "aug", "emlp", "marl", "sym")
 
+
+def register(sub) -> None:
     p = sub.add_parser(
         "train", help="train a policy (ppo, aug, emlp, marl, sym) on a task",
         description="Train METHOD on TASK with the task's [train] defaults. Runs the static symmetry audit "
                     "first and refuses a failing spec (exit 1) unless --no-audit. Exit 2 on bad input.",
     )
     p.add_argument("task", metavar="TASK", help="registered task name (tasks/<TASK>.toml)")
-    p.add_argument("--method", required=True, choices=method_names())
+    p.add_argument("--method", required=True, choices=METHOD_NAMES)
     p.add_argument("--seeds", type=int, default=1, metavar="N", help="train N seeds in one process (vmapped)")
     p.add_argument("--seed", type=int, default=0, help="seed i uses PRNGKey(seed + i) (default 0)")
     p.add_argument("--iterations", type=int, metavar="K", help="override [train].iterations")

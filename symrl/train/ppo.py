@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import jax
 import jax.numpy as jnp
 import optax
@@ -24,6 +26,14 @@ class LossAux:
     """KL(π_θ ‖ π_old) on the original samples, before this minibatch's step."""
     clip_frac: jax.Array
     """Fraction of samples whose (joint) ratio lies outside [1 - ε, 1 + ε]."""
+
+
+@struct.dataclass
+class Learner:
+    """What the minibatch scan carries."""
+
+    params: Any
+    opt_state: Any
 
 
 def make_optimizer(learning_rate: float, max_grad_norm: float) -> optax.GradientTransformation:
@@ -88,22 +98,22 @@ def sgd_update(method: Method, config, optimizer, params, opt_state, obs_stats, 
     m, size = config.num_minibatches, config.minibatch_size
     grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
 
-    def minibatch_step(carry, mb: Batch):
-        params, opt_state = carry
-        (_, aux), grads = grad_fn(params, method, config, obs_stats, value_stats, mb)
-        updates, opt_state = optimizer.update(grads, opt_state, params)
-        params = optax.apply_updates(params, updates)
+    def minibatch_step(carry: Learner, mb: Batch):
+        (_, aux), grads = grad_fn(carry.params, method, config, obs_stats, value_stats, mb)
+        updates, opt_state = optimizer.update(grads, carry.opt_state, carry.params)
+        params = optax.apply_updates(carry.params, updates)
         if config.desired_kl > 0:
             lr = adapt_learning_rate(opt_state.hyperparams["learning_rate"], aux.kl, config.desired_kl,
                                      config.lr_min, config.lr_max)
             opt_state = opt_state._replace(hyperparams={**opt_state.hyperparams, "learning_rate": lr})
-        return (params, opt_state), (aux, optax.global_norm(grads))
+        return Learner(params=params, opt_state=opt_state), (aux, optax.global_norm(grads))
 
-    def epoch(carry, key):
+    def epoch(carry: Learner, key):
         perm = jax.random.permutation(key, m * size)
         mbs = jax.tree_util.tree_map(lambda x: x[perm].reshape((m, size) + x.shape[1:]), batch)
         return jax.lax.scan(minibatch_step, carry, mbs)
 
-    (params, opt_state), (aux, gnorm) = jax.lax.scan(epoch, (params, opt_state),
-                                                     jax.random.split(key, config.num_epochs))
+    learner, (aux, gnorm) = jax.lax.scan(epoch, Learner(params=params, opt_state=opt_state),
+                                         jax.random.split(key, config.num_epochs))
+    params, opt_state = learner.params, learner.opt_state
     return params, opt_state, jax.tree_util.tree_map(jnp.mean, aux), jnp.mean(gnorm)

@@ -52,6 +52,35 @@ class Transition:
     """[T, B] return of the episode that ended at t (0 where not done)."""
 
 
+@struct.dataclass
+class StepResult:
+    """What one `env_step` of B envs produced (before the auto-reset replaced ended episodes)."""
+
+    reward: jax.Array
+    """[B] (0 where non-finite)"""
+    terminal: jax.Array
+    """[B] bool: absorbing (env termination or non-finite)."""
+    done: jax.Array
+    """[B] bool: the episode ended (terminal or time limit)."""
+    next_obs: jax.Array
+    """[B, obs_dim] observation reached, before the reset (zeros where non-finite)."""
+    nonfinite: jax.Array
+    """[B] bool"""
+    episode_return: jax.Array
+    """[B] return of the episode that ended (0 where not done)."""
+
+
+@struct.dataclass
+class EvalCarry:
+    state: State
+    alive: jax.Array
+    """[B] 1 until the episode ends."""
+    ret: jax.Array
+    """[B] return so far."""
+    length: jax.Array
+    """[B] steps so far."""
+
+
 def _finite(state: State):
     """[B] bool: every float leaf of each env's state is finite."""
     ok = None
@@ -77,12 +106,15 @@ def reset_envs(env: Env, key, num_envs: int) -> EnvCarry:
 
 def env_step(env: Env, carry: EnvCarry, action, key, episode_length: int):
     """Step every env; episodes that end (terminal, time limit or non-finite) restart from a fresh
-    reset. Returns (carry, (reward, terminal, done, next_obs, nonfinite, episode_return)).
+    reset.
 
     Resets are drawn fresh for every ended episode (not replayed from a stored first state, as brax's
     AutoResetWrapper does), so the initial-state distribution stays the task's. The reset is
     computed for every env each step and selected where needed: cheap for the toy tasks; an MJX
     task whose reset is costly may want a pool of pre-drawn resets instead.
+
+    Returns:
+        (EnvCarry, StepResult)
     """
     b = carry.t.shape[0]
     nxt = jax.vmap(env.step)(carry.state, action)
@@ -100,7 +132,8 @@ def env_step(env: Env, carry: EnvCarry, action, key, episode_length: int):
         state=state, t=jnp.where(done, 0, t), ep_return=jnp.where(done, 0.0, ep_return),
         last_return=jnp.where(done, ep_return, carry.last_return),
     )
-    return carry, (reward, terminal, done, next_obs, nonfinite, jnp.where(done, ep_return, 0.0))
+    return carry, StepResult(reward=reward, terminal=terminal, done=done, next_obs=next_obs, nonfinite=nonfinite,
+                             episode_return=jnp.where(done, ep_return, 0.0))
 
 
 def rollout(env: Env, method: Method, params, obs_stats, carry: EnvCarry, key, unroll_length: int,
@@ -113,12 +146,11 @@ def rollout(env: Env, method: Method, params, obs_stats, carry: EnvCarry, key, u
         dist = method.policy(params, obs_stats, obs)
         sample = dist.sample(k_act)
         action = jnp.clip(method.env_action(sample), -1.0, 1.0)
-        carry, (reward, terminal, done, next_obs, nonfinite, ep_ret) = env_step(env, carry, action, k_reset,
-                                                                                episode_length)
+        carry, out = env_step(env, carry, action, k_reset, episode_length)
         tr = Transition(
             obs=obs, sample=sample, logp=method.log_prob(dist, sample), mean=dist.mean,
-            log_std=jnp.broadcast_to(dist.log_std, dist.mean.shape), reward=reward, terminal=terminal, done=done,
-            next_obs=next_obs, nonfinite=nonfinite, episode_return=ep_ret,
+            log_std=jnp.broadcast_to(dist.log_std, dist.mean.shape), reward=out.reward, terminal=out.terminal,
+            done=out.done, next_obs=out.next_obs, nonfinite=out.nonfinite, episode_return=out.episode_return,
         )
         return carry, tr
 
@@ -134,19 +166,17 @@ def evaluate(env: Env, method: Method, params, obs_stats, key, num_envs: int, ep
     """
     state = jax.vmap(env.reset)(jax.random.split(key, num_envs))
 
-    def one_step(c, _):
-        state, alive, ret, length = c
-        dist = method.policy(params, obs_stats, state.obs)
+    def one_step(c: EvalCarry, _):
+        dist = method.policy(params, obs_stats, c.state.obs)
         action = jnp.clip(method.env_action(dist.mean), -1.0, 1.0)
-        nxt = jax.vmap(env.step)(state, action)
+        nxt = jax.vmap(env.step)(c.state, action)
         finite = _finite(nxt)
         reward = jnp.where(finite, nxt.reward, 0.0)
-        ret = ret + alive * reward
-        length = length + alive
-        alive = alive * (finite & (nxt.done < 0.5))
-        state = _where(finite, nxt, state)
-        return (state, alive, ret, length), None
+        alive = c.alive * (finite & (nxt.done < 0.5))
+        return EvalCarry(state=_where(finite, nxt, c.state), alive=alive, ret=c.ret + c.alive * reward,
+                         length=c.length + c.alive), None
 
     zeros = jnp.zeros((num_envs,), jnp.float32)
-    (_, _, ret, length), _ = jax.lax.scan(one_step, (state, zeros + 1.0, zeros, zeros), None, length=episode_length)
-    return jnp.mean(ret), jnp.mean(length)
+    carry = EvalCarry(state=state, alive=zeros + 1.0, ret=zeros, length=zeros)
+    carry, _ = jax.lax.scan(one_step, carry, None, length=episode_length)
+    return jnp.mean(carry.ret), jnp.mean(carry.length)
