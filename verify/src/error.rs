@@ -23,6 +23,9 @@ pub enum VerifyError {
     /// Raw operator arrays handed to [`crate::check_arrays`] do not fit together.
     #[error("{0}")]
     Input(String),
+    /// The QP solver of [`crate::qp`] stopped without a usable solution: its status and where.
+    #[error("QP solver: {0}")]
+    Solver(String),
 }
 
 impl VerifyError {

@@ -13,6 +13,8 @@
 pub mod checks;
 pub mod error;
 pub mod ops;
+pub mod qp;
+pub mod rollout;
 pub mod spec;
 
 #[cfg(feature = "python")]
@@ -23,6 +25,8 @@ use std::path::Path;
 pub use checks::{check_arrays, static_checks, Check, Report, CHECK_NAMES};
 pub use error::VerifyError;
 pub use ops::{DenseOperators, Operators};
+pub use qp::{nearest_operator, NearestOperator, QpOptions};
+pub use rollout::{paired_check, two_sample_check, RolloutCheck};
 pub use spec::Spec;
 
 /// Loads the spec at `path`, builds its operators and runs every static check; the spec's

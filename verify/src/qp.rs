@@ -1,0 +1,429 @@
+//! Nearest symmetric operator (issue #5): the signed permutation that best maps sampled
+//! observations `x_i` onto their mirrored counterparts `y_i`, found by a convex QP (Clarabel)
+//! over the relaxation of signed permutation matrices, then rounded.
+//!
+//! Per group `G` (`g` entries that may permute among themselves) the variables are the `g × g`
+//! matrices `P⁺, P⁻ ≥ 0` with `M = P⁺ − P⁻`, and the rows and columns of `P⁺ + P⁻` each sum to 1
+//! (the convex hull of signed permutations). The objective is
+//!
+//! ```text
+//! (1/N) Σ_i ‖M x_i − y_i‖² + λ ‖M − M_spec‖_F²
+//!   = tr(M C Mᵀ) − 2 tr(M Bᵀ) + (1/N) Σ_i ‖y_i‖² + λ ‖M − M_spec‖_F²,
+//! C = (1/N) Σ_i x_i x_iᵀ,  B = (1/N) Σ_i y_i x_iᵀ     (restricted to G),
+//! ```
+//!
+//! so the QP's Hessian in `vec(M)` (row-major) is `2 (I_g ⊗ C + λ I)`; the data enter only
+//! through `C` and `B`. The relaxed `M` is rounded by a maximum-weight assignment (Hungarian)
+//! on `|M|`, the sign taken from `M` at the chosen entries.
+//!
+//! Complexity per group: `2g²` variables, `2g − 1` equalities, `2g²` sign constraints and about
+//! `2g³` Hessian nonzeros (dense `g × g` blocks per row of `M`); forming `C`, `B` costs
+//! `O(N g²)`; the rounding `O(g³)`. Keep groups at ≤ ~60 entries (a block with its `to` partner,
+//! or one joint-indexed block); entries of different groups never map to each other, so the
+//! cost is the sum over groups, and entries outside every group keep the spec's mapping.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
+    ZeroConeT,
+};
+
+use crate::error::VerifyError;
+
+/// The rounded operator found from data, next to the spec's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NearestOperator {
+    /// `(M y)_j = sign[j] · y[perm[j]]`, as the spec's operators.
+    pub perm: Vec<usize>,
+    pub sign: Vec<f64>,
+    /// The worst solver status over the groups: `"Solved"` or `"AlmostSolved"`.
+    pub status: String,
+    /// The relaxed QP's optimum, summed over groups (constants included, so it is
+    /// `(1/N) Σ_i ‖M x_i − y_i‖²` over the grouped entries plus the λ term).
+    pub objective: f64,
+    /// `(1/N) Σ_i ‖M_spec x_i − y_i‖²` over all entries.
+    pub residual_spec: f64,
+    /// The same for the rounded operator.
+    pub residual_fit: f64,
+    /// Max over grouped rows of `1 − |M_relaxed[j, perm[j]]|`: 0 when the relaxation is tight.
+    pub rounding_gap: f64,
+    /// Entries whose mapping changed: `(index, spec_perm, spec_sign, new_perm, new_sign)`.
+    pub changed: Vec<(usize, usize, f64, usize, f64)>,
+}
+
+/// Options of [`nearest_operator_with`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QpOptions {
+    /// Weight λ of `‖M − M_spec‖_F²` (pulls ties towards the spec).
+    pub lambda: f64,
+    /// Clarabel's iteration limit.
+    pub max_iter: u32,
+}
+
+impl Default for QpOptions {
+    fn default() -> Self {
+        QpOptions {
+            lambda: 1e-3,
+            max_iter: 200,
+        }
+    }
+}
+
+/// [`nearest_operator_with`] with the default iteration limit.
+///
+/// `x`, `y`: `N × d` row-major samples; `spec_perm`, `spec_sign`: the spec's operator on the `d`
+/// entries; `groups`: disjoint lists of entry indices, each closed under `spec_perm`.
+pub fn nearest_operator(
+    x: &[f64],
+    y: &[f64],
+    d: usize,
+    spec_perm: &[usize],
+    spec_sign: &[f64],
+    groups: &[Vec<usize>],
+    lambda: f64,
+) -> Result<NearestOperator, VerifyError> {
+    let opts = QpOptions {
+        lambda,
+        ..QpOptions::default()
+    };
+    nearest_operator_with(x, y, d, spec_perm, spec_sign, groups, &opts)
+}
+
+fn input(msg: String) -> VerifyError {
+    VerifyError::Input(msg)
+}
+
+/// Validates the inputs; returns `N`.
+fn validate(
+    x: &[f64],
+    y: &[f64],
+    d: usize,
+    spec_perm: &[usize],
+    spec_sign: &[f64],
+    groups: &[Vec<usize>],
+    opts: &QpOptions,
+) -> Result<usize, VerifyError> {
+    if d == 0 || x.len() % d != 0 {
+        return Err(input(format!(
+            "x: length {} is not a positive multiple of d = {d}",
+            x.len()
+        )));
+    }
+    if y.len() != x.len() {
+        return Err(input(format!(
+            "y: length {} but x has length {}",
+            y.len(),
+            x.len()
+        )));
+    }
+    let n = x.len() / d;
+    if n == 0 {
+        return Err(input("x: no samples".into()));
+    }
+    for (w, v) in [("x", x), ("y", y)] {
+        if let Some(k) = v.iter().position(|e| !e.is_finite()) {
+            return Err(input(format!("{w}[{}, {}] is not finite", k / d, k % d)));
+        }
+    }
+    if spec_perm.len() != d || spec_sign.len() != d {
+        return Err(input(format!(
+            "spec_perm/spec_sign: lengths {}/{} for d = {d}",
+            spec_perm.len(),
+            spec_sign.len()
+        )));
+    }
+    let mut seen = vec![false; d];
+    for (j, &p) in spec_perm.iter().enumerate() {
+        if p >= d || seen[p] {
+            return Err(input(format!(
+                "spec_perm[{j}] = {p} is out of range or repeated"
+            )));
+        }
+        seen[p] = true;
+    }
+    if let Some(j) = spec_sign.iter().position(|s| s.abs() != 1.0) {
+        return Err(input(format!("spec_sign[{j}] = {} is not ±1", spec_sign[j])));
+    }
+    if !(opts.lambda >= 0.0 && opts.lambda.is_finite()) {
+        return Err(input(format!("lambda = {} must be finite and ≥ 0", opts.lambda)));
+    }
+    let mut group_of = vec![usize::MAX; d];
+    for (k, g) in groups.iter().enumerate() {
+        if g.is_empty() {
+            return Err(input(format!("groups[{k}] is empty")));
+        }
+        for &j in g {
+            if j >= d {
+                return Err(input(format!("groups[{k}]: index {j} out of range (d = {d})")));
+            }
+            if group_of[j] != usize::MAX {
+                return Err(input(format!(
+                    "groups[{k}]: index {j} is already in groups[{}]",
+                    group_of[j]
+                )));
+            }
+            group_of[j] = k;
+        }
+    }
+    for (k, g) in groups.iter().enumerate() {
+        for &j in g {
+            if group_of[spec_perm[j]] != k {
+                return Err(input(format!(
+                    "groups[{k}]: spec_perm maps {j} to {}, outside the group",
+                    spec_perm[j]
+                )));
+            }
+        }
+    }
+    Ok(n)
+}
+
+/// `(1/N) Σ_i ‖M x_i − y_i‖²` of the signed permutation `(perm, sign)`.
+pub fn residual(x: &[f64], y: &[f64], d: usize, perm: &[usize], sign: &[f64]) -> f64 {
+    let n = x.len() / d;
+    let mut s = 0.0;
+    for i in 0..n {
+        let (xi, yi) = (&x[i * d..(i + 1) * d], &y[i * d..(i + 1) * d]);
+        for j in 0..d {
+            s += (sign[j] * xi[perm[j]] - yi[j]).powi(2);
+        }
+    }
+    s / n as f64
+}
+
+/// Finds the signed permutation nearest to the data within each group (see the module doc).
+///
+/// Errors: [`VerifyError::Input`] for inconsistent shapes, non-finite samples or groups that
+/// are not closed under `spec_perm`; [`VerifyError::Solver`] when Clarabel's status is anything
+/// but `Solved` / `AlmostSolved` (the solution is never read then).
+pub fn nearest_operator_with(
+    x: &[f64],
+    y: &[f64],
+    d: usize,
+    spec_perm: &[usize],
+    spec_sign: &[f64],
+    groups: &[Vec<usize>],
+    opts: &QpOptions,
+) -> Result<NearestOperator, VerifyError> {
+    let n = validate(x, y, d, spec_perm, spec_sign, groups, opts)?;
+    let mut perm = spec_perm.to_vec();
+    let mut sign = spec_sign.to_vec();
+    let mut objective = 0.0;
+    let mut worst = SolverStatus::Solved;
+    let mut gap: f64 = 0.0;
+    for (k, g) in groups.iter().enumerate() {
+        let sol = solve_group(x, y, d, n, spec_perm, spec_sign, g, opts)
+            .map_err(|s| VerifyError::Solver(format!("groups[{k}] ({} entries): {s}", g.len())))?;
+        if sol.status == SolverStatus::AlmostSolved {
+            worst = SolverStatus::AlmostSolved;
+        }
+        objective += sol.objective;
+        let gs = g.len();
+        let cost: Vec<f64> = sol.m.iter().map(|v| -v.abs()).collect();
+        let cols = assignment(&cost, gs);
+        for (a, &b) in cols.iter().enumerate() {
+            let v = sol.m[a * gs + b];
+            perm[g[a]] = g[b];
+            sign[g[a]] = if v < 0.0 { -1.0 } else { 1.0 };
+            gap = gap.max(1.0 - v.abs());
+        }
+    }
+    let changed = (0..d)
+        .filter(|&j| perm[j] != spec_perm[j] || sign[j] != spec_sign[j])
+        .map(|j| (j, spec_perm[j], spec_sign[j], perm[j], sign[j]))
+        .collect();
+    Ok(NearestOperator {
+        residual_spec: residual(x, y, d, spec_perm, spec_sign),
+        residual_fit: residual(x, y, d, &perm, &sign),
+        perm,
+        sign,
+        status: format!("{worst:?}"),
+        objective,
+        rounding_gap: gap.max(0.0),
+        changed,
+    })
+}
+
+struct GroupSolution {
+    /// Relaxed `M` on the group, `g × g` row-major (local indices).
+    m: Vec<f64>,
+    objective: f64,
+    status: SolverStatus,
+}
+
+/// Builds and solves one group's QP; `Err` carries the solver status (or setup error).
+#[allow(clippy::too_many_arguments)]
+fn solve_group(
+    x: &[f64],
+    y: &[f64],
+    d: usize,
+    n: usize,
+    spec_perm: &[usize],
+    spec_sign: &[f64],
+    group: &[usize],
+    opts: &QpOptions,
+) -> Result<GroupSolution, String> {
+    let g = group.len();
+    let gg = g * g;
+    let local = |j: usize| group.iter().position(|&e| e == j).expect("validated: closed group");
+    // Gram matrices of the group, scaled by 1/N.
+    let mut c = vec![0.0; gg];
+    let mut bm = vec![0.0; gg];
+    let mut yy = 0.0;
+    for i in 0..n {
+        let (xi, yi) = (&x[i * d..(i + 1) * d], &y[i * d..(i + 1) * d]);
+        for a in 0..g {
+            let (xa, ya) = (xi[group[a]], yi[group[a]]);
+            yy += ya * ya;
+            for b in 0..g {
+                c[a * g + b] += xa * xi[group[b]];
+                bm[a * g + b] += ya * xi[group[b]];
+            }
+        }
+    }
+    let inv_n = 1.0 / n as f64;
+    c.iter_mut().chain(bm.iter_mut()).for_each(|v| *v *= inv_n);
+    yy *= inv_n;
+    let mut s = vec![0.0; gg];
+    for (a, &j) in group.iter().enumerate() {
+        s[a * g + local(spec_perm[j])] = spec_sign[j];
+    }
+    let lam = opts.lambda;
+
+    // Hessian in z = [vec P⁺; vec P⁻] (upper triangle): [[H, −H], [−H, H]], H = 2(I ⊗ C + λI).
+    let h = |b: usize, cc: usize| 2.0 * c[b * g + cc] + if b == cc { 2.0 * lam } else { 0.0 };
+    let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+    for a in 0..g {
+        for b in 0..g {
+            for cc in 0..g {
+                let (u, v) = (a * g + b, a * g + cc);
+                let hv = h(b, cc);
+                if hv == 0.0 {
+                    continue;
+                }
+                if u <= v {
+                    pi.extend([u, gg + u]);
+                    pj.extend([v, gg + v]);
+                    pv.extend([hv, hv]);
+                }
+                pi.push(u);
+                pj.push(gg + v);
+                pv.push(-hv);
+            }
+        }
+    }
+    let p = CscMatrix::new_from_triplets(2 * gg, 2 * gg, pi, pj, pv);
+    // Linear term: l = −2 vec(B) − 2λ vec(M_spec) on P⁺, −l on P⁻.
+    let l: Vec<f64> = (0..gg).map(|k| -2.0 * bm[k] - 2.0 * lam * s[k]).collect();
+    let q: Vec<f64> = l.iter().copied().chain(l.iter().map(|v| -v)).collect();
+
+    // Equalities: row sums (g) and column sums but the last (g − 1, implied) of P⁺ + P⁻ are 1;
+    // then −z + s = 0, s ≥ 0.
+    let neq = 2 * g - 1;
+    let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+    for a in 0..g {
+        for b in 0..g {
+            for off in [0, gg] {
+                let var = off + a * g + b;
+                ai.push(a);
+                aj.push(var);
+                av.push(1.0);
+                if b + 1 < g {
+                    ai.push(g + b);
+                    aj.push(var);
+                    av.push(1.0);
+                }
+            }
+        }
+    }
+    for var in 0..2 * gg {
+        ai.push(neq + var);
+        aj.push(var);
+        av.push(-1.0);
+    }
+    let am = CscMatrix::new_from_triplets(neq + 2 * gg, 2 * gg, ai, aj, av);
+    let mut rhs = vec![0.0; neq + 2 * gg];
+    rhs[..neq].iter_mut().for_each(|v| *v = 1.0);
+    let cones: [SupportedConeT<f64>; 2] = [ZeroConeT(neq), NonnegativeConeT(2 * gg)];
+    let settings = DefaultSettings {
+        verbose: false,
+        max_iter: opts.max_iter,
+        ..DefaultSettings::default()
+    };
+    let mut solver = DefaultSolver::new(&p, &q, &am, &rhs, &cones, settings)
+        .map_err(|e| format!("setup failed: {e}"))?;
+    solver.solve();
+    let status = solver.solution.status;
+    if !matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+        return Err(format!("{status:?}"));
+    }
+    let z = &solver.solution.x;
+    let m: Vec<f64> = (0..gg).map(|k| z[k] - z[gg + k]).collect();
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(format!("{status:?} but the solution is not finite"));
+    }
+    Ok(GroupSolution {
+        m,
+        objective: solver.solution.obj_val + yy + lam * g as f64,
+        status,
+    })
+}
+
+/// Minimum-cost assignment (Hungarian, O(n³)) on the `n × n` row-major `cost`: `col[row]`.
+pub fn assignment(cost: &[f64], n: usize) -> Vec<usize> {
+    const INF: f64 = f64::INFINITY;
+    let (mut u, mut v) = (vec![0.0; n + 1], vec![0.0; n + 1]);
+    let (mut p, mut way) = (vec![0usize; n + 1], vec![0usize; n + 1]);
+    for i in 1..=n {
+        p[0] = i;
+        let mut j0 = 0;
+        let mut minv = vec![INF; n + 1];
+        let mut used = vec![false; n + 1];
+        loop {
+            used[j0] = true;
+            let i0 = p[j0];
+            let mut delta = INF;
+            let mut j1 = 0;
+            for j in 1..=n {
+                if !used[j] {
+                    let cur = cost[(i0 - 1) * n + j - 1] - u[i0] - v[j];
+                    if cur < minv[j] {
+                        minv[j] = cur;
+                        way[j] = j0;
+                    }
+                    if minv[j] < delta {
+                        delta = minv[j];
+                        j1 = j;
+                    }
+                }
+            }
+            for j in 0..=n {
+                if used[j] {
+                    u[p[j]] += delta;
+                    v[j] -= delta;
+                } else {
+                    minv[j] -= delta;
+                }
+            }
+            j0 = j1;
+            if p[j0] == 0 {
+                break;
+            }
+        }
+        loop {
+            let j1 = way[j0];
+            p[j0] = p[j1];
+            j0 = j1;
+            if j0 == 0 {
+                break;
+            }
+        }
+    }
+    let mut col = vec![0; n];
+    for j in 1..=n {
+        if p[j] > 0 {
+            col[p[j] - 1] = j - 1;
+        }
+    }
+    col
+}

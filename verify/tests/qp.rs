@@ -1,0 +1,188 @@
+//! Nearest symmetric operator by QP (issue #5): recovery of planted operators.
+
+use proptest::prelude::*;
+
+use verify::qp::{nearest_operator, nearest_operator_with, QpOptions};
+use verify::rollout::SplitMix64;
+use verify::VerifyError;
+
+/// `y_i = M x_i (+ noise)` with `(M x)_j = sign[j] x[perm[j]]`.
+fn apply(x: &[f64], d: usize, perm: &[usize], sign: &[f64], noise: f64, rng: &mut SplitMix64) -> Vec<f64> {
+    let n = x.len() / d;
+    let mut y = vec![0.0; x.len()];
+    for i in 0..n {
+        for j in 0..d {
+            y[i * d + j] = sign[j] * x[i * d + perm[j]] + noise * rng.normal();
+        }
+    }
+    y
+}
+
+fn gaussian(rng: &mut SplitMix64, n: usize, d: usize) -> Vec<f64> {
+    (0..n * d).map(|_| rng.normal()).collect()
+}
+
+/// d = 12: blocks A = 0..3 and B = 3..6 mirror each other, C = 6..12 maps to itself.
+fn spec() -> (Vec<usize>, Vec<f64>, Vec<Vec<usize>>) {
+    let perm = vec![3, 4, 5, 0, 1, 2, 6, 7, 8, 9, 10, 11];
+    let sign = vec![1., -1., 1., 1., -1., 1., 1., -1., 1., 1., -1., 1.];
+    let groups = vec![(0..6).collect(), (6..12).collect()];
+    (perm, sign, groups)
+}
+
+#[test]
+fn recovers_swapped_pairing_and_flipped_sign() {
+    let (sp, ss, groups) = spec();
+    // Truth: A[0] ↔ B[1] and A[1] ↔ B[0] (the spec pairs A[k] ↔ B[k]); C[2] (entry 8) flips.
+    let mut tp = sp.clone();
+    let mut ts = ss.clone();
+    tp[0] = 4;
+    tp[4] = 0;
+    tp[1] = 3;
+    tp[3] = 1;
+    ts[0] = 1.0;
+    ts[4] = 1.0;
+    ts[1] = 1.0;
+    ts[3] = 1.0;
+    ts[8] = -1.0;
+    let mut rng = SplitMix64::new(1);
+    let (n, d) = (200, 12);
+    let x = gaussian(&mut rng, n, d);
+    let y = apply(&x, d, &tp, &ts, 1e-3, &mut rng);
+    let r = nearest_operator(&x, &y, d, &sp, &ss, &groups, 1e-3).unwrap();
+    assert_eq!(r.perm, tp);
+    assert_eq!(r.sign, ts);
+    assert!(r.status == "Solved" || r.status == "AlmostSolved");
+    let idx: Vec<usize> = r.changed.iter().map(|c| c.0).collect();
+    assert_eq!(idx, [0, 1, 3, 4, 8]);
+    assert_eq!(r.changed[0], (0, 3, 1.0, 4, 1.0));
+    assert_eq!(r.changed[1], (1, 4, -1.0, 3, 1.0));
+    assert_eq!(r.changed[4], (8, 8, 1.0, 8, -1.0));
+    assert!(r.residual_fit < 12.0 * 1e-6 * 2.0, "{}", r.residual_fit);
+    assert!(r.residual_spec > 1.0, "{}", r.residual_spec);
+    assert!(r.rounding_gap < 0.05, "{}", r.rounding_gap);
+    assert!(r.objective >= 0.0 && r.objective < 0.05, "{}", r.objective);
+}
+
+#[test]
+fn spec_data_return_the_spec_unchanged() {
+    let (sp, ss, groups) = spec();
+    let mut rng = SplitMix64::new(2);
+    let (n, d) = (200, 12);
+    let x = gaussian(&mut rng, n, d);
+    let y = apply(&x, d, &sp, &ss, 0.0, &mut rng);
+    let r = nearest_operator(&x, &y, d, &sp, &ss, &groups, 1e-3).unwrap();
+    assert_eq!(r.perm, sp);
+    assert_eq!(r.sign, ss);
+    assert!(r.changed.is_empty());
+    assert_eq!(r.residual_spec, 0.0);
+    assert_eq!(r.residual_fit, 0.0);
+    // Tolerance scaled by the problem size (2 g² variables, interior point to ~1e-8).
+    assert!(r.objective.abs() < 1e-6 * 72.0, "{}", r.objective);
+}
+
+#[test]
+fn entries_outside_groups_keep_the_spec() {
+    let (sp, ss, _) = spec();
+    let mut rng = SplitMix64::new(3);
+    let x = gaussian(&mut rng, 100, 12);
+    let mut ts = ss.clone();
+    ts[8] = -1.0;
+    let y = apply(&x, 12, &sp, &ts, 0.0, &mut rng);
+    let r = nearest_operator(&x, &y, 12, &sp, &ss, &[(0..6).collect()], 1e-3).unwrap();
+    assert_eq!(r.sign, ss, "entry 8 is in no group");
+    assert!(r.changed.is_empty());
+    assert!(r.residual_fit > 1.0);
+}
+
+#[test]
+fn non_finite_input_is_an_error() {
+    let (sp, ss, groups) = spec();
+    let mut rng = SplitMix64::new(4);
+    let mut x = gaussian(&mut rng, 50, 12);
+    let y = x.clone();
+    x[17] = f64::NAN;
+    let e = nearest_operator(&x, &y, 12, &sp, &ss, &groups, 1e-3).unwrap_err();
+    assert_eq!(e, VerifyError::Input("x[1, 5] is not finite".into()));
+    x[17] = f64::INFINITY;
+    assert!(nearest_operator(&x, &y, 12, &sp, &ss, &groups, 1e-3).is_err());
+}
+
+#[test]
+fn solver_status_is_checked() {
+    let (sp, ss, groups) = spec();
+    let mut rng = SplitMix64::new(5);
+    let x = gaussian(&mut rng, 50, 12);
+    let y = apply(&x, 12, &sp, &ss, 0.1, &mut rng);
+    let opts = QpOptions {
+        max_iter: 1,
+        ..QpOptions::default()
+    };
+    let e = nearest_operator_with(&x, &y, 12, &sp, &ss, &groups, &opts).unwrap_err();
+    match e {
+        VerifyError::Solver(s) => assert!(s.contains("MaxIterations"), "{s}"),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn bad_groups_are_errors() {
+    let (sp, ss, _) = spec();
+    let x = vec![0.5; 24];
+    // Not closed under the spec: 0 maps to 3.
+    let e = nearest_operator(&x, &x, 12, &sp, &ss, &[vec![0, 1, 2]], 1e-3).unwrap_err();
+    assert!(e.to_string().contains("outside the group"), "{e}");
+    let e = nearest_operator(&x, &x, 12, &sp, &ss, &[vec![6, 7], vec![7, 6]], 1e-3).unwrap_err();
+    assert!(e.to_string().contains("already in groups[0]"), "{e}");
+    assert!(nearest_operator(&x, &x, 12, &sp[..11], &ss, &[], 1e-3).is_err());
+}
+
+/// Random group sizes, and a random signed permutation within each group.
+fn planted() -> impl Strategy<Value = (Vec<usize>, Vec<usize>, Vec<f64>, u64)> {
+    prop::collection::vec(1usize..=5, 1..=3).prop_flat_map(|sizes| {
+        let d: usize = sizes.iter().sum();
+        let perms: Vec<_> = sizes
+            .iter()
+            .map(|&g| Just((0..g).collect::<Vec<usize>>()).prop_shuffle())
+            .collect();
+        (
+            Just(sizes),
+            perms,
+            prop::collection::vec(prop::bool::ANY, d),
+            any::<u64>(),
+        )
+            .prop_map(|(sizes, perms, flips, seed)| {
+                let mut perm = Vec::new();
+                let mut off = 0;
+                for (g, p) in sizes.iter().zip(perms) {
+                    perm.extend(p.into_iter().map(|k| off + k));
+                    off += g;
+                }
+                let sign = flips.iter().map(|&f| if f { -1.0 } else { 1.0 }).collect();
+                (sizes, perm, sign, seed)
+            })
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn recovers_random_signed_permutations((sizes, perm, sign, seed) in planted()) {
+        let d = perm.len();
+        let mut groups = Vec::new();
+        let mut off = 0;
+        for g in &sizes {
+            groups.push((off..off + g).collect::<Vec<usize>>());
+            off += g;
+        }
+        let mut rng = SplitMix64::new(seed);
+        let x = gaussian(&mut rng, 60, d);
+        let y = apply(&x, d, &perm, &sign, 0.0, &mut rng);
+        let id: Vec<usize> = (0..d).collect();
+        let r = nearest_operator(&x, &y, d, &id, &vec![1.0; d], &groups, 1e-3).unwrap();
+        prop_assert_eq!(&r.perm, &perm);
+        prop_assert_eq!(&r.sign, &sign);
+        prop_assert!(r.residual_fit == 0.0);
+    }
+}

@@ -1,0 +1,145 @@
+//! Rollout audit: paired residual statistics and the two-sample test (issue #5).
+
+use verify::rollout::{paired_check, two_sample_check, SplitMix64, WORST_NAMED};
+use verify::VerifyError;
+
+fn names(d: usize) -> Vec<String> {
+    (0..d).map(|j| format!("q[{j}] (joint{j})")).collect()
+}
+
+/// a = 0; |a − b| per sample max: 0.1, 0.5, 0.2, 0.3; per entry max: 0.3, 0.5, 0.2.
+fn sample() -> (Vec<f64>, Vec<f64>) {
+    let a = vec![0.0; 12];
+    #[rustfmt::skip]
+    let b = vec![
+        0.1, 0.0, 0.0,
+        0.0, -0.5, 0.0,
+        0.0, 0.0, 0.2,
+        0.3, 0.0, 0.0,
+    ];
+    (a, b)
+}
+
+#[test]
+fn paired_stats_match_hand_computed_values() {
+    let (a, b) = sample();
+    let c = paired_check("obs_mirror", &a, &b, 3, 0.4, 0.0, &names(3)).unwrap();
+    let eps = 1e-15;
+    assert!((c.max - 0.5).abs() < eps);
+    assert!((c.mean - 0.275).abs() < eps);
+    assert!((c.p99 - 0.5).abs() < eps, "nearest rank of 4 samples: the largest");
+    assert_eq!(c.samples, 4);
+    assert!((c.check.residual - 0.5).abs() < eps);
+    assert_eq!(c.check.tolerance, 0.4);
+    assert!(!c.passed());
+    let ranked: Vec<&str> = c.worst.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(ranked, ["q[1] (joint1)", "q[0] (joint0)", "q[2] (joint2)"]);
+    let vals: Vec<f64> = c.worst.iter().map(|w| w.1).collect();
+    for (v, r) in vals.iter().zip([0.5, 0.3, 0.2]) {
+        assert!((v - r).abs() < eps);
+    }
+    assert!(c.check.detail.contains("q[1] (joint1): 0.500"), "{}", c.check.detail);
+    assert_eq!(c.check.name, "obs_mirror");
+
+    let ok = paired_check("obs_mirror", &a, &b, 3, 0.5, 0.0, &names(3)).unwrap();
+    assert!(ok.passed());
+}
+
+#[test]
+fn p99_is_the_nearest_rank() {
+    // 200 samples with per-sample errors 1..=200: p99 = the 198th value.
+    let n = 200;
+    let a = vec![0.0; n];
+    let b: Vec<f64> = (1..=n).map(|i| i as f64).collect();
+    let c = paired_check("x", &a, &b, 1, 1e9, 0.0, &[]).unwrap();
+    assert_eq!(c.p99, 198.0);
+    assert_eq!(c.max, 200.0);
+    assert!((c.mean - 100.5).abs() < 1e-12);
+    assert_eq!(c.worst, vec![("[0]".to_string(), 200.0)]);
+}
+
+#[test]
+fn worst_names_at_most_five_entries() {
+    let d = 8;
+    let a = vec![0.0; d];
+    let b: Vec<f64> = (0..d).map(|j| j as f64).collect();
+    let c = paired_check("x", &a, &b, d, 0.0, 0.0, &names(d)).unwrap();
+    assert_eq!(c.worst.len(), WORST_NAMED);
+    assert_eq!(c.worst[0].0, "q[7] (joint7)");
+    assert_eq!(c.worst[4].0, "q[3] (joint3)");
+}
+
+#[test]
+fn relative_tolerance() {
+    let b: Vec<f64> = (0..20).map(|i| 10.0 * (i as f64 - 10.0)).collect();
+    let a: Vec<f64> = b.iter().map(|v| v * 1.01).collect();
+    assert!(paired_check("x", &a, &b, 4, 1e-12, 0.02, &[]).unwrap().passed());
+    let c = paired_check("x", &a, &b, 4, 1e-12, 0.005, &[]).unwrap();
+    assert!(!c.passed());
+    // Worst: |b| = 100 → excess 1.0 − 0.5 = 0.5.
+    assert!((c.check.residual - 0.5).abs() < 1e-9, "{}", c.check.residual);
+}
+
+#[test]
+fn nan_fails_and_bad_shapes_are_errors() {
+    let (mut a, b) = sample();
+    a[4] = f64::NAN;
+    let c = paired_check("x", &a, &b, 3, 1.0, 0.0, &names(3)).unwrap();
+    assert!(!c.passed());
+    assert_eq!(c.check.residual, f64::INFINITY);
+    assert_eq!(c.worst[0].0, "q[1] (joint1)");
+    assert!(matches!(
+        paired_check("x", &a, &b[..9], 3, 1.0, 0.0, &[]),
+        Err(VerifyError::Input(_))
+    ));
+    assert!(paired_check("x", &a, &b, 5, 1.0, 0.0, &[]).is_err());
+    assert!(paired_check("x", &a, &b, 3, 1.0, 0.0, &names(2)).is_err());
+}
+
+fn normal(rng: &mut SplitMix64, n: usize, d: usize, shift: &[f64]) -> Vec<f64> {
+    (0..n * d).map(|k| rng.normal() + shift[k % d]).collect()
+}
+
+#[test]
+fn two_sample_same_distribution_passes() {
+    let d = 4;
+    let mut rng = SplitMix64::new(7);
+    let x = normal(&mut rng, 150, d, &[0.0; 4]);
+    let y = normal(&mut rng, 120, d, &[0.0; 4]);
+    let c = two_sample_check("init", &x, &y, d, 0.01, 200, 0, &names(d)).unwrap();
+    assert!(c.passed(), "{}", c.check.detail);
+    let p = c.p_value.unwrap();
+    assert!(p >= 0.01 && p <= 1.0);
+    assert!(c.check.residual <= c.check.tolerance * 1.5);
+    assert_eq!(c.samples, 270);
+    // Deterministic for a fixed seed.
+    let again = two_sample_check("init", &x, &y, d, 0.01, 200, 0, &names(d)).unwrap();
+    assert_eq!(c, again);
+}
+
+#[test]
+fn two_sample_shifted_distribution_fails_and_names_the_entry() {
+    let d = 4;
+    let mut rng = SplitMix64::new(11);
+    let x = normal(&mut rng, 150, d, &[0.0; 4]);
+    let y = normal(&mut rng, 150, d, &[0.0, 0.0, 1.0, 0.0]);
+    let c = two_sample_check("init", &x, &y, d, 0.01, 200, 3, &names(d)).unwrap();
+    assert!(!c.passed(), "{}", c.check.detail);
+    assert_eq!(c.p_value, Some(1.0 / 201.0));
+    assert!(c.check.residual > c.check.tolerance);
+    assert_eq!(c.worst[0].0, "q[2] (joint2)");
+    assert!(c.worst[0].1 > 0.7 && c.worst[1].1 < 0.4, "{:?}", c.worst);
+    assert!(c.check.detail.contains("q[2] (joint2)"));
+}
+
+#[test]
+fn two_sample_rejects_bad_input() {
+    let x = vec![0.0, 1.0, 2.0, 3.0];
+    assert!(two_sample_check("i", &x, &x, 2, 0.01, 10, 0, &[]).is_ok());
+    assert!(two_sample_check("i", &x, &x[..2], 2, 0.01, 10, 0, &[]).is_err());
+    assert!(two_sample_check("i", &x, &x, 2, 1.5, 10, 0, &[]).is_err());
+    assert!(two_sample_check("i", &x, &x, 2, 0.01, 0, 0, &[]).is_err());
+    let bad = vec![0.0, f64::NAN, 2.0, 3.0];
+    let e = two_sample_check("i", &x, &bad, 2, 0.01, 10, 0, &[]).unwrap_err();
+    assert_eq!(e.to_string(), "y[0, 1] is not finite");
+}
