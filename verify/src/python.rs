@@ -1,29 +1,50 @@
 //! Python bindings (`symrl._verify`): conversion only, no logic.
 //!
 //! Every function forwards to the Rust API and converts its result; a [`VerifyError`] becomes a
-//! `SpecError` (a `ValueError`) carrying exactly its one-line Display message.
+//! `SpecError` (static checks; a spec or raw operator arrays rejected) or, for the rollout
+//! functions' input and solver errors, a `VerifyError`; both are `ValueError`s (`SpecError`
+//! subclasses `VerifyError`) carrying exactly the one-line Display message.
 
 use std::borrow::Cow;
 use std::path::PathBuf;
 
 use faer::Mat;
 use numpy::ndarray::Array2;
-use numpy::{AllowTypeChange, IntoPyArray, PyArrayLike1, PyReadonlyArray1};
-use pyo3::exceptions::PyValueError;
+use numpy::{AllowTypeChange, IntoPyArray, PyArrayLike1, PyArrayLike2, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::{Check, Report, VerifyError, CHECK_NAMES};
+use crate::{Check, Report, RolloutCheck, VerifyError, CHECK_NAMES};
+
+/// The Python exception types (a module of their own: `VerifyError` is also the Rust error).
+mod exc {
+    use pyo3::exceptions::PyValueError;
+    pyo3::create_exception!(
+        symrl._verify,
+        VerifyError,
+        PyValueError,
+        "Input the verifier rejects (shapes, non-finite samples, groups) or a QP solver status other than Solved/AlmostSolved; the message is one line."
+    );
+}
+use exc::VerifyError as PyVerifyError;
 
 pyo3::create_exception!(
     symrl._verify,
     SpecError,
-    PyValueError,
+    PyVerifyError,
     "A spec file (or raw operator arrays) the verifier rejects; the message is one line: `<file>: <field>: <problem>`."
 );
 
 fn to_py_err(e: VerifyError) -> PyErr {
     SpecError::new_err(e.to_string())
+}
+
+/// For the rollout functions: spec errors stay `SpecError`, the rest are `VerifyError`.
+fn to_py_err_rollout(e: VerifyError) -> PyErr {
+    match e {
+        VerifyError::Spec { .. } | VerifyError::Io { .. } => SpecError::new_err(e.to_string()),
+        _ => PyVerifyError::new_err(e.to_string()),
+    }
 }
 
 /// One static check: `name`, `residual`, `tolerance`, `passed`, `detail`.
@@ -189,9 +210,217 @@ fn check_operators(
     .map_err(to_py_err)
 }
 
+/// A check on sampled data: the `Check` fields plus `max`, `mean`, `p99`, `worst`
+/// (list of `(entry name, value)`, worst first), `samples`, `p_value` (two-sample test, else None).
+#[pyclass(name = "RolloutCheck", module = "symrl._verify", frozen)]
+struct PyRolloutCheck {
+    inner: RolloutCheck,
+}
+
+#[pymethods]
+impl PyRolloutCheck {
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.check.name.clone()
+    }
+    #[getter]
+    fn residual(&self) -> f64 {
+        self.inner.check.residual
+    }
+    #[getter]
+    fn tolerance(&self) -> f64 {
+        self.inner.check.tolerance
+    }
+    #[getter]
+    fn passed(&self) -> bool {
+        self.inner.check.passed
+    }
+    #[getter]
+    fn detail(&self) -> String {
+        self.inner.check.detail.clone()
+    }
+    #[getter]
+    fn max(&self) -> f64 {
+        self.inner.max
+    }
+    #[getter]
+    fn mean(&self) -> f64 {
+        self.inner.mean
+    }
+    #[getter]
+    fn p99(&self) -> f64 {
+        self.inner.p99
+    }
+    #[getter]
+    fn worst(&self) -> Vec<(String, f64)> {
+        self.inner.worst.clone()
+    }
+    #[getter]
+    fn samples(&self) -> usize {
+        self.inner.samples
+    }
+    #[getter]
+    fn p_value(&self) -> Option<f64> {
+        self.inner.p_value
+    }
+    /// The plain `Check` (name, residual, tolerance, passed, detail).
+    #[getter]
+    fn check(&self) -> PyCheck {
+        PyCheck::from(&self.inner.check)
+    }
+
+    /// `{"name", "residual", "tolerance", "passed", "detail", "max", "mean", "p99", "worst",
+    /// "samples", "p_value"}`.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let c = &self.inner.check;
+        let d = PyDict::new(py);
+        d.set_item("name", &c.name)?;
+        d.set_item("residual", c.residual)?;
+        d.set_item("tolerance", c.tolerance)?;
+        d.set_item("passed", c.passed)?;
+        d.set_item("detail", &c.detail)?;
+        d.set_item("max", self.inner.max)?;
+        d.set_item("mean", self.inner.mean)?;
+        d.set_item("p99", self.inner.p99)?;
+        d.set_item("worst", self.inner.worst.clone())?;
+        d.set_item("samples", self.inner.samples)?;
+        d.set_item("p_value", self.inner.p_value)?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        let c = &self.inner.check;
+        format!(
+            "RolloutCheck(name={:?}, residual={:e}, tolerance={:e}, passed={}, max={:e}, mean={:e}, p99={:e}, worst={:?})",
+            c.name,
+            c.residual,
+            c.tolerance,
+            if c.passed { "True" } else { "False" },
+            self.inner.max,
+            self.inner.mean,
+            self.inner.p99,
+            self.inner.worst
+        )
+    }
+}
+
+type Samples<'py> = PyArrayLike2<'py, f64, AllowTypeChange>;
+
+/// A 2-D array as a row-major slice and its number of columns; only a non-C-contiguous array is
+/// copied.
+fn rows<'a>(a: &'a Samples<'_>) -> (Cow<'a, [f64]>, usize) {
+    let view = a.as_array();
+    let d = view.ncols();
+    match view.to_slice() {
+        Some(s) => (Cow::Borrowed(s), d),
+        None => (Cow::Owned(view.iter().copied().collect()), d),
+    }
+}
+
+/// Residual statistics of paired samples `a`, `b` (`[N, d]` float64): passes when
+/// `|a − b| ≤ tol + rtol·|b|` everywhere; `entry_names`: None or `d` names.
+#[pyfunction]
+#[pyo3(signature = (name, a, b, tol, entry_names=None, rtol=0.0))]
+fn paired_check(
+    name: &str,
+    a: Samples<'_>,
+    b: Samples<'_>,
+    tol: f64,
+    entry_names: Option<Vec<String>>,
+    rtol: f64,
+) -> PyResult<PyRolloutCheck> {
+    let ((a, d), (b, db)) = (rows(&a), rows(&b));
+    if d != db {
+        return Err(PyVerifyError::new_err(format!(
+            "b: {db} columns but a has {d}"
+        )));
+    }
+    crate::paired_check(name, &a, &b, d, tol, rtol, &entry_names.unwrap_or_default())
+        .map(|inner| PyRolloutCheck { inner })
+        .map_err(to_py_err_rollout)
+}
+
+/// Energy-distance permutation test that `x` (`[N, d]`) and `y` (`[M, d]`) share one
+/// distribution; passes when the p-value ≥ `alpha`.
+#[pyfunction]
+#[pyo3(signature = (name, x, y, alpha=0.01, permutations=200, seed=0, entry_names=None))]
+fn two_sample_check(
+    name: &str,
+    x: Samples<'_>,
+    y: Samples<'_>,
+    alpha: f64,
+    permutations: usize,
+    seed: u64,
+    entry_names: Option<Vec<String>>,
+) -> PyResult<PyRolloutCheck> {
+    let ((x, d), (y, dy)) = (rows(&x), rows(&y));
+    if d != dy {
+        return Err(PyVerifyError::new_err(format!(
+            "y: {dy} columns but x has {d}"
+        )));
+    }
+    let names = entry_names.unwrap_or_default();
+    crate::two_sample_check(name, &x, &y, d, alpha, permutations, seed, &names)
+        .map(|inner| PyRolloutCheck { inner })
+        .map_err(to_py_err_rollout)
+}
+
+/// The signed permutation nearest to the data `y ≈ M x` (`[N, d]`), group by group, from the
+/// spec's `spec_perm` (int indices) and `spec_sign` (±1). Returns `{"perm": int64 array,
+/// "sign": float64 array, "status": str, "objective", "residual_spec", "residual_fit",
+/// "rounding_gap": float, "changed": [(index, spec_perm, spec_sign, new_perm, new_sign)]}`.
+#[pyfunction]
+#[pyo3(signature = (x, y, spec_perm, spec_sign, groups, lam=1e-3, max_iter=200))]
+#[allow(clippy::too_many_arguments)]
+fn nearest_operator<'py>(
+    py: Python<'py>,
+    x: Samples<'_>,
+    y: Samples<'_>,
+    spec_perm: Indices<'_>,
+    spec_sign: Signs<'_>,
+    groups: Vec<Vec<i64>>,
+    lam: f64,
+    max_iter: u32,
+) -> PyResult<Bound<'py, PyDict>> {
+    let ((x, d), (y, dy)) = (rows(&x), rows(&y));
+    if d != dy {
+        return Err(PyVerifyError::new_err(format!(
+            "y: {dy} columns but x has {d}"
+        )));
+    }
+    let index = |v: i64| usize::try_from(v).unwrap_or(usize::MAX);
+    let perm: Vec<usize> = slice(&spec_perm).iter().map(|&v| index(v)).collect();
+    let groups: Vec<Vec<usize>> = groups
+        .into_iter()
+        .map(|g| g.into_iter().map(index).collect())
+        .collect();
+    let opts = crate::QpOptions {
+        lambda: lam,
+        max_iter,
+    };
+    let r = crate::qp::nearest_operator_with(&x, &y, d, &perm, &slice(&spec_sign), &groups, &opts)
+        .map_err(to_py_err_rollout)?;
+    let out = PyDict::new(py);
+    let perm: Vec<i64> = r.perm.iter().map(|&p| p as i64).collect();
+    out.set_item("perm", perm.into_pyarray(py))?;
+    out.set_item("sign", r.sign.clone().into_pyarray(py))?;
+    out.set_item("status", &r.status)?;
+    out.set_item("objective", r.objective)?;
+    out.set_item("residual_spec", r.residual_spec)?;
+    out.set_item("residual_fit", r.residual_fit)?;
+    out.set_item("rounding_gap", r.rounding_gap)?;
+    out.set_item("changed", r.changed.clone())?;
+    Ok(out)
+}
+
 #[pymodule]
 fn _verify(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SpecError", m.py().get_type::<SpecError>())?;
+    m.add("VerifyError", m.py().get_type::<PyVerifyError>())?;
+    m.add_class::<PyRolloutCheck>()?;
+    m.add_function(wrap_pyfunction!(paired_check, m)?)?;
+    m.add_function(wrap_pyfunction!(two_sample_check, m)?)?;
+    m.add_function(wrap_pyfunction!(nearest_operator, m)?)?;
     m.add_class::<PyReport>()?;
     m.add_class::<PyCheck>()?;
     m.add_function(wrap_pyfunction!(static_audit, m)?)?;

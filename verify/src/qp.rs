@@ -142,10 +142,16 @@ fn validate(
         seen[p] = true;
     }
     if let Some(j) = spec_sign.iter().position(|s| s.abs() != 1.0) {
-        return Err(input(format!("spec_sign[{j}] = {} is not ±1", spec_sign[j])));
+        return Err(input(format!(
+            "spec_sign[{j}] = {} is not ±1",
+            spec_sign[j]
+        )));
     }
     if !(opts.lambda >= 0.0 && opts.lambda.is_finite()) {
-        return Err(input(format!("lambda = {} must be finite and ≥ 0", opts.lambda)));
+        return Err(input(format!(
+            "lambda = {} must be finite and ≥ 0",
+            opts.lambda
+        )));
     }
     let mut group_of = vec![usize::MAX; d];
     for (k, g) in groups.iter().enumerate() {
@@ -154,7 +160,9 @@ fn validate(
         }
         for &j in g {
             if j >= d {
-                return Err(input(format!("groups[{k}]: index {j} out of range (d = {d})")));
+                return Err(input(format!(
+                    "groups[{k}]: index {j} out of range (d = {d})"
+                )));
             }
             if group_of[j] != usize::MAX {
                 return Err(input(format!(
@@ -265,7 +273,12 @@ fn solve_group(
 ) -> Result<GroupSolution, String> {
     let g = group.len();
     let gg = g * g;
-    let local = |j: usize| group.iter().position(|&e| e == j).expect("validated: closed group");
+    let local = |j: usize| {
+        group
+            .iter()
+            .position(|&e| e == j)
+            .expect("validated: closed group")
+    };
     // Gram matrices of the group, scaled by 1/N.
     let mut c = vec![0.0; gg];
     let mut bm = vec![0.0; gg];

@@ -79,7 +79,13 @@ fn check_names(names: &[String], d: usize) -> Result<(), VerifyError> {
 /// Ranks entries by `score` (descending, NaN as +inf) and keeps the top [`WORST_NAMED`].
 fn rank(score: &[f64], names: &[String]) -> Vec<(String, f64)> {
     let mut idx: Vec<usize> = (0..score.len()).collect();
-    let key = |j: usize| if score[j].is_nan() { f64::INFINITY } else { score[j] };
+    let key = |j: usize| {
+        if score[j].is_nan() {
+            f64::INFINITY
+        } else {
+            score[j]
+        }
+    };
     idx.sort_by(|&i, &j| key(j).total_cmp(&key(i)).then(i.cmp(&j)));
     idx.into_iter()
         .take(WORST_NAMED)
@@ -157,9 +163,17 @@ pub fn paired_check(
         _ => per_sample.iter().copied().fold(f64::NEG_INFINITY, f64::max),
     };
     let max = residual;
-    let mean = if n == 0 { 0.0 } else { per_sample.iter().sum::<f64>() / n as f64 };
+    let mean = if n == 0 {
+        0.0
+    } else {
+        per_sample.iter().sum::<f64>() / n as f64
+    };
     let p99 = quantile(&mut per_sample.clone(), 0.99);
-    let worst = if n == 0 { Vec::new() } else { rank(&per_entry, entry_names) };
+    let worst = if n == 0 {
+        Vec::new()
+    } else {
+        rank(&per_entry, entry_names)
+    };
     let passed = residual <= atol;
     let tol_text = if rtol > 0.0 {
         format!("|a-b| <= {atol:e} + {rtol:e}·|b|")
@@ -286,13 +300,19 @@ pub fn two_sample_check(
         )));
     }
     if !(alpha > 0.0 && alpha < 1.0) {
-        return Err(VerifyError::Input(format!("alpha must lie in (0, 1), got {alpha}")));
+        return Err(VerifyError::Input(format!(
+            "alpha must lie in (0, 1), got {alpha}"
+        )));
     }
     if permutations == 0 {
         return Err(VerifyError::Input("permutations must be positive".into()));
     }
     if let Some(k) = x.iter().chain(y).position(|v| !v.is_finite()) {
-        let (w, k) = if k < x.len() { ("x", k) } else { ("y", k - x.len()) };
+        let (w, k) = if k < x.len() {
+            ("x", k)
+        } else {
+            ("y", k - x.len())
+        };
         return Err(VerifyError::Input(format!(
             "{w}[{}, {}] is not finite",
             k / d,
@@ -300,7 +320,13 @@ pub fn two_sample_check(
         )));
     }
     let t = n + m;
-    let pooled = |i: usize, j: usize| if i < n { x[i * d + j] } else { y[(i - n) * d + j] };
+    let pooled = |i: usize, j: usize| {
+        if i < n {
+            x[i * d + j]
+        } else {
+            y[(i - n) * d + j]
+        }
+    };
 
     // Per-entry moments.
     let mut scale = vec![1.0; d];

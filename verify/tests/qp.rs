@@ -7,7 +7,14 @@ use verify::rollout::SplitMix64;
 use verify::VerifyError;
 
 /// `y_i = M x_i (+ noise)` with `(M x)_j = sign[j] x[perm[j]]`.
-fn apply(x: &[f64], d: usize, perm: &[usize], sign: &[f64], noise: f64, rng: &mut SplitMix64) -> Vec<f64> {
+fn apply(
+    x: &[f64],
+    d: usize,
+    perm: &[usize],
+    sign: &[f64],
+    noise: f64,
+    rng: &mut SplitMix64,
+) -> Vec<f64> {
     let n = x.len() / d;
     let mut y = vec![0.0; x.len()];
     for i in 0..n {

@@ -27,7 +27,10 @@ fn paired_stats_match_hand_computed_values() {
     let eps = 1e-15;
     assert!((c.max - 0.5).abs() < eps);
     assert!((c.mean - 0.275).abs() < eps);
-    assert!((c.p99 - 0.5).abs() < eps, "nearest rank of 4 samples: the largest");
+    assert!(
+        (c.p99 - 0.5).abs() < eps,
+        "nearest rank of 4 samples: the largest"
+    );
     assert_eq!(c.samples, 4);
     assert!((c.check.residual - 0.5).abs() < eps);
     assert_eq!(c.check.tolerance, 0.4);
@@ -38,7 +41,11 @@ fn paired_stats_match_hand_computed_values() {
     for (v, r) in vals.iter().zip([0.5, 0.3, 0.2]) {
         assert!((v - r).abs() < eps);
     }
-    assert!(c.check.detail.contains("q[1] (joint1): 0.500"), "{}", c.check.detail);
+    assert!(
+        c.check.detail.contains("q[1] (joint1): 0.500"),
+        "{}",
+        c.check.detail
+    );
     assert_eq!(c.check.name, "obs_mirror");
 
     let ok = paired_check("obs_mirror", &a, &b, 3, 0.5, 0.0, &names(3)).unwrap();
@@ -73,11 +80,17 @@ fn worst_names_at_most_five_entries() {
 fn relative_tolerance() {
     let b: Vec<f64> = (0..20).map(|i| 10.0 * (i as f64 - 10.0)).collect();
     let a: Vec<f64> = b.iter().map(|v| v * 1.01).collect();
-    assert!(paired_check("x", &a, &b, 4, 1e-12, 0.02, &[]).unwrap().passed());
+    assert!(paired_check("x", &a, &b, 4, 1e-12, 0.02, &[])
+        .unwrap()
+        .passed());
     let c = paired_check("x", &a, &b, 4, 1e-12, 0.005, &[]).unwrap();
     assert!(!c.passed());
     // Worst: |b| = 100 → excess 1.0 − 0.5 = 0.5.
-    assert!((c.check.residual - 0.5).abs() < 1e-9, "{}", c.check.residual);
+    assert!(
+        (c.check.residual - 0.5).abs() < 1e-9,
+        "{}",
+        c.check.residual
+    );
 }
 
 #[test]
