@@ -413,6 +413,23 @@ fn nearest_operator<'py>(
     Ok(out)
 }
 
+/// The QP groups of the spec at `path` (each block with its `to` partner, joint-indexed blocks
+/// alone, the one-hot pair): list[list[int]] for `nearest_operator`.
+#[pyfunction]
+fn obs_groups(path: PathBuf) -> PyResult<Vec<Vec<usize>>> {
+    Ok(crate::obs_groups(
+        &crate::operators(path).map_err(to_py_err)?,
+    ))
+}
+
+/// Readable names of the observation entries of the spec at `path` (`q[3] (left_knee)`, ...).
+#[pyfunction]
+fn obs_names(path: PathBuf) -> PyResult<Vec<String>> {
+    Ok(crate::obs_names(
+        &crate::operators(path).map_err(to_py_err)?,
+    ))
+}
+
 #[pymodule]
 fn _verify(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SpecError", m.py().get_type::<SpecError>())?;
@@ -421,6 +438,8 @@ fn _verify(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(paired_check, m)?)?;
     m.add_function(wrap_pyfunction!(two_sample_check, m)?)?;
     m.add_function(wrap_pyfunction!(nearest_operator, m)?)?;
+    m.add_function(wrap_pyfunction!(obs_groups, m)?)?;
+    m.add_function(wrap_pyfunction!(obs_names, m)?)?;
     m.add_class::<PyReport>()?;
     m.add_class::<PyCheck>()?;
     m.add_function(wrap_pyfunction!(static_audit, m)?)?;

@@ -440,3 +440,53 @@ pub fn assignment(cost: &[f64], n: usize) -> Vec<usize> {
     }
     col
 }
+
+/// The QP groups of a spec's observation operator: each observation block together with the
+/// blocks `M_s` maps it to (a block with its `to` partner; a joint-indexed block alone), and
+/// the side one-hot pair; entries outside every block group with their `M_s` images. Groups are
+/// disjoint, closed under `obs_perm`, sorted by their first entry. A large block (e.g. a
+/// height map) gives a large group: split it before calling [`nearest_operator`] if needed.
+pub fn obs_groups(ops: &crate::Operators) -> Vec<Vec<usize>> {
+    let d = ops.obs_dim;
+    let mut parent: Vec<usize> = (0..d).collect();
+    fn find(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    let union = |p: &mut Vec<usize>, a: usize, b: usize| {
+        let (ra, rb) = (find(p, a), find(p, b));
+        if ra != rb {
+            p[ra.max(rb)] = ra.min(rb);
+        }
+    };
+    for (&o, &n) in ops.block_offsets.iter().zip(&ops.block_dims) {
+        for i in o + 1..(o + n).min(d) {
+            union(&mut parent, o, i);
+        }
+    }
+    for (i, &p) in ops.obs_perm.iter().enumerate() {
+        if p < d {
+            union(&mut parent, i, p);
+        }
+    }
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    let mut slot = vec![usize::MAX; d];
+    for i in 0..d {
+        let r = find(&mut parent, i);
+        if slot[r] == usize::MAX {
+            slot[r] = groups.len();
+            groups.push(Vec::new());
+        }
+        groups[slot[r]].push(i);
+    }
+    groups
+}
+
+/// Readable names of the observation entries (`q[3] (left_knee)`, `f_L[2]`, `onehot[0]`), for
+/// [`crate::paired_check`]'s `entry_names`.
+pub fn obs_names(ops: &crate::Operators) -> Vec<String> {
+    (0..ops.obs_dim).map(|i| ops.obs_name(i)).collect()
+}

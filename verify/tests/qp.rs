@@ -1,10 +1,12 @@
 //! Nearest symmetric operator by QP (issue #5): recovery of planted operators.
 
+mod common;
+
 use proptest::prelude::*;
 
 use verify::qp::{nearest_operator, nearest_operator_with, QpOptions};
 use verify::rollout::SplitMix64;
-use verify::VerifyError;
+use verify::{obs_groups, obs_names, spec, Operators, VerifyError};
 
 /// `y_i = M x_i (+ noise)` with `(M x)_j = sign[j] x[perm[j]]`.
 fn apply(
@@ -191,5 +193,75 @@ proptest! {
         prop_assert_eq!(&r.perm, &perm);
         prop_assert_eq!(&r.sign, &sign);
         prop_assert!(r.residual_fit == 0.0);
+    }
+}
+
+#[test]
+fn toy_reach_groups_and_a_planted_spec_error() {
+    let ops = Operators::from_spec(&spec::load(common::toy_reach()).unwrap());
+    let groups = obs_groups(&ops);
+    let expect: Vec<Vec<usize>> = vec![
+        (0..4).collect(),
+        (4..8).collect(),
+        (8..12).collect(),
+        (12..16).collect(),
+        vec![16, 17],
+    ];
+    assert_eq!(groups, expect);
+    // The real mirror flips tip_l[0] ↔ tip_r[0] differently than the spec says (entries 12, 14).
+    let d = ops.obs_dim;
+    let mut tp = ops.obs_perm.clone();
+    let mut ts = ops.obs_sign.clone();
+    ts[12] = -ts[12];
+    ts[14] = -ts[14];
+    tp.swap(0, 1); // q: left_shoulder ↔ left_elbow targets swapped (rows 0, 1)
+    let mut rng = SplitMix64::new(9);
+    let x = gaussian(&mut rng, 200, d);
+    let y = apply(&x, d, &tp, &ts, 1e-4, &mut rng);
+    let r = nearest_operator(&x, &y, d, &ops.obs_perm, &ops.obs_sign, &groups, 1e-3).unwrap();
+    assert_eq!(r.perm, tp);
+    assert_eq!(r.sign, ts);
+    let names = obs_names(&ops);
+    let changed: Vec<&str> = r.changed.iter().map(|c| names[c.0].as_str()).collect();
+    assert_eq!(
+        changed,
+        [
+            "q[0] (left_shoulder)",
+            "q[1] (left_elbow)",
+            "tip_l[0]",
+            "tip_r[0]"
+        ]
+    );
+}
+
+#[test]
+fn shipped_specs_give_closed_groups_and_recover_their_operator() {
+    let mut paths: Vec<_> = std::fs::read_dir(common::tasks_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    paths.sort();
+    for path in paths {
+        let Ok(s) = spec::load(&path) else { continue };
+        let ops = Operators::from_spec(&s);
+        let groups = obs_groups(&ops);
+        let largest = groups.iter().map(Vec::len).max().unwrap_or(0);
+        if largest > 64 {
+            eprintln!("{}: largest group {largest}, skipped", path.display());
+            continue;
+        }
+        let d = ops.obs_dim;
+        let mut rng = SplitMix64::new(d as u64);
+        let x = gaussian(&mut rng, 3 * largest.max(8), d);
+        let y = apply(&x, d, &ops.obs_perm, &ops.obs_sign, 0.0, &mut rng);
+        let r = nearest_operator(&x, &y, d, &ops.obs_perm, &ops.obs_sign, &groups, 1e-3)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert!(r.changed.is_empty(), "{}: {:?}", path.display(), r.changed);
+        eprintln!(
+            "{}: d = {d}, {} groups, largest {largest}",
+            path.display(),
+            groups.len()
+        );
     }
 }
