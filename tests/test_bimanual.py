@@ -1,0 +1,164 @@
+"""Bimanual MJX tasks: smoke, physical mirror vs the spec's M_s / M_a, the spec's joint table
+against the model's kinematics, objects resting on the table.
+
+XLA compile time dominates on CPU, so each task compiles ONE function (as tests/test_mjx_envs.py
+does): a vmapped reset of B envs, then a T-step `lax.scan` that at every step mirrors the current
+states x and steps (x, g·x) with (a, M_a a) in one vmapped call. Half of the batch takes uniform
+random actions, the other half zero actions (a = 0 holds the home pose: the resting test). Every
+assertion reads that one rollout.
+
+Tolerances (float32):
+* obs(g·x) == swap_onehot(M_s(obs(x))): OBS_TOL (both sides are the same float32 numbers through
+  gathers and sign flips, up to the rotation of the angular velocity; seen: 0). The mirrored
+  state is a physical state, so its one-hot is (1, 0); M_s swaps it, hence `swap_onehot`.
+* One step on from x and g·x (reward, next obs): STEP_TOL absolute + relative (seen: ~1e-6 on
+  the lift). Two runs of the contact solver (2 Newton iterations, not converged) on mirror-image
+  problems agree to rounding, amplified by contact stiffness. Boxes (handover, place) are looser:
+  MJX's box contact manifolds pick their points in a frame-dependent order, so a tumbling box is
+  not exactly mirror-equivariant; a few entries (angular velocities) get a larger error.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+from symrl.envs import bimanual
+from symrl.envs.mirror import derive_actuator_table, joint_table_mismatches
+from symrl.symmetry import load_spec, mirror_act, mirror_obs, swap_onehot
+
+TASKS = bimanual.TASKS
+B = 4
+"""Envs per task: [0, B/2) random actions, [B/2, B) zero actions."""
+T = 100
+OBS_TOL = 1e-5
+STEP_TOL = 1e-3
+FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
+"""These programs run 100 steps once: compile for speed of compilation."""
+
+
+def _free_z(mj):
+    """qpos index of the height of each free body."""
+    return np.array([mj.jnt_qposadr[j] + 2 for j in range(mj.njnt) if mj.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE])
+
+
+@functools.lru_cache(maxsize=None)
+def rollout(task: str) -> dict:
+    """The shared rollout of a task, as numpy: [T, B, ...] per key."""
+    env = bimanual.make(task)
+    ops = env.ops
+    z_idx = _free_z(env.mj_model)
+
+    def run(keys, acts):
+        state = jax.vmap(env.reset)(keys)
+
+        def one(s, a):
+            m = jax.vmap(env.mirror_state)(s)
+            pair = jax.tree.map(lambda x, y: jnp.concatenate([x, y]), s, m)
+            nb = jax.vmap(env.step)(pair, jnp.concatenate([a, mirror_act(a, ops)]))
+            ns = jax.tree.map(lambda x: x[:B], nb)
+            out = {"obs": s.obs, "mirror_obs": m.obs, "next_obs": ns.obs, "next_mirror_obs": nb.obs[B:],
+                   "reward": ns.reward, "mirror_reward": nb.reward[B:], "done": ns.done,
+                   "z": ns.pipeline_state.qpos[:, z_idx]}
+            return ns, out
+
+        return jax.lax.scan(one, state, acts)[1]
+
+    keys = jax.random.split(jax.random.PRNGKey(0), B)
+    acts = jax.random.uniform(jax.random.PRNGKey(1), (T, B, env.action_size), minval=-1.0, maxval=1.0)
+    acts = acts.at[:, B // 2:].set(0.0)
+    out = jax.tree.map(np.asarray, jax.jit(run, compiler_options=FAST_COMPILE)(keys, acts))
+    out["z0"] = env.mj_model.qpos0[z_idx]
+    out["env"] = env
+    out["M_s"] = lambda x: np.asarray(swap_onehot(mirror_obs(jnp.asarray(x), ops), ops))
+    return out
+
+
+def _blocks(spec, kind):
+    return np.concatenate([np.arange(spec.block_slice(b.name).start, spec.block_slice(b.name).stop)
+                           for b in spec.obs if b.kind == kind])
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_smoke(task):
+    r = rollout(task)
+    env, spec = r["env"], load_spec(task)
+    assert env.observation_size == spec.obs_dim == r["obs"].shape[-1]
+    assert env.action_size == spec.act_dim == 12
+    assert env.episode_length == spec.env["episode_length"]
+    for k in ("obs", "next_obs", "next_mirror_obs", "reward", "mirror_reward"):
+        assert np.isfinite(r[k]).all(), k
+    assert not r["done"].any()
+    np.testing.assert_array_equal(r["obs"][..., -2:], np.broadcast_to([1.0, 0.0], r["obs"].shape[:-1] + (2,)))
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_spec_joint_table_is_derived_from_kinematics(task):
+    spec = load_spec(task)
+    mj = bimanual.make_model(task)
+    assert joint_table_mismatches(spec, mj) == []
+    derived = derive_actuator_table(mj)
+    assert [(j.name, j.side, j.flip, spec.joints[j.to].name) for j in spec.joints] == \
+        [(n, derived[n].side, derived[n].flip, derived[n].partner) for n in (j.name for j in spec.joints)]
+    # the shipped rows are verbatim what the generator prints
+    assert bimanual.joint_table_toml(task) in open(spec.path).read()
+
+
+def test_unmirrored_model_is_rejected():
+    xml = bimanual.model_xml("bimanual-lift").replace('range="-0.8 0.8"', 'range="-0.7 0.8"', 1)
+    with pytest.raises(ValueError, match="does not mirror"):
+        derive_actuator_table(mujoco.MjModel.from_xml_string(xml))
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_objects_rest_on_table(task):
+    """Zero actions for 100 steps: every free body stays on the table (no fall-through, no drift)."""
+    r = rollout(task)
+    z = r["z"][:, B // 2:]  # [T, B/2, n_objects]
+    assert np.abs(z - r["z0"]).max() < 3e-3, (z.min(axis=(0, 1)), z.max(axis=(0, 1)), r["z0"])
+    assert (r["z"] > -0.01).all()
+
+
+def test_lift_mirror_is_a_symmetry():
+    """bimanual-lift (eq. 8): obs(mirror_state(x)) = M_s(obs(x)) and the reward is invariant."""
+    r = rollout("bimanual-lift")
+    np.testing.assert_allclose(r["mirror_obs"], r["M_s"](r["obs"]), atol=OBS_TOL)
+    np.testing.assert_allclose(r["mirror_reward"], r["reward"], atol=STEP_TOL, rtol=STEP_TOL)
+    np.testing.assert_allclose(r["next_mirror_obs"], r["M_s"](r["next_obs"]), atol=STEP_TOL, rtol=STEP_TOL)
+    assert np.abs(r["mirror_obs"] - r["obs"]).max() > 0.1  # the states are not trivially symmetric
+
+
+ONE_SIDED = {
+    # task: (block, sign of its y at reset): the initial distribution is one-sided
+    "bimanual-handover": [("object_pos", +1), ("goal_pos", -1)],
+    "bimanual-place": [("block_pos", -1), ("cup_pos", +1)],
+}
+
+
+@pytest.mark.parametrize("task", sorted(ONE_SIDED))
+def test_asymmetric_operator(task):
+    """Eq. 9: M_s permutes + flips the intrinsic part like the physical mirror and only flips the
+    extrinsic part (object identities stay). The mirrored state is physically valid, but the task
+    is one-sided: mirrored initial states lie outside the initial distribution."""
+    r = rollout(task)
+    spec = load_spec(task)
+    ops = spec.operators()
+    intr, extr = _blocks(spec, "intrinsic"), _blocks(spec, "extrinsic")
+    ms = r["M_s"](r["obs"])
+    np.testing.assert_allclose(r["mirror_obs"][..., intr], ms[..., intr], atol=OBS_TOL)
+    np.testing.assert_array_equal(ops.obs_perm[extr], extr)  # no permutation of objects
+    np.testing.assert_array_equal(ms[..., extr], r["obs"][..., extr] * ops.obs_sign[extr])
+    # flipping each object's pose is its physical mirror too (each object maps to itself)
+    np.testing.assert_allclose(r["mirror_obs"][..., extr], ms[..., extr], atol=OBS_TOL)
+    # the dynamics stay equivariant one step on (see the tolerances above)
+    err = np.abs(r["next_mirror_obs"] - r["M_s"](r["next_obs"])) / (1.0 + np.abs(r["next_obs"]))
+    assert (err > STEP_TOL).mean() < 1e-3 and err.max() < 0.1, (err.max(), (err > STEP_TOL).mean())
+    for block, sign in ONE_SIDED[task]:
+        y = spec.block_slice(block).start + 1
+        assert (sign * r["obs"][0, :, y] > 0.02).all(), block
+        assert (sign * r["mirror_obs"][0, :, y] < -0.02).all(), block
