@@ -12,7 +12,7 @@ import importlib
 import sys
 
 # sub-command modules, in the order `symrl --help` lists them
-COMMANDS = ("symrl.audit.command", "symrl.train.command", "symrl.envs.command")
+COMMANDS = ("symrl.audit.command", "symrl.train.command", "symrl.compare.command", "symrl.envs.command")
 
 
 class UsageError(Exception):

@@ -1,0 +1,67 @@
+"""`symrl compare TASK --methods ppo,aug,emlp,marl,sym --seeds 5`: the paper's comparison on one task."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "compare", help="train several methods x seeds on a task; write Table 3-style tables and Figures 4-6",
+        description="Train each method (seeds vmapped) on TASK, then compute the paper's metrics (§3.4): highest "
+                    "reward normalised by PPO's, steps-to-threshold at 50/75/90/100%% of PPO's highest reward, "
+                    "mean ± std and bootstrap 95%% CIs. A killed compare resumes where it stopped. `aug` is left "
+                    "out on asymmetric tasks, as in the paper.",
+    )
+    p.add_argument("task", metavar="TASK")
+    p.add_argument("--methods", default="ppo,aug,emlp,marl,sym", help="comma-separated (default: the paper's five)")
+    p.add_argument("--seeds", type=int, default=5, metavar="N")
+    p.add_argument("--seed", type=int, default=0, help="seed i uses PRNGKey(seed + i)")
+    p.add_argument("--iterations", type=int, metavar="K", help="override [train].iterations")
+    p.add_argument("--num-envs", type=int, metavar="E", help="override [train].num_envs")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a training parameter")
+    p.add_argument("--out", metavar="DIR", help="output folder (default results/<TASK>)")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from symrl.cli import UsageError
+    from symrl.envs import EnvParamError, names
+    from symrl.train.command import METHOD_NAMES
+    from symrl.train.config import ConfigError, parse_set
+
+    if args.task not in names():
+        raise UsageError(f"symrl compare: unknown task {args.task!r}; valid: {', '.join(names())}")
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    bad = [m for m in methods if m not in METHOD_NAMES]
+    if bad or not methods:
+        raise UsageError(f"symrl compare: --methods: unknown method {bad[0] if bad else ''!r}; valid: {', '.join(METHOD_NAMES)}")
+    if "ppo" not in methods:
+        raise UsageError("symrl compare: --methods must include ppo (the metrics are normalised by PPO)")
+    if args.seeds < 1:
+        raise UsageError(f"symrl compare: --seeds must be at least 1, got {args.seeds}")
+    try:
+        overrides = dict(parse_set(s) for s in args.set)
+    except ConfigError as e:
+        raise UsageError(f"symrl compare: {e}") from None
+    if args.iterations is not None:
+        overrides["iterations"] = args.iterations
+    if args.num_envs is not None:
+        overrides["num_envs"] = args.num_envs
+    from symrl.compare.runner import run_compare
+
+    try:
+        result = run_compare(args.task, methods, seeds=args.seeds, seed=args.seed,
+                             out_dir=Path(args.out or Path("results") / args.task), overrides=overrides,
+                             progress=not args.no_progress, command="symrl " + shlex.join(sys.argv[1:]))
+    except (ConfigError, EnvParamError) as e:
+        raise UsageError(f"symrl compare: {e}") from None
+    except ValueError as e:  # e.g. no PPO episode finished within the budget: nothing to normalise by
+        print(f"error: symrl compare: {e}", file=sys.stderr)
+        return 1
+    print(Path(result["files"]["markdown"]).read_text())
+    print("wrote " + ", ".join(str(p) for p in result["files"].values()))
+    return 0

@@ -1,0 +1,68 @@
+"""`symrl compare` end to end on toy-reach (CPU): tables, figures, and resume of a killed compare."""
+
+import json
+
+import numpy as np
+import pytest
+
+from symrl.cli import main
+from symrl.compare.runner import load_curves, methods_for, run_compare
+
+# 4 iterations x 16 steps: every env finishes one 50-step episode
+SMALL = {"iterations": 4, "num_envs": 16, "unroll_length": 16, "num_minibatches": 2, "num_epochs": 1,
+         "checkpoint_every": 1}
+
+
+def test_compare_toy_two_methods_two_seeds(tmp_path):
+    out = tmp_path / "cmp"
+    res = run_compare("toy-reach", ["ppo", "sym"], seeds=2, out_dir=out, overrides=SMALL, progress=False)
+    md = (out / "compare.md").read_text()
+    assert "| toy-reach" in md or "toy-reach" in md
+    assert sum(line.startswith("|") and (" ppo " in line.lower() or " sym " in line.lower()) for line in md.splitlines()) == 2
+    csv_rows = (out / "compare.csv").read_text().strip().splitlines()
+    assert len(csv_rows) == 1 + 2
+    for name in ("compare_highest.png", "compare_steps.png", "compare_curves.png"):
+        assert (out / name).stat().st_size > 1000
+    meta = json.loads((out / "compare.json").read_text())
+    assert meta["methods"] == ["ppo", "sym"] and meta["iterations"] == 4 and meta["seeds"] == 2
+    c = load_curves(out / "sym", 2)
+    assert c.returns.shape == (2, 4)
+    assert [r.method for r in res["rows"]] == ["ppo", "sym"]
+
+
+def test_killed_compare_resumes(tmp_path):
+    from symrl.envs import load
+    from symrl.train.config import TrainConfig
+    from symrl.train.loop import run_training
+
+    out = tmp_path / "cmp"
+    env = load("toy-reach")
+    # ppo finished; sym was killed after 2 of 4 iterations (its last checkpoint is at 2)
+    run_compare("toy-reach", ["ppo"], seeds=2, out_dir=out, overrides=SMALL, progress=False)
+    ppo_ckpt = (out / "ppo" / "checkpoint.msgpack").stat().st_mtime_ns
+    run_training(TrainConfig.from_spec(env.spec, {**SMALL, "iterations": 2, "method": "sym"}), env, out / "sym",
+                 seeds=2, progress=False, task="toy-reach")
+    run_compare("toy-reach", ["ppo", "sym"], seeds=2, out_dir=out, overrides=SMALL, progress=False)
+    assert (out / "ppo" / "checkpoint.msgpack").stat().st_mtime_ns == ppo_ckpt  # not retrained
+    c = load_curves(out / "sym", 2)
+    np.testing.assert_array_equal(c.iterations, [1, 2, 3, 4])  # continued from 2, no duplicated rows
+    assert np.isfinite(c.env_steps).all()
+
+
+def test_asymmetric_task_leaves_out_aug():
+    from symrl.symmetry import load_spec
+
+    assert methods_for(load_spec("toy-reach-asym", warn=False), ["ppo", "aug", "sym"]) == ["ppo", "sym"]
+    assert methods_for(load_spec("toy-reach", warn=False), ["ppo", "aug", "sym"]) == ["ppo", "aug", "sym"]
+
+
+@pytest.mark.parametrize("argv,words", [
+    (["compare", "nope"], "unknown task 'nope'"),
+    (["compare", "toy-reach", "--methods", "ppo,foo"], "unknown method 'foo'"),
+    (["compare", "toy-reach", "--methods", "sym"], "must include ppo"),
+    (["compare", "toy-reach", "--set", "bogus=1"], "bogus"),
+])
+def test_compare_bad_input(argv, words, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0]
