@@ -14,7 +14,12 @@ def register(sub) -> None:
     p.add_argument("tasks", nargs="*", metavar="TASK_OR_SPEC", help="task name (tasks/<name>.toml) or a .toml path")
     p.add_argument("--all", action="store_true", help="audit every shipped spec (tasks/ and tasks/paper/)")
     p.add_argument("--static", action="store_true",
-                   help="algebraic checks of the operators (the rollout audit of issue #5 is not built yet)")
+                   help="only the algebraic checks of the operators (default: static, then the rollout audit)")
+    p.add_argument("--samples", type=int, default=256, metavar="N", help="rollout audit: sampled states (default 256)")
+    p.add_argument("--policy", metavar="CKPT", help="rollout audit: a `sym` checkpoint instead of random parameters")
+    p.add_argument("--seed", type=int, default=0, help="rollout audit: PRNG seed (default 0)")
+    p.add_argument("--fix", action="store_true",
+                   help="write the nearest symmetric operator as <name>.fixed.toml beside a failing spec")
     p.add_argument("--json", action="store_true", help="print the reports as JSON instead of tables")
     p.set_defaults(func=run)
 
@@ -24,12 +29,12 @@ def run(args) -> int:
     from symrl.cli import UsageError
     from symrl.symmetry import spec_files
 
-    if not args.static:
-        raise UsageError("symrl audit: only the static audit exists so far; run with --static")
     targets = [str(p) for p in spec_files()] if args.all else args.tasks
     if not targets:
         raise UsageError("symrl audit: name a task or spec file, or pass --all")
     audits = [static_audit(t) for t in targets]  # a SpecError stops here: exit 2, nothing printed
+    if not args.static:
+        return _rollout(args, targets, audits)
     if args.json:
         print(audits_to_json(audits))
     else:
@@ -38,3 +43,49 @@ def run(args) -> int:
         print(f"\n{len(audits) - len(failed)}/{len(audits)} specs pass" + (f"; failing: {', '.join(failed)}" if failed else ""))
     sys.stdout.flush()
     return 0 if all(a.passed for a in audits) else 1
+
+
+def _rollout(args, targets, audits) -> int:
+    import json
+    from pathlib import Path
+
+    from symrl.audit.rollout import rollout_audit
+    from symrl.cli import UsageError
+    from symrl.envs import UnknownEnvError, names
+
+    if args.samples < 8:
+        raise UsageError(f"symrl audit: --samples must be at least 8, got {args.samples}")
+    if args.policy and not Path(args.policy).is_file():
+        raise UsageError(f"symrl audit: --policy {args.policy}: no such file")
+    targets = [t for t, a in zip(targets, audits) if a.spec.name in names()] if args.all else targets
+    audits = [a for a in audits if a.spec.name in names()] if args.all else audits
+    results = []
+    for t, a in zip(targets, audits):
+        try:
+            r = rollout_audit(t, samples=args.samples, policy=args.policy, seed=args.seed)
+        except UnknownEnvError as e:
+            raise UsageError(f"symrl audit: {e}") from None
+        except ValueError as e:  # a checkpoint that does not fit the task
+            raise UsageError(f"symrl audit: {e}") from None
+        results.append((a, r))
+    written = []
+    if args.fix:
+        for a, r in results:
+            if r.fixed_toml is not None:
+                src = Path(r.spec.path)
+                dst = src.with_name(src.stem + ".fixed.toml")
+                dst.write_text(r.fixed_toml)
+                written.append(str(dst))
+    if args.json:
+        print(json.dumps([{"static": a.to_dict(), "rollout": r.to_dict()} for a, r in results], indent=2))
+    else:
+        for a, r in results:
+            print(a.render())
+            print(r.render())
+            print()
+        failed = [a.spec.name for a, r in results if not (a.passed and r.passed)]
+        for w in written:
+            print(f"wrote {w}")
+        print(f"{len(results) - len(failed)}/{len(results)} specs pass" + (f"; failing: {', '.join(failed)}" if failed else ""))
+    sys.stdout.flush()
+    return 0 if all(a.passed and r.passed for a, r in results) else 1

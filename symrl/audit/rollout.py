@@ -1,0 +1,511 @@
+"""The rollout audit (issue #5): check a spec's operators against the simulator.
+
+Sampling: N states from rollouts of a random (uniform) policy; for each state x its physical
+mirror g·x (the env's ``mirror_state``: toy-reach's own, the MJX tasks' kinematics-derived
+`DataMirror`, never the spec's table), a random action a and M_a a, and one step of both. The
+checks compare, through the Rust verifier (``symrl._verify``):
+
+=================== ====================================================== =====================
+check               compared                                               tolerance
+=================== ====================================================== =====================
+obs_symmetry        obs(g·x) vs M_s obs(x)                                 atol + rtol·|b|
+reward_symmetry     r(g·x, M_a a) vs r(x, a)                               atol + rtol·|b|
+dynamics_symmetry   obs(step(g·x, M_a a)) vs M_s obs(step(x, a))          looser for MJX
+initial_symmetry    initial obs vs M_s of other initial obs (two-sample)   p ≥ alpha
+policy_invariance   log π(M_a a | M_s s) vs log π(a | s), `sym` method     float32 rounding
+critic_invariance   V(M_s s) vs V(s)                                       float32 rounding
+ratio_invariance    π'/π at (M_s s, M_a a) vs at (s, a), π' = perturbed π  float32 rounding
+=================== ====================================================== =====================
+
+The side one-hot (§2.5) is compared after `swap_onehot` (the env always emits (1, 0); M_s swaps
+it). In ``asymmetric`` mode (eq. 9) the extrinsic blocks are not claimed to mirror physically: the
+physical checks skip them, and the eq. 8 probe pairs them as the physics says (the nearest
+operator) and runs the initial-state check with that operator; it fails when no permutation of
+the extrinsic blocks is a symmetry of the task (the eq. 9 case).
+
+The nearest signed permutation (``nearest_operator``) fitted to the pairs (obs(s), obs(g·s)) and
+(obs(s'), obs(g·s')) gives the corrected operator; `fixed_toml` writes it back into the spec text.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+
+from symrl.symmetry import Spec, load_spec
+
+# (atol, rtol) per check. Float32 simulation: the toy's mirror is exact, MJX steps are not
+# (1 solver iteration: a mirrored step diverges ~1e-2 relative), so MJX tasks use looser ones.
+TOLERANCES = {
+    "toy": {"obs_symmetry": (1e-4, 1e-3), "reward_symmetry": (1e-4, 1e-3), "dynamics_symmetry": (1e-4, 1e-3)},
+    "mjx": {"obs_symmetry": (1e-3, 1e-3), "reward_symmetry": (1e-2, 2e-2), "dynamics_symmetry": (5e-2, 5e-2)},
+    "net": {"policy_invariance": (1e-3, 1e-4), "critic_invariance": (1e-4, 1e-4), "ratio_invariance": (1e-4, 1e-4)},
+}
+ALPHA = 0.01
+
+
+@dataclasses.dataclass(frozen=True)
+class RolloutRow:
+    name: str
+    residual: float
+    tolerance: float
+    passed: bool
+    max: float = 0.0
+    mean: float = 0.0
+    p99: float = 0.0
+    worst: tuple = ()
+    detail: str = ""
+    p_value: float | None = None
+    rtol: float = 0.0
+
+
+@dataclasses.dataclass
+class RolloutAudit:
+    spec: Spec
+    rows: list
+    samples: int
+    changed: list = dataclasses.field(default_factory=list)
+    """Spec rows the nearest operator changes: dicts (kind "joint"/"obs", name, field, old, new)."""
+    fixed_toml: str | None = None
+    qp: dict | None = None
+    notes: list = dataclasses.field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        return all(r.passed for r in self.rows)
+
+    def to_dict(self) -> dict:
+        rows = [dataclasses.asdict(r) for r in self.rows]
+        for r in rows:
+            r["worst"] = [list(w) for w in r["worst"]]
+        return {"spec": self.spec.path, "task": self.spec.name, "mode": self.spec.mode, "passed": self.passed,
+                "samples": self.samples, "checks": rows, "changed": self.changed, "qp": self.qp,
+                "fixed_toml": self.fixed_toml, "notes": self.notes}
+
+    def render(self) -> str:
+        head = f"{self.spec.name} rollout audit ({self.samples} samples): {'PASS' if self.passed else 'FAIL'}"
+        table = [("check", "max", "mean", "p99", "tolerance", "", "worst entries")]
+        for r in self.rows:
+            tol = f"{r.tolerance:.2g}" + (f"+{r.rtol:.2g}|b|" if r.rtol else "")
+            if r.p_value is not None:
+                tol = f"p>={ALPHA} (p={r.p_value:.3g})"
+            worst = "" if r.passed else (", ".join(f"{n}: {v:.3g}" for n, v in r.worst[:5]) or r.detail)
+            table.append((r.name, f"{r.max:.3g}", f"{r.mean:.3g}", f"{r.p99:.3g}", tol,
+                          "PASS" if r.passed else "FAIL", worst))
+        widths = [max(len(t[i]) for t in table) for i in range(6)]
+        lines = [head] + ["  " + "  ".join(t[i].ljust(widths[i]) for i in range(6)) + ("  " + t[6] if t[6] else "")
+                          for t in table]
+        if self.changed:
+            lines.append("  nearest symmetric operator differs from the spec:")
+            lines += [f"    {c['kind']} {c['name']}: {c['field']} {c['old']!r} -> {c['new']!r}" for c in self.changed]
+        lines += [f"  note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def _native():
+    from symrl import _verify
+    return _verify
+
+
+def _row(c, rtol=0.0) -> RolloutRow:
+    return RolloutRow(c.name, float(c.residual), float(c.tolerance), bool(c.passed), float(c.max), float(c.mean),
+                      float(c.p99), tuple((str(n), float(v)) for n, v in c.worst), c.detail,
+                      None if c.p_value is None else float(c.p_value), rtol)
+
+
+def _fail(name, detail) -> RolloutRow:
+    return RolloutRow(name, float("inf"), 0.0, False, float("inf"), float("inf"), float("inf"), (), detail)
+
+
+# --- sampling ------------------------------------------------------------------------------------
+
+def sample_pairs(env, ops, n: int, seed: int = 0, steps: int = 8):
+    """Rollouts of a uniform random policy: states x (after `steps` steps from reset), g·x, one
+    step of both with a and M_a a, and 2n initial observations. Returns numpy arrays."""
+    import jax
+    import jax.numpy as jnp
+
+    from symrl.symmetry import mirror_act
+
+    key = jax.random.PRNGKey(seed)
+    k_reset, k_walk, k_act, k_init = jax.random.split(key, 4)
+    act_dim = env.action_size
+
+    @jax.jit
+    def run(k_reset, k_walk, k_act, k_init):
+        state = jax.vmap(env.reset)(jax.random.split(k_reset, n))
+
+        def body(s, k):
+            a = jax.random.uniform(k, (n, act_dim), minval=-1.0, maxval=1.0)
+            return jax.vmap(env.step)(s, a), None
+
+        state, _ = jax.lax.scan(body, state, jax.random.split(k_walk, steps))
+        mstate = jax.vmap(env.mirror_state)(state)
+        a = jax.random.uniform(k_act, (n, act_dim), minval=-1.0, maxval=1.0)
+        ma = mirror_act(a, ops)
+        nxt = jax.vmap(env.step)(state, a)
+        mnxt = jax.vmap(env.step)(mstate, ma)
+        init = jax.vmap(env.reset)(jax.random.split(k_init, 2 * n))
+        init_m = jax.vmap(env.mirror_state)(init)
+        return dict(obs=state.obs, mobs=mstate.obs, act=a, mact=ma, rew=nxt.reward, mrew=mnxt.reward,
+                    obs1=nxt.obs, mobs1=mnxt.obs, init=init.obs, init_m=init_m.obs)
+
+    out = run(k_reset, k_walk, k_act, k_init)
+    return {k: np.asarray(v, np.float64) for k, v in out.items()}
+
+
+def policy_terms(ops, obs, act, params=None, obs_stats=None, seed: int = 0, noise: float = 1e-2,
+                 hidden=(64, 64)):
+    """log π, V and the ratio against a perturbed copy, at (s, a) and (M_s s, M_a a), for a `sym`
+    policy (random parameters unless given)."""
+    import jax
+    import jax.numpy as jnp
+
+    from symrl.methods import make_method
+    from symrl.methods.networks import init_obs_stats
+    from symrl.symmetry import mirror_act, mirror_obs
+    from symrl.symmetry.operators import split_action
+
+    method = make_method("sym", ops, actor_hidden=tuple(hidden), critic_hidden=tuple(hidden))
+    key = jax.random.PRNGKey(seed + 1)
+    if params is None:
+        params = method.init(key)
+    if obs_stats is None:
+        obs_stats = init_obs_stats(ops.obs_dim)
+    leaves, tree = jax.tree_util.tree_flatten(params)
+    ks = jax.random.split(jax.random.fold_in(key, 7), len(leaves))
+    perturbed = jax.tree_util.tree_unflatten(
+        tree, [x + noise * jax.random.normal(k, jnp.shape(x), jnp.asarray(x).dtype) for x, k in zip(leaves, ks)])
+    s = jnp.asarray(obs, jnp.float32)
+    a = jnp.asarray(act, jnp.float32)
+    ms, ma = mirror_obs(s, ops), mirror_act(a, ops)
+
+    def lp(p, s, a):
+        return method.log_prob_halves(p, obs_stats, s, *split_action(a, ops))
+
+    out = dict(logp=lp(params, s, a), mlogp=lp(params, ms, ma),
+               v=method.value(params, obs_stats, s), mv=method.value(params, obs_stats, ms),
+               ratio=jnp.exp(lp(perturbed, s, a) - lp(params, s, a)),
+               mratio=jnp.exp(lp(perturbed, ms, ma) - lp(params, ms, ma)))
+    return {k: np.asarray(v, np.float64).reshape(len(obs), -1) for k, v in out.items()}
+
+
+def load_policy(path, ops, hidden):
+    """(params, obs_stats) of seed 0 of a `symrl train` checkpoint of the `sym` method."""
+    import jax
+    from flax import serialization
+
+    from symrl.methods import make_method
+    from symrl.methods.networks import init_obs_stats
+
+    payload = serialization.msgpack_restore(Path(path).read_bytes())
+    meta = json.loads(payload.get("meta", "{}"))
+    if meta.get("method", "sym") != "sym":
+        raise ValueError(f"{path}: a {meta.get('method')!r} checkpoint; the audit needs a 'sym' one")
+    st = payload["state"]
+    method = make_method("sym", ops, actor_hidden=tuple(hidden), critic_hidden=tuple(hidden))
+    p_t, s_t = method.init(jax.random.PRNGKey(0)), init_obs_stats(ops.obs_dim)
+
+    def first(template, sd):
+        got = serialization.from_state_dict(template, sd)
+        return jax.tree_util.tree_map(
+            lambda t, x: np.asarray(x)[0] if np.ndim(x) == np.ndim(t) + 1 else np.asarray(x), template, got)
+
+    return first(p_t, st["params"]), first(s_t, st["obs_stats"])
+
+
+# --- the operator fit and the corrected spec ---------------------------------------------------
+
+def _entries(spec: Spec):
+    """Per obs entry: (block index, offset)."""
+    out = []
+    for bi, b in enumerate(spec.obs):
+        out += [(bi, k) for k in range(b.dim)]
+    if spec.side_onehot:
+        out += [(-1, 0), (-1, 1)]
+    return out
+
+
+def qp_groups(spec: Spec, v) -> list[list[int]]:
+    """The spec's QP groups, with non-joint blocks of equal size merged, so that a wrong `to`
+    between two such blocks can be corrected (groups stay closed under the spec's permutation)."""
+    groups = [list(g) for g in v.obs_groups(spec.path)]
+    ent = _entries(spec)
+    sizes = {}
+    for gi, g in enumerate(groups):
+        blocks = {ent[i][0] for i in g}
+        if all(b >= 0 and not spec.obs[b].joints and spec.obs[b].flip_period is None for b in blocks):
+            sizes.setdefault(spec.obs[next(iter(blocks))].dim, []).append(gi)
+    merged = [gi for gis in sizes.values() if len(gis) > 1 for gi in gis]
+    out = [g for gi, g in enumerate(groups) if gi not in merged]
+    for gis in sizes.values():
+        if len(gis) > 1:
+            out.append(sorted(i for gi in gis for i in groups[gi]))
+    return sorted(out)
+
+
+def spec_changes(spec: Spec, perm, sign) -> tuple[list[dict], list[str]]:
+    """The spec rows (joint `to`/`flip`, block `to`/`flip`) that operator (perm, sign) implies,
+    where they differ from the spec. Returns (changes, notes on what is not expressible)."""
+    ops = spec.operators()
+    ent = _entries(spec)
+    perm, sign = np.asarray(perm), np.asarray(sign)
+    changes, notes, joint_rows = [], [], {}
+    for bi, b in enumerate(spec.obs):
+        sl = spec.block_slice(b.name)
+        idx = np.arange(sl.start, sl.stop)
+        if np.array_equal(perm[idx], ops.obs_perm[idx]) and np.array_equal(sign[idx], ops.obs_sign[idx]):
+            continue
+        if b.joints:
+            for k, i in enumerate(idx):
+                tb, tk = ent[perm[i]]
+                if tb != bi:
+                    notes.append(f"obs {b.name}[{k}] maps outside its block ({ent[perm[i]]}): not expressible")
+                    continue
+                joint_rows.setdefault(k, set()).add((tk, int(sign[i])))
+            continue
+        targets = {ent[perm[i]][0] for i in idx}
+        offsets = [ent[perm[i]][1] for i in idx]
+        if len(targets) != 1 or offsets != list(range(b.dim)) or b.flip_period is not None:
+            notes.append(f"obs block {b.name}: the fitted map is not a block `to` with `flip`: not expressible")
+            continue
+        tb = targets.pop()
+        flip = [k for k, i in enumerate(idx) if sign[i] < 0]
+        if tb != b.to:
+            changes.append(dict(kind="obs", name=b.name, field="to", old=spec.obs[b.to].name, new=spec.obs[tb].name))
+        if tuple(flip) != tuple(b.flip):
+            changes.append(dict(kind="obs", name=b.name, field="flip", old=list(b.flip), new=flip))
+    for k, rows in sorted(joint_rows.items()):
+        j = spec.joints[k]
+        if len(rows) > 1:
+            notes.append(f"joint {j.name}: the joint-indexed blocks disagree ({sorted(rows)}): not expressible")
+            continue
+        tk, s = rows.pop()
+        if tk != j.to:
+            changes.append(dict(kind="joint", name=j.name, field="to", old=spec.joints[j.to].name, new=spec.joints[tk].name))
+        if s != j.flip:
+            changes.append(dict(kind="joint", name=j.name, field="flip", old=j.flip, new=s))
+    return changes, notes
+
+
+def fixed_toml(text: str, changes: list[dict]) -> str:
+    """The spec text with the changed rows edited in place (the rest of the file untouched)."""
+    lines = text.splitlines(keepends=True)
+    header = re.compile(r"^\s*\[")
+    for c in changes:
+        section = "[[joints]]" if c["kind"] == "joint" else "[[obs]]"
+        start = None
+        for i, ln in enumerate(lines):
+            if ln.strip().startswith(section):
+                j = i + 1
+                while j < len(lines) and not header.match(lines[j]):
+                    if re.match(rf'^\s*name\s*=\s*"{re.escape(c["name"])}"', lines[j]):
+                        start = i
+                    j += 1
+                if start is not None:
+                    end = j
+                    break
+        if start is None:
+            raise ValueError(f"row {c['kind']} {c['name']!r} not found in the spec text")
+        new = c["new"]
+        if c["field"] == "to":
+            value = f'"{new}"'
+            if c["kind"] == "obs" and new == c["name"]:
+                value = None  # a block mapping to itself has no `to`
+        else:
+            value = str(new) if c["kind"] == "joint" else "[" + ", ".join(str(k) for k in new) + "]"
+            if c["kind"] == "obs" and not new:
+                value = None
+        key = re.compile(rf"^(\s*){c['field']}\s*=\s*[^#\n]*?(\s*#.*)?$")
+        for i in range(start + 1, end):
+            m = key.match(lines[i].rstrip("\n"))
+            if m:
+                if value is None:
+                    del lines[i]
+                else:
+                    lines[i] = f"{m.group(1)}{c['field']} = {value}{m.group(2) or ''}\n"
+                break
+        else:
+            if value is not None:
+                name_line = next(i for i in range(start + 1, end) if re.match(r"^\s*name\s*=", lines[i]))
+                lines.insert(name_line + 1, f"{c['field']} = {value}\n")
+    return "".join(lines)
+
+
+# --- the audit -----------------------------------------------------------------------------------
+
+def _mjx_model(spec: Spec):
+    """Build the MJX task's mujoco model without building the env (which refuses a spec that
+    disagrees with the kinematics)."""
+    import importlib
+
+    from symrl.envs.base import params_from_dict
+    from symrl.envs.registry import REGISTRY
+
+    factory = REGISTRY[spec.name]
+    m = re.match(r"lazy\((.+)\.(\w+)\)$", getattr(factory, "__qualname__", ""))
+    cls = getattr(importlib.import_module(m.group(1)), m.group(2)) if m else factory
+    if not hasattr(cls, "build_model"):
+        return None
+    params = params_from_dict(cls.params_cls, dict(spec.env), spec.name)
+    return cls.build_model(params)
+
+
+def kinematics_check(spec: Spec, model) -> RolloutRow:
+    """``spec_vs_kinematics``: one worst entry per joint whose (to, flip, side) differs."""
+    from symrl.envs.mirror import derive_actuator_table
+
+    derived = derive_actuator_table(model)
+    worst, lines = [], []
+    for j in spec.joints:
+        d = derived.get(j.name)
+        if d is None:
+            worst.append((f"{j.name}: not an actuator of the model", 1.0))
+            continue
+        sp = (spec.joints[j.to].name, j.flip)
+        if sp != (d.partner, d.flip):
+            worst.append((f"{j.name}: spec to={sp[0]} flip={sp[1]:+d}, kinematics to={d.partner} flip={d.flip:+d}", 1.0))
+    n = len(worst)
+    return RolloutRow("spec_vs_kinematics", float(n), 0.0, n == 0, float(n), float(n) / max(len(spec.joints), 1),
+                      float(n), tuple(worst), f"{n} joint rows disagree with the model's kinematics" if n else "")
+
+
+def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, steps: int | None = None,
+                  qp: bool = True) -> RolloutAudit:
+    """Run the rollout audit of one spec (see the module docstring).
+
+    Raises:
+        SpecError: the spec cannot be read. UnknownEnvError: no env is registered under its name.
+    """
+    from symrl.envs import load
+
+    v = _native()
+    spec = load_spec(task_or_path, warn=False)
+    ops = spec.operators()
+    names = list(v.obs_names(spec.path))
+    audit = RolloutAudit(spec, [], samples)
+    try:
+        env = load(spec.name)
+    except ValueError as e:
+        if "kinematics" not in str(e):
+            raise
+        env = None
+        audit.notes.append(f"the env refuses to build: {e}")
+    mjx = env is None or getattr(env, "backend", "jax") == "mjx"
+    if mjx:
+        model = env.mj_model if env is not None else _mjx_model_from_error(spec)
+        if model is not None:
+            audit.rows.append(kinematics_check(spec, model))
+        if env is None:
+            if model is None:
+                audit.rows.append(_fail("spec_vs_kinematics", "the env refused the spec's joint table"))
+            return audit
+    tol = TOLERANCES["mjx" if mjx else "toy"]
+    d = sample_pairs(env, ops, samples, seed, steps if steps is not None else (4 if mjx else 8))
+
+    def ms(x):
+        y = _mirror_np(x, ops)
+        if ops.onehot is not None:
+            i, j = ops.onehot
+            y[:, [i, j]] = y[:, [j, i]]
+        return y
+
+    keep = np.ones(ops.obs_dim, bool)
+    if spec.mode == "asymmetric":
+        for b in spec.obs:
+            if b.kind == "extrinsic":
+                keep[spec.block_slice(b.name)] = False
+    kn = [n for n, k in zip(names, keep) if k]
+
+    def paired(name, a, b, entry_names=None, mask=None):
+        a, b = np.atleast_2d(a), np.atleast_2d(b)
+        if a.shape[0] != b.shape[0]:
+            a, b = a.reshape(samples, -1), b.reshape(samples, -1)
+        if mask is not None:
+            a, b = a[:, mask], b[:, mask]
+        at, rt = tol.get(name) or TOLERANCES["net"][name]
+        audit.rows.append(_row(v.paired_check(name, a, b, at, entry_names=entry_names, rtol=rt), rt))
+
+    paired("obs_symmetry", d["mobs"], ms(d["obs"]), kn, keep)
+    paired("reward_symmetry", d["mrew"].reshape(-1, 1), d["rew"].reshape(-1, 1), ["reward"])
+    paired("dynamics_symmetry", d["mobs1"], ms(d["obs1"]), kn, keep)
+    half = len(d["init"]) // 2
+    init_ops = ops
+    audit.rows.append(_row(v.two_sample_check("initial_symmetry", d["init"][:half][:, keep],
+                                              ms(d["init"][half:])[:, keep], alpha=ALPHA, seed=seed,
+                                              entry_names=kn)))
+    hidden = tuple(spec.train.get("actor_hidden", (64, 64)))
+    params = stats = None
+    if policy is not None:
+        params, stats = load_policy(policy, ops, hidden)
+    pt = policy_terms(ops, d["obs"], d["act"], params, stats, seed=seed, hidden=hidden)
+    paired("policy_invariance", pt["mlogp"], pt["logp"], ["log_prob"])
+    paired("critic_invariance", pt["mv"], pt["v"], ["value"])
+    paired("ratio_invariance", pt["mratio"], pt["ratio"], ["ratio"])
+
+    if qp:
+        # y ≈ M x, with the one-hot put in M_s's convention (the env always emits (1, 0))
+        x = np.concatenate([d["obs"], d["obs1"]])
+        y = np.concatenate([d["mobs"], d["mobs1"]])
+        if ops.onehot is not None:
+            i, j = ops.onehot
+            y[:, [i, j]] = x[:, [j, i]]
+        groups = qp_groups(spec, v)
+        res = v.nearest_operator(x, y, np.asarray(ops.obs_perm, np.int64), np.asarray(ops.obs_sign, np.float64), groups)
+        audit.qp = {k: (res[k] if isinstance(res[k], (str, float, int)) else None) for k in
+                    ("status", "objective", "residual_spec", "residual_fit", "rounding_gap")}
+        changes, notes = spec_changes(spec, res["perm"], res["sign"])
+        audit.qp["perm"] = [int(p) for p in res["perm"]]
+        audit.qp["sign"] = [float(s) for s in res["sign"]]
+        audit.notes += notes
+        if spec.mode == "asymmetric":
+            _eq8_probe(audit, spec, ops, d, res, names, v, seed)
+            changes = [c for c in changes if not (c["kind"] == "obs" and spec.obs[[b.name for b in spec.obs].index(c["name"])].kind == "extrinsic")]
+        audit.changed = changes
+        if changes:
+            audit.fixed_toml = fixed_toml(Path(spec.path).read_text(), changes)
+    return audit
+
+
+def _mirror_np(x, ops):
+    return np.asarray(x)[..., ops.obs_perm] * ops.obs_sign
+
+
+def _mjx_model_from_error(spec):
+    try:
+        return _mjx_model(spec)
+    except Exception:  # noqa: BLE001 - best effort: the failing row below says what is known
+        return None
+
+
+def _eq8_probe(audit, spec, ops, d, res, names, v, seed):
+    """Asymmetric mode: pair the extrinsic blocks as the physics does (the fitted operator, i.e.
+    the eq. 8 operator) and test whether the initial-state distribution is invariant under it."""
+    perm, sign = np.asarray(res["perm"]), np.asarray(res["sign"])
+    ext = [b for b in spec.obs if b.kind == "extrinsic"]
+    half = len(d["init"]) // 2
+    m8 = lambda x: np.asarray(x)[..., perm] * sign  # noqa: E731
+    x0, y0 = d["init"][:half], m8(d["init"][half:])
+    if ops.onehot is not None:
+        i, j = ops.onehot
+        y0[:, [i, j]] = y0[:, [j, i]]
+    c = v.two_sample_check("initial_symmetry_eq8", x0, y0, alpha=ALPHA, seed=seed, entry_names=names)
+    audit.rows.append(dataclasses.replace(_row(c), passed=True,
+                                          detail="informational: eq. 8 operator on an asymmetric spec"))
+    pairs = []
+    for b in ext:
+        sl = spec.block_slice(b.name)
+        tgt = {_entries(spec)[p][0] for p in perm[sl]}
+        pairs.append(f"{b.name}->{'/'.join(spec.obs[t].name for t in sorted(tgt))}")
+    if c.passed:
+        audit.rows.append(_fail("asymmetric_mode", "the eq. 8 operator (" + ", ".join(pairs) + ") leaves the initial "
+                                "distribution invariant: the task looks symmetric; use mode = \"symmetric\""))
+    else:
+        worst = ", ".join(n for n, _ in c.worst[:4])
+        audit.notes.append(f"asymmetric (eq. 9) confirmed: with the physical pairing of the extrinsic blocks "
+                           f"({', '.join(pairs)}) the initial distribution is not invariant (p={c.p_value:.3g}; "
+                           f"{worst}); these blocks admit no permutation")
