@@ -28,6 +28,8 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="DIR", help="run folder (default runs/<TASK>-<METHOD>)")
     p.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
     p.add_argument("--no-audit", action="store_true", help="skip the static symmetry audit")
+    p.add_argument("--audit", action="store_true",
+                   help="also run the rollout symmetry audit (issue #5) first and refuse a failing one unless --no-audit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -84,6 +86,15 @@ def run(args) -> int:
         status = _audit(args.task)
         if status is not None:
             return status
+        if args.audit:
+            from symrl.audit.rollout import rollout_audit
+
+            report = rollout_audit(args.task)
+            if not report.passed:
+                print(report.render(), file=sys.stderr)
+                print(f"error: {args.task}: rollout symmetry audit failed; see `symrl audit {args.task}`, "
+                      f"or pass --no-audit", file=sys.stderr)
+                return 1
     try:
         result = run_training(config, env, out, seeds=args.seeds, seed=args.seed, resume=args.resume,
                               progress=not args.no_progress, task=args.task)
