@@ -90,6 +90,30 @@ def _worker(iterations: int, repeats: int) -> list[dict]:
     return rows
 
 
+def _learn_worker(task: str) -> list[dict]:
+    """Every method trained with the task's default config from seed 0: wall time including
+    compilation, and the final deterministic evaluation return."""
+    import jax
+
+    from symrl.envs import load
+    from symrl.train.config import TrainConfig
+    from symrl.train.trainer import make_train
+
+    rows = []
+    for method in METHODS:
+        env = load(task)
+        t0 = time.perf_counter()
+        tr = make_train(TrainConfig.from_spec(env.spec, {"method": method}), env)
+        state = tr.init(jax.random.PRNGKey(0))
+        for _ in range(tr.config.iterations):
+            state, metrics = tr.step(state)
+        ret, _ = tr.evaluate(state, jax.random.PRNGKey(123))
+        rows.append({"task": task, "method": method, "wall_s": time.perf_counter() - t0,
+                     "iterations": tr.config.iterations, "env_steps": tr.config.iterations * tr.config.batch_size,
+                     "eval_return": float(ret)})
+    return rows
+
+
 def _machine() -> str:
     cpu = platform.processor() or "unknown CPU"
     try:
@@ -111,7 +135,11 @@ def main() -> int:
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--out", default="bench/toy_cpu.md")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--learn-worker", help=argparse.SUPPRESS)
     args = p.parse_args()
+    if args.learn_worker:
+        print(json.dumps(_learn_worker(args.learn_worker)))
+        return 0
     if args.worker:
         print(json.dumps(_worker(args.iterations, args.repeats)))
         return 0
@@ -126,6 +154,12 @@ def main() -> int:
         for row in json.loads(out.stdout.strip().splitlines()[-1]):
             results[flags_name][row["method"]] = row
             print(flags_name, json.dumps(row), flush=True)
+    learning = []
+    for task in ("toy-reach", "toy-reach-asym"):
+        out = subprocess.run([sys.executable, __file__, "--learn-worker", task], env={**os.environ, "XLA_FLAGS": ""},
+                             capture_output=True, text=True, check=True)
+        learning += json.loads(out.stdout.strip().splitlines()[-1])
+        print(json.dumps(learning[-5:]), flush=True)
     load_after = os.getloadavg()
 
     first = results["default"]["ppo"]
@@ -161,6 +195,15 @@ def main() -> int:
                          f"{1e3 * r['iteration_s']:.1f} | {1e3 * r['iteration_cpu_s']:.1f} | "
                          f"{r['env_steps_per_s']:,.0f} | {rel} |")
         lines.append("")
+    lines += ["## Learning: every method with the default config, seed 0, XLA defaults", "",
+              "Wall time from `make_train` to the last iteration, compilation included, and the final "
+              "deterministic evaluation return (16 episodes). Reference returns on toy-reach: uniform random "
+              "actions about -78, the scripted IK reacher about +27.", "",
+              "| task | method | iterations | env steps | wall (s) | eval return |", "|---|---|---:|---:|---:|---:|"]
+    for r in learning:
+        lines.append(f"| {r['task']} | {r['method']} | {r['iterations']} | {r['env_steps']:,} | {r['wall_s']:.0f} | "
+                     f"{r['eval_return']:.1f} |")
+    lines.append("")
     Path(args.out).write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out}")
     return 0

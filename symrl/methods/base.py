@@ -119,8 +119,8 @@ class Method(abc.ABC):
         return normalize_obs(obs_stats, obs, self.obs_clip)
 
     def on_both(self, fn, obs_stats, obs):
-        """(fn(n(s)), fn(n(M_s s))) with one call of `fn` on a doubled batch: one matmul of 2B rows
-        per layer instead of two of B rows. obs: [..., obs_dim]."""
-        x = jnp.stack([obs, mirror_obs(obs, self.ops)])  # [2, ..., obs_dim]
-        out = fn(self.normalize(obs_stats, x))
-        return out[0], out[1]
+        """(fn(n(s)), fn(n(M_s s))), n the observation normaliser. obs: [..., obs_dim].
+
+        Two calls rather than one on a doubled batch: on CPU the two calls measured faster
+        (bench/toy_cpu.md)."""
+        return fn(self.normalize(obs_stats, obs)), fn(self.normalize(obs_stats, mirror_obs(obs, self.ops)))

@@ -117,8 +117,7 @@ class Trainer:
         env, tr = rollout(self.env, method, state.params, state.obs_stats, state.env, k_roll, cfg.unroll_length,
                           self.episode_length)
 
-        both = self._value(state, jnp.stack([tr.obs, tr.next_obs]))  # one critic call on [2, T, B]
-        values, next_values = both[0], both[1]
+        values, next_values = self._value(state, tr.obs), self._value(state, tr.next_obs)
         adv, returns = compute_gae(tr.reward, values, next_values, tr.terminal, tr.done, cfg.gamma, cfg.gae_lambda)
         if cfg.normalize_advantage:
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
