@@ -69,8 +69,8 @@ def bench_task(task: str, num_envs: int, steps: int, repeats: int, overrides: di
         best = min(best, time.perf_counter() - t0)
     sps = num_envs * steps / best
     return {"task": task, "num_envs": num_envs, "steps": steps, "compile_s": compile_s, "run_s": best,
-            "env_steps_per_s": sps, "physics_steps_per_s": sps * env.params.n_frames,
-            "n_frames": env.params.n_frames, "done_frac": float(done_frac)}
+            "env_steps_per_s": sps, "physics_steps_per_s": sps * getattr(getattr(env, "params", None), "n_frames", 1),
+            "n_frames": getattr(getattr(env, "params", None), "n_frames", 1), "done_frac": float(done_frac)}
 
 
 def markdown(rows: list[dict], command: str) -> str:

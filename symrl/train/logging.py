@@ -41,9 +41,14 @@ class RunLogger:
         self._csv = open(csv_path, "a", newline="")
         self._tb = None
         if tensorboard:
-            from tensorboardX import SummaryWriter
+            try:
+                from tensorboardX import SummaryWriter
+            except ImportError:  # e.g. the GPU machine, which has no tensorboardX: JSONL/CSV still hold everything
+                import warnings
 
-            self._tb = SummaryWriter(str(self.out / "tb"))
+                warnings.warn("tensorboardX is not installed; TensorBoard logging is off", stacklevel=2)
+            else:
+                self._tb = SummaryWriter(str(self.out / "tb"))
 
     def log(self, iteration: int, env_steps: int, rows: list[dict[str, Any]]) -> None:
         """`rows[i]` holds seed i's scalars for this iteration."""

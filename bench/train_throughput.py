@@ -1,0 +1,165 @@
+"""Training throughput: env-steps/s of each method, of brax's PPO on the same env, and the sim-only
+ceiling at the same batch, in one process on one card (ARCHITECTURE.md, "Performance method").
+
+- ours: `Trainer.step_seeds` (one jitted iteration: rollout + GAE + epochs x minibatches), timed
+  over `--iterations` iterations after a first (compiling) one.
+- seeds: the same at `--seeds` vmapped seeds, aggregate env-steps/s (target: >= 3.5x one seed at 5).
+- brax: `brax.training.agents.ppo.train` on the same env instance, same batch (num_envs x unroll),
+  minibatches, epochs and network sizes; its own `training/sps` of the last training epoch (the
+  first includes compilation). brax calls `jax.device_put_replicated`, which current jax removed:
+  this script shims it (here only, never in the library).
+- sim-only: bench/sim_throughput.py's scan of env.step with random actions, `unroll` steps.
+
+Usage (repository root):
+    python bench/train_throughput.py --task humanoid-run --num-envs 4096 --unroll 32 --out bench/train_gpu.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+
+
+def bench_ours(task: str, method: str, num_envs: int, unroll: int, iterations: int, seeds: int) -> dict:
+    from symrl.envs import load
+    from symrl.train.config import TrainConfig
+    from symrl.train.loop import seed_keys
+    from symrl.train.trainer import make_train
+
+    env = load(task)
+    cfg = TrainConfig.from_spec(env.spec, {"method": method, "num_envs": num_envs, "unroll_length": unroll})
+    trainer = make_train(cfg, env)
+    state = trainer.init_seeds(seed_keys(0, seeds))
+    jax.block_until_ready(state)
+    t0 = time.perf_counter()
+    state, m = trainer.step_seeds(state)
+    jax.block_until_ready(m)
+    first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for _ in range(iterations):
+        state, m = trainer.step_seeds(state)
+    jax.block_until_ready(m)
+    dt = time.perf_counter() - t0
+    return {"what": f"symrl {method}", "seeds": seeds, "num_envs": num_envs, "unroll": unroll,
+            "first_iteration_s": first, "env_steps_per_s": cfg.batch_size * seeds * iterations / dt,
+            "s_per_iteration": dt / iterations, "minibatches": cfg.num_minibatches, "epochs": cfg.num_epochs}
+
+
+def bench_brax(task: str, num_envs: int, unroll: int, iterations: int) -> dict:
+    import functools
+
+    import numpy as np
+    from brax.training.agents.ppo import networks as ppo_networks
+    from brax.training.agents.ppo import train as ppo
+
+    from symrl.envs import load
+    from symrl.train.config import TrainConfig
+
+    if not hasattr(jax, "device_put_replicated"):  # removed from jax; brax 0.14.2 still calls it
+        def device_put_replicated(x, devices):
+            return jax.tree.map(lambda a: jax.device_put(jnp.stack([a] * len(devices)), devices[0]), x)
+        jax.device_put_replicated = device_put_replicated
+
+    env = load(task)
+    cfg = TrainConfig.from_spec(env.spec, {"num_envs": num_envs, "unroll_length": unroll})
+    per_update = num_envs * unroll
+    sps = []
+    t0 = time.perf_counter()
+    ppo.train(
+        environment=env, num_timesteps=per_update * iterations * 2, num_envs=num_envs,
+        episode_length=int(getattr(env, "episode_length", 1000)), unroll_length=unroll,
+        batch_size=num_envs // cfg.num_minibatches, num_minibatches=cfg.num_minibatches,
+        num_updates_per_batch=cfg.num_epochs, learning_rate=cfg.learning_rate, discounting=cfg.gamma,
+        gae_lambda=cfg.gae_lambda, clipping_epsilon=cfg.clip, normalize_observations=True,
+        max_grad_norm=cfg.max_grad_norm, num_evals=3, num_eval_envs=128, seed=0,
+        network_factory=functools.partial(ppo_networks.make_ppo_networks,
+                                          policy_hidden_layer_sizes=tuple(cfg.actor_hidden),
+                                          value_hidden_layer_sizes=tuple(cfg.critic_hidden)),
+        progress_fn=lambda step, m: sps.append(float(m["training/sps"])) if "training/sps" in m else None,
+    )
+    wall = time.perf_counter() - t0
+    return {"what": "brax ppo", "seeds": 1, "num_envs": num_envs, "unroll": unroll, "first_iteration_s": None,
+            "env_steps_per_s": sps[-1] if sps else float("nan"), "s_per_iteration": per_update / sps[-1] if sps else None,
+            "wall_s": wall, "sps_per_epoch": sps, "minibatches": cfg.num_minibatches, "epochs": cfg.num_epochs,
+            "note": f"{np.round(sps).tolist()}"}
+
+
+def markdown(task, rows, sim, command) -> str:
+    dev = jax.devices()[0]
+    lines = [
+        f"Command: `{command}`", "",
+        f"Device: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}; host {platform.machine()}.", "",
+        f"Task {task}. Sim-only ceiling at the same batch: **{sim['env_steps_per_s']:,.0f}** env-steps/s "
+        f"({sim['num_envs']} envs, {sim['steps']}-step scan, compile {sim['compile_s']:.1f} s).", "",
+        "| run | seeds | envs/seed | unroll | env-steps/s | s / iteration | first iteration [s] | vs sim-only |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        first = f"{r['first_iteration_s']:.1f}" if r.get("first_iteration_s") else "-"
+        spi = f"{r['s_per_iteration']:.3f}" if r.get("s_per_iteration") else "-"
+        lines.append(f"| {r['what']} | {r['seeds']} | {r['num_envs']} | {r['unroll']} | {r['env_steps_per_s']:,.0f} | "
+                     f"{spi} | {first} | {r['env_steps_per_s'] / sim['env_steps_per_s']:.0%} |")
+    by = {(r["what"], r["seeds"]): r for r in rows}
+    lines.append("")
+    if ("symrl ppo", 1) in by and ("symrl sym", 1) in by:
+        lines.append(f"- `sym` time per env-step relative to `ppo`: "
+                     f"{by[('symrl ppo', 1)]['env_steps_per_s'] / by[('symrl sym', 1)]['env_steps_per_s']:.2f}x (target <= 1.25x)")
+    if ("symrl ppo", 1) in by and ("brax ppo", 1) in by:
+        lines.append(f"- `ppo` vs brax PPO env-steps/s: "
+                     f"{by[('symrl ppo', 1)]['env_steps_per_s'] / by[('brax ppo', 1)]['env_steps_per_s']:.2f}x (target >= 1)")
+    if ("symrl ppo", 1) in by:
+        lines.append(f"- `ppo` training / sim-only ceiling: "
+                     f"{by[('symrl ppo', 1)]['env_steps_per_s'] / sim['env_steps_per_s']:.0%} (target >= 50%)")
+    multi = [r for r in rows if r["what"] == "symrl ppo" and r["seeds"] > 1]
+    if multi and ("symrl ppo", 1) in by:
+        r = multi[0]
+        lines.append(f"- {r['seeds']} vmapped seeds, aggregate: "
+                     f"{r['env_steps_per_s'] / by[('symrl ppo', 1)]['env_steps_per_s']:.2f}x one seed (target >= 3.5x at 5)")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--task", default="humanoid-run")
+    ap.add_argument("--num-envs", type=int, default=4096)
+    ap.add_argument("--unroll", type=int, default=32)
+    ap.add_argument("--iterations", type=int, default=5, help="timed iterations after the compiling one")
+    ap.add_argument("--methods", default="ppo,sym")
+    ap.add_argument("--seeds", type=int, default=5, help="also time ppo with this many vmapped seeds (0: skip)")
+    ap.add_argument("--no-brax", action="store_true")
+    ap.add_argument("--out", help="write the Markdown table here (and the raw rows as .json beside it)")
+    args = ap.parse_args(argv)
+    from sim_throughput import bench_task
+
+    sim = bench_task(args.task, args.num_envs, args.unroll, 3, {})
+    print(f"sim-only: {sim['env_steps_per_s']:,.0f} env-steps/s", flush=True)
+    rows = []
+    for m in [m for m in args.methods.split(",") if m]:
+        rows.append(bench_ours(args.task, m, args.num_envs, args.unroll, args.iterations, 1))
+        print(rows[-1], flush=True)
+    if args.seeds > 1:
+        rows.append(bench_ours(args.task, "ppo", args.num_envs, args.unroll, args.iterations, args.seeds))
+        print(rows[-1], flush=True)
+    if not args.no_brax:
+        rows.append(bench_brax(args.task, args.num_envs, args.unroll, args.iterations))
+        print(rows[-1], flush=True)
+    command = "python bench/train_throughput.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    text = markdown(args.task, rows, sim, command.strip())
+    print(text)
+    if args.out:
+        Path(args.out).write_text(text)
+        Path(args.out).with_suffix(".json").write_text(json.dumps({"sim": sim, "rows": rows}, indent=2, default=str))
+
+
+if __name__ == "__main__":
+    main()
