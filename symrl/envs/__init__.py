@@ -1,10 +1,19 @@
 """Environments: brax-compatible, each tied to its symmetry spec (``tasks/<name>.toml``)."""
 
-from symrl.envs.base import Env, EnvParamError, State, SymEnv
-from symrl.envs.registry import REGISTRY, UnknownEnvError, lazy, load, names
-from symrl.envs.toy import ToyReach, ToyReachAsym, ToyReachParams, ToyState
+import importlib
 
-__all__ = [
-    "REGISTRY", "Env", "EnvParamError", "State", "SymEnv", "ToyReach", "ToyReachAsym", "ToyReachParams",
-    "ToyState", "UnknownEnvError", "lazy", "load", "names",
-]
+from symrl.envs.registry import REGISTRY, UnknownEnvError, lazy, load, names
+
+# Imported on first use (PEP 562): listing or naming tasks (`symrl tasks`, `symrl --help`) must not
+# pay for importing jax, brax and MuJoCo.
+_EXPORTS = {
+    "Env": "base", "EnvParamError": "base", "State": "base", "SymEnv": "base",
+    "ToyReach": "toy", "ToyReachAsym": "toy", "ToyReachParams": "toy", "ToyState": "toy",
+}
+__all__ = sorted([*_EXPORTS, "REGISTRY", "UnknownEnvError", "lazy", "load", "names"])
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f"symrl.envs.{_EXPORTS[name]}"), name)
+    raise AttributeError(f"module 'symrl.envs' has no attribute {name!r}")

@@ -9,10 +9,10 @@ import (MJX), so that listing names stays cheap::
 from __future__ import annotations
 
 import importlib
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
-from symrl.envs.base import SymEnv
-from symrl.envs.toy import ToyReach, ToyReachAsym
+if TYPE_CHECKING:
+    from symrl.envs.base import SymEnv
 
 
 class UnknownEnvError(KeyError):
@@ -22,19 +22,19 @@ class UnknownEnvError(KeyError):
         return str(self.args[0])
 
 
-def lazy(module: str, attr: str) -> Callable[..., SymEnv]:
+def lazy(module: str, attr: str) -> Callable[..., "SymEnv"]:
     """A factory that imports ``module.attr`` only when called."""
 
-    def factory(**overrides) -> SymEnv:
+    def factory(**overrides) -> "SymEnv":
         return getattr(importlib.import_module(module), attr)(**overrides)
 
     factory.__qualname__ = f"lazy({module}.{attr})"
     return factory
 
 
-REGISTRY: dict[str, Callable[..., SymEnv]] = {
-    "toy-reach": ToyReach,
-    "toy-reach-asym": ToyReachAsym,
+REGISTRY: dict[str, Callable[..., "SymEnv"]] = {
+    "toy-reach": lazy("symrl.envs.toy", "ToyReach"),
+    "toy-reach-asym": lazy("symrl.envs.toy", "ToyReachAsym"),
     "humanoid-run": lazy("symrl.envs.humanoid", "HumanoidRun"),
     "humanoid-backflip": lazy("symrl.envs.humanoid", "HumanoidBackflip"),
     "quadruped-locomotion": lazy("symrl.envs.quadruped", "QuadrupedLocomotion"),
@@ -47,7 +47,7 @@ def names() -> list[str]:
     return sorted(REGISTRY)
 
 
-def load(name: str, **env_overrides) -> SymEnv:
+def load(name: str, **env_overrides) -> "SymEnv":
     """Build the environment `name`, its ``[env]`` parameters overridden by `env_overrides`.
 
     Raises:
