@@ -26,6 +26,22 @@ METHODS = ("ppo", "aug", "emlp", "marl", "sym")
 FLAG_SETS = {"default": "", "fast-compile": "--xla_cpu_use_fusion_emitters=false"}
 
 
+NOTES = """## Reading the numbers
+
+- The env is not the bottleneck: the sim-only ceiling is ~30-60x the training throughput, so on
+  CPU the networks and the update dominate an iteration.
+- `sym` and `marl` evaluate the base policy at s and M_s s and the critic V_sym at both as well
+  (Figure 2 of the paper), so every forward and backward pass of the networks runs twice on half-
+  size outputs: ~1.5-1.9x ppo's time per step here. `emlp` (Reynolds average, two passes) costs
+  the same for the same reason; `aug` doubles the minibatch instead of the passes.
+- Feeding s and M_s s as one doubled batch instead of two calls was measured slower on this CPU
+  (129 vs 97 ms per sym iteration, interleaved A/B under the same load), so the methods make two calls.
+- `--xla_cpu_use_fusion_emitters=false` compiles ~30% faster but runs ~1.5-2x slower on these
+  programs; the tests keep XLA's defaults.
+- With the machine shared, wall times vary by up to 2x between runs; compare rows of one table only.
+"""
+
+
 def _build(method: str):
     """(compiled step, initial state, compile wall s, compile CPU s, batch) for a method, or for
     "sim": the same vmapped env steps with the same auto-reset, no policy and no learning."""
@@ -204,6 +220,7 @@ def main() -> int:
         lines.append(f"| {r['task']} | {r['method']} | {r['iterations']} | {r['env_steps']:,} | {r['wall_s']:.0f} | "
                      f"{r['eval_return']:.1f} |")
     lines.append("")
+    lines.append(NOTES)
     Path(args.out).write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out}")
     return 0
