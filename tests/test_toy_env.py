@@ -29,28 +29,28 @@ def test_env_overrides_and_bad_override():
         envs.load("toy-reach", episode_length=2.5)
 
 
-def _registered():
-    """Every registered env; the MJX ones are `slow` (tens of seconds of XLA compile each on CPU)."""
-    return [n if n.startswith("toy-") else pytest.param(n, marks=pytest.mark.slow) for n in envs.names()]
-
-
-@pytest.mark.parametrize("name", _registered())
+@pytest.mark.parametrize("name", envs.names())
 def test_every_registered_env_matches_its_spec(name):
-    """Registry-wide smoke test: a brax Env whose sizes are its spec's, that resets and steps."""
+    """Registry-wide contract (no compilation): a brax Env tied to its spec, with the spec's sizes."""
     env = envs.load(name)
     assert isinstance(env, Env) and env.spec_name == name
     spec = load_spec(name)
     assert env.spec.path == spec.path
     assert env.observation_size == spec.obs_dim and env.action_size == spec.act_dim
-    assert env.episode_length > 0
+    assert env.episode_length > 0 and callable(env.mirror_state)
+
+
+@pytest.mark.parametrize("name", [n for n in envs.names() if n.startswith("toy-")])
+def test_toy_envs_reset_step_and_mirror(name):
+    """(The MJX envs' dynamics are tested in tests/test_mjx_envs.py.)"""
+    env = envs.load(name)
+    spec = env.spec
     s = jax.jit(env.reset)(jax.random.PRNGKey(0))
     s2 = jax.jit(env.step)(s, jnp.zeros(env.action_size))
     assert s.obs.shape == (spec.obs_dim,) and s2.reward.shape == () and s2.done.shape == ()
     assert np.all(np.isfinite(s2.obs))
-    if spec.side_onehot:
-        np.testing.assert_array_equal(s.obs[-2:], [1.0, 0.0])  # the §2.5 one-hot, appended by the env
-    m = jax.jit(env.mirror_state)(s)
-    assert m.obs.shape == s.obs.shape
+    np.testing.assert_array_equal(s.obs[-2:], [1.0, 0.0])  # the §2.5 one-hot, appended by the env
+    assert jax.jit(env.mirror_state)(s).obs.shape == s.obs.shape
 
 
 def test_toy_env_reads_its_env_table():
