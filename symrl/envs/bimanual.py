@@ -37,13 +37,12 @@ DataMirror does not reflect), so obs(mirror_state(x)) == M_s(obs(x)) holds exact
 
 What was pruned to keep MJX fast (and why):
 * Collisions: every geom has contype = conaffinity = 0; only explicit <pair>s exist: finger pads
-  with the task's objects, objects with the table, the place block with the cup (bottom and four
-  walls), and (``contacts = "table"``, the default) finger pads with the table, which keeps hands
+  with the task's objects, objects with the table, the place block with the cup's four walls, and (``contacts = "table"``, the default) finger pads with the table, which keeps hands
   from scooping objects from below. Arm links, palms and the cup pass through everything else
   (no arm-arm, arm-object or hand-cup contacts): each pair adds rows to every solve and none of
   them is needed for these tasks.
 * Primitive geoms only (capsules, boxes, a plane): no meshes, no GJK convex-convex.
-* Newton solver, 2 iterations (3 for the place task, whose 8 box-table contacts chatter with 2),
+* Newton solver, 2 iterations (3 for the place task, whose 12 object-table contacts chatter with 2),
   4 line-search iterations; Euler with implicit joint damping; dt = 5 ms, 4 substeps per control
   step (50 Hz).
 * Elliptic friction cones, not MJX's cheaper pyramidal default: MJX builds contact frames
@@ -153,11 +152,9 @@ def _arm_xml(b: _Body, side: str, indent: str = "    ") -> str:
 _GRIP_FRICTION = 'condim="3" friction="1.5 1.5 0.005 0.0001 0.0001"'
 _TABLE_FRICTION = 'condim="3" friction="1 1 0.005 0.0001 0.0001"'
 CUP_HALF = 0.045
-"""Inner half-width of the cup [m]."""
-CUP_WALL = 0.005
-"""Half-thickness of its walls [m]."""
-CUP_HEIGHT = 0.06
-"""Height of its walls above the 8 mm bottom [m]."""
+"""Inner half-width of the cup [m]: a bottomless square of four capsules standing on the table."""
+CUP_RIM = 0.02
+"""Radius of its wall capsules [m]: the rim is 4 cm high."""
 
 
 def _objects_xml(task: str) -> tuple[str, list[str], list[str]]:
@@ -180,12 +177,11 @@ def _objects_xml(task: str) -> tuple[str, list[str], list[str]]:
     </body>"""
         return xml, [f'<pair geom1="object" geom2="table" {_TABLE_FRICTION}/>'], ["object"]
     if task == "bimanual-place":
-        w, t, h = CUP_HALF, CUP_WALL, CUP_HEIGHT
+        c, r = CUP_HALF + CUP_RIM, CUP_RIM
+        ends = [(-c, -c, c, -c), (-c, c, c, c), (-c, -c, -c, c), (c, -c, c, c)]
         walls = "\n".join(
-            f'      <geom name="cup_wall{i}" type="box" pos="{px:g} {py:g} {h / 2 + 0.008:g}" '
-            f'size="{sx:g} {sy:g} {h / 2:g}" mass="0.05" rgba="0.9 0.3 0.3 1"/>'
-            for i, (px, py, sx, sy) in enumerate([(w + t, 0, t, w + 2 * t), (-w - t, 0, t, w + 2 * t),
-                                                   (0, w + t, w, t), (0, -w - t, w, t)]))
+            f'      <geom name="cup_wall{i}" type="capsule" fromto="{x0:g} {y0:g} {r:g} {x1:g} {y1:g} {r:g}" '
+            f'size="{r:g}" mass="0.08" rgba="0.9 0.3 0.3 1"/>' for i, (x0, y0, x1, y1) in enumerate(ends))
         xml = f"""
     <body name="block" pos="{TABLE_X} 0 0.02">
       <freejoint name="block"/>
@@ -194,13 +190,11 @@ def _objects_xml(task: str) -> tuple[str, list[str], list[str]]:
     </body>
     <body name="cup" pos="{TABLE_X} 0 0">
       <freejoint name="cup"/>
-      <geom name="cup_bottom" type="box" pos="0 0 0.004" size="{w + 2 * t:g} {w + 2 * t:g} 0.004" mass="0.15" rgba="0.9 0.3 0.3 1"/>
 {walls}
     </body>"""
-        pairs = [f'<pair geom1="block" geom2="table" {_TABLE_FRICTION}/>',
-                 f'<pair geom1="cup_bottom" geom2="table" {_TABLE_FRICTION}/>',
-                 f'<pair geom1="block" geom2="cup_bottom" {_TABLE_FRICTION}/>']
-        pairs += [f'<pair geom1="block" geom2="cup_wall{i}" condim="3" friction="0.5 0.5 0.005 0.0001 0.0001"/>'
+        pairs = [f'<pair geom1="block" geom2="table" {_TABLE_FRICTION}/>']
+        pairs += [f'<pair geom1="cup_wall{i}" geom2="table" {_TABLE_FRICTION}/>' for i in range(4)]
+        pairs += [f'<pair geom1="cup_wall{i}" geom2="block" condim="3" friction="0.5 0.5 0.005 0.0001 0.0001"/>'
                   for i in range(4)]
         return xml, pairs, ["block"]
     raise ValueError(f"unknown bimanual task {task!r}; valid: {', '.join(TASKS)}")
@@ -504,22 +498,25 @@ class BimanualHandover(BimanualEnv):
 @dataclasses.dataclass(frozen=True)
 class PlaceParams(BimanualParams):
     solver_iterations: int = 3
-    """With 2, the 8 box-table contacts of block and cup chatter (objects hop a few cm after
-    small disturbances); 3 settles them."""
+    """With 2, the 12 table contacts of block and cup chatter after small disturbances (objects
+    hop by centimetres); 3 settles them."""
 
 
 class BimanualPlace(BimanualEnv):
     """``bimanual-place``: put the block into the cup (asymmetric, eq. 9; Table 34).
 
     The block (4 cm) starts near the right hand, y in -0.16 +- object_noise; the cup (9 cm inside,
-    6 cm walls) nearer the left hand, y in 0.06 +- object_noise / 2 (both arms reach it).
+    4 cm high) nearer the left hand, y in 0.06 +- object_noise / 2 (both arms reach it). The cup
+    is bottomless (four wall capsules standing on the table; the block rests on the table inside
+    it): capsule walls reuse the pad-box collision function and need no box-box test, which
+    roughly halves this task's CPU compile time.
     Extrinsic obs (Table 34): block pos, quat, linear and angular velocity (13), the same for the
     cup (13) -> 70 in all.
 
     Reward: ``0.5 reach_right + lifted + 3 over_cup * max(lifted, [d_xy < 6 cm]) + 5 inside
     - 2 cup_tilt - 0.01 |a|^2`` with reach_right = 1 - tanh(10 d(right grip, block)), lifted =
     block height gain / 5 cm in [0, 1], over_cup = 1 - tanh(5 d_xy(block, cup)), inside = block
-    centre within 3 cm of the cup's axis and below its rim, cup_tilt = 1 - (cup up axis)_z. Ends
+    centre within 3 cm of the cup's axis and below its rim (+1 cm), cup_tilt = 1 - (cup up axis)_z. Ends
     when the cup tips over (up axis z < 0.5) or the block leaves the table.
     """
 
@@ -548,7 +545,7 @@ class BimanualPlace(BimanualEnv):
         dxy = jnp.linalg.norm(bpos[:2] - cpos[:2])
         lifted = jnp.clip((bpos[2] - self._rest_z("block")) / 0.05, 0.0, 1.0)
         rel_z = bpos[2] - cpos[2]
-        inside = (dxy < 0.03) & (rel_z > 0.0) & (rel_z < CUP_HEIGHT + 0.008)
+        inside = (dxy < 0.03) & (rel_z > 0.0) & (rel_z < 2 * CUP_RIM + 0.01)
         m = {
             "reach_right": 0.5 * _kernel(jnp.linalg.norm(gr - bpos)),
             "lifted": lifted,
