@@ -39,6 +39,9 @@ REGISTRY: dict[str, Callable[..., "SymEnv"]] = {
     "humanoid-backflip": lazy("symrl.envs.humanoid", "HumanoidBackflip"),
     "quadruped-locomotion": lazy("symrl.envs.quadruped", "QuadrupedLocomotion"),
     "quadruped-handstand": lazy("symrl.envs.quadruped", "QuadrupedHandstand"),
+    "bimanual-lift": lazy("symrl.envs.bimanual", "BimanualLift"),
+    "bimanual-handover": lazy("symrl.envs.bimanual", "BimanualHandover"),
+    "bimanual-place": lazy("symrl.envs.bimanual", "BimanualPlace"),
 }
 
 
