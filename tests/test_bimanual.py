@@ -170,3 +170,75 @@ def test_asymmetric_operator(task):
         y = spec.block_slice(block).start + 1
         assert (sign * r["obs"][0, :, y] > 0.02).all(), block
         assert (sign * r["mirror_obs"][0, :, y] < -0.02).all(), block
+
+
+# --- feasibility: a scripted policy (resolved-rate IK in plain MuJoCo, no compile) ---------------
+
+class _Scripted:
+    """Moves one grip point at a time to a target with the hand kept vertical (damped least
+    squares on the grip point and the hand's z axis), then holds the servo targets for a while."""
+
+    def __init__(self, task, objects):
+        env = bimanual.make(task)
+        self.mj = mj = env.mj_model
+        self.d = mujoco.MjData(mj)
+        self.d.qpos[:] = env._qpos0
+        for name, pos in objects.items():
+            self.d.qpos[mj.joint(name).qposadr[0]:mj.joint(name).qposadr[0] + 3] = pos
+        mujoco.mj_forward(mj, self.d)
+        jid = [mj.actuator_trnid[a, 0] for a in env._aid]
+        self.aid, self.qadr, self.vadr = env._aid, mj.jnt_qposadr[jid], mj.jnt_dofadr[jid]
+        self.lo, self.hi = mj.jnt_range[jid].T
+        self.hands = [mj.body(f"{s}_hand").id for s in ("left", "right")]
+        self.q = self.d.qpos[self.qadr].copy()
+        self.fingers = [env.spec.joint_index(f"{s}_finger_a") for s in ("left", "right")]
+
+    def grip(self, d, k):
+        return d.xpos[self.hands[k]] + d.xmat[self.hands[k]].reshape(3, 3) @ np.array(bimanual.GRIP)
+
+    def move(self, k, target, close=None, steps=50):
+        mj, dd = self.mj, mujoco.MjData(self.mj)
+        dd.qpos[:] = self.d.qpos
+        cols = self.vadr[6 * k:6 * k + 5]
+        for _ in range(200):
+            dd.qpos[self.qadr] = self.q
+            mujoco.mj_kinematics(mj, dd)
+            mujoco.mj_comPos(mj, dd)
+            jp, jr = np.zeros((3, mj.nv)), np.zeros((3, mj.nv))
+            mujoco.mj_jac(mj, dd, jp, jr, self.grip(dd, k), self.hands[k])
+            z = dd.xmat[self.hands[k]].reshape(3, 3)[:, 2]
+            e = np.concatenate([np.asarray(target) - self.grip(dd, k), 0.3 * np.cross(z, [0.0, 0.0, 1.0])[:2]])
+            jac = np.vstack([jp[:, cols], 0.3 * jr[:2, cols]])
+            self.q[6 * k:6 * k + 5] += 0.5 * np.linalg.lstsq(jac, e, rcond=None)[0]
+            self.q = np.clip(self.q, self.lo, self.hi)
+        if close is not None:
+            self.q[self.fingers[k]] = self.hi[self.fingers[k]] if close else 0.1
+        self.d.ctrl[self.aid] = self.q
+        for _ in range(steps * 4):
+            mujoco.mj_step(mj, self.d)
+
+    def pos(self, body):
+        return self.d.xpos[self.mj.body(body).id].copy()
+
+
+def test_lift_is_feasible():
+    """Both hands at the grasp points, close, raise 15 cm: the bar comes up level."""
+    s = _Scripted("bimanual-lift", {})
+    left, right = s.pos("bar") + [0, bimanual.BAR_GRASP_Y, 0], s.pos("bar") - [0, bimanual.BAR_GRASP_Y, 0]
+    for dz, close in ((0.07, False), (0.0, False), (0.0, True), (0.15, True)):
+        s.move(0, left + [0, 0, dz], close, steps=1)
+        s.move(1, right + [0, 0, dz], close)
+    bar = s.mj.joint("bar").qposadr[0]
+    assert s.d.qpos[bar + 2] > 0.12, s.d.qpos[bar:bar + 3]
+    assert abs(s.d.qpos[bar + 1]) < 0.02
+
+
+def test_place_is_feasible():
+    """The right hand picks the block and drops it into the cup: the reward's `inside` holds."""
+    block, cup = np.array([bimanual.TABLE_X, -0.16, 0.02]), np.array([bimanual.TABLE_X, 0.06, 0.0])
+    s = _Scripted("bimanual-place", {"block": block, "cup": cup})
+    for target, close in ((block + [0, 0, 0.07], False), (block, False), (block, True), (block + [0, 0, 0.1], True),
+                          (cup + [0, 0, 0.12], True), (cup + [0, 0, 0.06], True), (cup + [0, 0, 0.06], False)):
+        s.move(1, target, close)
+    b, c = s.pos("block"), s.pos("cup")
+    assert np.linalg.norm(b[:2] - c[:2]) < 0.03 and 0.0 < b[2] - c[2] < 2 * bimanual.CUP_RIM, (b, c)

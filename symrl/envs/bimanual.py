@@ -1,8 +1,9 @@
 """Bimanual MuJoCo-MJX tasks: two mirrored arms over a table (GitHub issue #4, bimanual part).
 
 The robot is a pair of 5-hinge arms with a 1-DoF two-finger gripper each, mounted mirror-image
-about the y = 0 plane (left base at y = +0.22, right at y = -0.22), in front of a table whose top
-is the plane z = 0. Three tasks share the arms and differ in their objects (free bodies):
+about the y = 0 plane (shoulders at (0, +-0.22, 0.32); upper arm 0.28 m, forearm 0.25 m, hand
+0.12 m to the grip point), in front of a table whose top is the plane z = 0; the workspace
+centre is x = 0.42. Three tasks share the arms and differ in their objects (free bodies):
 
 * ``bimanual-lift`` (symmetric, eq. 8): a bar lies across the workspace centre; grasp it at both
   grasp points and lift it level (the Grasp Rod / Lift Underarm analogue, Tables 21 and 26).
@@ -70,8 +71,8 @@ TASKS = ("bimanual-lift", "bimanual-handover", "bimanual-place")
 ARM_JOINTS = ("shoulder_yaw", "shoulder_pitch", "elbow", "wrist_pitch", "wrist_roll", "finger_a")
 """Actuated joints of one arm, in action order; MJCF names are ``left_<j>`` / ``right_<j>``."""
 BASE_Y = 0.22
-BASE_Z = 0.40
-TABLE_X = 0.45
+BASE_Z = 0.32
+TABLE_X = 0.42
 """x of the workspace centre on the table."""
 GRIP = (0.0, 0.0, -0.12)
 """Grip point in the hand frame: between the finger pads, near their tips."""
@@ -107,19 +108,19 @@ def _left_arm() -> _Body:
               (f'<geom name="{{side}}_pad_b" {pad}/>',)),
     )
     hand = _Body(
-        "hand", (0.22, 0.0, 0.0),
-        (("wrist_pitch", (0.0, 1.0, 0.0), (-2.0, 1.0)), ("wrist_roll", (0.0, 0.0, 1.0), (-1.6, 1.6))),
+        "hand", (0.25, 0.0, 0.0),
+        (("wrist_pitch", (0.0, 1.0, 0.0), (-2.2, 0.8)), ("wrist_roll", (0.0, 0.0, 1.0), (-1.6, 1.6))),
         ('<geom type="capsule" fromto="0 0 0 0 0 -0.06" size="0.02" mass="0.2"/>',
          '<geom type="box" pos="0 0 -0.07" size="0.055 0.02 0.01" mass="0.15" rgba="0.5 0.5 0.55 1"/>'),
         fingers,
     )
-    forearm = _Body("forearm", (0.25, 0.0, 0.0), (("elbow", (0.0, 1.0, 0.0), (-0.7, 1.3)),),
-                    ('<geom type="capsule" fromto="0 0 0 0.22 0 0" size="0.025" mass="0.4"/>',), (hand,))
+    forearm = _Body("forearm", (0.28, 0.0, 0.0), (("elbow", (0.0, 1.0, 0.0), (0.0, 2.0)),),
+                    ('<geom type="capsule" fromto="0 0 0 0.25 0 0" size="0.025" mass="0.4"/>',), (hand,))
     return _Body(
         "shoulder", (0.0, BASE_Y, BASE_Z),
-        (("shoulder_yaw", (0.0, 0.0, 1.0), (-0.8, 0.8)), ("shoulder_pitch", (0.0, 1.0, 0.0), (-0.6, 1.0))),
+        (("shoulder_yaw", (0.0, 0.0, 1.0), (-0.8, 0.8)), ("shoulder_pitch", (0.0, 1.0, 0.0), (-1.2, 0.6))),
         ('<geom type="sphere" size="0.04" mass="0.3"/>',
-         '<geom type="capsule" fromto="0 0 0 0.25 0 0" size="0.03" mass="0.6"/>'),
+         '<geom type="capsule" fromto="0 0 0 0.28 0 0" size="0.03" mass="0.6"/>'),
         (forearm,),
     )
 
@@ -453,7 +454,7 @@ class BimanualHandover(BimanualEnv):
 
     The cube (5 cm) starts near the left hand, y in 0.18 +- object_noise; the goal is a point
     0.12 +- goal_noise above the table at y = -0.26 +- goal_noise, out of the left arm's reach (its
-    yaw range stops it near y = -0.1; the right one's near y = +0.1). Extrinsic obs (Table 37's
+    yaw range stops it near y = -0.13; the right one's near y = +0.13, short of the cube). Extrinsic obs (Table 37's
     layout): cube pos (3), quat (4), linear and angular velocity (3 + 3), goal position (3) -> 60.
 
     Reward: ``0.5 reach_left + lifted + 0.5 reach_right * [cube y < 0.1] + 3 transfer + 5 success
