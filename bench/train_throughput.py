@@ -150,9 +150,14 @@ def main(argv=None):
     if args.seeds > 1:
         rows.append(bench_ours(args.task, "ppo", args.num_envs, args.unroll, args.iterations, args.seeds))
         print(rows[-1], flush=True)
+    if args.out:  # what finished so far survives a failure below
+        Path(args.out).with_suffix(".json").write_text(json.dumps({"sim": sim, "rows": rows}, indent=2, default=str))
     if not args.no_brax:
-        rows.append(bench_brax(args.task, args.num_envs, args.unroll, args.iterations))
-        print(rows[-1], flush=True)
+        try:
+            rows.append(bench_brax(args.task, args.num_envs, args.unroll, args.iterations))
+            print(rows[-1], flush=True)
+        except Exception as e:  # report the peer's failure in the table instead of losing our rows
+            print(f"brax ppo failed: {type(e).__name__}: {e}", flush=True)
     command = "python bench/train_throughput.py " + " ".join(argv if argv is not None else sys.argv[1:])
     text = markdown(args.task, rows, sim, command.strip())
     print(text)

@@ -581,6 +581,8 @@ class MjxSymEnv(SymEnv, PipelineEnv):
         reward, done, metrics = self._reward(data0, data, info0, info, a)
         obs = self._obs(data, info)
         done = jnp.maximum(done, jnp.any(~jnp.isfinite(obs)).astype(jnp.float32))
+        # keep metric keys added by wrappers (brax's training wrappers put 'reward' there): a scan carry
+        metrics = {**state.metrics, **metrics}
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
 
     def _ctrl(self, a):
