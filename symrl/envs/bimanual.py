@@ -38,8 +38,9 @@ DataMirror does not reflect), so obs(mirror_state(x)) == M_s(obs(x)) holds exact
 
 What was pruned to keep MJX fast (and why):
 * Collisions: every geom has contype = conaffinity = 0; only explicit <pair>s exist: finger pads
-  with the task's objects, objects with the table, the place block with the cup's four walls, and (``contacts = "table"``, the default) finger pads with the table, which keeps hands
-  from scooping objects from below. Arm links, palms and the cup pass through everything else
+  with the task's objects, objects with the table, the place block with the cup's four walls,
+  and (``contacts = "table"``, the default) finger pads with the table, which keeps hands from
+  scooping objects from below. Arm links, palms and the cup pass through everything else
   (no arm-arm, arm-object or hand-cup contacts): each pair adds rows to every solve and none of
   them is needed for these tasks.
 * Primitive geoms only (capsules, boxes, a plane): no meshes, no GJK convex-convex.
@@ -48,9 +49,12 @@ What was pruned to keep MJX fast (and why):
   step (50 Hz).
 * Elliptic friction cones, not MJX's cheaper pyramidal default: MJX builds contact frames
   right-handed from the normal, so a pyramid's edges do not map onto its mirror image's and the
-  dynamics would not be mirror-equivariant; an elliptic cone is isotropic.
+  dynamics would not be mirror-equivariant; an elliptic cone is isotropic. It costs speed: on
+  the 2-core development CPU at 64 envs (`bench/sim_throughput.py --num-envs 64 --steps 100`)
+  lift / handover / place ran 3.1k / 2.2k / 0.9k env-steps/s (compile 35 / 36 / 41 s), and with
+  ``cone = "pyramidal"`` lift 4.7k, place 1.9k. No GPU numbers yet.
 * One actuator per gripper (the second finger follows by a joint equality).
-* The objects' rotational inertias are raised about 10x above a solid body's (explicit
+* The objects' rotational inertias are raised 10-20x above a solid body's (explicit
   <inertial>): a thin bar spinning about its own axis, or a 4-5 cm cube, is otherwise stiffer
   than 5 ms Euler steps with a 2-iteration solver can take when a finger rubs it.
 """
