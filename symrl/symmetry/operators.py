@@ -7,15 +7,16 @@ verifier, notebooks).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
-from flax import struct
 
 from symrl.symmetry.spec import Spec
 
 
-@struct.dataclass
+@dataclasses.dataclass(frozen=True, eq=False)
 class Operators:
-    """Signed-permutation operators of one spec; a pytree, so it can be closed over or passed to jit.
+    """Signed-permutation operators of one spec: numpy constants that jitted code closes over.
 
     Shapes: obs_dim = observation size (with the one-hot), n = action size, h = half size
     (number of L and L+R joints).
@@ -37,7 +38,7 @@ class Operators:
     """[h] float32: M̂_a(a_l) = half_sign * a_l (maps A_l coordinates to A_r coordinates)."""
     merge_weight: np.ndarray
     """[n] float32: 1 for an L or R joint, 1/2 for an L+R joint (the mean of its two copies)."""
-    onehot: tuple[int, int] | None = struct.field(pytree_node=False, default=None)
+    onehot: tuple[int, int] | None = None
     """Indices of the §2.5 side one-hot in the observation, if present."""
 
     @property
