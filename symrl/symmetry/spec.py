@@ -186,6 +186,21 @@ def _check_unknown(raw: dict, allowed: set, where: str, file: str):
         raise SpecError(file, f"{where}.{extra[0]}", f"unknown field; allowed: {', '.join(sorted(allowed))}")
 
 
+def _index_rows(rows: list, section: str, what: str, allowed: set, file: str) -> dict[str, int]:
+    """Name -> row index of a ``[[joints]]`` or ``[[obs]]`` list; each row a table of known fields
+    with a unique name."""
+    index: dict[str, int] = {}
+    for i, r in enumerate(rows):
+        if not isinstance(r, dict):
+            raise SpecError(file, f"{section}[{i}]", "expected a table")
+        _check_unknown(r, allowed, f"{section}[{i}]", file)
+        n = _get(r, "name", str, f"{section}[{i}].name", file)
+        if n in index:
+            raise SpecError(file, f"{section}[{i}].name", f"duplicate {what} name {n!r} (also {section}[{index[n]}])")
+        index[n] = i
+    return index
+
+
 def _parse(file: str, raw: dict) -> Spec:
     task = _get(raw, "task", dict, "task", file)
     _check_unknown(task, _TASK_FIELDS, "task", file)
@@ -218,15 +233,7 @@ def _parse(file: str, raw: dict) -> Spec:
     rows = _get(raw, "joints", list, "joints", file)
     if not rows:
         raise SpecError(file, "joints", "the joint list is empty")
-    names: dict[str, int] = {}
-    for i, r in enumerate(rows):
-        if not isinstance(r, dict):
-            raise SpecError(file, f"joints[{i}]", "expected a table")
-        _check_unknown(r, _JOINT_FIELDS, f"joints[{i}]", file)
-        n = _get(r, "name", str, f"joints[{i}].name", file)
-        if n in names:
-            raise SpecError(file, f"joints[{i}].name", f"duplicate joint name {n!r} (also joints[{names[n]}])")
-        names[n] = i
+    names = _index_rows(rows, "joints", "joint", _JOINT_FIELDS, file)
     joints, targeted = [], {}
     for i, r in enumerate(rows):
         side = _get(r, "side", str, f"joints[{i}].side", file)
@@ -249,15 +256,7 @@ def _parse(file: str, raw: dict) -> Spec:
                  f"printed {total_act} but the joint list has {len(joints)} entries")
 
     brows = _get(raw, "obs", list, "obs", file)
-    bnames: dict[str, int] = {}
-    for i, r in enumerate(brows):
-        if not isinstance(r, dict):
-            raise SpecError(file, f"obs[{i}]", "expected a table")
-        _check_unknown(r, _OBS_FIELDS, f"obs[{i}]", file)
-        n = _get(r, "name", str, f"obs[{i}].name", file)
-        if n in bnames:
-            raise SpecError(file, f"obs[{i}].name", f"duplicate block name {n!r} (also obs[{bnames[n]}])")
-        bnames[n] = i
+    bnames = _index_rows(brows, "obs", "block", _OBS_FIELDS, file)
     dims = []
     for i, r in enumerate(brows):
         d = _get(r, "dim", int, f"obs[{i}].dim", file)
