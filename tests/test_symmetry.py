@@ -1,5 +1,6 @@
 """symrl.symmetry: spec reading, operators, and their agreement with the Rust reader."""
 
+import re
 import warnings
 
 import jax
@@ -157,3 +158,15 @@ def test_python_and_rust_dense_operators_agree():
         rs = _verify.dense_operators(str(path))
         for key in ("M_s", "M_a", "M_split", "M_split_inv", "Mhat_a"):
             np.testing.assert_array_equal(py[key], np.asarray(rs[key]), err_msg=f"{path.name}: {key}")
+
+
+def test_empty_obs_list_is_rejected_by_both_readers(tmp_path):
+    head = CENTRAL.split("[[obs]]")[0]
+    p = tmp_path / "no_obs.toml"
+    p.write_text("obs = []\n" + head)  # a root key: before the first table
+    with pytest.raises(SpecError, match="^" + re.escape(f"{p}: obs: the observation list is empty")) as e:
+        load_spec(p)
+    assert "\n" not in str(e.value)
+    _verify = pytest.importorskip("symrl._verify", reason="native module not built")
+    with pytest.raises(_verify.SpecError, match="^" + re.escape(f"{p}: obs: ")):
+        _verify.static_audit(str(p))

@@ -256,6 +256,8 @@ def _parse(file: str, raw: dict) -> Spec:
                  f"printed {total_act} but the joint list has {len(joints)} entries")
 
     brows = _get(raw, "obs", list, "obs", file)
+    if not brows:
+        raise SpecError(file, "obs", "the observation list is empty (no [[obs]] rows)")
     bnames = _index_rows(brows, "obs", "block", _OBS_FIELDS, file)
     dims = []
     for i, r in enumerate(brows):
