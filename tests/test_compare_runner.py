@@ -49,6 +49,24 @@ def test_killed_compare_resumes(tmp_path):
     assert np.isfinite(c.env_steps).all()
 
 
+def test_compare_stops_at_its_time_limit_and_resumes(tmp_path, capsys):
+    """--time-limit: ppo finishes, sym stops at once; exit 3, a partial report, then resume."""
+    out = tmp_path / "cmp"
+    run_compare("toy-reach", ["ppo"], seeds=2, out_dir=out, overrides=SMALL, progress=False)
+    res = run_compare("toy-reach", ["ppo", "sym"], seeds=2, out_dir=out, overrides=SMALL, progress=False,
+                      time_limit=0.0)
+    meta = res["meta"]
+    assert not meta["complete"] and meta["done"] == {"ppo": 4, "sym": 0}
+    assert [r.method for r in res["rows"]] == ["ppo"] and (out / "compare.md").exists()  # sym has no curve yet
+    args = ["compare", "toy-reach", "--methods", "ppo,sym", "--seeds", "2", "--out", str(out), "--no-progress",
+            *[a for k, v in SMALL.items() for a in ("--set", f"{k}={v}")]]
+    assert main(args + ["--time-limit", "0"]) == 3
+    assert "sym 0/4" in capsys.readouterr().err
+    assert main(args) == 0
+    assert json.loads((out / "compare.json").read_text())["complete"]
+    np.testing.assert_array_equal(load_curves(out / "sym", 2).iterations, [1, 2, 3, 4])
+
+
 def test_asymmetric_task_leaves_out_aug():
     from symrl.symmetry import load_spec
 

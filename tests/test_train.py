@@ -15,7 +15,7 @@ import pytest
 
 import symrl.envs as envs
 from symrl.cli import main
-from symrl.train.checkpoint import load_checkpoint, save_checkpoint
+from symrl.train.checkpoint import load_checkpoint, read_meta, save_checkpoint
 from symrl.train.config import ConfigError, TrainConfig, parse_set
 from symrl.train.loop import run_training
 from symrl.train.trainer import make_train
@@ -104,6 +104,41 @@ def test_resume_through_run_training(tmp_path):
     a = run_training(tr.config.replace(iterations=4), tr.env, tmp_path / "a", seeds=2, resume=True, progress=False,
                      trainer=tr)
     b = run_training(tr.config.replace(iterations=4), tr.env, tmp_path / "b", seeds=2, progress=False, trainer=tr)
+    _assert_trees_close(a.state, b.state, atol=0.0)
+    rows = [json.loads(line) for line in (tmp_path / "a" / "metrics.jsonl").read_text().splitlines()]
+    assert [(r["iteration"], r["seed"]) for r in rows] == [(i, s) for i in range(1, 5) for s in range(2)]
+
+
+def test_ctrl_c_and_time_limit_checkpoint_then_resume(tmp_path):
+    """Ctrl-C during iteration 3 stops at 2 with a checkpoint; a time limit that has passed stops
+    before the next iteration; resuming both reaches the uninterrupted run exactly."""
+    from symrl.train.loop import Stopped
+
+    tr = trainer("ppo")
+
+    class CtrlC:  # the trainer, with Ctrl-C pressed during its third iteration
+        def __init__(self):
+            self.calls = 0
+
+        def __getattr__(self, name):
+            return getattr(tr, name)
+
+        def step_seeds(self, state):
+            self.calls += 1
+            if self.calls == 3:
+                raise KeyboardInterrupt
+            return tr.step_seeds(state)
+
+    cfg = tr.config.replace(iterations=4, checkpoint_every=100)
+    with pytest.raises(Stopped) as e:
+        run_training(cfg, tr.env, tmp_path / "a", seeds=2, progress=False, trainer=CtrlC())
+    assert (e.value.iteration, e.value.reason) == (2, "interrupted")
+    assert read_meta(tmp_path / "a" / "checkpoint.msgpack")["iteration"] == 2
+    with pytest.raises(Stopped) as e:
+        run_training(cfg, tr.env, tmp_path / "a", seeds=2, resume=True, progress=False, trainer=tr, time_limit=0.0)
+    assert (e.value.iteration, e.value.reason) == (2, "time limit")
+    a = run_training(cfg, tr.env, tmp_path / "a", seeds=2, resume=True, progress=False, trainer=tr)
+    b = run_training(cfg, tr.env, tmp_path / "b", seeds=2, progress=False, trainer=tr)
     _assert_trees_close(a.state, b.state, atol=0.0)
     rows = [json.loads(line) for line in (tmp_path / "a" / "metrics.jsonl").read_text().splitlines()]
     assert [(r["iteration"], r["seed"]) for r in rows] == [(i, s) for i in range(1, 5) for s in range(2)]

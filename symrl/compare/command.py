@@ -13,7 +13,8 @@ def register(sub) -> None:
         description="Train each method (seeds vmapped) on TASK, then compute the paper's metrics (§3.4): highest "
                     "reward normalised by PPO's, steps-to-threshold at 50/75/90/100%% of PPO's highest reward, "
                     "mean ± std and bootstrap 95%% CIs. A killed compare resumes where it stopped. `aug` is left "
-                    "out on asymmetric tasks, as in the paper.",
+                    "out on asymmetric tasks, as in the paper. Exit 3: stopped at --time-limit or Ctrl-C "
+                    "(the report holds the curves so far).",
     )
     p.add_argument("task", metavar="TASK")
     p.add_argument("--methods", default="ppo,aug,emlp,marl,sym", help="comma-separated (default: the paper's five)")
@@ -23,6 +24,8 @@ def register(sub) -> None:
     p.add_argument("--num-envs", type=int, metavar="E", help="override [train].num_envs")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a training parameter")
     p.add_argument("--out", metavar="DIR", help="output folder (default results/<TASK>)")
+    p.add_argument("--time-limit", type=float, metavar="SECONDS",
+                   help="stop after this much wall time (checkpointed; exit 3); the same command resumes")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 
@@ -56,12 +59,19 @@ def run(args) -> int:
     try:
         result = run_compare(args.task, methods, seeds=args.seeds, seed=args.seed,
                              out_dir=Path(args.out or Path("results") / args.task), overrides=overrides,
-                             progress=not args.no_progress, command="symrl " + shlex.join(sys.argv[1:]))
+                             progress=not args.no_progress, command="symrl " + shlex.join(sys.argv[1:]),
+                             time_limit=args.time_limit)
     except (ConfigError, EnvParamError) as e:
         raise UsageError(f"symrl compare: {e}") from None
     except ValueError as e:  # e.g. no PPO episode finished within the budget: nothing to normalise by
         print(f"error: symrl compare: {e}", file=sys.stderr)
         return 1
-    print(Path(result["files"]["markdown"]).read_text())
-    print("wrote " + ", ".join(str(p) for p in result["files"].values()))
+    if result["files"]:
+        print(Path(result["files"]["markdown"]).read_text())
+        print("wrote " + ", ".join(str(p) for p in result["files"].values()))
+    meta = result["meta"]
+    if not meta["complete"]:
+        done = ", ".join(f"{m} {meta['done'].get(m, 0)}/{meta['iterations']}" for m in meta["methods"])
+        print(f"symrl compare: stopped before the end ({done}); the same command resumes", file=sys.stderr)
+        return 3
     return 0

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import platform
+import time
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -16,6 +17,7 @@ import numpy as np
 
 from symrl.compare.metrics import Curves, summary_table
 from symrl.compare.report import write_report
+from symrl.train.logging import METRICS_JSONL
 
 COMPARE_JSON = "compare.json"
 
@@ -28,7 +30,7 @@ def methods_for(spec, methods: Sequence[str]) -> list[str]:
 
 def load_curves(run_dir: str | Path, seeds: int) -> Curves:
     """Training episode return per seed and iteration from a run folder's metrics.jsonl."""
-    from symrl.train.logging import METRICS_JSONL, read_jsonl
+    from symrl.train.logging import read_jsonl
 
     rows = read_jsonl(Path(run_dir) / METRICS_JSONL)
     iters = sorted({r["iteration"] for r in rows})
@@ -53,42 +55,57 @@ def _finished(run_dir: Path, iterations: int) -> bool:
 
 def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str | Path,
                 overrides: Mapping | None = None, seed: int = 0, progress: bool = True,
-                command: str | None = None) -> dict:
+                command: str | None = None, time_limit: float | None = None) -> dict:
     """Train `methods` on `task` (or resume them) and write the comparison into `out_dir`.
 
-    Returns a dict with the table rows, the written files and each method's throughput.
+    `time_limit`: wall seconds for the whole call; when it passes, the running method checkpoints
+    and stops, and the report is written from the curves so far (``meta["complete"]`` False,
+    ``meta["done"]`` the iterations each method completed). Calling again resumes.
+
+    Returns a dict with the table rows, the written files and the metadata (also written to
+    compare.json): each method's throughput, the device, the package versions.
     """
     import jax
 
     from symrl.envs import load
     from symrl.train.checkpoint import CHECKPOINT
     from symrl.train.config import TrainConfig
-    from symrl.train.loop import SUMMARY_JSON, run_training
+    from symrl.train.loop import SUMMARY_JSON, Stopped, run_training
 
+    stop_at = None if time_limit is None else time.monotonic() + time_limit
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     env = load(task)
     methods = methods_for(env.spec, methods)
-    curves, throughput, budget = {}, {}, None
+    throughput, done, budget = {}, {}, None
     for m in methods:
         config = TrainConfig.from_spec(env.spec, {**(overrides or {}), "method": m})
         budget = config.iterations
         run_dir = out / m
         if not _finished(run_dir, config.iterations):
-            run_training(config, env, run_dir, seeds=seeds, seed=seed, resume=(run_dir / CHECKPOINT).exists(),
-                         progress=progress, task=task)
-        summary = json.loads((run_dir / SUMMARY_JSON).read_text())
-        throughput[m] = summary.get("env_steps_per_s")
-        curves[m] = load_curves(run_dir, seeds)
-    rows = summary_table(curves, budget, task=task)
-    files = write_report(rows, {task: curves}, out)
+            left = None if stop_at is None else max(0.0, stop_at - time.monotonic())
+            try:
+                run_training(config, env, run_dir, seeds=seeds, seed=seed, resume=(run_dir / CHECKPOINT).exists(),
+                             progress=progress, task=task, time_limit=left)
+            except Stopped as e:
+                done[m] = e.iteration
+                break
+        throughput[m] = json.loads((run_dir / SUMMARY_JSON).read_text()).get("env_steps_per_s")
+        done[m] = budget
+    started = [m for m in methods if (out / m / METRICS_JSONL).exists() and (out / m / METRICS_JSONL).stat().st_size]
+    curves = {m: load_curves(out / m, seeds) for m in started}
     meta = {
         "task": task, "methods": methods, "seeds": seeds, "seed": seed, "iterations": budget,
+        "complete": all(done.get(m) == budget for m in methods), "done": done,
         "overrides": dict(overrides or {}), "command": command,
         "env_steps_per_s": throughput, "device": str(jax.devices()[0].device_kind),
         "versions": _versions(), "python": platform.python_version(),
-        "files": {k: str(Path(v).name) for k, v in files.items()},
     }
+    rows, files = [], {}
+    if "ppo" in curves and not np.all(np.isnan(curves["ppo"].returns)):
+        rows = summary_table(curves, budget, task=task)
+        files = write_report(rows, {task: curves}, out)
+    meta["files"] = {k: str(Path(v).name) for k, v in files.items()}
     (out / COMPARE_JSON).write_text(json.dumps(meta, indent=2) + "\n")
     return {"rows": rows, "files": files, "meta": meta}
 

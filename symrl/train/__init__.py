@@ -21,7 +21,7 @@ _EXPORTS = {
     "load_checkpoint": "checkpoint", "read_meta": "checkpoint", "save_checkpoint": "checkpoint",
     "ConfigError": "config", "TrainConfig": "config", "parse_set": "config",
     "compute_gae": "gae",
-    "ResumeError": "loop", "RunResult": "loop", "run_training": "loop", "seed_keys": "loop",
+    "ResumeError": "loop", "RunResult": "loop", "Stopped": "loop", "run_training": "loop", "seed_keys": "loop",
     "adapt_learning_rate": "ppo", "make_optimizer": "ppo", "ppo_loss": "ppo", "sgd_update": "ppo",
     "EnvCarry": "rollout", "Transition": "rollout", "evaluate": "rollout", "rollout": "rollout",
     "Metrics": "trainer", "Trainer": "trainer", "TrainState": "trainer", "make_train": "trainer",

@@ -15,7 +15,8 @@ def register(sub) -> None:
     p = sub.add_parser(
         "train", help="train a policy (ppo, aug, emlp, marl, sym) on a task",
         description="Train METHOD on TASK with the task's [train] defaults. Runs the static symmetry audit "
-                    "first and refuses a failing spec (exit 1) unless --no-audit. Exit 2 on bad input.",
+                    "first and refuses a failing spec (exit 1) unless --no-audit. Exit 2 on bad input; exit 3 when "
+                    "stopped by --time-limit or Ctrl-C (a checkpoint is written; --resume continues).",
     )
     p.add_argument("task", metavar="TASK", help="registered task name (tasks/<TASK>.toml)")
     p.add_argument("--method", required=True, choices=METHOD_NAMES)
@@ -30,6 +31,8 @@ def register(sub) -> None:
     p.add_argument("--no-audit", action="store_true", help="skip the static symmetry audit")
     p.add_argument("--audit", action="store_true",
                    help="also run the rollout symmetry audit (issue #5) first and refuse a failing one unless --no-audit")
+    p.add_argument("--time-limit", type=float, metavar="SECONDS",
+                   help="checkpoint and stop after this much wall time (exit 3); --resume continues")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -59,7 +62,7 @@ def run(args) -> int:
     from symrl.cli import UsageError
     from symrl.envs import EnvParamError, UnknownEnvError, load, names
     from symrl.train.config import ConfigError, TrainConfig, parse_set
-    from symrl.train.loop import ResumeError, run_training
+    from symrl.train.loop import ResumeError, Stopped, run_training
 
     if args.task not in names():
         raise UsageError(f"symrl train: unknown task {args.task!r}; valid: {', '.join(names())}")
@@ -97,9 +100,12 @@ def run(args) -> int:
                 return 1
     try:
         result = run_training(config, env, out, seeds=args.seeds, seed=args.seed, resume=args.resume,
-                              progress=not args.no_progress, task=args.task)
+                              progress=not args.no_progress, task=args.task, time_limit=args.time_limit)
     except ResumeError as e:
         raise UsageError(f"symrl train: {e}") from None
+    except Stopped as e:
+        print(f"symrl train: {e}", file=sys.stderr)
+        return 3
     rets = ", ".join(f"{r:.2f}" for r in result.eval_return)
     print(f"{args.task} {args.method}: deterministic eval return per seed [{rets}]; run folder {out}")
     return 0

@@ -31,6 +31,16 @@ class ResumeError(ValueError):
     """--resume without a checkpoint, or with one from a different run (one line)."""
 
 
+class Stopped(Exception):
+    """The run stopped before `config.iterations` (its time limit, or Ctrl-C) after writing a
+    checkpoint of the last completed iteration; ``--resume`` continues it."""
+
+    def __init__(self, out_dir: Path, iteration: int, total: int, reason: str):
+        super().__init__(f"{out_dir}: stopped at iteration {iteration}/{total} ({reason}); "
+                         f"checkpoint written, --resume continues")
+        self.out_dir, self.iteration, self.total, self.reason = out_dir, iteration, total, reason
+
+
 @dataclasses.dataclass
 class RunResult:
     out_dir: Path
@@ -47,13 +57,22 @@ def seed_keys(seed: int, seeds: int):
 
 
 def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 1, seed: int = 0, resume: bool = False,
-                 progress: bool = True, trainer: Trainer | None = None, task: str | None = None) -> RunResult:
+                 progress: bool = True, trainer: Trainer | None = None, task: str | None = None,
+                 time_limit: float | None = None) -> RunResult:
     """Train `config.method` on `env` for `config.iterations` iterations, N = `seeds` seeds vmapped.
 
     Writes to `out_dir`: config.json, metrics.jsonl / metrics.csv (one row per iteration and seed),
     eval.jsonl, tb/ (TensorBoard), checkpoint.msgpack (every `checkpoint_every` iterations and at
     the end), reward.png and summary.json.
+
+    `time_limit`: seconds of wall time after which the run checkpoints and stops (for job limits:
+    rerun with ``resume=True`` to continue).
+
+    Raises:
+        Stopped: the time limit passed, or KeyboardInterrupt, before the last iteration; the
+            checkpoint of the last completed iteration has been written.
     """
+    stop_at = None if time_limit is None else time.monotonic() + time_limit
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     task = task or getattr(env, "spec_name", type(env).__name__)
@@ -82,10 +101,13 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
 
         bar = tqdm(total=total, initial=start, desc=f"{task} {config.method}", unit="it", dynamic_ncols=True)
     first_time, times = None, []
+    done = start  # iterations completed and logged; `state` is their state
     try:
         for it in range(start, total):
+            if stop_at is not None and time.monotonic() >= stop_at:
+                _stop(ckpt, state, {**meta, "iteration": done}, logger, Stopped(out, done, total, "time limit"))
             t0 = time.perf_counter()
-            state, metrics = trainer.step_seeds(state)
+            new_state, metrics = trainer.step_seeds(state)
             m = jax.device_get(metrics)
             dt = time.perf_counter() - t0
             if first_time is None:
@@ -94,16 +116,19 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
                 times.append(dt)
             rows = [{k: float(v[i]) for k, v in dataclasses.asdict(m).items()} for i in range(seeds)]
             logger.log(it + 1, (it + 1) * per_iter, rows)
+            state, done = new_state, it + 1
             if config.eval_every and (it + 1) % config.eval_every == 0 and it + 1 < total:
                 _evaluate(trainer, state, eval_key, logger, it + 1, per_iter)
             if (it + 1) % config.checkpoint_every == 0 and it + 1 < total:
                 save_checkpoint(ckpt, state, {**meta, "iteration": it + 1})
             if bar is not None:
                 sps = per_iter * seeds / dt
-                done = [r["episode_return"] for r in rows if not np.isnan(r["episode_return"])]
-                ret = f"{np.mean(done):.2f}" if done else "n/a"
+                ended = [r["episode_return"] for r in rows if not np.isnan(r["episode_return"])]
+                ret = f"{np.mean(ended):.2f}" if ended else "n/a"
                 bar.set_postfix_str(f"{sps:,.0f} env-steps/s, return {ret}")
                 bar.update(1)
+    except KeyboardInterrupt:
+        _stop(ckpt, state, {**meta, "iteration": done}, logger, Stopped(out, done, total, "interrupted"))
     finally:
         if bar is not None:
             bar.close()
@@ -118,6 +143,12 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     }
     (out / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n")
     return RunResult(out, state, returns, summary)
+
+
+def _stop(ckpt: Path, state, meta: dict, logger: RunLogger, error: Stopped):
+    save_checkpoint(ckpt, state, meta)
+    logger.close()
+    raise error
 
 
 def _evaluate(trainer: Trainer, state, key, logger: RunLogger, iteration: int, per_iter: int) -> list[float]:
