@@ -97,14 +97,25 @@ def test_kill_and_resume_matches_uninterrupted_run(tmp_path):
     _assert_trees_close(resumed, straight, atol=0.0)  # bitwise on CPU
 
 
-def test_resume_through_run_training(tmp_path):
-    """--resume semantics of the outer loop: 2 then resumed to 4 iterations == 4 straight (2 seeds)."""
+@pytest.mark.parametrize("envs", [True, False])
+def test_resume_through_run_training(tmp_path, envs):
+    """--resume semantics of the outer loop: 2 then resumed to 4 iterations == 4 straight (2 seeds),
+    exactly when the envs are checkpointed; without them the resumed envs start new episodes."""
     tr = trainer("ppo")
-    a = run_training(tr.config.replace(iterations=2), tr.env, tmp_path / "a", seeds=2, progress=False, trainer=tr)
-    a = run_training(tr.config.replace(iterations=4), tr.env, tmp_path / "a", seeds=2, resume=True, progress=False,
+    cfg = tr.config.replace(checkpoint_envs=envs)
+    a = run_training(cfg.replace(iterations=2), tr.env, tmp_path / "a", seeds=2, progress=False, trainer=tr)
+    size = (tmp_path / "a" / "checkpoint.msgpack").stat().st_size
+    a = run_training(cfg.replace(iterations=4), tr.env, tmp_path / "a", seeds=2, resume=True, progress=False,
                      trainer=tr)
-    b = run_training(tr.config.replace(iterations=4), tr.env, tmp_path / "b", seeds=2, progress=False, trainer=tr)
-    _assert_trees_close(a.state, b.state, atol=0.0)
+    b = run_training(cfg.replace(iterations=4), tr.env, tmp_path / "b", seeds=2, progress=False, trainer=tr)
+    if envs:
+        _assert_trees_close(a.state, b.state, atol=0.0)
+    else:
+        nbytes = lambda t: sum(x.nbytes for x in jax.tree_util.tree_leaves(t))
+        assert size < nbytes(b.state) - nbytes(b.state.env) // 2
+        assert int(a.state.iteration[0]) == 4
+        assert max(float(jnp.max(jnp.abs(x - y))) for x, y in zip(jax.tree_util.tree_leaves(a.state.params),
+                                                                  jax.tree_util.tree_leaves(b.state.params))) > 0
     rows = [json.loads(line) for line in (tmp_path / "a" / "metrics.jsonl").read_text().splitlines()]
     assert [(r["iteration"], r["seed"]) for r in rows] == [(i, s) for i in range(1, 5) for s in range(2)]
 
@@ -129,7 +140,7 @@ def test_ctrl_c_and_time_limit_checkpoint_then_resume(tmp_path):
                 raise KeyboardInterrupt
             return tr.step_seeds(state)
 
-    cfg = tr.config.replace(iterations=4, checkpoint_every=100)
+    cfg = tr.config.replace(iterations=4, checkpoint_every=100, checkpoint_envs=True)
     with pytest.raises(Stopped) as e:
         run_training(cfg, tr.env, tmp_path / "a", seeds=2, progress=False, trainer=CtrlC())
     assert (e.value.iteration, e.value.reason) == (2, "interrupted")

@@ -1,8 +1,8 @@
 """Checkpoints without pickle: the whole `TrainState` as msgpack (flax.serialization), atomically.
 
 A checkpoint holds the network parameters, the optimiser state (Adam moments, the adaptive
-learning rate), both normalisers, the envs mid-episode, the PRNG key and the iteration, so a
-resumed run continues exactly where the interrupted one stopped.
+learning rate), both normalisers, the PRNG key, the iteration and, with `checkpoint_envs`, the
+envs mid-episode, so that a resumed run continues exactly where the interrupted one stopped.
 """
 
 from __future__ import annotations

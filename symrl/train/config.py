@@ -78,6 +78,10 @@ class TrainConfig:
     """Deterministic evaluation episodes per seed."""
     checkpoint_every: int = 10
     """Write a checkpoint every k iterations (and at the end)."""
+    checkpoint_envs: bool = False
+    """Also checkpoint the environments mid-episode, so that a resumed run continues exactly as if
+    it had not stopped. Off (the default), a resumed run's envs start new episodes: an MJX
+    humanoid env's state is 29 KB, so 4096 envs would add 120 MB to every checkpoint."""
 
     @property
     def batch_size(self) -> int:

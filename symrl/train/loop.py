@@ -24,7 +24,7 @@ from symrl.train.trainer import Trainer, make_train
 CONFIG_JSON = "config.json"
 SUMMARY_JSON = "summary.json"
 # configuration that may change on --resume (the run is extended, not changed)
-_RESUMABLE = {"iterations", "eval_every", "checkpoint_every"}
+_RESUMABLE = {"iterations", "eval_every", "checkpoint_every", "checkpoint_envs"}
 
 
 class ResumeError(ValueError):
@@ -85,8 +85,13 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     if resume:
         if not ckpt.exists():
             raise ResumeError(f"--resume: no checkpoint at {ckpt}")
-        _check_resumable(read_meta(ckpt), meta, ckpt)
-        state, _ = load_checkpoint(ckpt, state)
+        saved = read_meta(ckpt)
+        _check_resumable(saved, meta, ckpt)
+        if saved.get("envs_saved", True):
+            state, _ = load_checkpoint(ckpt, state)
+        else:  # the envs start new episodes from their initial reset
+            restored, _ = load_checkpoint(ckpt, state.replace(env=()))
+            state = restored.replace(env=state.env)
         state = jax.tree_util.tree_map(jnp.asarray, state)
         start = int(np.asarray(state.iteration).reshape(-1)[0])
     (out / CONFIG_JSON).write_text(json.dumps(meta, indent=2) + "\n")
@@ -105,7 +110,7 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     try:
         for it in range(start, total):
             if stop_at is not None and time.monotonic() >= stop_at:
-                _stop(ckpt, state, {**meta, "iteration": done}, logger, Stopped(out, done, total, "time limit"))
+                _stop(ckpt, state, {**meta, "iteration": done}, config, logger, Stopped(out, done, total, "time limit"))
             t0 = time.perf_counter()
             new_state, metrics = trainer.step_seeds(state)
             m = jax.device_get(metrics)
@@ -120,7 +125,7 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
             if config.eval_every and (it + 1) % config.eval_every == 0 and it + 1 < total:
                 _evaluate(trainer, state, eval_key, logger, it + 1, per_iter)
             if (it + 1) % config.checkpoint_every == 0 and it + 1 < total:
-                save_checkpoint(ckpt, state, {**meta, "iteration": it + 1})
+                _save(ckpt, state, {**meta, "iteration": it + 1}, config)
             if bar is not None:
                 sps = per_iter * seeds / dt
                 ended = [r["episode_return"] for r in rows if not np.isnan(r["episode_return"])]
@@ -128,11 +133,11 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
                 bar.set_postfix_str(f"{sps:,.0f} env-steps/s, return {ret}")
                 bar.update(1)
     except KeyboardInterrupt:
-        _stop(ckpt, state, {**meta, "iteration": done}, logger, Stopped(out, done, total, "interrupted"))
+        _stop(ckpt, state, {**meta, "iteration": done}, config, logger, Stopped(out, done, total, "interrupted"))
     finally:
         if bar is not None:
             bar.close()
-    save_checkpoint(ckpt, state, {**meta, "iteration": total})
+    _save(ckpt, state, {**meta, "iteration": total}, config)
     returns = _evaluate(trainer, state, eval_key, logger, total, per_iter)
     logger.close()
     plot_rewards(out, title=f"{task}: {config.method}, {seeds} seed(s)")
@@ -145,8 +150,16 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     return RunResult(out, state, returns, summary)
 
 
-def _stop(ckpt: Path, state, meta: dict, logger: RunLogger, error: Stopped):
-    save_checkpoint(ckpt, state, meta)
+def _save(ckpt: Path, state, meta: dict, config: TrainConfig) -> None:
+    """The whole state, or without the envs mid-episode (`config.checkpoint_envs` False)."""
+    if config.checkpoint_envs:
+        save_checkpoint(ckpt, state, {**meta, "envs_saved": True})
+    else:
+        save_checkpoint(ckpt, state.replace(env=()), {**meta, "envs_saved": False})
+
+
+def _stop(ckpt: Path, state, meta: dict, config: TrainConfig, logger: RunLogger, error: Stopped):
+    _save(ckpt, state, meta, config)
     logger.close()
     raise error
 
