@@ -316,3 +316,52 @@ def test_aug_minibatch_holds_samples_and_mirrored_copies(ops):
 
 def test_aug_and_symmetric_methods_use_symmetric_statistics():
     assert {n for n, c in METHODS.items() if c.symmetric_stats} == {"aug", "emlp", "marl", "sym"}
+
+
+# --- mirror: rsl_rl's mirror loss -------------------------------------------------------------------
+
+def test_mirror_loss_matches_numpy_and_holds_its_target_fixed(ops):
+    """loss = mean (μ(M_s s) − M_a μ(s))², and its gradient is that of the squared error to a
+    constant target (rsl_rl detaches M_a μ(s))."""
+    m, params, stats, obs = _setup("mirror", ops)
+    params["actor"] = jax.tree_util.tree_map(lambda x: 30.0 * x, params["actor"])  # a non-equivariant actor
+    mean = np.asarray(m.policy(params, stats, obs).mean)
+    mean_m = np.asarray(m.policy(params, stats, mirror_obs(obs, ops)).mean)
+    target = mean[:, ops.act_perm] * np.asarray(ops.act_sign)
+    expected = np.mean((mean_m - target) ** 2)
+    assert expected > 1e-2
+    np.testing.assert_allclose(m.mirror_loss(params, stats, obs), expected, rtol=1e-5)
+    batch = Batch(obs=obs, sample=jnp.zeros((64, ops.act_dim)), old_logp=jnp.zeros((64, 1)),
+                  old_mean=jnp.zeros((64, ops.act_dim)), old_log_std=jnp.zeros((64, ops.act_dim)),
+                  advantage=jnp.zeros(64), returns=jnp.zeros(64), old_value=jnp.zeros(64))
+    np.testing.assert_allclose(m.extra_loss(params, stats, batch), m.mirror_coef * expected, rtol=1e-5)
+    grad = jax.grad(m.mirror_loss)(params, stats, obs)
+    fixed = jnp.asarray(target)
+    grad_ref = jax.grad(lambda p: jnp.mean(jnp.square(m.policy(p, stats, mirror_obs(obs, ops)).mean - fixed)))(params)
+    for g, r in zip(jax.tree_util.tree_leaves(grad), jax.tree_util.tree_leaves(grad_ref)):
+        np.testing.assert_allclose(g, r, rtol=1e-4, atol=1e-6)
+    assert make_method("ppo", ops).extra_loss(params, stats, batch) == 0.0
+
+
+def test_mirror_loss_drives_the_actor_towards_equivariance(ops):
+    """Minimising the mirror loss alone makes μ(M_s s) ≈ M_a μ(s) on held-out states."""
+    import optax
+
+    m, params, stats, obs = _setup("mirror", ops)
+    params["actor"] = jax.tree_util.tree_map(lambda x: 30.0 * x, params["actor"])
+    held_out = 2.0 * jax.random.normal(jax.random.PRNGKey(99), (256, ops.obs_dim))
+    train = 2.0 * jax.random.normal(jax.random.PRNGKey(98), (1024, ops.obs_dim))
+    opt = optax.adam(3e-3)
+    state = opt.init(params)
+
+    @jax.jit
+    def step(p, s):
+        g = jax.grad(m.mirror_loss)(p, stats, train)
+        u, s = opt.update(g, s, p)
+        return optax.apply_updates(p, u), s
+
+    before = float(m.mirror_loss(params, stats, held_out))
+    for _ in range(300):
+        params, state = step(params, state)
+    after = float(m.mirror_loss(params, stats, held_out))
+    assert after < 0.05 * before, (before, after)

@@ -17,7 +17,8 @@ def register(sub) -> None:
                     "(the report holds the curves so far).",
     )
     p.add_argument("task", metavar="TASK")
-    p.add_argument("--methods", default="ppo,aug,emlp,marl,sym", help="comma-separated (default: the paper's five)")
+    p.add_argument("--methods", default="ppo,aug,emlp,marl,sym,mirror",
+                   help="comma-separated (default: the paper's five and mirror)")
     p.add_argument("--seeds", type=int, default=5, metavar="N")
     p.add_argument("--seed", type=int, default=0, help="seed i uses PRNGKey(seed + i)")
     p.add_argument("--iterations", type=int, metavar="K", help="override [train].iterations")

@@ -1,4 +1,5 @@
-"""The five methods, side by side: `ppo`, `aug`, `emlp`, `marl`, `sym` (see each module)."""
+"""The paper's five methods side by side, `ppo`, `aug`, `emlp`, `marl`, `sym`, and the `mirror`
+baseline (rsl_rl's mirror loss); see each module."""
 
 from __future__ import annotations
 
@@ -6,11 +7,12 @@ from symrl.methods.aug import Aug, mirror_batch
 from symrl.methods.base import Batch, Method
 from symrl.methods.emlp import EMLP
 from symrl.methods.marl import MARL
+from symrl.methods.mirror import Mirror
 from symrl.methods.networks import MLP, Gaussian
 from symrl.methods.ppo import PPO
 from symrl.methods.sym import Sym
 
-METHODS: dict[str, type[Method]] = {m.name: m for m in (PPO, Aug, EMLP, MARL, Sym)}
+METHODS: dict[str, type[Method]] = {m.name: m for m in (PPO, Aug, EMLP, MARL, Sym, Mirror)}
 
 
 class UnknownMethodError(KeyError):
@@ -22,8 +24,9 @@ def names() -> list[str]:
     return list(METHODS)
 
 
-def make_method(name: str, ops, **net) -> Method:
-    """Build method `name` for the operators `ops`; `net` are `Method`'s network arguments.
+def make_method(name: str, ops, *, mirror_coef: float = 0.1, **net) -> Method:
+    """Build method `name` for the operators `ops`; `net` are `Method`'s network arguments,
+    `mirror_coef` the weight of `mirror`'s loss (ignored by the others).
 
     Raises:
         UnknownMethodError: the message lists the valid names.
@@ -32,8 +35,8 @@ def make_method(name: str, ops, **net) -> Method:
         cls = METHODS[name]
     except KeyError:
         raise UnknownMethodError(f"unknown method {name!r}; valid: {', '.join(METHODS)}") from None
-    return cls(ops, **net)
+    return cls(ops, mirror_coef=mirror_coef, **net) if cls is Mirror else cls(ops, **net)
 
 
-__all__ = ["METHODS", "MLP", "Aug", "Batch", "EMLP", "Gaussian", "MARL", "Method", "PPO", "Sym",
+__all__ = ["METHODS", "MLP", "Aug", "Batch", "EMLP", "Gaussian", "MARL", "Method", "Mirror", "PPO", "Sym",
            "UnknownMethodError", "make_method", "mirror_batch", "names"]

@@ -113,6 +113,10 @@ class Method(abc.ABC):
         """The minibatch the loss is computed on (only `aug` changes it)."""
         return batch
 
+    def extra_loss(self, params: Params, obs_stats, batch: Batch):
+        """A term added to the loss of every minibatch (only `mirror` has one). -> scalar."""
+        return jnp.zeros((), jnp.float32)
+
     # --- helpers ---------------------------------------------------------------------------------
 
     def normalize(self, obs_stats, obs):

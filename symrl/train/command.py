@@ -8,12 +8,12 @@ from pathlib import Path
 
 # The method names, kept here so that building the parser imports no jax (tests check that this
 # matches symrl.methods.METHODS).
-METHOD_NAMES = ("ppo", "aug", "emlp", "marl", "sym")
+METHOD_NAMES = ("ppo", "aug", "emlp", "marl", "sym", "mirror")
 
 
 def register(sub) -> None:
     p = sub.add_parser(
-        "train", help="train a policy (ppo, aug, emlp, marl, sym) on a task",
+        "train", help="train a policy (ppo, aug, emlp, marl, sym, mirror) on a task",
         description="Train METHOD on TASK with the task's [train] defaults. Runs the static symmetry audit "
                     "first and refuses a failing spec (exit 1) unless --no-audit. Exit 2 on bad input; exit 3 when "
                     "stopped by --time-limit or Ctrl-C (a checkpoint is written; --resume continues).",

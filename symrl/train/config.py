@@ -20,7 +20,7 @@ class ConfigError(ValueError):
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     method: str = "ppo"
-    """One of ppo, aug, emlp, marl, sym."""
+    """One of ppo, aug, emlp, marl, sym, mirror."""
     actor_hidden: tuple[int, ...] = (64, 64)
     """Hidden-layer widths of the actor MLP."""
     critic_hidden: tuple[int, ...] = (64, 64)
@@ -57,6 +57,8 @@ class TrainConfig:
     """Weight of the value loss (rl_games: 0.5 * critic_coef, critic_coef = 4)."""
     bounds_coef: float = 1e-4
     """Weight of rl_games' bounds loss on the action mean."""
+    mirror_coef: float = 0.1
+    """Weight of `mirror`'s mirror loss (rsl_rl's mirror_loss_coeff; 0.1 as in its examples)."""
     bounds_soft: float = 1.1
     """The bounds loss penalises a mean beyond ±bounds_soft (rl_games' soft bound, just outside
     the action range [-1, 1])."""

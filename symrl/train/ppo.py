@@ -22,6 +22,8 @@ class LossAux:
     value_loss: jax.Array
     entropy: jax.Array
     bounds_loss: jax.Array
+    extra_loss: jax.Array
+    """The method's extra term, weighted (`mirror`'s mirror loss; 0 for the others)."""
     kl: jax.Array
     """KL(π_θ ‖ π_old) on the original samples, before this minibatch's step."""
     clip_frac: jax.Array
@@ -54,8 +56,8 @@ def adapt_learning_rate(lr, kl, desired_kl: float, lr_min: float, lr_max: float)
 def ppo_loss(params, method: Method, config, obs_stats, value_stats, batch: Batch):
     """rl_games' actor-critic loss for one minibatch.
 
-    loss = -J + value_coef · clipped value loss - entropy_coef · entropy + bounds_coef · bounds,
-    with J the method's per-sample objective (J_PPO, J_sym or J_MARL) averaged over the batch the
+    loss = -J + value_coef · clipped value loss - entropy_coef · entropy + bounds_coef · bounds
+    + the method's extra loss (`mirror`'s mirror loss), with J the method's per-sample objective (J_PPO, J_sym or J_MARL) averaged over the batch the
     method learns from (`aug` doubles it with mirrored copies). The value loss is computed in
     normalised-value units when `config.normalize_value`.
 
@@ -77,13 +79,15 @@ def ppo_loss(params, method: Method, config, obs_stats, value_stats, batch: Batc
 
     entropy = jnp.mean(jnp.sum(dist.entropy(), axis=-1))
     b_loss = jnp.mean(bounds_loss(dist.mean, config.bounds_soft))
-    loss = policy_loss + config.value_coef * value_loss - config.entropy_coef * entropy + config.bounds_coef * b_loss
+    extra = method.extra_loss(params, obs_stats, batch)
+    loss = (policy_loss + config.value_coef * value_loss - config.entropy_coef * entropy
+            + config.bounds_coef * b_loss + extra)
 
     kl = jax.lax.stop_gradient(jnp.mean(gaussian_kl(dist.mean[:n], jnp.broadcast_to(dist.log_std, dist.mean.shape)[:n],
                                                     batch.old_mean[:n], batch.old_log_std[:n])))
     ratio = jnp.exp(jnp.sum(logp - batch.old_logp, axis=-1))
     clip_frac = jnp.mean((jnp.abs(ratio - 1.0) > config.clip).astype(jnp.float32))
-    return loss, LossAux(policy_loss, value_loss, entropy, b_loss, kl, clip_frac)
+    return loss, LossAux(policy_loss, value_loss, entropy, b_loss, extra, kl, clip_frac)
 
 
 def sgd_update(method: Method, config, optimizer, params, opt_state, obs_stats, value_stats, batch: Batch, key):

@@ -53,6 +53,8 @@ class Metrics:
     value_loss: jax.Array
     entropy: jax.Array
     bounds_loss: jax.Array
+    extra_loss: jax.Array
+    """`mirror`'s weighted mirror loss (0 for the other methods)."""
     kl: jax.Array
     clip_frac: jax.Array
     grad_norm: jax.Array
@@ -140,7 +142,7 @@ class Trainer:
         metrics = Metrics(
             episode_return=jnp.nanmean(env.last_return), episodes=jnp.sum(tr.done),
             reward=jnp.mean(tr.reward), policy_loss=aux.policy_loss, value_loss=aux.value_loss,
-            entropy=aux.entropy, bounds_loss=aux.bounds_loss, kl=aux.kl, clip_frac=aux.clip_frac, grad_norm=gnorm,
+            entropy=aux.entropy, bounds_loss=aux.bounds_loss, extra_loss=aux.extra_loss, kl=aux.kl, clip_frac=aux.clip_frac, grad_norm=gnorm,
             learning_rate=opt_state.hyperparams["learning_rate"], value_mean=jnp.mean(values),
             nan_resets=jnp.sum(tr.nonfinite),
         )
@@ -168,5 +170,6 @@ def make_train(config: TrainConfig, env: Env, spec=None) -> Trainer:
         raise ValueError(f"{spec.path}: spec has obs {ops.obs_dim} / act {ops.act_dim}, env has "
                          f"{env.observation_size} / {env.action_size}")
     method = make_method(config.method, ops, actor_hidden=config.actor_hidden, critic_hidden=config.critic_hidden,
-                         activation=config.activation, init_log_std=config.init_log_std, obs_clip=config.obs_clip)
+                         activation=config.activation, init_log_std=config.init_log_std, obs_clip=config.obs_clip,
+                         mirror_coef=config.mirror_coef)
     return Trainer(config, env, spec, method)
