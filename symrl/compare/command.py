@@ -24,6 +24,7 @@ def register(sub) -> None:
     p.add_argument("--iterations", type=int, metavar="K", help="override [train].iterations")
     p.add_argument("--num-envs", type=int, metavar="E", help="override [train].num_envs")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a training parameter")
+    p.add_argument("--devices", type=int, metavar="D", help="split the envs over the first D devices (default: all)")
     p.add_argument("--out", metavar="DIR", help="output folder (default results/<TASK>)")
     p.add_argument("--time-limit", type=float, metavar="SECONDS",
                    help="stop after this much wall time (checkpointed; exit 3); the same command resumes")
@@ -55,6 +56,8 @@ def run(args) -> int:
         overrides["iterations"] = args.iterations
     if args.num_envs is not None:
         overrides["num_envs"] = args.num_envs
+    if args.devices is not None:
+        overrides["devices"] = args.devices
     from symrl.compare.runner import run_compare
 
     try:

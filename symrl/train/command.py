@@ -26,6 +26,8 @@ def register(sub) -> None:
     p.add_argument("--num-envs", type=int, metavar="E", help="override [train].num_envs")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any training parameter (repeatable), e.g. --set learning_rate=1e-3")
+    p.add_argument("--devices", type=int, metavar="D",
+                   help="split the envs over the first D devices (default: all; num_envs must divide by D)")
     p.add_argument("--out", metavar="DIR", help="run folder (default runs/<TASK>-<METHOD>)")
     p.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
     p.add_argument("--no-audit", action="store_true", help="skip the static symmetry audit")
@@ -75,6 +77,8 @@ def run(args) -> int:
             overrides["iterations"] = args.iterations
         if args.num_envs is not None:
             overrides["num_envs"] = args.num_envs
+        if args.devices is not None:
+            overrides["devices"] = args.devices
         env = load(args.task)
         config = TrainConfig.from_spec(env.spec, overrides)
     except (ConfigError, EnvParamError, UnknownEnvError) as e:
@@ -101,7 +105,7 @@ def run(args) -> int:
     try:
         result = run_training(config, env, out, seeds=args.seeds, seed=args.seed, resume=args.resume,
                               progress=not args.no_progress, task=args.task, time_limit=args.time_limit)
-    except ResumeError as e:
+    except (ResumeError, ConfigError) as e:  # ConfigError: e.g. num_envs does not divide over --devices
         raise UsageError(f"symrl train: {e}") from None
     except Stopped as e:
         print(f"symrl train: {e}", file=sys.stderr)

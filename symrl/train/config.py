@@ -80,6 +80,9 @@ class TrainConfig:
     """Deterministic evaluation episodes per seed."""
     checkpoint_every: int = 10
     """Write a checkpoint every k iterations (and at the end)."""
+    devices: int = 0
+    """Devices to split the envs and minibatches over (0: all; symrl.train.sharding); num_envs and
+    the minibatch size must divide by it."""
     checkpoint_envs: bool = False
     """Also checkpoint the environments mid-episode, so that a resumed run continues exactly as if
     it had not stopped. Off (the default), a resumed run's envs start new episodes: an MJX
@@ -99,6 +102,8 @@ class TrainConfig:
 
         if self.method not in METHODS:
             raise ConfigError(f"method: unknown method {self.method!r}; valid: {', '.join(METHODS)}")
+        if self.devices < 0:
+            raise ConfigError(f"devices: must be 0 (all) or more, got {self.devices}")
         for name in ("num_envs", "unroll_length", "num_minibatches", "num_epochs", "eval_envs"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name}: must be at least 1, got {getattr(self, name)}")

@@ -90,8 +90,11 @@ def ppo_loss(params, method: Method, config, obs_stats, value_stats, batch: Batc
     return loss, LossAux(policy_loss, value_loss, entropy, b_loss, extra, kl, clip_frac)
 
 
-def sgd_update(method: Method, config, optimizer, params, opt_state, obs_stats, value_stats, batch: Batch, key):
+def sgd_update(method: Method, config, optimizer, params, opt_state, obs_stats, value_stats, batch: Batch, key,
+               shard=lambda minibatches: minibatches):
     """`num_epochs` passes of `num_minibatches` minibatches over a flat batch [N].
+
+    `shard` places an epoch's minibatches [m, size, ...] (the trainer splits `size` over devices).
 
     The learning rate adapts after every minibatch from that minibatch's KL (rl_games' "legacy"
     schedule) when `config.desired_kl > 0`.
@@ -114,7 +117,7 @@ def sgd_update(method: Method, config, optimizer, params, opt_state, obs_stats, 
 
     def epoch(carry: Learner, key):
         perm = jax.random.permutation(key, m * size)
-        mbs = jax.tree_util.tree_map(lambda x: x[perm].reshape((m, size) + x.shape[1:]), batch)
+        mbs = shard(jax.tree_util.tree_map(lambda x: x[perm].reshape((m, size) + x.shape[1:]), batch))
         return jax.lax.scan(minibatch_step, carry, mbs)
 
     learner, (aux, gnorm) = jax.lax.scan(epoch, Learner(params=params, opt_state=opt_state),

@@ -17,6 +17,7 @@ from symrl.train.config import TrainConfig
 from symrl.train.gae import compute_gae
 from symrl.train.ppo import make_optimizer, sgd_update
 from symrl.train.rollout import EnvCarry, evaluate, reset_envs, rollout
+from symrl.train.sharding import check_divisible, make_mesh, replicate, split
 
 
 @struct.dataclass
@@ -74,11 +75,16 @@ class Trainer:
     - `init_seeds(keys[N])`, `step_seeds(states)`: N seeds vmapped over a leading axis, one compile.
     - `evaluate(state, key) -> (mean return, mean length)` and `evaluate_seeds`: deterministic
       episodes with the policy mean.
+
+    The envs, the rollout and the minibatches are split over `config.devices` devices
+    (symrl.train.sharding); with one device the annotations do nothing.
     """
 
     def __init__(self, config: TrainConfig, env: Env, spec, method: Method):
         self.config, self.env, self.spec, self.method = config, env, spec, method
         self.ops = method.ops
+        self.mesh = make_mesh(config.devices)
+        check_divisible(config.num_envs, config.minibatch_size, self.mesh.size)
         self.optimizer = make_optimizer(config.learning_rate, config.max_grad_norm)
         self.episode_length = int(getattr(env, "episode_length", 1000))
         self.init = jax.jit(self._init)
@@ -105,8 +111,8 @@ class Trainer:
         params = self.method.init(k_params)
         return TrainState(
             params=params, opt_state=self.optimizer.init(params), obs_stats=init_obs_stats(self.ops.obs_dim),
-            value_stats=init_value_stats(), env=reset_envs(self.env, k_env, self.config.num_envs), key=k_next,
-            iteration=jnp.zeros((), jnp.int32),
+            value_stats=init_value_stats(), env=split(reset_envs(self.env, k_env, self.config.num_envs), self.mesh),
+            key=k_next, iteration=jnp.zeros((), jnp.int32),
         )
 
     def _value(self, state: TrainState, obs):
@@ -118,6 +124,7 @@ class Trainer:
         key, k_roll, k_sgd = jax.random.split(state.key, 3)
         env, tr = rollout(self.env, method, state.params, state.obs_stats, state.env, k_roll, cfg.unroll_length,
                           self.episode_length)
+        env, tr = split(env, self.mesh), split(tr, self.mesh, axis=1)
 
         values, next_values = self._value(state, tr.obs), self._value(state, tr.next_obs)
         adv, returns = compute_gae(tr.reward, values, next_values, tr.terminal, tr.done, cfg.gamma, cfg.gae_lambda)
@@ -125,12 +132,15 @@ class Trainer:
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
         value_stats = update_value_stats(state.value_stats, returns) if cfg.normalize_value else state.value_stats
 
-        flat = lambda x: x.reshape((-1,) + x.shape[2:])  # [T, B, ...] -> [T*B, ...]
-        batch = Batch(obs=flat(tr.obs), sample=flat(tr.sample), old_logp=flat(tr.logp), old_mean=flat(tr.mean),
-                      old_log_std=flat(tr.log_std), advantage=flat(adv), returns=flat(returns),
-                      old_value=flat(values))
+        # [T, B, ...] -> [B*T, ...], env-major, so that each device's envs stay a contiguous block
+        flat = lambda x: jnp.swapaxes(x, 0, 1).reshape((-1,) + x.shape[2:])
+        batch = split(Batch(obs=flat(tr.obs), sample=flat(tr.sample), old_logp=flat(tr.logp), old_mean=flat(tr.mean),
+                            old_log_std=flat(tr.log_std), advantage=flat(adv), returns=flat(returns),
+                            old_value=flat(values)), self.mesh)
         params, opt_state, aux, gnorm = sgd_update(method, cfg, self.optimizer, state.params, state.opt_state,
-                                                   state.obs_stats, value_stats, batch, k_sgd)
+                                                   state.obs_stats, value_stats, batch, k_sgd,
+                                                   shard=lambda mb: split(mb, self.mesh, axis=1))
+        params, opt_state = replicate((params, opt_state), self.mesh)
         # The normaliser is updated after the SGD so that one iteration's rollout and SGD see the
         # same statistics (the first epoch's ratio is exactly 1).
         obs_stats = state.obs_stats
