@@ -31,13 +31,18 @@ import jax.numpy as jnp  # noqa: E402
 
 
 def bench_ours(task: str, method: str, num_envs: int, unroll: int, iterations: int, seeds: int) -> dict:
+    """`method` may carry config overrides: ``sym:fuse_mirror=off`` (comma-free, ``:``-separated)."""
     from symrl.envs import load
     from symrl.train.config import TrainConfig
     from symrl.train.loop import seed_keys
     from symrl.train.trainer import make_train
 
+    from symrl.train.config import parse_set
+
+    name, *sets = method.split(":")
     env = load(task)
-    cfg = TrainConfig.from_spec(env.spec, {"method": method, "num_envs": num_envs, "unroll_length": unroll})
+    cfg = TrainConfig.from_spec(env.spec, {"method": name, "num_envs": num_envs, "unroll_length": unroll,
+                                           **dict(parse_set(x) for x in sets)})
     trainer = make_train(cfg, env)
     state = trainer.init_seeds(seed_keys(0, seeds))
     jax.block_until_ready(state)
@@ -134,7 +139,8 @@ def main(argv=None):
     ap.add_argument("--num-envs", type=int, default=4096)
     ap.add_argument("--unroll", type=int, default=32)
     ap.add_argument("--iterations", type=int, default=5, help="timed iterations after the compiling one")
-    ap.add_argument("--methods", default="ppo,sym")
+    ap.add_argument("--methods", default="ppo,sym", help="comma-separated; a method may carry overrides, "
+                    "e.g. sym:fuse_mirror=off")
     ap.add_argument("--seeds", type=int, default=5, help="also time ppo with this many vmapped seeds (0: skip)")
     ap.add_argument("--no-brax", action="store_true")
     ap.add_argument("--out", help="write the Markdown table here (and the raw rows as .json beside it)")

@@ -365,3 +365,17 @@ def test_mirror_loss_drives_the_actor_towards_equivariance(ops):
         params, state = step(params, state)
     after = float(m.mirror_loss(params, stats, held_out))
     assert after < 0.05 * before, (before, after)
+
+
+@pytest.mark.parametrize("name", ["sym", "emlp", "mirror"])
+def test_fused_and_split_mirror_evaluation_agree(name, ops):
+    """`fuse_mirror` on (one call on [s; M_s s]) and off (two calls) compute the same thing."""
+    m, params, stats, obs = _setup(name, ops)
+    on = make_method(name, ops, actor_hidden=(32, 32), critic_hidden=(32, 32), fuse_mirror="on")
+    off = make_method(name, ops, actor_hidden=(32, 32), critic_hidden=(32, 32), fuse_mirror="off")
+    for a, b in ((on.policy(params, stats, obs).mean, off.policy(params, stats, obs).mean),
+                 (on.value(params, stats, obs), off.value(params, stats, obs))):
+        np.testing.assert_allclose(a, b, **TOL)
+    x, y = (mm.on_both(lambda v: v * 1.0, stats, obs) for mm in (on, off))
+    np.testing.assert_allclose(x[1], y[1], **TOL)
+    assert not np.allclose(x[0], x[1])

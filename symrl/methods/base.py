@@ -58,6 +58,9 @@ class Method(abc.ABC):
         activation: hidden activation (``"elu"``).
         init_log_std: initial value of the state-independent log-std parameter.
         obs_clip: normalised observations are clipped to ±obs_clip.
+        fuse_mirror: how `on_both` evaluates a network on s and M_s s: ``"on"`` one call on the
+            two stacked, ``"off"`` two calls, ``"auto"`` on except on CPU (where two calls
+            measured faster, bench/toy_cpu.md).
     """
 
     name: ClassVar[str]
@@ -67,8 +70,12 @@ class Method(abc.ABC):
     """The observation normaliser is updated with s and M_s s and kept symmetric."""
 
     def __init__(self, ops: Operators, actor_hidden: Sequence[int] = (64, 64), critic_hidden: Sequence[int] = (64, 64),
-                 activation: str = "elu", init_log_std: float = 0.0, obs_clip: float = 5.0):
+                 activation: str = "elu", init_log_std: float = 0.0, obs_clip: float = 5.0,
+                 fuse_mirror: str = "auto"):
+        if fuse_mirror not in ("auto", "on", "off"):
+            raise ValueError(f"fuse_mirror: expected auto, on or off, got {fuse_mirror!r}")
         self.ops = ops
+        self.fuse_mirror = jax.default_backend() != "cpu" if fuse_mirror == "auto" else fuse_mirror == "on"
         self.actor_hidden = tuple(actor_hidden)
         self.critic_hidden = tuple(critic_hidden)
         self.activation = activation
@@ -125,6 +132,8 @@ class Method(abc.ABC):
     def on_both(self, fn, obs_stats, obs):
         """(fn(n(s)), fn(n(M_s s))), n the observation normaliser. obs: [..., obs_dim].
 
-        Two calls rather than one on a doubled batch: on CPU the two calls measured faster
-        (bench/toy_cpu.md)."""
+        One call on the stacked pair [2, ..., obs_dim] or two calls (`fuse_mirror`)."""
+        if self.fuse_mirror:
+            both = fn(self.normalize(obs_stats, jnp.stack([obs, mirror_obs(obs, self.ops)])))
+            return both[0], both[1]
         return fn(self.normalize(obs_stats, obs)), fn(self.normalize(obs_stats, mirror_obs(obs, self.ops)))

@@ -72,6 +72,9 @@ class TrainConfig:
     """Standardise advantages over the iteration's batch."""
     obs_clip: float = 5.0
     """Normalised observations are clipped to ±obs_clip."""
+    fuse_mirror: str = "auto"
+    """Symmetric methods evaluate their networks on s and M_s s in one call on the stacked pair
+    ("on"), in two calls ("off"), or "auto": on, except on CPU."""
     init_log_std: float = 0.0
     """Initial state-independent log-std of the policy."""
     eval_every: int = 0
@@ -115,6 +118,8 @@ class TrainConfig:
         if not 0.0 < self.lr_min <= self.learning_rate <= self.lr_max:
             raise ConfigError(f"learning_rate: need 0 < lr_min <= learning_rate <= lr_max, got "
                               f"{self.lr_min}, {self.learning_rate}, {self.lr_max}")
+        if self.fuse_mirror not in ("auto", "on", "off"):
+            raise ConfigError(f"fuse_mirror: expected auto, on or off, got {self.fuse_mirror!r}")
         from symrl.methods.networks import ACTIVATIONS
 
         if self.activation not in ACTIVATIONS:

@@ -24,7 +24,7 @@ from symrl.train.trainer import Trainer, make_train
 CONFIG_JSON = "config.json"
 SUMMARY_JSON = "summary.json"
 # configuration that may change on --resume (the run is extended, not changed)
-_RESUMABLE = {"iterations", "eval_every", "checkpoint_every", "checkpoint_envs", "devices"}
+_RESUMABLE = {"iterations", "eval_every", "checkpoint_every", "checkpoint_envs", "devices", "fuse_mirror"}
 
 
 class ResumeError(ValueError):

@@ -181,5 +181,5 @@ def make_train(config: TrainConfig, env: Env, spec=None) -> Trainer:
                          f"{env.observation_size} / {env.action_size}")
     method = make_method(config.method, ops, actor_hidden=config.actor_hidden, critic_hidden=config.critic_hidden,
                          activation=config.activation, init_log_std=config.init_log_std, obs_clip=config.obs_clip,
-                         mirror_coef=config.mirror_coef)
+                         mirror_coef=config.mirror_coef, fuse_mirror=config.fuse_mirror)
     return Trainer(config, env, spec, method)
