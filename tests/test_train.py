@@ -294,3 +294,21 @@ def test_cli_method_names_match_the_registry():
     from symrl.train.command import METHOD_NAMES
 
     assert tuple(METHODS) == METHOD_NAMES
+
+
+def test_reward_plot_leaves_the_callers_matplotlib_backend_alone(tmp_path):
+    """A notebook that trains keeps its inline backend: plot_rewards draws on a bare Figure."""
+    import matplotlib
+
+    from symrl.train.logging import RunLogger, plot_rewards
+
+    logger = RunLogger(tmp_path, tensorboard=False)
+    logger.log(1, 100, [{"episode_return": -3.0}])
+    logger.close()
+    before = matplotlib.get_backend()
+    matplotlib.use("svg")
+    try:
+        assert plot_rewards(tmp_path, "t").stat().st_size > 1000
+        assert matplotlib.get_backend() == "svg"
+    finally:
+        matplotlib.use(before)

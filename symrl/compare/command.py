@@ -11,8 +11,8 @@ def register(sub) -> None:
     p = sub.add_parser(
         "compare", help="train several methods x seeds on a task; write Table 3-style tables and Figures 4-6",
         description="Train each method (seeds vmapped) on TASK, then compute the paper's metrics (§3.4): highest "
-                    "reward normalised by PPO's, steps-to-threshold at 50/75/90/100%% of PPO's highest reward, "
-                    "mean ± std and bootstrap 95%% CIs. A killed compare resumes where it stopped. `aug` is left "
+                    "reward normalised by PPO's, steps-to-threshold at 50/75/90/100% of PPO's highest reward, "
+                    "mean ± std and bootstrap 95% CIs. A killed compare resumes where it stopped. `aug` is left "
                     "out on asymmetric tasks, as in the paper. Exit 3: stopped at --time-limit or Ctrl-C "
                     "(the report holds the curves so far).",
     )

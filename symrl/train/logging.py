@@ -103,15 +103,15 @@ def read_jsonl(path: str | Path) -> list[dict]:
 
 
 def plot_rewards(out_dir: str | Path, title: str = "") -> Path:
-    """reward.png: training episode return (and deterministic eval points) vs env steps, per seed."""
-    import matplotlib
+    """reward.png: training episode return (and deterministic eval points) vs env steps, per seed.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Drawn on a bare `Figure` (no pyplot), so the caller's matplotlib backend is left alone."""
+    from matplotlib.figure import Figure
 
     out = Path(out_dir)
     rows, evals = read_jsonl(out / METRICS_JSONL), read_jsonl(out / EVAL_JSONL)
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = Figure(figsize=(6, 4))
+    ax = fig.subplots()
     for seed in sorted({r["seed"] for r in rows}):
         pts = sorted((r["env_steps"], r["episode_return"]) for r in rows
                      if r["seed"] == seed and r.get("episode_return") is not None)
@@ -125,10 +125,9 @@ def plot_rewards(out_dir: str | Path, title: str = "") -> Path:
     ax.set_ylabel("episode return (line: training, dots: deterministic eval)")
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    if rows:
+    if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
     fig.tight_layout()
     path = out / PLOT
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return path
