@@ -86,3 +86,49 @@ def test_cli_exit_codes_and_fix(tmp_path, capsys):
     assert main(["audit", str(fixed), "--samples", str(N)]) == 0
     assert main(["audit", "toy-reach", "--samples", "2"]) == 2
     capsys.readouterr()
+
+
+# --- MJX: the asymmetric bimanual task audited under the eq. 8 claim --------------------------
+#
+# bimanual-place's extrinsic blocks (block and cup poses) have no `to`, so its eq. 8 and eq. 9
+# matrices are the same; what `mode = "symmetric"` adds is the claim that the task is symmetric,
+# and the audit then judges every entry. Physically (symrl/envs/bimanual.py) the arms, the mirror
+# of each object and the dynamics are symmetric (mirrored model, elliptic cones), but
+# * the reward rewards the RIGHT hand's reach to the block (`reach_right`): r(g·x) pays the left
+#   hand's distance instead, which differs while the block sits near the right hand;
+# * the initial distribution is one-sided (block at y = -0.16, cup at y = +0.06).
+# So reward_symmetry and initial_symmetry fail, obs and dynamics pass. (bimanual-handover is
+# weaker for this: its reward swaps `reach_left` for `reach_right` exactly while the cube is at
+# y > 0.1, i.e. on every state a random policy reaches from its reset, so only its initial
+# distribution fails.) bimanual-lift, the symmetric task, passes the same checks.
+
+MJX_N = 16
+PHYSICAL = ("obs_symmetry", "reward_symmetry", "dynamics_symmetry", "initial_symmetry")
+
+
+def test_bimanual_eq8_claim_fails_on_the_asymmetric_task_and_lift_passes(tmp_path):
+    src = open(load_spec("bimanual-place", warn=False).path).read()
+    assert 'mode = "asymmetric"' in src
+    p = tmp_path / "bimanual-place-eq8.toml"
+    p.write_text(src.replace('mode = "asymmetric"', 'mode = "symmetric"'))
+    forced = rollout_audit(str(p), MJX_N, qp=False)
+    rows = {r.name: r for r in forced.rows}
+    assert not forced.passed, forced.render()
+    assert not rows["reward_symmetry"].passed and rows["reward_symmetry"].residual > 0.05, forced.render()
+    assert not rows["initial_symmetry"].passed and rows["initial_symmetry"].p_value < 0.01
+    worst = [n for n, _ in rows["initial_symmetry"].worst[:2]]
+    assert set(worst) == {"block_pos[1]", "cup_pos[1]"}, worst
+    for name in ("spec_vs_kinematics", "obs_symmetry", "dynamics_symmetry", "policy_invariance"):
+        assert rows[name].passed, forced.render()
+
+    # the shipped eq. 9 spec of the same task passes: extrinsic blocks are not judged, the reward
+    # is informational (same program as above: the compilation cache serves it)
+    real = rollout_audit("bimanual-place", MJX_N, qp=False)
+    rows = {r.name: r for r in real.rows}
+    assert real.passed, real.render()
+    assert rows["reward_symmetry"].info and not rows["reward_symmetry"].passed
+
+    lift = rollout_audit("bimanual-lift", MJX_N, qp=False)
+    rows = {r.name: r for r in lift.rows}
+    assert lift.passed, lift.render()
+    assert all(rows[n].passed and not rows[n].info for n in PHYSICAL)

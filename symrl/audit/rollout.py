@@ -19,9 +19,11 @@ ratio_invariance    π'/π at (M_s s, M_a a) vs at (s, a), π' = perturbed π  f
 
 The side one-hot (§2.5) is compared after `swap_onehot` (the env always emits (1, 0); M_s swaps
 it). In ``asymmetric`` mode (eq. 9) the extrinsic blocks are not claimed to mirror physically: the
-physical checks skip them, and the eq. 8 probe pairs them as the physics says (the nearest
+physical checks skip them, the reward check is informational (an asymmetric task's reward may
+tell the hands apart), and the eq. 8 probe pairs them as the physics says (the nearest
 operator) and runs the initial-state check with that operator; it fails when no permutation of
-the extrinsic blocks is a symmetry of the task (the eq. 9 case).
+the extrinsic blocks is a symmetry of the task (the eq. 9 case). Informational rows (``info``)
+are reported with their outcome and do not count towards `RolloutAudit.passed`.
 
 The nearest signed permutation (``nearest_operator``) fitted to the pairs (obs(s), obs(g·s)) and
 (obs(s'), obs(g·s')) gives the corrected operator; `fixed_toml` writes it back into the spec text.
@@ -61,6 +63,8 @@ class RolloutRow:
     detail: str = ""
     p_value: float | None = None
     rtol: float = 0.0
+    info: bool = False
+    """Informational: reported with its outcome, not counted in `RolloutAudit.passed`."""
 
 
 @dataclasses.dataclass
@@ -76,7 +80,7 @@ class RolloutAudit:
 
     @property
     def passed(self) -> bool:
-        return all(r.passed for r in self.rows)
+        return all(r.passed or r.info for r in self.rows)
 
     def to_dict(self) -> dict:
         rows = [dataclasses.asdict(r) for r in self.rows]
@@ -94,10 +98,11 @@ class RolloutAudit:
             if r.p_value is not None:
                 tol = f"p>={ALPHA} (p={r.p_value:.3g})"
             worst = "" if r.passed else (", ".join(f"{n}: {v:.3g}" for n, v in r.worst[:5]) or r.detail)
-            table.append((r.name, f"{r.max:.3g}", f"{r.mean:.3g}", f"{r.p99:.3g}", tol,
-                          "PASS" if r.passed else "FAIL", worst))
+            status = ("info: " if r.info else "") + ("pass" if r.info and r.passed else "fail" if r.info else
+                                                     "PASS" if r.passed else "FAIL")
+            table.append((r.name, f"{r.max:.3g}", f"{r.mean:.3g}", f"{r.p99:.3g}", tol, status, worst))
         widths = [max(len(t[i]) for t in table) for i in range(6)]
-        lines = [head] + ["  " + "  ".join(t[i].ljust(widths[i]) for i in range(6)) + ("  " + t[6] if t[6] else "")
+        lines = [head] + [("  " + "  ".join(t[i].ljust(widths[i]) for i in range(6)) + "  " + t[6]).rstrip()
                           for t in table]
         if self.changed:
             lines.append("  nearest symmetric operator differs from the spec:")
@@ -125,36 +130,45 @@ def _fail(name, detail) -> RolloutRow:
 
 def sample_pairs(env, ops, n: int, seed: int = 0, steps: int = 8):
     """Rollouts of a uniform random policy: states x (after `steps` steps from reset), g·x, one
-    step of both with a and M_a a, and 2n initial observations. Returns numpy arrays."""
+    step of both with a and M_a a, and 2n initial observations. Returns numpy arrays.
+
+    One program with one copy of each env function (XLA compile time dominates on CPU): a single
+    reset of 3n envs (n walkers, 2n initial samples), then a scan whose body mirrors the walkers
+    and steps (x, g·x) with (a, M_a a) in one batch; the last iteration is the sample. MJX envs
+    are batched with `lax.map`: under vmap, bimanual-place at n = 256 compiled and then hung in
+    the CPU runtime (no progress, threads in futex waits); XLA's fast-compile options saved ~10%
+    of compile time and cost 15x in run time, so they are not used."""
     import jax
     import jax.numpy as jnp
 
     from symrl.symmetry import mirror_act
 
-    key = jax.random.PRNGKey(seed)
-    k_reset, k_walk, k_act, k_init = jax.random.split(key, 4)
+    mjx = getattr(env, "backend", "jax") == "mjx"
+
+    def batch(f, *xs):
+        return jax.lax.map(lambda x: f(*x), xs) if mjx else jax.vmap(f)(*xs)
+
+    k_reset, k_act = jax.random.split(jax.random.PRNGKey(seed))
     act_dim = env.action_size
 
-    @jax.jit
-    def run(k_reset, k_walk, k_act, k_init):
-        state = jax.vmap(env.reset)(jax.random.split(k_reset, n))
+    def run(k_reset, k_act):
+        start = batch(env.reset, jax.random.split(k_reset, 3 * n))
+        state = jax.tree_util.tree_map(lambda x: x[:n], start)
+        acts = jax.random.uniform(k_act, (steps + 1, n, act_dim), minval=-1.0, maxval=1.0)
 
-        def body(s, k):
-            a = jax.random.uniform(k, (n, act_dim), minval=-1.0, maxval=1.0)
-            return jax.vmap(env.step)(s, a), None
+        def body(s, a):
+            m = batch(env.mirror_state, s)
+            ma = mirror_act(a, ops)
+            pair = jax.tree_util.tree_map(lambda x, y: jnp.concatenate([x, y]), s, m)
+            nb = batch(env.step, pair, jnp.concatenate([a, ma]))
+            out = dict(obs=s.obs, mobs=m.obs, act=a, mact=ma, rew=nb.reward[:n], mrew=nb.reward[n:],
+                       obs1=nb.obs[:n], mobs1=nb.obs[n:])
+            return jax.tree_util.tree_map(lambda x: x[:n], nb), out
 
-        state, _ = jax.lax.scan(body, state, jax.random.split(k_walk, steps))
-        mstate = jax.vmap(env.mirror_state)(state)
-        a = jax.random.uniform(k_act, (n, act_dim), minval=-1.0, maxval=1.0)
-        ma = mirror_act(a, ops)
-        nxt = jax.vmap(env.step)(state, a)
-        mnxt = jax.vmap(env.step)(mstate, ma)
-        init = jax.vmap(env.reset)(jax.random.split(k_init, 2 * n))
-        init_m = jax.vmap(env.mirror_state)(init)
-        return dict(obs=state.obs, mobs=mstate.obs, act=a, mact=ma, rew=nxt.reward, mrew=mnxt.reward,
-                    obs1=nxt.obs, mobs1=mnxt.obs, init=init.obs, init_m=init_m.obs)
+        _, out = jax.lax.scan(body, state, acts)
+        return {**{k: v[-1] for k, v in out.items()}, "init": start.obs[n:]}
 
-    out = run(k_reset, k_walk, k_act, k_init)
+    out = jax.jit(run)(k_reset, k_act)
     return {k: np.asarray(v, np.float64) for k, v in out.items()}
 
 
@@ -173,24 +187,32 @@ def policy_terms(ops, obs, act, params=None, obs_stats=None, seed: int = 0, nois
     method = make_method("sym", ops, actor_hidden=tuple(hidden), critic_hidden=tuple(hidden))
     key = jax.random.PRNGKey(seed + 1)
     if params is None:
-        params = method.init(key)
+        params = jax.jit(method.init)(key)
     if obs_stats is None:
         obs_stats = init_obs_stats(ops.obs_dim)
-    leaves, tree = jax.tree_util.tree_flatten(params)
-    ks = jax.random.split(jax.random.fold_in(key, 7), len(leaves))
-    perturbed = jax.tree_util.tree_unflatten(
-        tree, [x + noise * jax.random.normal(k, jnp.shape(x), jnp.asarray(x).dtype) for x, k in zip(leaves, ks)])
-    s = jnp.asarray(obs, jnp.float32)
-    a = jnp.asarray(act, jnp.float32)
-    ms, ma = mirror_obs(s, ops), mirror_act(a, ops)
 
-    def lp(p, s, a):
-        return method.log_prob_halves(p, obs_stats, s, *split_action(a, ops))
+    @jax.jit
+    def perturb(params):
+        leaves, tree = jax.tree_util.tree_flatten(params)
+        ks = jax.random.split(jax.random.fold_in(key, 7), len(leaves))
+        return jax.tree_util.tree_unflatten(
+            tree, [x + noise * jax.random.normal(k, jnp.shape(x), jnp.asarray(x).dtype) for x, k in zip(leaves, ks)])
 
-    out = dict(logp=lp(params, s, a), mlogp=lp(params, ms, ma),
-               v=method.value(params, obs_stats, s), mv=method.value(params, obs_stats, ms),
-               ratio=jnp.exp(lp(perturbed, s, a) - lp(params, s, a)),
-               mratio=jnp.exp(lp(perturbed, ms, ma) - lp(params, ms, ma)))
+    perturbed = perturb(params)
+
+    @jax.jit  # one program: op by op, the large MJX tasks' networks took ~10 s on CPU
+    def terms(params, perturbed, obs_stats, s, a):
+        ms, ma = mirror_obs(s, ops), mirror_act(a, ops)
+
+        def lp(p, s, a):
+            return method.log_prob_halves(p, obs_stats, s, *split_action(a, ops))
+
+        return dict(logp=lp(params, s, a), mlogp=lp(params, ms, ma),
+                    v=method.value(params, obs_stats, s), mv=method.value(params, obs_stats, ms),
+                    ratio=jnp.exp(lp(perturbed, s, a) - lp(params, s, a)),
+                    mratio=jnp.exp(lp(perturbed, ms, ma) - lp(params, ms, ma)))
+
+    out = terms(params, perturbed, obs_stats, jnp.asarray(obs, jnp.float32), jnp.asarray(act, jnp.float32))
     return {k: np.asarray(v, np.float64).reshape(len(obs), -1) for k, v in out.items()}
 
 
@@ -421,17 +443,22 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
                 keep[spec.block_slice(b.name)] = False
     kn = [n for n, k in zip(names, keep) if k]
 
-    def paired(name, a, b, entry_names=None, mask=None):
+    def paired(name, a, b, entry_names=None, mask=None, info=None):
+        """`info`: the reason the check is informational (not counted), or None."""
         a, b = np.atleast_2d(a), np.atleast_2d(b)
         if a.shape[0] != b.shape[0]:
             a, b = a.reshape(samples, -1), b.reshape(samples, -1)
         if mask is not None:
             a, b = a[:, mask], b[:, mask]
         at, rt = tol.get(name) or TOLERANCES["net"][name]
-        audit.rows.append(_row(v.paired_check(name, a, b, at, entry_names=entry_names, rtol=rt), rt))
+        row = _row(v.paired_check(name, a, b, at, entry_names=entry_names, rtol=rt), rt)
+        audit.rows.append(dataclasses.replace(row, info=True, detail=f"informational: {info}") if info else row)
 
     paired("obs_symmetry", d["mobs"], ms(d["obs"]), kn, keep)
-    paired("reward_symmetry", d["mrew"].reshape(-1, 1), d["rew"].reshape(-1, 1), ["reward"])
+    # eq. 9 claims the mirror of the intrinsic state only: an asymmetric task's reward may tell
+    # the hands apart (bimanual-place rewards the right hand's reach), so it is reported, not judged
+    paired("reward_symmetry", d["mrew"].reshape(-1, 1), d["rew"].reshape(-1, 1), ["reward"],
+           info="asymmetric (eq. 9) task: its reward need not be mirror-invariant" if spec.mode == "asymmetric" else None)
     paired("dynamics_symmetry", d["mobs1"], ms(d["obs1"]), kn, keep)
     half = len(d["init"]) // 2
     init_ops = ops
@@ -494,7 +521,7 @@ def _eq8_probe(audit, spec, ops, d, res, names, v, seed):
         i, j = ops.onehot
         y0[:, [i, j]] = y0[:, [j, i]]
     c = v.two_sample_check("initial_symmetry_eq8", x0, y0, alpha=ALPHA, seed=seed, entry_names=names)
-    audit.rows.append(dataclasses.replace(_row(c), passed=True,
+    audit.rows.append(dataclasses.replace(_row(c), info=True,
                                           detail="informational: eq. 8 operator on an asymmetric spec"))
     pairs = []
     for b in ext:
