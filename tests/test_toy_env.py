@@ -1,5 +1,7 @@
 """symrl.envs: the registry, the brax interface, and the toy reachers' symmetry (exact)."""
 
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -150,3 +152,28 @@ def test_brax_ppo_runs_on_toy_reach(monkeypatch):
         num_minibatches=4, unroll_length=8, num_updates_per_batch=1, num_evals=2, num_eval_envs=16,
         normalize_observations=True, seed=0)
     assert np.isfinite(metrics["eval/episode_reward"])
+
+
+def test_a_task_of_your_own_registers_with_its_spec_file(tmp_path):
+    """`register` + `spec_path`: an env class and spec outside tasks/ load like a shipped task."""
+    import symrl.envs as envs
+    from symrl.envs.toy import ToyReach
+    from symrl.symmetry import load_spec
+
+    text = Path(envs.load("toy-reach").spec.path).read_text().replace('name = "toy-reach"', 'name = "my-reach"', 1)
+    (tmp_path / "my-reach.toml").write_text(text)
+
+    class MyReach(ToyReach):
+        spec_name = "my-reach"
+        spec_path = str(tmp_path / "my-reach.toml")
+
+    envs.register("my-reach", MyReach)
+    try:
+        env = envs.load("my-reach")
+        assert "my-reach" in envs.names() and env.spec.name == "my-reach"
+        assert Path(env.spec.path) == tmp_path / "my-reach.toml"
+        mine, shipped = load_spec(MyReach.spec_path).operators().dense(), load_spec("toy-reach").operators().dense()
+        for k in shipped:
+            np.testing.assert_array_equal(mine[k], shipped[k])
+    finally:
+        del envs.REGISTRY["my-reach"]

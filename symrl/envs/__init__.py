@@ -2,15 +2,16 @@
 
 import importlib
 
-from symrl.envs.registry import REGISTRY, UnknownEnvError, lazy, load, names
+from symrl.envs.registry import REGISTRY, UnknownEnvError, lazy, load, names, register
 
 # Imported on first use (PEP 562): listing or naming tasks (`symrl tasks`, `symrl --help`) must not
 # pay for importing jax, brax and MuJoCo.
 _EXPORTS = {
     "Env": "base", "EnvParamError": "base", "State": "base", "SymEnv": "base",
+    "MjxParams": "mirror", "MjxSymEnv": "mirror",
     "ToyReach": "toy", "ToyReachAsym": "toy", "ToyReachParams": "toy", "ToyState": "toy",
 }
-__all__ = sorted([*_EXPORTS, "REGISTRY", "UnknownEnvError", "lazy", "load", "names"])
+__all__ = sorted([*_EXPORTS, "REGISTRY", "UnknownEnvError", "lazy", "load", "names", "register"])
 
 
 def __getattr__(name):

@@ -57,6 +57,8 @@ class SymEnv(Env, abc.ABC):
 
     spec_name: ClassVar[str]
     """Name of the task spec (and of the registry entry)."""
+    spec_path: ClassVar[str | None] = None
+    """A spec file outside ``tasks/`` (a robot of your own); default ``tasks/<spec_name>.toml``."""
 
     @property
     @abc.abstractmethod
@@ -72,7 +74,7 @@ class SymEnv(Env, abc.ABC):
         """The task's parsed `symrl.symmetry.Spec`."""
         from symrl.symmetry import load_spec
 
-        return load_spec(self.spec_name, warn=False)
+        return load_spec(self.spec_path or self.spec_name, warn=False)
 
     @property
     def backend(self) -> str:

@@ -514,7 +514,10 @@ class MjxSymEnv(SymEnv, PipelineEnv):
 
     @staticmethod
     def _init_qpos(mj: mujoco.MjModel) -> np.ndarray:
-        """qpos0 with the root lowered until the lowest geom that can touch the floor rests on it."""
+        """qpos0 with the root lowered until the lowest geom that can touch the floor rests on it
+        (qpos0 itself for a model without contact pairs, e.g. a fixed base)."""
+        if mj.npair == 0:
+            return mj.qpos0.copy()
         d = mujoco.MjData(mj)
         d.qpos[:] = mj.qpos0
         mujoco.mj_forward(mj, d)

@@ -45,6 +45,12 @@ REGISTRY: dict[str, Callable[..., "SymEnv"]] = {
 }
 
 
+def register(name: str, factory: Callable[..., "SymEnv"]) -> None:
+    """Register a task of your own (e.g. an env class defined in a notebook) under `name`, so that
+    `load`, `symrl audit` and `symrl train` find it. An existing name is replaced."""
+    REGISTRY[name] = factory
+
+
 def names() -> list[str]:
     """Registered task names, sorted."""
     return sorted(REGISTRY)
