@@ -1,10 +1,12 @@
-"""`symrl audit --static` through the CLI: reports, exit codes, and one-line errors on bad input."""
+"""`symrl audit` through the CLI: reports, exit codes, and one-line errors on bad input; the rollout
+audit of a trained checkpoint (`--policy`) and `symrl train --audit`."""
 
 import json
 import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from symrl.cli import main
@@ -76,3 +78,86 @@ def test_entry_point_no_traceback(tmp_path):
     r = subprocess.run([sys.executable, "-m", "symrl.cli", "audit", str(p), "--static"], capture_output=True, text=True)
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+# --- the rollout audit end to end: a trained checkpoint, `symrl train --audit` ------------------
+
+def _swap_targets_and_tips(s):
+    """toy-reach with target_l <-> tip_r, target_r <-> tip_l: algebraically valid (the static
+    audit passes), physically wrong (the rollout audit fails)."""
+    m = {"target_l": "tip_r", "target_r": "tip_l", "tip_l": "target_r", "tip_r": "target_l"}
+    out = []
+    for p in re.split(r"(?=^\[\[obs\]\])", s, flags=re.M):
+        name = re.search(r'^name = "(\w+)"', p, flags=re.M)
+        if p.startswith("[[obs]]") and name and name.group(1) in m:
+            p = re.sub(r'^to = "\w+"', f'to = "{m[name.group(1)]}"', p, flags=re.M)
+        out.append(p)
+    return "".join(out)
+
+
+TRAIN = ["train", "toy-reach", "--method", "sym", "--iterations", "1", "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def sym_run(tmp_path_factory):
+    """A tiny `sym` run on toy-reach, trained with `--audit` (the shipped spec passes it)."""
+    out = tmp_path_factory.mktemp("sym") / "run"
+    assert main([*TRAIN, "--audit", "--out", str(out)]) == 0
+    assert (out / "checkpoint.msgpack").exists()
+    return out
+
+
+def test_audit_policy_of_a_trained_checkpoint(sym_run, capsys):
+    from symrl.audit.rollout import load_policy, policy_terms
+    from symrl.symmetry import load_spec
+
+    capsys.readouterr()
+    ckpt = sym_run / "checkpoint.msgpack"
+    assert main(["audit", "toy-reach", "--samples", "32", "--policy", str(ckpt), "--json"]) == 0
+    rollout = json.loads(capsys.readouterr().out)[0]["rollout"]
+    checks = {c["name"]: c for c in rollout["checks"]}
+    assert rollout["passed"] and rollout["samples"] == 32
+    for name in ("policy_invariance", "critic_invariance", "ratio_invariance"):
+        assert checks[name]["passed"] and not checks[name]["info"], checks[name]
+    # the audit evaluated the trained policy, not random parameters
+    spec = load_spec("toy-reach", warn=False)
+    params, stats, net = load_policy(ckpt, spec)
+    assert np.abs(stats.mean).max() > 0 and net["actor_hidden"] == tuple(spec.train["actor_hidden"])
+    obs = np.random.default_rng(0).normal(size=(8, spec.obs_dim))
+    act = np.random.default_rng(1).uniform(-1, 1, size=(8, spec.act_dim))
+    trained, fresh = policy_terms(spec.operators(), obs, act, params, stats, net=net), \
+        policy_terms(spec.operators(), obs, act, net=net)
+    assert np.abs(trained["v"] - fresh["v"]).max() > 1e-3
+
+
+@pytest.mark.parametrize("task,content,words", [
+    ("toy-reach-asym", None, "a checkpoint of task 'toy-reach', not 'toy-reach-asym'"),
+    ("toy-reach", b"not msgpack", "not a symrl checkpoint"),
+])
+def test_audit_policy_bad_checkpoint_is_one_line_exit_2(sym_run, tmp_path, capsys, task, content, words):
+    ckpt = sym_run / "checkpoint.msgpack"
+    if content is not None:
+        ckpt = tmp_path / "bad.msgpack"
+        ckpt.write_bytes(content)
+    capsys.readouterr()
+    assert main(["audit", task, "--samples", "16", "--policy", str(ckpt)]) == 2
+    out, err = capsys.readouterr()
+    assert len(err.strip().splitlines()) == 1 and words in err, err
+
+
+def test_train_audit_refuses_a_spec_failing_the_rollout_audit(sym_run, tmp_path, monkeypatch, capsys):
+    tasks = tmp_path / "tasks"
+    tasks.mkdir()
+    (tasks / "toy-reach.toml").write_text(_swap_targets_and_tips(GOOD))
+    monkeypatch.setenv("SYMRL_TASKS", str(tasks))  # `symrl train` takes a task name: plant the spec
+    out = tmp_path / "run"
+    capsys.readouterr()
+    assert main([*TRAIN, "--audit", "--out", str(out)]) == 1
+    stdout, err = capsys.readouterr()
+    assert len(err.strip().splitlines()) == 1, err
+    assert "rollout symmetry audit failed" in err and "obs_symmetry" in err and "--no-audit" in err
+    assert "FAIL" in stdout and "tip_l" in stdout  # the report names the wrong entries
+    assert not (out / "checkpoint.msgpack").exists()
+    # told otherwise, it trains (on the planted spec)
+    assert main([*TRAIN, "--audit", "--no-audit", "--out", str(out)]) == 0
+    assert (out / "checkpoint.msgpack").exists()

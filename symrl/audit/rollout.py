@@ -112,8 +112,9 @@ class RolloutAudit:
 
 
 def _native():
-    from symrl import _verify
-    return _verify
+    from symrl.audit.static import _native as native  # RuntimeError when the module is not built
+
+    return native()
 
 
 def _row(c, rtol=0.0) -> RolloutRow:
@@ -172,10 +173,19 @@ def sample_pairs(env, ops, n: int, seed: int = 0, steps: int = 8):
     return {k: np.asarray(v, np.float64) for k, v in out.items()}
 
 
+# The `sym` network's arguments that a task's [train] table or a checkpoint's config may set.
+NET_KEYS = ("actor_hidden", "critic_hidden", "activation", "init_log_std", "obs_clip", "fuse_mirror")
+
+
+def net_kwargs(config: dict) -> dict:
+    """`make_method`'s network arguments from a [train] table or a checkpoint's saved config."""
+    return {k: tuple(config[k]) if isinstance(config[k], list) else config[k] for k in NET_KEYS if k in config}
+
+
 def policy_terms(ops, obs, act, params=None, obs_stats=None, seed: int = 0, noise: float = 1e-2,
-                 hidden=(64, 64)):
+                 net: dict | None = None):
     """log π, V and the ratio against a perturbed copy, at (s, a) and (M_s s, M_a a), for a `sym`
-    policy (random parameters unless given)."""
+    policy (random parameters unless given; `net`: `make_method`'s network arguments)."""
     import jax
     import jax.numpy as jnp
 
@@ -184,7 +194,7 @@ def policy_terms(ops, obs, act, params=None, obs_stats=None, seed: int = 0, nois
     from symrl.symmetry import mirror_act, mirror_obs
     from symrl.symmetry.operators import split_action
 
-    method = make_method("sym", ops, actor_hidden=tuple(hidden), critic_hidden=tuple(hidden))
+    method = make_method("sym", ops, **(net or {}))
     key = jax.random.PRNGKey(seed + 1)
     if params is None:
         params = jax.jit(method.init)(key)
@@ -216,28 +226,47 @@ def policy_terms(ops, obs, act, params=None, obs_stats=None, seed: int = 0, nois
     return {k: np.asarray(v, np.float64).reshape(len(obs), -1) for k, v in out.items()}
 
 
-def load_policy(path, ops, hidden):
-    """(params, obs_stats) of seed 0 of a `symrl train` checkpoint of the `sym` method."""
+def load_policy(path, spec: Spec):
+    """(params, obs_stats, net) of seed 0 of a `symrl train` checkpoint of the `sym` method on
+    `spec`'s task; `net`: the network arguments of the run's saved config.
+
+    Raises:
+        ValueError: one line naming the file: not a checkpoint, another task or method, or
+            parameters whose shapes do not fit the task's network.
+    """
     import jax
     from flax import serialization
 
     from symrl.methods import make_method
     from symrl.methods.networks import init_obs_stats
 
-    payload = serialization.msgpack_restore(Path(path).read_bytes())
-    meta = json.loads(payload.get("meta", "{}"))
+    try:
+        payload = serialization.msgpack_restore(Path(path).read_bytes())
+        meta = json.loads(payload.get("meta", "{}"))
+        st = payload["state"]
+        st["params"], st["obs_stats"]
+    except Exception as e:  # noqa: BLE001 - any unreadable file is the same bad input
+        raise ValueError(f"{path}: not a symrl checkpoint ({type(e).__name__}: {' '.join(str(e).split())})") from None
+    if meta.get("task", spec.name) != spec.name:
+        raise ValueError(f"{path}: a checkpoint of task {meta['task']!r}, not {spec.name!r}")
     if meta.get("method", "sym") != "sym":
         raise ValueError(f"{path}: a {meta.get('method')!r} checkpoint; the audit needs a 'sym' one")
-    st = payload["state"]
-    method = make_method("sym", ops, actor_hidden=tuple(hidden), critic_hidden=tuple(hidden))
-    p_t, s_t = method.init(jax.random.PRNGKey(0)), init_obs_stats(ops.obs_dim)
+    net = net_kwargs({**spec.train, **meta.get("config", {})})
+    ops = spec.operators()
+    method = make_method("sym", ops, **net)
+    p_t, s_t = jax.jit(method.init)(jax.random.PRNGKey(0)), init_obs_stats(ops.obs_dim)
 
-    def first(template, sd):
+    def first(template, sd, what):
         got = serialization.from_state_dict(template, sd)
-        return jax.tree_util.tree_map(
+        out = jax.tree_util.tree_map(
             lambda t, x: np.asarray(x)[0] if np.ndim(x) == np.ndim(t) + 1 else np.asarray(x), template, got)
+        for t, x in zip(jax.tree_util.tree_leaves(template), jax.tree_util.tree_leaves(out)):
+            if np.shape(t) != np.shape(x):
+                raise ValueError(f"{path}: {what} leaf of shape {np.shape(x)} where the {spec.name} network "
+                                 f"has {np.shape(t)}")
+        return out
 
-    return first(p_t, st["params"]), first(s_t, st["obs_stats"])
+    return first(p_t, st["params"], "params"), first(s_t, st["obs_stats"], "obs_stats"), net
 
 
 # --- the operator fit and the corrected spec ---------------------------------------------------
@@ -402,12 +431,17 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
 
     Raises:
         SpecError: the spec cannot be read. UnknownEnvError: no env is registered under its name.
+        ValueError: `policy` is not a `sym` checkpoint of this task (see `load_policy`).
     """
     from symrl.envs import load
 
     v = _native()
     spec = load_spec(task_or_path, warn=False)
     ops = spec.operators()
+    params = stats = None
+    net = net_kwargs(spec.train)
+    if policy is not None:  # before sampling: a bad checkpoint fails fast
+        params, stats, net = load_policy(policy, spec)
     names = list(v.obs_names(spec.path))
     audit = RolloutAudit(spec, [], samples)
     try:
@@ -465,11 +499,7 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
     audit.rows.append(_row(v.two_sample_check("initial_symmetry", d["init"][:half][:, keep],
                                               ms(d["init"][half:])[:, keep], alpha=ALPHA, seed=seed,
                                               entry_names=kn)))
-    hidden = tuple(spec.train.get("actor_hidden", (64, 64)))
-    params = stats = None
-    if policy is not None:
-        params, stats = load_policy(policy, ops, hidden)
-    pt = policy_terms(ops, d["obs"], d["act"], params, stats, seed=seed, hidden=hidden)
+    pt = policy_terms(ops, d["obs"], d["act"], params, stats, seed=seed, net=net)
     paired("policy_invariance", pt["mlogp"], pt["logp"], ["log_prob"])
     paired("critic_invariance", pt["mv"], pt["v"], ["value"])
     paired("ratio_invariance", pt["mratio"], pt["ratio"], ["ratio"])

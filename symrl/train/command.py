@@ -60,6 +60,24 @@ def _audit(task: str) -> int | None:
     return None
 
 
+def _rollout_audit(task: str) -> int | None:
+    """Exit status 1 if the rollout audit fails (its report on stdout, one line on stderr), else None."""
+    from symrl.audit.rollout import rollout_audit
+
+    try:
+        report = rollout_audit(task)
+    except RuntimeError as e:  # the native verifier is not built
+        print(f"warning: rollout audit not run: {e}", file=sys.stderr)
+        return None
+    print(report.render())
+    if not report.passed:
+        failed = [r.name for r in report.rows if not (r.passed or r.info)]
+        print(f"error: {task}: rollout symmetry audit failed ({', '.join(failed)}); see `symrl audit {task}`, "
+              f"or pass --no-audit to train anyway", file=sys.stderr)
+        return 1
+    return None
+
+
 def run(args) -> int:
     from symrl.cli import UsageError
     from symrl.envs import EnvParamError, UnknownEnvError, load, names
@@ -94,14 +112,9 @@ def run(args) -> int:
         if status is not None:
             return status
         if args.audit:
-            from symrl.audit.rollout import rollout_audit
-
-            report = rollout_audit(args.task)
-            if not report.passed:
-                print(report.render(), file=sys.stderr)
-                print(f"error: {args.task}: rollout symmetry audit failed; see `symrl audit {args.task}`, "
-                      f"or pass --no-audit", file=sys.stderr)
-                return 1
+            status = _rollout_audit(args.task)
+            if status is not None:
+                return status
     try:
         result = run_training(config, env, out, seeds=args.seeds, seed=args.seed, resume=args.resume,
                               progress=not args.no_progress, task=args.task, time_limit=args.time_limit)
