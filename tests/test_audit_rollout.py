@@ -132,3 +132,38 @@ def test_bimanual_eq8_claim_fails_on_the_asymmetric_task_and_lift_passes(tmp_pat
     rows = {r.name: r for r in lift.rows}
     assert lift.passed, lift.render()
     assert all(rows[n].passed and not rows[n].info for n in PHYSICAL)
+
+
+def _wide(tmp_path, name, pairs):
+    rows = "".join(f'[[obs]]\nname = "{n}"\ndim = 40\nkind = "intrinsic"\nflip = [1]\nto = "{pairs[n]}"\n\n'
+                   for n in ("a_l", "a_r", "b_l", "b_r"))
+    head = re.sub(r"^total_obs = .*\n", "", GOOD.split("[[obs]]")[0], flags=re.M)
+    p = tmp_path / f"{name}.toml"
+    p.write_text(head + '[[obs]]\nname = "q"\ndim = 4\nkind = "intrinsic"\njoints = true\n\n' + rows)
+    return load_spec(str(p), warn=False)
+
+
+def test_wide_blocks_split_by_offset_and_a_wrong_to_is_still_found(tmp_path):
+    """Four 40-entry plain blocks, a_l <-> a_r and b_l <-> b_r: each pair is an 80-entry group,
+    above MAX_GROUP, which Rust splits by in-block offset; the equal-size blocks then merge offset
+    by offset (4 entries per group), and the true pairing a_l <-> b_r, a_r <-> b_l is recovered as
+    block `to` rows. No simulator: synthetic pairs y = M_true x."""
+    import symrl._verify as v
+
+    from symrl.audit.rollout import qp_groups, spec_changes
+
+    spec = _wide(tmp_path, "wide", {"a_l": "a_r", "a_r": "a_l", "b_l": "b_r", "b_r": "b_l"})
+    truth = _wide(tmp_path, "truth", {"a_l": "b_r", "b_r": "a_l", "a_r": "b_l", "b_l": "a_r"}).operators()
+    ops = spec.operators()
+    groups = qp_groups(spec, v)
+    assert max(map(len, groups)) <= v.MAX_GROUP
+    assert sorted(len(g) for g in groups) == [2] + [4] * 41  # one-hot; q; one per offset
+    assert all(set(ops.obs_perm[g]) == set(g) for g in groups)  # closed under M_s
+    x = np.random.default_rng(0).normal(size=(300, spec.obs_dim))
+    y = x[:, truth.obs_perm] * truth.obs_sign
+    res = v.nearest_operator(x, y, np.asarray(ops.obs_perm, np.int64), np.asarray(ops.obs_sign), groups)
+    np.testing.assert_array_equal(res["perm"], truth.obs_perm)
+    changes, notes = spec_changes(spec, res["perm"], res["sign"])
+    assert not notes
+    assert {(c["name"], c["field"], c["new"]) for c in changes} == {
+        ("a_l", "to", "b_r"), ("b_r", "to", "a_l"), ("a_r", "to", "b_l"), ("b_l", "to", "a_r")}

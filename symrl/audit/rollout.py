@@ -282,20 +282,32 @@ def _entries(spec: Spec):
 
 
 def qp_groups(spec: Spec, v) -> list[list[int]]:
-    """The spec's QP groups, with non-joint blocks of equal size merged, so that a wrong `to`
-    between two such blocks can be corrected (groups stay closed under the spec's permutation)."""
-    groups = [list(g) for g in v.obs_groups(spec.path)]
+    """The spec's QP groups, with the groups of plain blocks (not joint-indexed, no
+    `flip_period`) of equal size merged, so that a wrong `to` between two such blocks can be
+    corrected. Rust's `obs_groups` splits a plain-block group over `MAX_GROUP` entries into one
+    group per in-block offset; those merge offset by offset, and a merged group over `MAX_GROUP`
+    is split the same way (plain blocks map offset i to offset i: groups stay closed under the
+    spec's permutation)."""
+    limit = getattr(v, "MAX_GROUP", 60)
     ent = _entries(spec)
-    sizes = {}
-    for gi, g in enumerate(groups):
+    out, mergeable = [], {}
+    for g in v.obs_groups(spec.path):
+        g = list(g)
         blocks = {ent[i][0] for i in g}
         if all(b >= 0 and not spec.obs[b].joints and spec.obs[b].flip_period is None for b in blocks):
-            sizes.setdefault(spec.obs[next(iter(blocks))].dim, []).append(gi)
-    merged = [gi for gis in sizes.values() if len(gis) > 1 for gi in gis]
-    out = [g for gi, g in enumerate(groups) if gi not in merged]
-    for gis in sizes.values():
-        if len(gis) > 1:
-            out.append(sorted(i for gi in gis for i in groups[gi]))
+            key = (spec.obs[next(iter(blocks))].dim, frozenset(ent[i][1] for i in g))
+            mergeable.setdefault(key, []).append(g)
+        else:
+            out.append(g)
+    for gs in mergeable.values():
+        merged = sorted(i for g in gs for i in g)
+        if len(gs) == 1 or len(merged) <= limit:
+            out.append(merged)
+            continue
+        by_offset = {}
+        for i in merged:
+            by_offset.setdefault(ent[i][1], []).append(i)
+        out += by_offset.values()
     return sorted(out)
 
 

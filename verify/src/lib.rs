@@ -25,7 +25,7 @@ use std::path::Path;
 pub use checks::{check_arrays, static_checks, Check, Report, CHECK_NAMES};
 pub use error::VerifyError;
 pub use ops::{DenseOperators, Operators};
-pub use qp::{nearest_operator, obs_groups, obs_names, NearestOperator, QpOptions};
+pub use qp::{nearest_operator, obs_groups, obs_names, NearestOperator, QpOptions, MAX_GROUP};
 pub use rollout::{paired_check, two_sample_check, RolloutCheck};
 pub use spec::Spec;
 

@@ -414,7 +414,8 @@ fn nearest_operator<'py>(
 }
 
 /// The QP groups of the spec at `path` (each block with its `to` partner, joint-indexed blocks
-/// alone, the one-hot pair): list[list[int]] for `nearest_operator`.
+/// alone, the one-hot pair; a plain-block group over `MAX_GROUP` entries split by in-block
+/// offset): list[list[int]] for `nearest_operator`.
 #[pyfunction]
 fn obs_groups(path: PathBuf) -> PyResult<Vec<Vec<usize>>> {
     Ok(crate::obs_groups(
@@ -446,6 +447,7 @@ fn _verify(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(dense_operators, m)?)?;
     m.add_function(wrap_pyfunction!(check_operators, m)?)?;
     m.add("CHECK_NAMES", CHECK_NAMES.to_vec())?;
+    m.add("MAX_GROUP", crate::MAX_GROUP)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

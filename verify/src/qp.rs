@@ -18,9 +18,14 @@
 //!
 //! Complexity per group: `2g²` variables, `2g − 1` equalities, `2g²` sign constraints and about
 //! `2g³` Hessian nonzeros (dense `g × g` blocks per row of `M`); forming `C`, `B` costs
-//! `O(N g²)`; the rounding `O(g³)`. Keep groups at ≤ ~60 entries (a block with its `to` partner,
-//! or one joint-indexed block); entries of different groups never map to each other, so the
-//! cost is the sum over groups, and entries outside every group keep the spec's mapping.
+//! `O(N g²)`; the rounding `O(g³)`. Entries of different groups never map to each other, so the
+//! cost is the sum over groups, and entries outside every group keep the spec's mapping. The
+//! solve grows as ~g⁴ (measured with N = 2000: g = 60 1.0 s, 80 3.2 s, 110 9.9 s, 130 18 s), so
+//! [`obs_groups`] splits a group of more than [`MAX_GROUP`] entries of plain (not joint-indexed)
+//! blocks into one group per in-block offset: a plain block maps entry `i` to entry `i` of its
+//! `to` block, so a `to` or `flip` row is still found; only maps between offsets, which no spec
+//! row can express, are left out. A joint-indexed block of more than `MAX_GROUP` joints stays one
+//! group (its joint `to` rows permute within it): it is solved, slowly.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -29,6 +34,9 @@ use clarabel::solver::{
 };
 
 use crate::error::VerifyError;
+
+/// Largest group [`obs_groups`] forms from plain blocks before splitting it by in-block offset.
+pub const MAX_GROUP: usize = 60;
 
 /// The rounded operator found from data, next to the spec's.
 #[derive(Debug, Clone, PartialEq)]
@@ -252,6 +260,26 @@ pub fn nearest_operator_with(
     })
 }
 
+/// A sparse matrix under construction, as `(row, col, value)` triplets.
+#[derive(Default)]
+struct Triplets {
+    rows: Vec<usize>,
+    cols: Vec<usize>,
+    vals: Vec<f64>,
+}
+
+impl Triplets {
+    fn push(&mut self, row: usize, col: usize, val: f64) {
+        self.rows.push(row);
+        self.cols.push(col);
+        self.vals.push(val);
+    }
+
+    fn into_csc(self, m: usize, n: usize) -> CscMatrix<f64> {
+        CscMatrix::new_from_triplets(m, n, self.rows, self.cols, self.vals)
+    }
+}
+
 struct GroupSolution {
     /// Relaxed `M` on the group, `g × g` row-major (local indices).
     m: Vec<f64>,
@@ -305,7 +333,7 @@ fn solve_group(
 
     // Hessian in z = [vec P⁺; vec P⁻] (upper triangle): [[H, −H], [−H, H]], H = 2(I ⊗ C + λI).
     let h = |b: usize, cc: usize| 2.0 * c[b * g + cc] + if b == cc { 2.0 * lam } else { 0.0 };
-    let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+    let mut pt = Triplets::default();
     for a in 0..g {
         for b in 0..g {
             for cc in 0..g {
@@ -315,17 +343,14 @@ fn solve_group(
                     continue;
                 }
                 if u <= v {
-                    pi.extend([u, gg + u]);
-                    pj.extend([v, gg + v]);
-                    pv.extend([hv, hv]);
+                    pt.push(u, v, hv);
+                    pt.push(gg + u, gg + v, hv);
                 }
-                pi.push(u);
-                pj.push(gg + v);
-                pv.push(-hv);
+                pt.push(u, gg + v, -hv);
             }
         }
     }
-    let p = CscMatrix::new_from_triplets(2 * gg, 2 * gg, pi, pj, pv);
+    let p = pt.into_csc(2 * gg, 2 * gg);
     // Linear term: l = −2 vec(B) − 2λ vec(M_spec) on P⁺, −l on P⁻.
     let l: Vec<f64> = (0..gg).map(|k| -2.0 * bm[k] - 2.0 * lam * s[k]).collect();
     let q: Vec<f64> = l.iter().copied().chain(l.iter().map(|v| -v)).collect();
@@ -333,28 +358,22 @@ fn solve_group(
     // Equalities: row sums (g) and column sums but the last (g − 1, implied) of P⁺ + P⁻ are 1;
     // then −z + s = 0, s ≥ 0.
     let neq = 2 * g - 1;
-    let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+    let mut at = Triplets::default();
     for a in 0..g {
         for b in 0..g {
             for off in [0, gg] {
                 let var = off + a * g + b;
-                ai.push(a);
-                aj.push(var);
-                av.push(1.0);
+                at.push(a, var, 1.0);
                 if b + 1 < g {
-                    ai.push(g + b);
-                    aj.push(var);
-                    av.push(1.0);
+                    at.push(g + b, var, 1.0);
                 }
             }
         }
     }
     for var in 0..2 * gg {
-        ai.push(neq + var);
-        aj.push(var);
-        av.push(-1.0);
+        at.push(neq + var, var, -1.0);
     }
-    let am = CscMatrix::new_from_triplets(neq + 2 * gg, 2 * gg, ai, aj, av);
+    let am = at.into_csc(neq + 2 * gg, 2 * gg);
     let mut rhs = vec![0.0; neq + 2 * gg];
     rhs[..neq].iter_mut().for_each(|v| *v = 1.0);
     let cones: [SupportedConeT<f64>; 2] = [ZeroConeT(neq), NonnegativeConeT(2 * gg)];
@@ -443,9 +462,10 @@ pub fn assignment(cost: &[f64], n: usize) -> Vec<usize> {
 
 /// The QP groups of a spec's observation operator: each observation block together with the
 /// blocks `M_s` maps it to (a block with its `to` partner; a joint-indexed block alone), and
-/// the side one-hot pair; entries outside every block group with their `M_s` images. Groups are
-/// disjoint, closed under `obs_perm`, sorted by their first entry. A large block (e.g. a
-/// height map) gives a large group: split it before calling [`nearest_operator`] if needed.
+/// the side one-hot pair; entries outside every block group with their `M_s` images. A group of
+/// more than [`MAX_GROUP`] entries, all in plain (not joint-indexed) blocks, is split into one
+/// group per in-block offset (see the module doc). Groups are disjoint, closed under
+/// `obs_perm`, sorted by their first entry.
 pub fn obs_groups(ops: &crate::Operators) -> Vec<Vec<usize>> {
     let d = ops.obs_dim;
     let mut parent: Vec<usize> = (0..d).collect();
@@ -482,7 +502,32 @@ pub fn obs_groups(ops: &crate::Operators) -> Vec<Vec<usize>> {
         }
         groups[slot[r]].push(i);
     }
-    groups
+    // in-block offset of each entry of a plain block
+    let mut plain = vec![None; d];
+    for (b, (&o, &n)) in ops.block_offsets.iter().zip(&ops.block_dims).enumerate() {
+        if !ops.block_joint_indexed[b] {
+            for (k, e) in plain[o..(o + n).min(d)].iter_mut().enumerate() {
+                *e = Some(k);
+            }
+        }
+    }
+    let mut out = Vec::with_capacity(groups.len());
+    for g in groups {
+        if g.len() <= MAX_GROUP || g.iter().any(|&i| plain[i].is_none()) {
+            out.push(g);
+            continue;
+        }
+        let mut by_offset = std::collections::BTreeMap::<usize, Vec<usize>>::new();
+        for &i in &g {
+            by_offset
+                .entry(plain[i].expect("checked"))
+                .or_default()
+                .push(i);
+        }
+        out.extend(by_offset.into_values());
+    }
+    out.sort_by_key(|g| g[0]);
+    out
 }
 
 /// Readable names of the observation entries (`q[3] (left_knee)`, `f_L[2]`, `onehot[0]`), for

@@ -6,7 +6,7 @@ use proptest::prelude::*;
 
 use verify::qp::{nearest_operator, nearest_operator_with, QpOptions};
 use verify::rollout::SplitMix64;
-use verify::{obs_groups, obs_names, spec, Operators, VerifyError};
+use verify::{obs_groups, obs_names, spec, Operators, Spec, VerifyError, MAX_GROUP};
 
 /// `y_i = M x_i (+ noise)` with `(M x)_j = sign[j] x[perm[j]]`.
 fn apply(
@@ -264,4 +264,56 @@ fn shipped_specs_give_closed_groups_and_recover_their_operator() {
             groups.len()
         );
     }
+}
+
+/// A 110-dimensional observation: a 5-joint `q` block, two 50-entry plain blocks `f_L` ↔ `f_R`
+/// (one 100-entry group, above `MAX_GROUP`) and a 5-entry block `w` mapping to itself.
+fn wide_spec() -> Spec {
+    let mut t =
+        String::from("[task]\nname = \"wide\"\nmode = \"symmetric\"\nside_onehot = false\n");
+    // joints: l0, l1 (L) ↔ r0, r1 (R), and the waist (L+R)
+    for (name, side, to) in [
+        ("l0", "L", "r0"),
+        ("l1", "L", "r1"),
+        ("r0", "R", "l0"),
+        ("r1", "R", "l1"),
+        ("waist", "L+R", "waist"),
+    ] {
+        t +=
+            &format!("[[joints]]\nname = \"{name}\"\nside = \"{side}\"\nflip = 1\nto = \"{to}\"\n");
+    }
+    t += "[[obs]]\nname = \"q\"\ndim = 5\nkind = \"intrinsic\"\njoints = true\n";
+    t += "[[obs]]\nname = \"f_L\"\ndim = 50\nkind = \"intrinsic\"\nflip = [1, 7]\nto = \"f_R\"\n";
+    t += "[[obs]]\nname = \"f_R\"\ndim = 50\nkind = \"intrinsic\"\nflip = [1, 7]\nto = \"f_L\"\n";
+    t += "[[obs]]\nname = \"w\"\ndim = 5\nkind = \"intrinsic\"\nflip = [0]\n";
+    spec::parse(&t, "wide.toml").unwrap()
+}
+
+#[test]
+fn a_group_over_max_group_is_split_by_offset_and_still_recovers_the_spec_rows() {
+    let ops = Operators::from_spec(&wide_spec());
+    let d = ops.obs_dim;
+    assert_eq!(d, 110);
+    let groups = obs_groups(&ops);
+    // q alone (joint-indexed, 5), 50 groups {f_L[i], f_R[i]}, w (5)
+    assert_eq!(groups.len(), 1 + 50 + 1);
+    assert_eq!(groups[0], (0..5).collect::<Vec<_>>());
+    assert_eq!(groups[1], vec![5, 55]);
+    assert_eq!(groups[50], vec![54, 104]);
+    assert_eq!(groups[51], (105..110).collect::<Vec<_>>());
+    assert!(groups.iter().all(|g| g.len() <= MAX_GROUP));
+    // planted: f_L[3] ↔ f_R[3] flip (a `flip` row), and q's l0 ↔ r1 (a joint `to` row)
+    let (mut tp, mut ts) = (ops.obs_perm.clone(), ops.obs_sign.clone());
+    ts[5 + 3] = -ts[5 + 3];
+    ts[55 + 3] = -ts[55 + 3];
+    tp[0] = 3;
+    tp[3] = 0;
+    tp[1] = 2;
+    tp[2] = 1;
+    let mut rng = SplitMix64::new(3);
+    let x = gaussian(&mut rng, 400, d);
+    let y = apply(&x, d, &tp, &ts, 1e-3, &mut rng);
+    let r = nearest_operator(&x, &y, d, &ops.obs_perm, &ops.obs_sign, &groups, 1e-3).unwrap();
+    assert_eq!(r.perm, tp);
+    assert_eq!(r.sign, ts);
 }
