@@ -307,13 +307,42 @@ impl PyRolloutCheck {
 type Samples<'py> = PyArrayLike2<'py, f64, AllowTypeChange>;
 
 /// A 2-D array as a row-major slice and its number of columns; only a non-C-contiguous array is
-/// copied.
+/// copied (a Fortran-order one, as numpy's `x[:, perm]` returns, by a blocked transpose).
 fn rows<'a>(a: &'a Samples<'_>) -> (Cow<'a, [f64]>, usize) {
     let view = a.as_array();
+    let (n, d) = view.dim();
+    if let Some(s) = view.to_slice() {
+        return (Cow::Borrowed(s), d);
+    }
+    if let Some(t) = a.as_array().reversed_axes().to_slice() {
+        const B: usize = 32;
+        let mut out = vec![0.0; n * d];
+        for i0 in (0..n).step_by(B) {
+            for j0 in (0..d).step_by(B) {
+                for j in j0..(j0 + B).min(d) {
+                    for i in i0..(i0 + B).min(n) {
+                        out[i * d + j] = t[j * n + i];
+                    }
+                }
+            }
+        }
+        return (Cow::Owned(out), d);
+    }
+    (Cow::Owned(view.iter().copied().collect()), d)
+}
+
+/// A 2-D array as a slice in its own memory order (C or Fortran), without a copy where it is
+/// either; else copied to C order. Returns (data, d, layout).
+fn rows_any_order<'a>(a: &'a Samples<'_>) -> (Cow<'a, [f64]>, usize, crate::rollout::Layout) {
+    let view = a.as_array();
     let d = view.ncols();
-    match view.to_slice() {
-        Some(s) => (Cow::Borrowed(s), d),
-        None => (Cow::Owned(view.iter().copied().collect()), d),
+    match (view.to_slice(), a.as_array().reversed_axes().to_slice()) {
+        (Some(s), _) => (Cow::Borrowed(s), d, crate::rollout::Layout::RowMajor),
+        (None, Some(t)) => (Cow::Borrowed(t), d, crate::rollout::Layout::ColMajor),
+        (None, None) => {
+            let (r, d) = rows(a);
+            (r, d, crate::rollout::Layout::RowMajor)
+        }
     }
 }
 
@@ -329,13 +358,14 @@ fn paired_check(
     entry_names: Option<Vec<String>>,
     rtol: f64,
 ) -> PyResult<PyRolloutCheck> {
-    let ((a, d), (b, db)) = (rows(&a), rows(&b));
+    let ((a_s, d, la), (b_s, db, lb)) = (rows_any_order(&a), rows_any_order(&b));
     if d != db {
         return Err(PyVerifyError::new_err(format!(
             "b: {db} columns but a has {d}"
         )));
     }
-    crate::paired_check(name, &a, &b, d, tol, rtol, &entry_names.unwrap_or_default())
+    let names = entry_names.unwrap_or_default();
+    crate::rollout::paired_check_layout(name, &a_s, &b_s, d, tol, rtol, &names, [la, lb])
         .map(|inner| PyRolloutCheck { inner })
         .map_err(to_py_err_rollout)
 }

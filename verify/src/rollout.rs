@@ -38,14 +38,13 @@ impl RolloutCheck {
     }
 }
 
-/// Nearest-rank quantile of `v` (sorted in place); 0 for an empty slice.
+/// Nearest-rank quantile of `v` (reordered in place: a selection, not a sort); 0 for an empty slice.
 fn quantile(v: &mut [f64], q: f64) -> f64 {
     if v.is_empty() {
         return 0.0;
     }
-    v.sort_by(|a, b| a.total_cmp(b));
     let k = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
-    v[k - 1]
+    *v.select_nth_unstable_by(k - 1, |a, b| a.total_cmp(b)).1
 }
 
 fn entry_name(names: &[String], j: usize) -> String {
@@ -131,6 +130,151 @@ pub fn paired_check(
     rtol: f64,
     entry_names: &[String],
 ) -> Result<RolloutCheck, VerifyError> {
+    paired_check_layout(
+        name,
+        a,
+        b,
+        d,
+        atol,
+        rtol,
+        entry_names,
+        [Layout::RowMajor; 2],
+    )
+}
+
+/// Memory order of an `N × d` sample matrix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// Sample `i`, entry `j` at `i·d + j` (C order).
+    RowMajor,
+    /// At `j·N + i` (Fortran order: what numpy's `x[:, perm]` returns), read without a copy.
+    ColMajor,
+}
+
+/// The per-sample and per-entry max of `e = |a − b| − rtol·|b|` (NaN → +inf). Arrays of one
+/// order are read along memory, with branch-free selects in 4 lanes (the compiler vectorises
+/// it); arrays of two orders in 64 × 32 tiles (a transposition: ~4x the time of one order).
+fn max_errors(
+    a: &[f64],
+    b: &[f64],
+    n: usize,
+    d: usize,
+    rtol: f64,
+    layouts: [Layout; 2],
+) -> (Vec<f64>, Vec<f64>) {
+    let err = |x: f64, y: f64| {
+        let e = (x - y).abs() - rtol * y.abs();
+        if e.is_nan() {
+            f64::INFINITY
+        } else {
+            e
+        }
+    };
+    let mx = |m: f64, e: f64| if e > m { e } else { m };
+    if layouts[0] != layouts[1] {
+        // Two orders: copy H × W tiles of both into row-major buffers, each read along its own
+        // memory order, then run the row kernel on the buffers (in L1). Column stripes outer, so
+        // that the column-major array is read as W sequential streams.
+        const H: usize = 64;
+        const W: usize = 32;
+        let gather =
+            |src: &[f64], l: Layout, i0: usize, j0: usize, h: usize, w: usize, dst: &mut [f64]| {
+                match l {
+                    Layout::RowMajor => {
+                        for ti in 0..h {
+                            let s = (i0 + ti) * d + j0;
+                            dst[ti * W..ti * W + w].copy_from_slice(&src[s..s + w]);
+                        }
+                    }
+                    Layout::ColMajor => {
+                        for tj in 0..w {
+                            let s = (j0 + tj) * n + i0;
+                            for (ti, &v) in src[s..s + h].iter().enumerate() {
+                                dst[ti * W + tj] = v;
+                            }
+                        }
+                    }
+                }
+            };
+        let (mut ta, mut tb) = ([0.0; H * W], [0.0; H * W]);
+        let mut per_sample = vec![f64::NEG_INFINITY; n];
+        let mut per_entry = vec![f64::NEG_INFINITY; d];
+        for j0 in (0..d).step_by(W) {
+            let w = (j0 + W).min(d) - j0;
+            let pe = &mut per_entry[j0..j0 + w];
+            for i0 in (0..n).step_by(H) {
+                let h = (i0 + H).min(n) - i0;
+                gather(a, layouts[0], i0, j0, h, w, &mut ta);
+                gather(b, layouts[1], i0, j0, h, w, &mut tb);
+                for ti in 0..h {
+                    let (ra, rb) = (&ta[ti * W..ti * W + w], &tb[ti * W..ti * W + w]);
+                    let mut m = per_sample[i0 + ti];
+                    for ((&x, &y), p) in ra.iter().zip(rb).zip(pe.iter_mut()) {
+                        let e = err(x, y);
+                        m = mx(m, e);
+                        *p = mx(*p, e);
+                    }
+                    per_sample[i0 + ti] = m;
+                }
+            }
+        }
+        return (per_sample, per_entry);
+    }
+    let layout = layouts[0];
+    // `outer` lines of `inner` contiguous values: the line max goes to `line`, the max at each
+    // position within a line to `pos`.
+    let (outer, inner) = match layout {
+        Layout::RowMajor => (n, d),
+        Layout::ColMajor => (d, n),
+    };
+    let mut line = vec![f64::NEG_INFINITY; outer];
+    let mut pos = vec![f64::NEG_INFINITY; inner];
+    for (o, lm) in line.iter_mut().enumerate() {
+        let (ra, rb) = (
+            &a[o * inner..(o + 1) * inner],
+            &b[o * inner..(o + 1) * inner],
+        );
+        let mut acc = [f64::NEG_INFINITY; 4];
+        let (ca, cb, cp) = (
+            ra.chunks_exact(4),
+            rb.chunks_exact(4),
+            pos.chunks_exact_mut(4),
+        );
+        let (ta, tb) = (ca.remainder(), cb.remainder());
+        for ((xa, xb), p) in ca.zip(cb).zip(cp) {
+            for k in 0..4 {
+                let e = err(xa[k], xb[k]);
+                acc[k] = mx(acc[k], e);
+                p[k] = mx(p[k], e);
+            }
+        }
+        let tail = inner - ta.len();
+        for (k, (&x, &y)) in ta.iter().zip(tb).enumerate() {
+            let e = err(x, y);
+            acc[0] = mx(acc[0], e);
+            pos[tail + k] = mx(pos[tail + k], e);
+        }
+        *lm = acc.iter().copied().fold(f64::NEG_INFINITY, mx);
+    }
+    match layout {
+        Layout::RowMajor => (line, pos),
+        Layout::ColMajor => (pos, line),
+    }
+}
+
+/// [`paired_check`] on samples stored in the orders `layouts` (of `a`, `b`): numpy's C and
+/// Fortran arrays read in place.
+#[allow(clippy::too_many_arguments)]
+pub fn paired_check_layout(
+    name: &str,
+    a: &[f64],
+    b: &[f64],
+    d: usize,
+    atol: f64,
+    rtol: f64,
+    entry_names: &[String],
+    layouts: [Layout; 2],
+) -> Result<RolloutCheck, VerifyError> {
     let n = rows("a", a, d)?;
     if b.len() != a.len() {
         return Err(VerifyError::Input(format!(
@@ -145,19 +289,7 @@ pub fn paired_check(
             "tolerances must be non-negative, got atol = {atol}, rtol = {rtol}"
         )));
     }
-    let mut per_sample = vec![f64::NEG_INFINITY; n];
-    let mut per_entry = vec![f64::NEG_INFINITY; d];
-    for i in 0..n {
-        for j in 0..d {
-            let (x, y) = (a[i * d + j], b[i * d + j]);
-            let mut e = (x - y).abs() - rtol * y.abs();
-            if e.is_nan() {
-                e = f64::INFINITY;
-            }
-            per_sample[i] = per_sample[i].max(e);
-            per_entry[j] = per_entry[j].max(e);
-        }
-    }
+    let (per_sample, per_entry) = max_errors(a, b, n, d, rtol, layouts);
     let residual = match n {
         0 => 0.0,
         _ => per_sample.iter().copied().fold(f64::NEG_INFINITY, f64::max),
@@ -243,29 +375,51 @@ impl SplitMix64 {
     }
 }
 
-/// Energy distance of the labelling `in_x` of the pooled distance matrix `dist` (`t × t`):
-/// `2 E‖X − Y‖ − E‖X − X'‖ − E‖Y − Y'‖` (V-statistic).
-fn energy(dist: &[f64], t: usize, in_x: &[bool], n: usize, m: usize, total: f64) -> f64 {
-    let (mut sxx, mut syy) = (0.0, 0.0);
-    for i in 0..t {
-        let row = &dist[i * t..(i + 1) * t];
-        let (mut rx, mut ry) = (0.0, 0.0);
-        for j in 0..t {
-            if in_x[j] {
-                rx += row[j];
-            } else {
-                ry += row[j];
-            }
-        }
-        if in_x[i] {
-            sxx += rx;
-        } else {
-            syy += ry;
+/// `Σ_j (a_j − b_j)²`, in 4 lanes so that the compiler vectorises it.
+fn sq_dist(a: &[f64], b: &[f64]) -> f64 {
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum();
+    let mut acc = [0.0; 4];
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            let e = x[k] - y[k];
+            acc[k] += e * e;
         }
     }
-    let sxy = (total - sxx - syy) / 2.0;
+    acc[0] + acc[1] + acc[2] + acc[3] + tail
+}
+
+/// Energy distance `2 E‖X − Y‖ − E‖X − X'‖ − E‖Y − Y'‖` (V-statistic) of each labelling (a
+/// column of the 0/1 matrix `lab`, `t × L`, 1 = in X) of the pooled distance matrix `dist`
+/// (`t × t`, row-major): the sums over X × X and Y × Y from `D · lab` (faer's matrix product).
+fn energies(dist: &[f64], t: usize, lab: &faer::Mat<f64>, n: usize, m: usize) -> Vec<f64> {
+    let dm = faer::MatRef::from_row_major_slice(dist, t, t);
+    let dl = dm * lab; // dl[i, k] = Σ_{j ∈ X_k} D[i, j]
+    let row: Vec<f64> = dist
+        .chunks_exact(t.max(1))
+        .map(|r| r.iter().sum())
+        .collect();
+    let total: f64 = row.iter().sum();
     let (n, m) = (n as f64, m as f64);
-    2.0 * sxy / (n * m) - sxx / (n * n) - syy / (m * m)
+    (0..lab.ncols())
+        .map(|k| {
+            let (mut sxx, mut syy) = (0.0, 0.0);
+            for (i, &ri) in row.iter().enumerate() {
+                if lab[(i, k)] > 0.5 {
+                    sxx += dl[(i, k)];
+                } else {
+                    syy += ri - dl[(i, k)];
+                }
+            }
+            let sxy = (total - sxx - syy) / 2.0;
+            2.0 * sxy / (n * m) - sxx / (n * n) - syy / (m * m)
+        })
+        .collect()
 }
 
 /// Two-sample test that `x` (`N × d`) and `y` (`M × d`) come from one distribution, e.g. the
@@ -352,26 +506,36 @@ pub fn two_sample_check(
         };
     }
 
+    // Standardised pooled samples, row-major, then the exact pairwise distances.
+    let z: Vec<f64> = (0..t * d)
+        .map(|k| pooled(k / d, k % d) * scale[k % d])
+        .collect();
     let mut dist = vec![0.0; t * t];
     for i in 0..t {
+        let zi = &z[i * d..(i + 1) * d];
         for k in i + 1..t {
-            let s: f64 = (0..d)
-                .map(|j| ((pooled(i, j) - pooled(k, j)) * scale[j]).powi(2))
-                .sum();
-            let s = s.sqrt();
+            let s = sq_dist(zi, &z[k * d..(k + 1) * d]).sqrt();
             dist[i * t + k] = s;
             dist[k * t + i] = s;
         }
     }
-    let total: f64 = dist.iter().sum();
+    // The observed labelling and `permutations` shuffles of it (each shuffling the previous one)
+    // as the columns of a 0/1 matrix L: every labelling's energy comes from D L, one product.
+    let cols = permutations + 1;
     let mut labels: Vec<bool> = (0..t).map(|i| i < n).collect();
-    let observed = energy(&dist, t, &labels, n, m, total);
     let mut rng = SplitMix64::new(seed);
-    let mut null = Vec::with_capacity(permutations);
-    for _ in 0..permutations {
-        rng.shuffle(&mut labels);
-        null.push(energy(&dist, t, &labels, n, m, total));
+    let mut lab = faer::Mat::<f64>::zeros(t, cols);
+    for k in 0..cols {
+        if k > 0 {
+            rng.shuffle(&mut labels);
+        }
+        for (i, &x) in labels.iter().enumerate() {
+            lab[(i, k)] = if x { 1.0 } else { 0.0 };
+        }
     }
+    let energies = energies(&dist, t, &lab, n, m);
+    let observed = energies[0];
+    let mut null = energies[1..].to_vec();
     // Ties within rounding of the observed value count as "at least as large".
     let eps = 1e-12 * observed.abs().max(1.0);
     let exceed = null.iter().filter(|&&e| e >= observed - eps).count();

@@ -156,3 +156,40 @@ fn two_sample_rejects_bad_input() {
     let e = two_sample_check("i", &x, &bad, 2, 0.01, 10, 0, &[]).unwrap_err();
     assert_eq!(e.to_string(), "y[0, 1] is not finite");
 }
+
+#[test]
+fn every_memory_order_gives_the_row_major_result() {
+    use verify::rollout::{paired_check_layout, Layout};
+    // n = 130 samples × d = 70 entries: more than one 64 × 64 tile, chunks of 4 with a tail
+    let (n, d) = (130, 70);
+    let mut rng = SplitMix64::new(5);
+    let b: Vec<f64> = (0..n * d).map(|_| rng.normal()).collect();
+    let mut a: Vec<f64> = b.iter().map(|v| v + 1e-4 * rng.normal()).collect();
+    a[3 * d + 69] += 0.7;
+    a[129 * d + 1] = f64::NAN;
+    let col_major = |x: &[f64]| -> Vec<f64> {
+        (0..d)
+            .flat_map(|j| (0..n).map(move |i| (i, j)))
+            .map(|(i, j)| x[i * d + j])
+            .collect()
+    };
+    let row = paired_check("obs", &a, &b, d, 1e-3, 1e-3, &names(d)).unwrap();
+    assert!(row.check.residual.is_infinite() && !row.passed());
+    assert_eq!(row.worst[0].0, "q[1] (joint1)");
+    assert_eq!(row.worst[1].0, "q[69] (joint69)");
+    assert_eq!(row.samples, n);
+    let (ac, bc) = (col_major(&a), col_major(&b));
+    for (la, lb) in [
+        (Layout::ColMajor, Layout::ColMajor),
+        (Layout::RowMajor, Layout::ColMajor),
+        (Layout::ColMajor, Layout::RowMajor),
+    ] {
+        let pick = |l: Layout, r: &[f64], c: &[f64]| match l {
+            Layout::RowMajor => r.to_vec(),
+            Layout::ColMajor => c.to_vec(),
+        };
+        let (x, y) = (pick(la, &a, &ac), pick(lb, &b, &bc));
+        let other = paired_check_layout("obs", &x, &y, d, 1e-3, 1e-3, &names(d), [la, lb]).unwrap();
+        assert_eq!(row, other, "{la:?} / {lb:?}");
+    }
+}
