@@ -98,8 +98,7 @@ class RolloutAudit:
             if r.p_value is not None:
                 tol = f"p>={ALPHA} (p={r.p_value:.3g})"
             worst = "" if r.passed else (", ".join(f"{n}: {v:.3g}" for n, v in r.worst[:5]) or r.detail)
-            status = ("info: " if r.info else "") + ("pass" if r.info and r.passed else "fail" if r.info else
-                                                     "PASS" if r.passed else "FAIL")
+            status = (f"info: {'pass' if r.passed else 'fail'}" if r.info else "PASS" if r.passed else "FAIL")
             table.append((r.name, f"{r.max:.3g}", f"{r.mean:.3g}", f"{r.p99:.3g}", tol, status, worst))
         widths = [max(len(t[i]) for t in table) for i in range(6)]
         lines = [head] + [("  " + "  ".join(t[i].ljust(widths[i]) for i in range(6)) + "  " + t[6]).rstrip()
@@ -137,7 +136,7 @@ def sample_pairs(env, ops, n: int, seed: int = 0, steps: int = 8):
     reset of 3n envs (n walkers, 2n initial samples), then a scan whose body mirrors the walkers
     and steps (x, g·x) with (a, M_a a) in one batch; the last iteration is the sample. MJX envs
     are batched with `lax.map`: under vmap, bimanual-place at n = 256 compiled and then hung in
-    the CPU runtime (no progress, threads in futex waits); XLA's fast-compile options saved ~10%
+    the CPU runtime in our one try (no progress, threads in futex waits); XLA's fast-compile options saved ~10%
     of compile time and cost 15x in run time, so they are not used."""
     import jax
     import jax.numpy as jnp
