@@ -128,6 +128,12 @@ def _fail(name, detail) -> RolloutRow:
 
 # --- sampling ------------------------------------------------------------------------------------
 
+# XLA options for the MJX sampling program. On the 2-core CPU, bimanual-place at n = 16: compile
+# 37 s -> 21 s, run 0.33 s -> 0.25 s (n = 256: 3.2 s); optimisation level 0 compiled only ~10%
+# faster and ran 15x slower.
+MJX_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+
+
 def sample_pairs(env, ops, n: int, seed: int = 0, steps: int = 8):
     """Rollouts of a uniform random policy: states x (after `steps` steps from reset), g·x, one
     step of both with a and M_a a, and 2n initial observations. Returns numpy arrays.
@@ -135,9 +141,9 @@ def sample_pairs(env, ops, n: int, seed: int = 0, steps: int = 8):
     One program with one copy of each env function (XLA compile time dominates on CPU): a single
     reset of 3n envs (n walkers, 2n initial samples), then a scan whose body mirrors the walkers
     and steps (x, g·x) with (a, M_a a) in one batch; the last iteration is the sample. MJX envs
-    are batched with `lax.map`: under vmap, bimanual-place at n = 256 compiled and then hung in
-    the CPU runtime in our one try (no progress, threads in futex waits); XLA's fast-compile options saved ~10%
-    of compile time and cost 15x in run time, so they are not used."""
+    are batched with `lax.map` (under vmap, bimanual-place at n = 256 compiled and then hung in
+    the CPU runtime in our one try: no progress, threads in futex waits) and compiled without
+    XLA's CPU fusion emitters (`MJX_COMPILER_OPTIONS`)."""
     import jax
     import jax.numpy as jnp
 
@@ -168,7 +174,7 @@ def sample_pairs(env, ops, n: int, seed: int = 0, steps: int = 8):
         _, out = jax.lax.scan(body, state, acts)
         return {**{k: v[-1] for k, v in out.items()}, "init": start.obs[n:]}
 
-    out = jax.jit(run)(k_reset, k_act)
+    out = jax.jit(run, compiler_options=MJX_COMPILER_OPTIONS if mjx else None)(k_reset, k_act)
     return {k: np.asarray(v, np.float64) for k, v in out.items()}
 
 
