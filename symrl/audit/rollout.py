@@ -443,8 +443,11 @@ def kinematics_check(spec: Spec, model) -> RolloutRow:
 
 
 def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, steps: int | None = None,
-                  qp: bool = True) -> RolloutAudit:
+                  qp: bool = True, env=None) -> RolloutAudit:
     """Run the rollout audit of one spec (see the module docstring).
+
+    `env`: the environment to sample (default: the registered task of the spec's name), e.g. an
+    env class of your own, audited against a spec file that is not in tasks/.
 
     Raises:
         SpecError: the spec cannot be read. UnknownEnvError: no env is registered under its name.
@@ -462,7 +465,7 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
     names = list(v.obs_names(spec.path))
     audit = RolloutAudit(spec, [], samples)
     try:
-        env = load(spec.name)
+        env = load(spec.name) if env is None else env
     except ValueError as e:
         if "kinematics" not in str(e):
             raise
