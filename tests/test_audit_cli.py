@@ -9,6 +9,7 @@ import sys
 import numpy as np
 import pytest
 
+from planted import swap_targets_and_tips
 from symrl.cli import main
 
 pytest.importorskip("symrl._verify", reason="native module not built")
@@ -82,19 +83,6 @@ def test_entry_point_no_traceback(tmp_path):
 
 # --- the rollout audit end to end: a trained checkpoint, `symrl train --audit` ------------------
 
-def _swap_targets_and_tips(s):
-    """toy-reach with target_l <-> tip_r, target_r <-> tip_l: algebraically valid (the static
-    audit passes), physically wrong (the rollout audit fails)."""
-    m = {"target_l": "tip_r", "target_r": "tip_l", "tip_l": "target_r", "tip_r": "target_l"}
-    out = []
-    for p in re.split(r"(?=^\[\[obs\]\])", s, flags=re.M):
-        name = re.search(r'^name = "(\w+)"', p, flags=re.M)
-        if p.startswith("[[obs]]") and name and name.group(1) in m:
-            p = re.sub(r'^to = "\w+"', f'to = "{m[name.group(1)]}"', p, flags=re.M)
-        out.append(p)
-    return "".join(out)
-
-
 TRAIN = ["train", "toy-reach", "--method", "sym", "--iterations", "1", "--no-progress"]
 
 
@@ -148,7 +136,7 @@ def test_audit_policy_bad_checkpoint_is_one_line_exit_2(sym_run, tmp_path, capsy
 def test_train_audit_refuses_a_spec_failing_the_rollout_audit(sym_run, tmp_path, monkeypatch, capsys):
     tasks = tmp_path / "tasks"
     tasks.mkdir()
-    (tasks / "toy-reach.toml").write_text(_swap_targets_and_tips(GOOD))
+    (tasks / "toy-reach.toml").write_text(swap_targets_and_tips(GOOD))
     monkeypatch.setenv("SYMRL_TASKS", str(tasks))  # `symrl train` takes a task name: plant the spec
     out = tmp_path / "run"
     capsys.readouterr()

@@ -10,26 +10,11 @@ pytest.importorskip("symrl._verify", reason="native module not built")
 from symrl.audit.rollout import rollout_audit  # noqa: E402
 from symrl.cli import main  # noqa: E402
 from symrl.symmetry import load_spec  # noqa: E402
+from planted import flip_elbows, swap_targets_and_tips  # noqa: E402
 
 GOOD_SPEC = load_spec("toy-reach", warn=False)
 GOOD = open(GOOD_SPEC.path).read()
 N = 64
-
-
-def _elbows(s):
-    s = s.replace('name = "left_elbow"\nside = "L"\nflip = -1', 'name = "left_elbow"\nside = "L"\nflip = 1')
-    return s.replace('name = "right_elbow"\nside = "R"\nflip = -1', 'name = "right_elbow"\nside = "R"\nflip = 1')
-
-
-def _swap(s):
-    m = {"target_l": "tip_r", "target_r": "tip_l", "tip_l": "target_r", "tip_r": "target_l"}
-    out = []
-    for p in re.split(r"(?=^\[\[obs\]\])", s, flags=re.M):
-        mm = re.search(r'^name = "(\w+)"', p, flags=re.M)
-        if p.startswith("[[obs]]") and mm and mm.group(1) in m:
-            p = re.sub(r'^to = "\w+"', f'to = "{m[mm.group(1)]}"', p, flags=re.M)
-        out.append(p)
-    return "".join(out)
 
 
 @pytest.fixture(scope="module")
@@ -46,8 +31,8 @@ def test_toy_reach_passes(good):
     assert good.qp["perm"] == [int(p) for p in ops.obs_perm]
 
 
-@pytest.mark.parametrize("edit,named", [(_elbows, ["left_elbow", "right_elbow"]),
-                                        (_swap, ["target_l", "target_r", "tip_l", "tip_r"])], ids=["elbow", "swap"])
+@pytest.mark.parametrize("edit,named", [(flip_elbows, ["left_elbow", "right_elbow"]),
+                                        (swap_targets_and_tips, ["target_l", "target_r", "tip_l", "tip_r"])], ids=["elbow", "swap"])
 def test_broken_spec_detected_named_recovered(edit, named, tmp_path):
     p = tmp_path / "broken.toml"
     p.write_text(edit(GOOD))
@@ -79,10 +64,10 @@ def test_asym_eq8_probe():
 def test_cli_exit_codes_and_fix(tmp_path, capsys):
     assert main(["audit", "toy-reach", "--samples", str(N)]) == 0
     p = tmp_path / "broken.toml"
-    p.write_text(_elbows(GOOD))
+    p.write_text(flip_elbows(GOOD))
     assert main(["audit", str(p), "--samples", str(N), "--fix"]) == 1
     fixed = tmp_path / "broken.fixed.toml"
-    assert fixed.exists() and p.read_text() == _elbows(GOOD)
+    assert fixed.exists() and p.read_text() == flip_elbows(GOOD)
     assert main(["audit", str(fixed), "--samples", str(N)]) == 0
     assert main(["audit", "toy-reach", "--samples", "2"]) == 2
     capsys.readouterr()
