@@ -16,7 +16,7 @@ mkdir -p "$OUT/bench" "$OUT/results"
   python -c "import jax,flax,optax,mujoco,brax;print('jax',jax.__version__,'flax',flax.__version__,'optax',optax.__version__,'mujoco',mujoco.__version__,'brax',brax.__version__)"
 } > "$OUT/bench/card.txt" 2>&1
 if [ "$bench" = bench ]; then
-  python bench/train_throughput.py --task "$task" --num-envs 4096 --unroll 32 --iterations 5 \
+  python bench/train_throughput.py --task "$task" --iterations 5 \
     --methods ppo,sym,sym:fuse_mirror=off,aug,marl,emlp,mirror --seeds 5 \
     --out "$OUT/bench/train_gpu_$task.md" 2>&1 | grep -v Warning | tail -30
 fi

@@ -136,8 +136,8 @@ def markdown(task, rows, sim, command) -> str:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", default="humanoid-run")
-    ap.add_argument("--num-envs", type=int, default=4096)
-    ap.add_argument("--unroll", type=int, default=32)
+    ap.add_argument("--num-envs", type=int, help="envs per seed (default: the task's [train] num_envs)")
+    ap.add_argument("--unroll", type=int, help="steps per env per iteration (default: the task's [train])")
     ap.add_argument("--iterations", type=int, default=5, help="timed iterations after the compiling one")
     ap.add_argument("--methods", default="ppo,sym", help="comma-separated; a method may carry overrides, "
                     "e.g. sym:fuse_mirror=off")
@@ -145,6 +145,11 @@ def main(argv=None):
     ap.add_argument("--no-brax", action="store_true")
     ap.add_argument("--out", help="write the Markdown table here (and the raw rows as .json beside it)")
     args = ap.parse_args(argv)
+    from symrl.symmetry import load_spec
+
+    train = load_spec(args.task, warn=False).train
+    args.num_envs = args.num_envs or int(train.get("num_envs", 4096))
+    args.unroll = args.unroll or int(train.get("unroll_length", 16))
     from sim_throughput import bench_task
 
     sim = bench_task(args.task, args.num_envs, args.unroll, 3, {})
