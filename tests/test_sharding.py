@@ -2,7 +2,7 @@
 
 Tolerance: 4 devices reproduce 1 device with the same total batch, seeds and config up to float32
 summation order (all-reduced means). After 4 iterations (2 epochs x 2 minibatches each, Adam), the
-parameters agree to 1e-5 absolute (measured: ~3e-7, while training moved them by ~5e-2), the
+parameters agree to 1e-5 absolute (measured: 3.4e-7, while training moved them by 8e-2), the
 normaliser's moments to 1e-5 relative, and the training episode returns to 1e-4.
 """
 
