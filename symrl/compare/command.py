@@ -36,7 +36,7 @@ def run(args) -> int:
     from symrl.cli import UsageError
     from symrl.envs import EnvParamError, names
     from symrl.train.command import METHOD_NAMES
-    from symrl.train.config import ConfigError, parse_set
+    from symrl.train.config import ConfigError, cli_overrides
 
     if args.task not in names():
         raise UsageError(f"symrl compare: unknown task {args.task!r}; valid: {', '.join(names())}")
@@ -49,15 +49,9 @@ def run(args) -> int:
     if args.seeds < 1:
         raise UsageError(f"symrl compare: --seeds must be at least 1, got {args.seeds}")
     try:
-        overrides = dict(parse_set(s) for s in args.set)
+        overrides = cli_overrides(args.set, iterations=args.iterations, num_envs=args.num_envs, devices=args.devices)
     except ConfigError as e:
         raise UsageError(f"symrl compare: {e}") from None
-    if args.iterations is not None:
-        overrides["iterations"] = args.iterations
-    if args.num_envs is not None:
-        overrides["num_envs"] = args.num_envs
-    if args.devices is not None:
-        overrides["devices"] = args.devices
     from symrl.compare.runner import run_compare
 
     try:

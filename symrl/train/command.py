@@ -81,7 +81,7 @@ def _rollout_audit(task: str) -> int | None:
 def run(args) -> int:
     from symrl.cli import UsageError
     from symrl.envs import EnvParamError, UnknownEnvError, load, names
-    from symrl.train.config import ConfigError, TrainConfig, parse_set
+    from symrl.train.config import ConfigError, TrainConfig, cli_overrides
     from symrl.train.loop import ResumeError, Stopped, run_training
 
     if args.task not in names():
@@ -89,14 +89,8 @@ def run(args) -> int:
     if args.seeds < 1:
         raise UsageError(f"symrl train: --seeds must be at least 1, got {args.seeds}")
     try:
-        overrides = dict(parse_set(s) for s in args.set)
-        overrides["method"] = args.method
-        if args.iterations is not None:
-            overrides["iterations"] = args.iterations
-        if args.num_envs is not None:
-            overrides["num_envs"] = args.num_envs
-        if args.devices is not None:
-            overrides["devices"] = args.devices
+        overrides = cli_overrides(args.set, method=args.method, iterations=args.iterations, num_envs=args.num_envs,
+                                  devices=args.devices)
         env = load(args.task)
         config = TrainConfig.from_spec(env.spec, overrides)
     except (ConfigError, EnvParamError, UnknownEnvError) as e:

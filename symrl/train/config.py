@@ -168,6 +168,18 @@ def parse_set(item: str) -> tuple[str, Any]:
     return key, value
 
 
+def cli_overrides(sets, **flags) -> dict[str, Any]:
+    """The overrides a command line gives: its ``--set key=value`` items, then the flags that
+    name a field directly (``iterations=args.iterations``), those left unset (None) skipped.
+
+    Raises:
+        ConfigError: a bad ``--set`` item (see `parse_set`).
+    """
+    overrides = dict(parse_set(s) for s in sets)
+    overrides.update({k: v for k, v in flags.items() if v is not None})
+    return overrides
+
+
 _HINTS = typing.get_type_hints(TrainConfig)
 
 
