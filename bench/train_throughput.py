@@ -155,14 +155,15 @@ def main(argv=None):
     sim = bench_task(args.task, args.num_envs, args.unroll, 3, {})
     print(f"sim-only: {sim['env_steps_per_s']:,.0f} env-steps/s", flush=True)
     rows = []
-    for m in [m for m in args.methods.split(",") if m]:
-        rows.append(bench_ours(args.task, m, args.num_envs, args.unroll, args.iterations, 1))
-        print(rows[-1], flush=True)
-    if args.seeds > 1:
-        rows.append(bench_ours(args.task, "ppo", args.num_envs, args.unroll, args.iterations, args.seeds))
-        print(rows[-1], flush=True)
-    if args.out:  # what finished so far survives a failure below
-        Path(args.out).with_suffix(".json").write_text(json.dumps({"sim": sim, "rows": rows}, indent=2, default=str))
+    runs = [(m, 1) for m in args.methods.split(",") if m] + ([("ppo", args.seeds)] if args.seeds > 1 else [])
+    for m, seeds in runs:
+        try:
+            rows.append(bench_ours(args.task, m, args.num_envs, args.unroll, args.iterations, seeds))
+            print(rows[-1], flush=True)
+        except Exception as e:  # one method's failure must not lose the others' rows
+            print(f"symrl {m} ({seeds} seeds) failed: {type(e).__name__}: {e}", flush=True)
+        if args.out:  # what finished so far survives a failure or a kill below
+            Path(args.out).with_suffix(".json").write_text(json.dumps({"sim": sim, "rows": rows}, indent=2, default=str))
     if not args.no_brax:
         try:
             rows.append(bench_brax(args.task, args.num_envs, args.unroll, args.iterations))
