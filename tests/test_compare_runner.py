@@ -67,6 +67,15 @@ def test_compare_stops_at_its_time_limit_and_resumes(tmp_path, capsys):
     np.testing.assert_array_equal(load_curves(out / "sym", 2).iterations, [1, 2, 3, 4])
 
 
+def test_compare_without_a_finished_episode_says_so(tmp_path, capsys):
+    """1 iteration x 16 steps of a 50-step episode: no return to normalise by, so no table and exit 1."""
+    args = ["compare", "toy-reach", "--methods", "ppo", "--seeds", "1", "--out", str(tmp_path), "--no-progress",
+            *[a for k, v in {**SMALL, "iterations": 1}.items() for a in ("--set", f"{k}={v}")]]
+    assert main(args) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "no ppo episode has ended" in err[-1] and not (tmp_path / "compare.md").exists()
+
+
 def test_asymmetric_task_leaves_out_aug():
     from symrl.symmetry import load_spec
 

@@ -54,9 +54,9 @@ def run(args) -> int:
         raise UsageError(f"symrl compare: {e}") from None
     from symrl.compare.runner import run_compare
 
+    out_dir = Path(args.out or Path("results") / args.task)
     try:
-        result = run_compare(args.task, methods, seeds=args.seeds, seed=args.seed,
-                             out_dir=Path(args.out or Path("results") / args.task), overrides=overrides,
+        result = run_compare(args.task, methods, seeds=args.seeds, seed=args.seed, out_dir=out_dir, overrides=overrides,
                              progress=not args.no_progress, command="symrl " + shlex.join(sys.argv[1:]),
                              time_limit=args.time_limit)
     except (ConfigError, EnvParamError) as e:
@@ -68,6 +68,11 @@ def run(args) -> int:
         print(Path(result["files"]["markdown"]).read_text())
         print("wrote " + ", ".join(str(p) for p in result["files"].values()))
     meta = result["meta"]
+    if not result["files"]:
+        print(f"symrl compare: no table: no ppo episode has ended yet (curves so far in {out_dir}); "
+              "run more iterations", file=sys.stderr)
+        if meta["complete"]:
+            return 1
     if not meta["complete"]:
         done = ", ".join(f"{m} {meta['done'].get(m, 0)}/{meta['iterations']}" for m in meta["methods"])
         print(f"symrl compare: stopped before the end ({done}); the same command resumes", file=sys.stderr)
