@@ -154,6 +154,13 @@ def main(argv=None):
 
     sim = bench_task(args.task, args.num_envs, args.unroll, 3, {})
     print(f"sim-only: {sim['env_steps_per_s']:,.0f} env-steps/s", flush=True)
+    command = "python bench/train_throughput.py " + " ".join(argv if argv is not None else sys.argv[1:])
+
+    def save():  # after every row: what finished survives a failure or a kill of what follows
+        if args.out:
+            Path(args.out).write_text(markdown(args.task, rows, sim, command.strip()))
+            Path(args.out).with_suffix(".json").write_text(json.dumps({"sim": sim, "rows": rows}, indent=2, default=str))
+
     rows = []
     runs = [(m, 1) for m in args.methods.split(",") if m] + ([("ppo", args.seeds)] if args.seeds > 1 else [])
     for m, seeds in runs:
@@ -162,20 +169,15 @@ def main(argv=None):
             print(rows[-1], flush=True)
         except Exception as e:  # one method's failure must not lose the others' rows
             print(f"symrl {m} ({seeds} seeds) failed: {type(e).__name__}: {e}", flush=True)
-        if args.out:  # what finished so far survives a failure or a kill below
-            Path(args.out).with_suffix(".json").write_text(json.dumps({"sim": sim, "rows": rows}, indent=2, default=str))
+        save()
     if not args.no_brax:
         try:
             rows.append(bench_brax(args.task, args.num_envs, args.unroll, args.iterations))
             print(rows[-1], flush=True)
         except Exception as e:  # report the peer's failure in the table instead of losing our rows
             print(f"brax ppo failed: {type(e).__name__}: {e}", flush=True)
-    command = "python bench/train_throughput.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    text = markdown(args.task, rows, sim, command.strip())
-    print(text)
-    if args.out:
-        Path(args.out).write_text(text)
-        Path(args.out).with_suffix(".json").write_text(json.dumps({"sim": sim, "rows": rows}, indent=2, default=str))
+        save()
+    print(markdown(args.task, rows, sim, command.strip()))
 
 
 if __name__ == "__main__":
