@@ -5,8 +5,8 @@ ceiling at the same batch, in one process on one card (ARCHITECTURE.md, "Perform
   over `--iterations` iterations after a first (compiling) one.
 - seeds: the same at `--seeds` vmapped seeds, aggregate env-steps/s (target: >= 3.5x one seed at 5).
 - brax: `brax.training.agents.ppo.train` on the same env instance, same batch (num_envs x unroll),
-  minibatches, epochs and network sizes; its own `training/sps` of the last training epoch (the
-  first includes compilation). brax calls `jax.device_put_replicated`, which current jax removed:
+  minibatches, epochs, network sizes and activation; its own `training/sps` of the last of
+  BRAX_EPOCHS training epochs (its first two compile). brax calls `jax.device_put_replicated`, which current jax removed:
   this script shims it (here only, never in the library).
 - sim-only: bench/sim_throughput.py's scan of env.step with random actions, `unroll` steps.
 
@@ -60,6 +60,11 @@ def bench_ours(task: str, method: str, num_envs: int, unroll: int, iterations: i
             "s_per_iteration": dt / iterations, "minibatches": cfg.num_minibatches, "epochs": cfg.num_epochs}
 
 
+# brax's training epochs between evaluations: its first two each compile (measured on CPU with jax
+# 0.10: the second recompiles the pmapped epoch under the same signature), so time the later ones.
+BRAX_EPOCHS = 4
+
+
 def bench_brax(task: str, num_envs: int, unroll: int, iterations: int) -> dict:
     import functools
 
@@ -81,15 +86,16 @@ def bench_brax(task: str, num_envs: int, unroll: int, iterations: int) -> dict:
     sps = []
     t0 = time.perf_counter()
     ppo.train(
-        environment=env, num_timesteps=per_update * iterations * 2, num_envs=num_envs,
+        environment=env, num_timesteps=per_update * iterations * BRAX_EPOCHS, num_envs=num_envs,
         episode_length=int(getattr(env, "episode_length", 1000)), unroll_length=unroll,
         batch_size=num_envs // cfg.num_minibatches, num_minibatches=cfg.num_minibatches,
         num_updates_per_batch=cfg.num_epochs, learning_rate=cfg.learning_rate, discounting=cfg.gamma,
         gae_lambda=cfg.gae_lambda, clipping_epsilon=cfg.clip, normalize_observations=True,
-        max_grad_norm=cfg.max_grad_norm, num_evals=3, num_eval_envs=128, seed=0,
+        max_grad_norm=cfg.max_grad_norm, num_evals=BRAX_EPOCHS + 1, num_eval_envs=128, seed=0,
         network_factory=functools.partial(ppo_networks.make_ppo_networks,
                                           policy_hidden_layer_sizes=tuple(cfg.actor_hidden),
-                                          value_hidden_layer_sizes=tuple(cfg.critic_hidden)),
+                                          value_hidden_layer_sizes=tuple(cfg.critic_hidden),
+                                          activation=getattr(jax.nn, cfg.activation)),
         progress_fn=lambda step, m: sps.append(float(m["training/sps"])) if "training/sps" in m else None,
     )
     wall = time.perf_counter() - t0
