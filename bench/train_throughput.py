@@ -167,21 +167,17 @@ def main(argv=None):
             Path(args.out).write_text(markdown(args.task, rows, sim, command.strip()))
             Path(args.out).with_suffix(".json").write_text(json.dumps({"sim": sim, "rows": rows}, indent=2, default=str))
 
+    # one seed of each method, brax, then the vmapped seeds: a kill loses the last
+    runs = [(m, 1) for m in args.methods.split(",") if m] + ([("brax", 1)] if not args.no_brax else []) \
+        + ([("ppo", args.seeds)] if args.seeds > 1 else [])
     rows = []
-    runs = [(m, 1) for m in args.methods.split(",") if m] + ([("ppo", args.seeds)] if args.seeds > 1 else [])
     for m, seeds in runs:
         try:
-            rows.append(bench_ours(args.task, m, args.num_envs, args.unroll, args.iterations, seeds))
+            rows.append(bench_brax(args.task, args.num_envs, args.unroll, args.iterations) if m == "brax" else
+                        bench_ours(args.task, m, args.num_envs, args.unroll, args.iterations, seeds))
             print(rows[-1], flush=True)
-        except Exception as e:  # one method's failure must not lose the others' rows
-            print(f"symrl {m} ({seeds} seeds) failed: {type(e).__name__}: {e}", flush=True)
-        save()
-    if not args.no_brax:
-        try:
-            rows.append(bench_brax(args.task, args.num_envs, args.unroll, args.iterations))
-            print(rows[-1], flush=True)
-        except Exception as e:  # report the peer's failure in the table instead of losing our rows
-            print(f"brax ppo failed: {type(e).__name__}: {e}", flush=True)
+        except Exception as e:  # one run's failure (ours or the peer's) must not lose the others' rows
+            print(f"{m} ({seeds} seeds) failed: {type(e).__name__}: {e}", flush=True)
         save()
     print(markdown(args.task, rows, sim, command.strip()))
 
