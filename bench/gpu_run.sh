@@ -10,7 +10,7 @@
 #   results_<TASK>.tar.gz   results/<TASK>/ without checkpoints and TensorBoard logs,
 #   ckpt_<TASK>.tar.part-*  the checkpoint of a method the time limit stopped half-way (if any).
 # A compare that an earlier command started resumes from results/<TASK>/ of the working tree: unpack
-# both archives at the repository root (cat the parts | tar x) and carry
+# both archives at the repository root (bench/gpu_unpack.sh FILES_AT TASK does it) and carry
 # results/<TASK>/<method>/checkpoint.msgpack.
 # A stopped compare (exit 3) leaves a checkpoint and a partial report.
 set -u
