@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 # sub-command modules, in the order `symrl --help` lists them
@@ -38,11 +39,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def compile_cache() -> str | None:
+    """Turn on JAX's persistent compilation cache, so that a rerun skips XLA's compiles (tens of
+    seconds per program for the MJX tasks on CPU): ``$SYMRL_JAX_CACHE``, by default
+    ``~/.cache/symrl/jax``; an empty value turns it off, and a ``JAX_COMPILATION_CACHE_DIR`` already
+    set wins. Works through the environment, so it must run before jax is imported; returns the
+    folder in use, or None."""
+    path = os.environ.get("SYMRL_JAX_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "symrl", "jax"))
+    if path and "jax" not in sys.modules:
+        path = os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", path)
+        os.makedirs(path, exist_ok=True)
+    return os.environ.get("JAX_COMPILATION_CACHE_DIR") or None
+
+
 def main(argv: list[str] | None = None) -> int:
     from symrl.symmetry import SpecError
 
     try:
         args = build_parser().parse_args(argv)
+        compile_cache()
         return int(args.func(args) or 0)
     except (UsageError, SpecError) as e:
         print(f"error: {e}", file=sys.stderr)

@@ -1,0 +1,28 @@
+"""The CLI's JAX compilation cache: on by default, in $SYMRL_JAX_CACHE, off when that is empty."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+PROBE = "from symrl.cli import compile_cache; used = compile_cache(); import jax; print(used, jax.config.jax_compilation_cache_dir)"
+
+
+def _probe(**env) -> list[str]:
+    base = {k: v for k, v in os.environ.items() if k not in ("SYMRL_JAX_CACHE", "JAX_COMPILATION_CACHE_DIR")}
+    out = subprocess.run([sys.executable, "-c", PROBE], env={**base, **env}, capture_output=True, text=True, check=True)
+    return out.stdout.split()
+
+
+@pytest.mark.parametrize("env,used", [
+    ({"SYMRL_JAX_CACHE": "{tmp}/c"}, "{tmp}/c"),
+    ({"SYMRL_JAX_CACHE": ""}, "None"),
+    ({"SYMRL_JAX_CACHE": "{tmp}/c", "JAX_COMPILATION_CACHE_DIR": "{tmp}/mine"}, "{tmp}/mine"),
+])
+def test_compile_cache_folder(tmp_path, env, used):
+    env = {k: v.format(tmp=tmp_path) for k, v in env.items()}
+    got, jax_dir = _probe(**env)
+    assert got == used.format(tmp=tmp_path) and jax_dir == got
+    if got != "None":
+        assert os.path.isdir(got)
