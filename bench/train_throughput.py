@@ -6,8 +6,8 @@ ceiling at the same batch, in one process on one card (ARCHITECTURE.md, "Perform
 - seeds: the same at `--seeds` vmapped seeds, aggregate env-steps/s (target: >= 3.5x one seed at 5).
 - brax: `brax.training.agents.ppo.train` on the same env instance, same batch (num_envs x unroll),
   minibatches, epochs, network sizes and activation; its own `training/sps` of the last of
-  BRAX_EPOCHS training epochs (its first two compile). brax calls `jax.device_put_replicated`, which current jax removed:
-  this script shims it (here only, never in the library).
+  BRAX_EPOCHS training epochs (its first two compile). brax calls `jax.device_put_replicated`,
+  which current jax removed: this script shims it (here only, never in the library).
 - sim-only: bench/sim_throughput.py's scan of env.step with random actions, `unroll` steps.
 
 Usage (repository root):
