@@ -39,13 +39,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def cache_dir() -> str:
+    """The JAX compilation cache folder: ``$SYMRL_JAX_CACHE``, by default ``~/.cache/symrl/jax``
+    (outside any clone); empty means no cache."""
+    return os.environ.get("SYMRL_JAX_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "symrl", "jax"))
+
+
 def compile_cache() -> str | None:
-    """Turn on JAX's persistent compilation cache, so that a rerun skips XLA's compiles (tens of
-    seconds per program for the MJX tasks on CPU): ``$SYMRL_JAX_CACHE``, by default
-    ``~/.cache/symrl/jax``; an empty value turns it off, and a ``JAX_COMPILATION_CACHE_DIR`` already
-    set wins. Works through the environment, so it must run before jax is imported; returns the
-    folder in use, or None."""
-    path = os.environ.get("SYMRL_JAX_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "symrl", "jax"))
+    """Turn on JAX's persistent compilation cache in `cache_dir()`, so that a rerun skips XLA's
+    compiles (tens of seconds per program for the MJX tasks on CPU); a ``JAX_COMPILATION_CACHE_DIR``
+    already set wins. Works through the environment, so it must run before jax is imported; returns
+    the folder in use, or None."""
+    path = cache_dir()
     if path and "jax" not in sys.modules:
         path = os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", path)
         os.makedirs(path, exist_ok=True)
