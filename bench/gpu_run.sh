@@ -33,8 +33,8 @@ python -m symrl.cli compare "$task" --methods "$methods" --seeds 5 --iterations 
   --out "results/$task" --time-limit $((${TOTAL:-600} - 40 - SECONDS)) --no-progress 2>&1 | grep -v Warning | tail -20
 tar czf "$OUT/results_$task.tar.gz" --exclude=checkpoint.msgpack --exclude=tb "results/$task"
 unfinished=$(python -c "
-import sys; from pathlib import Path; from symrl.compare.runner import _finished
-print(' '.join(str(c) for c in Path('results', sys.argv[1]).glob('*/checkpoint.msgpack') if not _finished(c.parent, int(sys.argv[2]))))
+import sys; from pathlib import Path; from symrl.compare.runner import run_finished
+print(' '.join(str(c) for c in Path('results', sys.argv[1]).glob('*/checkpoint.msgpack') if not run_finished(c.parent, int(sys.argv[2]))))
 " "$task" "$iters" 2>/dev/null | tail -1)
 # one 5-seed checkpoint can exceed the 16 MiB a returned file may have: 15 MiB parts
 [ -n "$unfinished" ] && tar cf - $unfinished | split -b 15M - "$OUT/ckpt_$task.tar.part-"

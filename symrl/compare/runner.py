@@ -46,7 +46,7 @@ def load_curves(run_dir: str | Path, seeds: int) -> Curves:
     return Curves(returns, env_steps=steps, iterations=np.asarray(iters))
 
 
-def _finished(run_dir: Path, iterations: int) -> bool:
+def run_finished(run_dir: Path, iterations: int) -> bool:
     from symrl.train.loop import SUMMARY_JSON
 
     p = run_dir / SUMMARY_JSON
@@ -82,7 +82,7 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
         config = TrainConfig.from_spec(env.spec, {**(overrides or {}), "method": m})
         budget = config.iterations
         run_dir = out / m
-        if not _finished(run_dir, config.iterations):
+        if not run_finished(run_dir, config.iterations):
             left = None if stop_at is None else max(0.0, stop_at - time.monotonic())
             try:
                 run_training(config, env, run_dir, seeds=seeds, seed=seed, resume=(run_dir / CHECKPOINT).exists(),
