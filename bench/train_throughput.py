@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -112,7 +113,7 @@ def markdown(task, rows, sim, command) -> str:
         f"Device: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}; host {platform.machine()}.", "",
         f"Task {task}. Sim-only ceiling at the same batch: **{sim['env_steps_per_s']:,.0f}** env-steps/s "
         f"({sim['num_envs']} envs, {sim['steps']}-step scan, compile {sim['compile_s']:.1f} s).", "",
-        "| run | seeds | envs/seed | unroll | env-steps/s | s / iteration | first iteration [s] | vs sim-only |",
+        "| run | seeds | envs/seed | unroll | env-steps/s | s / iteration | first iteration [s] | vs sim-only (one seed's batch) |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
@@ -160,7 +161,10 @@ def main(argv=None):
 
     sim = bench_task(args.task, args.num_envs, args.unroll, 3, {})
     print(f"sim-only: {sim['env_steps_per_s']:,.0f} env-steps/s", flush=True)
-    command = "python bench/train_throughput.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    given = list(argv if argv is not None else sys.argv[1:])
+    if args.out and args.out in given:  # gpu_run.sh writes under the device's $OUT; the file lands in bench/
+        given[given.index(args.out)] = f"bench/{Path(args.out).name}"
+    command = "python bench/train_throughput.py " + shlex.join(given)
 
     def save():  # after every row: what finished survives a failure or a kill of what follows
         if args.out:

@@ -185,6 +185,21 @@ def test_csv_writer(tmp_path, results):
     assert float(rec["ppo_highest"]) == pytest.approx(100.0) and float(rec["r_ref"]) == 0.0
 
 
+def test_a_method_stopped_before_the_budget_is_marked_partial(tmp_path, results):
+    """A stopped compare: sym's curve ends at iteration 30 of 100; its row says so in every writer."""
+    stopped = {"ppo": results["ppo"], "sym": Curves(results["sym"][:, :30])}
+    rows = summary_table(stopped, BUDGET, task="toy")
+    assert {r.method: r.trained for r in rows} == {"ppo": None, "sym": 30}
+    text = markdown_table(rows)
+    body = {line.split("|")[2].strip() for line in text.splitlines() if line.startswith("| ")}
+    assert "Sym (30/100 it.)" in body and "PPO" in body
+    assert "partial" in text and "Sym 30 of 100" in text
+    assert "partial" not in markdown_table(summary_table(results, BUDGET, task="toy"))
+    with write_csv(rows, tmp_path / "t.csv").open() as f:
+        table = list(csv.DictReader(f))
+    assert [r["iterations_trained"] for r in table] == ["100", "30"]
+
+
 # --- plots ---------------------------------------------------------------------------------------
 
 def test_plot_writers(tmp_path, results):

@@ -378,6 +378,9 @@ class Row:
     budget: int
     level: float = CI_LEVEL
     n_resamples: int = N_RESAMPLES
+    trained: int | None = None
+    """Iterations the method has trained when fewer than ``budget`` (a stopped compare: its numbers
+    cover those only); None when it trained the whole budget."""
     extras: dict = field(default_factory=dict)
     """Free-form annotations a caller may add (e.g. wall-clock); ignored by the writers."""
 
@@ -425,10 +428,11 @@ def summary_table(
         c = curves[m]
         raw = highest_reward(c)
         steps = steps_to_thresholds(c, norm, budget, thresholds)
+        last = int(c.iterations[-1]) if c.n_logs else 0
         rows.append(Row(
             task=task, method=m, n_seeds=c.n_seeds, highest=Stat.of(norm(raw), **kw),
             steps=tuple(Stat.of(s, **kw) for s in steps), thresholds=thresholds,
             raw_highest=Stat.of(raw, **kw), normaliser=norm, budget=int(budget), level=level,
-            n_resamples=n_resamples,
+            n_resamples=n_resamples, trained=last if last < budget else None,
         ))
     return rows

@@ -37,6 +37,11 @@ def method_label(method: str) -> str:
     return METHOD_LABELS.get(method, method)
 
 
+def _row_label(r: Row) -> str:
+    """The method's table label; a method a stopped compare left unfinished shows how far it got."""
+    return method_label(r.method) + ("" if r.trained is None else f" ({r.trained}/{r.budget} it.)")
+
+
 def method_colors(methods: Iterable[str]) -> dict[str, str]:
     """Colour of each method: :data:`METHOD_COLORS`, then spare colours for unknown names in order."""
     spare = itertools.cycle(_SPARE_COLORS)
@@ -119,6 +124,12 @@ def footnote(rows: Sequence[Row]) -> str:
             f"{task or '(task)'}: R_ref = {n.ref:.6g}, H_PPO = {n.baseline_highest:.6g}, "
             f"budget = {group[0].budget} iterations."
         )
+        partial = [f"{method_label(r.method)} {r.trained}" for r in group if r.trained is not None]
+        if partial:
+            lines.append(
+                f"{task or '(task)'}: partial — stopped before the budget ({', '.join(partial)} of {group[0].budget} "
+                "iterations); those rows cover the iterations trained so far only. The same command resumes."
+            )
     return "\n".join(lines)
 
 
@@ -132,7 +143,7 @@ def markdown_table(rows: Iterable[Row], digits: int = DIGITS, with_footnote: boo
     for task, group in _group_by_task(rows).items():
         for i, (r, cells) in enumerate(zip(group, _marked_cells(group, digits))):
             text = [f"**{t}**" if rk == 0 else f"*{t}*" if rk == 1 else t for t, rk in cells]
-            out.append("| " + " | ".join([task if i == 0 else "", method_label(r.method), *text]) + " |")
+            out.append("| " + " | ".join([task if i == 0 else "", _row_label(r), *text]) + " |")
     if with_footnote:
         out += ["", footnote(rows)]
     return "\n".join(out) + "\n"
@@ -151,7 +162,7 @@ def csv_header(thresholds: Sequence[float]) -> list[str]:
     names = ["highest"] + [f"steps_{f * 100:g}" for f in thresholds]
     for n in names:
         cols += [f"{n}_mean", f"{n}_std", f"{n}_ci_low", f"{n}_ci_high"]
-    return cols + ["raw_highest_mean", "raw_highest_std", "r_ref", "ppo_highest", "budget"]
+    return cols + ["raw_highest_mean", "raw_highest_std", "r_ref", "ppo_highest", "budget", "iterations_trained"]
 
 
 def write_csv(rows: Iterable[Row], path: str | Path, digits: int = DIGITS) -> Path:
@@ -174,7 +185,8 @@ def write_csv(rows: Iterable[Row], path: str | Path, digits: int = DIGITS) -> Pa
             for s in stats:
                 line += [num(s.mean), num(s.std), num(s.ci_low), num(s.ci_high)]
             n = r.normaliser
-            line += [num(r.raw_highest.mean), num(r.raw_highest.std), num(n.ref), num(n.baseline_highest), r.budget]
+            line += [num(r.raw_highest.mean), num(r.raw_highest.std), num(n.ref), num(n.baseline_highest), r.budget,
+                     r.budget if r.trained is None else r.trained]
             w.writerow(line)
     return path
 
@@ -252,7 +264,13 @@ def plot_reward_curves(
     return _save(fig, path, dpi)
 
 
-def _bars(ax, groups: Sequence[str], series: Mapping[str, list], colors: Mapping[str, str]):
+def _bar_labels(rows: Sequence[Row]) -> dict[str, str]:
+    """Legend label per method; "(partial)" where a stopped compare left one of its runs unfinished."""
+    partial = {r.method for r in rows if r.trained is not None}
+    return {r.method: method_label(r.method) + (" (partial)" if r.method in partial else "") for r in rows}
+
+
+def _bars(ax, groups: Sequence[str], series: Mapping[str, list], colors: Mapping[str, str], labels: Mapping[str, str]):
     """Grouped bars: ``series[method] = [(mean, low, high) per group]``; error bars from the CI."""
     n = max(len(series), 1)
     width = 0.8 / n
@@ -262,7 +280,7 @@ def _bars(ax, groups: Sequence[str], series: Mapping[str, list], colors: Mapping
         err = np.array([[v[0] - v[1], v[2] - v[0]] for v in vals]).T
         err = np.where(np.isfinite(err), np.maximum(err, 0.0), 0.0)
         ax.bar(x + (k - (n - 1) / 2) * width, mean, width, yerr=err, capsize=2, color=colors[m],
-               label=method_label(m), error_kw={"lw": 0.8})
+               label=labels[m], error_kw={"lw": 0.8})
     ax.set_xticks(x, groups)
     ax.grid(axis="y", alpha=0.3)
 
@@ -284,7 +302,7 @@ def plot_highest_reward(rows: Iterable[Row], path: str | Path | None = None, *, 
             for g in groups.values()]
         for m in methods
     }
-    _bars(ax, [t or "(task)" for t in groups], series, method_colors(methods))
+    _bars(ax, [t or "(task)" for t in groups], series, method_colors(methods), _bar_labels(rows))
     ax.axhline(1.0, color="k", lw=0.8, ls="--")
     ax.set_ylabel("highest reward (PPO = 1)")
     ax.legend(fontsize="small", ncols=min(len(methods), 6), loc="upper center", bbox_to_anchor=(0.5, -0.1),
@@ -301,12 +319,12 @@ def plot_steps_to_threshold(rows: Iterable[Row], path: str | Path | None = None,
     groups = _group_by_task(rows)
     ths = _thresholds(rows)
     methods = method_order(dict.fromkeys(r.method for r in rows))
-    colors = method_colors(methods)
+    colors, labels = method_colors(methods), _bar_labels(rows)
     fig, axes = _figure(len(groups), ncols)
     for ax, (task, group) in zip(axes, groups.items()):
         by_m = {r.method: r for r in group}
         series = {m: [(s.mean, s.ci_low, s.ci_high) for s in by_m[m].steps] for m in methods if m in by_m}
-        _bars(ax, [_pct(f) for f in ths], series, colors)
+        _bars(ax, [_pct(f) for f in ths], series, colors, labels)
         ax.set_ylim(0, 1.08)
         ax.set_title(task or "(task)")
         ax.set_xlabel("threshold (fraction of PPO's highest reward)")
