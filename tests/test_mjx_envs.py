@@ -45,15 +45,17 @@ def make_env(task, **kw):
 def _program(env):
     ops = env.ops
 
-    def run(key, actions):
-        state = env.reset(key)
+    def run(key, actions, kick):
+        state = env.reset(key)  # kick: added to the initial qvel (0 but in the divergence test)
+        state = state.replace(pipeline_state=state.pipeline_state.replace(qvel=state.pipeline_state.qvel + kick))
 
         def one(x, a):
             gx = env.mirror_state(x)
             pair = jax.tree.map(lambda u, v: jnp.stack([u, v]), x, gx)
             nxt = jax.vmap(env.step)(pair, jnp.stack([a, mirror_act(a, ops)]))
             out = {"obs": x.obs, "mirror_obs": gx.obs, "reward": nxt.reward, "done": nxt.done,
-                   "next_min_body_z": jnp.min(nxt.pipeline_state.xpos[0, 1:, 2])}
+                   "next_min_body_z": jnp.min(nxt.pipeline_state.xpos[0, 1:, 2]),
+                   "speed": jnp.max(jnp.abs(nxt.pipeline_state.qvel[0]))}
             return jax.tree.map(lambda u: u[0], nxt), out
 
         return jax.lax.scan(one, state, actions)[1]
@@ -63,18 +65,22 @@ def _program(env):
 
 @functools.lru_cache(maxsize=None)
 def rollouts(task):
-    """(env, zero-action rollout, random-action rollout) as numpy, computed once per task."""
+    """(env, zero-action rollout, random-action rollout, rollout from a state whose first joint
+    spins at 10 x max_speed) as numpy, computed once per task."""
     env = make_env(task)
     run = _program(env)
-    zero = run(jax.random.PRNGKey(0), jnp.zeros((T, env.action_size)))
+    nv = env.mj_model.nv
+    zero = run(jax.random.PRNGKey(0), jnp.zeros((T, env.action_size)), jnp.zeros(nv))
     rand = run(jax.random.PRNGKey(1), jax.random.uniform(jax.random.PRNGKey(2), (T, env.action_size),
-                                                         minval=-1.0, maxval=1.0))
-    return env, jax.tree.map(np.asarray, zero), jax.tree.map(np.asarray, rand)
+                                                         minval=-1.0, maxval=1.0), jnp.zeros(nv))
+    spun = run(jax.random.PRNGKey(0), jnp.zeros((T, env.action_size)),
+               jnp.zeros(nv).at[nv - 1].set(10 * env.params.max_speed))
+    return env, *(jax.tree.map(np.asarray, out) for out in (zero, rand, spun))
 
 
 @pytest.mark.parametrize("task", TASKS)
 def test_smoke_dims_and_finite(task):
-    env, zero, rand = rollouts(task)
+    env, zero, rand, _ = rollouts(task)
     spec = load_spec(task, warn=False)
     assert env.observation_size == spec.obs_dim == zero["obs"].shape[-1]
     assert env.action_size == spec.act_dim
@@ -85,7 +91,7 @@ def test_smoke_dims_and_finite(task):
 
 @pytest.mark.parametrize("task", TASKS)
 def test_mirror_state_obs_matches_spec_operator(task):
-    env, zero, rand = rollouts(task)
+    env, zero, rand, _ = rollouts(task)
     for out in (zero, rand):
         want = np.asarray(swap_onehot(jnp.asarray(mirror_obs(out["obs"], env.ops)), env.ops))
         np.testing.assert_allclose(out["mirror_obs"], want, atol=1e-4, rtol=1e-5)
@@ -95,11 +101,22 @@ def test_mirror_state_obs_matches_spec_operator(task):
 
 @pytest.mark.parametrize("task", TASKS)
 def test_reward_invariant_under_mirror(task):
-    _, zero, rand = rollouts(task)
+    _, zero, rand, _ = rollouts(task)
     for out in (zero, rand):
         r = out["reward"]
         np.testing.assert_allclose(r[:, 1], r[:, 0], atol=1e-3, rtol=1e-4)
         np.testing.assert_array_equal(out["done"][:, 1], out["done"][:, 0])
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_a_diverged_step_ends_the_episode_with_reward_zero(task):
+    """A joint far past max_speed (a diverged solver) ends the episode at once with reward 0,
+    while the zero- and random-action rollouts stay well below max_speed and keep their rewards."""
+    env, zero, rand, spun = rollouts(task)
+    assert (spun["done"][0] == 1).all() and (spun["reward"][0] == 0).all()
+    for out in (zero, rand):
+        assert out["speed"].max() < env.params.max_speed / 4
+        assert (out["reward"][0] != 0).all()
 
 
 @pytest.mark.parametrize("task", TASKS)
@@ -108,7 +125,7 @@ def test_pruned_contacts_hold_the_body_above_the_floor(task):
     terminal one: a body that would need a pruned contact ends the episode before it can sink.
     (The humanoid, unpowered, squats down and ends at about step 60 of 100; stepped on past its
     end, its hands and then the rest pass through the floor, which no training episode sees.)"""
-    _, zero, rand = rollouts(task)
+    _, zero, rand, _ = rollouts(task)
     for out in (zero, rand):
         done = out["done"][:, 0] > 0.5
         end = int(np.argmax(done)) if done.any() else T - 1

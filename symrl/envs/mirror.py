@@ -415,6 +415,11 @@ class MjxParams:
     push_interval_min: int = 200
     """Steps between pushes ~ U{min, ..., max}."""
     push_interval_max: int = 400
+    max_speed: float = 1000.0
+    """The episode ends, with reward 0 on that step, when any entry of qvel exceeds this [rad/s, m/s]
+    (or the observation is not finite): the solver has diverged. Random actions reach ~55 rad/s on
+    the humanoid; a diverging quadruped reached returns of -1.6e14 (velocity-squared costs) and a
+    critic loss of 6e17. Mirror invariant (max |qvel|)."""
 
 
 _FLAX_REGISTERED: set = set()
@@ -583,7 +588,9 @@ class MjxSymEnv(SymEnv, PipelineEnv):
         info = self._update_task(data, info)
         reward, done, metrics = self._reward(data0, data, info0, info, a)
         obs = self._obs(data, info)
-        done = jnp.maximum(done, jnp.any(~jnp.isfinite(obs)).astype(jnp.float32))
+        diverged = ~(jnp.all(jnp.isfinite(obs)) & (jnp.max(jnp.abs(data.qvel)) <= self.params.max_speed))
+        done = jnp.maximum(done, diverged.astype(jnp.float32))
+        reward = jnp.where(diverged, 0.0, reward)
         # keep metric keys added by wrappers (brax's training wrappers put 'reward' there): a scan carry
         metrics = {**state.metrics, **metrics}
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
