@@ -51,11 +51,11 @@ def test_normalised_highest_reward_of_ppo_has_mean_one(results):
 
 
 def test_normalisation_shifts_negative_returns():
-    # returns from -200 up to -50 (PPO) and -20 (other): R_ref = -200, H_ppo = -50
-    ppo = np.stack([np.linspace(-200, -50, 10), np.linspace(-180, -50, 10)])
+    # PPO's seeds start at -220, -200, -180 (median -200) and reach -50 on average
+    ppo = np.stack([np.linspace(-220, -40, 10), np.linspace(-200, -50, 10), np.linspace(-180, -60, 10)])
     other = np.linspace(-190, -20, 10)[None]
-    assert reference_return(ppo, other) == -200.0
-    norm = Normaliser.from_curves(ppo, other)
+    assert reference_return(ppo) == -200.0
+    norm = Normaliser.from_curves(ppo)
     assert (norm.ref, norm.baseline_highest) == (-200.0, -50.0)
     np.testing.assert_allclose(normalised_highest_reward(other, ppo), [(-20 + 200) / 150])
     assert norm.raw_threshold(1.0) == -50.0 and norm.raw_threshold(0.5) == -125.0
@@ -63,6 +63,18 @@ def test_normalisation_shifts_negative_returns():
     assert reference_return(np.array([[5.0, 10.0]])) == 0.0
     # the first *finite* return is the start
     assert reference_return(np.array([[np.nan, -3.0, 10.0]])) == -3.0
+    # PPO did not improve on its median start (one log point per seed): its lowest return instead
+    assert reference_return(np.array([[-80.0], [-90.0]])) == -90.0
+
+
+def test_one_diverged_start_does_not_set_the_scale():
+    # one PPO seed's first episode diverged (-1e6); the median start of the five seeds is -10
+    ppo = np.stack([np.linspace(s, 100, 20) for s in (-12.0, -10.0, -8.0, -9.0, -1e6)])
+    assert reference_return(ppo) == -10.0
+    # the scale is PPO's alone: a method whose runs start far lower changes nothing
+    rows = {r.method: r for r in summary_table({"ppo": ppo, "sym": np.linspace(-1e9, 120, 20)[None]}, 20)}
+    assert rows["ppo"].normaliser.ref == -10.0
+    assert rows["sym"].highest.mean == pytest.approx((120 + 10) / 110)
 
 
 def test_normaliser_rejects_a_degenerate_baseline():

@@ -28,6 +28,28 @@ def test_compare_toy_two_methods_two_seeds(tmp_path):
     c = load_curves(out / "sym", 2)
     assert c.returns.shape == (2, 4)
     assert [r.method for r in res["rows"]] == ["ppo", "sym"]
+    # --report-only writes the same tables again from the stored curves, training nothing and
+    # keeping the training run's metadata
+    meta["device"] = "the card it trained on"
+    (out / "compare.json").write_text(json.dumps(meta))
+    csv_text = (out / "compare.csv").read_text()
+    for name in ("compare.md", "compare.csv", "compare_curves.png"):
+        (out / name).unlink()
+    ckpt = (out / "sym" / "checkpoint.msgpack").stat().st_mtime_ns
+    assert main(["compare", "toy-reach", "--out", str(out), "--report-only"]) == 0
+    assert (out / "compare.md").read_text() == md and (out / "compare.csv").read_text() == csv_text
+    assert (out / "compare_curves.png").stat().st_size > 1000
+    assert json.loads((out / "compare.json").read_text())["device"] == "the card it trained on"
+    assert (out / "sym" / "checkpoint.msgpack").stat().st_mtime_ns == ckpt
+
+
+def test_report_only_bad_input(tmp_path, capsys):
+    assert main(["compare", "toy-reach", "--out", str(tmp_path), "--report-only"]) == 2
+    assert "compare.json: no such file" in capsys.readouterr().err
+    (tmp_path / "compare.json").write_text(json.dumps({"task": "humanoid-run"}))
+    assert main(["compare", "toy-reach", "--out", str(tmp_path), "--report-only"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds task 'humanoid-run', not 'toy-reach'" in err[0]
 
 
 def test_killed_compare_resumes(tmp_path):

@@ -28,6 +28,8 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="DIR", help="output folder (default results/<TASK>)")
     p.add_argument("--time-limit", type=float, metavar="SECONDS",
                    help="stop after this much wall time (checkpointed; exit 3); the same command resumes")
+    p.add_argument("--report-only", action="store_true",
+                   help="train nothing: rewrite the tables and figures in --out from its stored curves and compare.json")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 
@@ -55,6 +57,8 @@ def run(args) -> int:
     from symrl.compare.runner import run_compare
 
     out_dir = Path(args.out or Path("results") / args.task)
+    if args.report_only:
+        return _report_only(args.task, out_dir)
     try:
         result = run_compare(args.task, methods, seeds=args.seeds, seed=args.seed, out_dir=out_dir, overrides=overrides,
                              progress=not args.no_progress, command="symrl " + shlex.join(sys.argv[1:]),
@@ -64,9 +68,7 @@ def run(args) -> int:
     except ValueError as e:  # e.g. no PPO episode finished within the budget: nothing to normalise by
         print(f"error: symrl compare: {e}", file=sys.stderr)
         return 1
-    if result["files"]:
-        print(Path(result["files"]["markdown"]).read_text())
-        print("wrote " + ", ".join(str(p) for p in result["files"].values()))
+    _print_written(result)
     meta = result["meta"]
     if not result["files"]:
         print(f"symrl compare: no table: no ppo episode has ended yet (curves so far in {out_dir}); "
@@ -77,4 +79,30 @@ def run(args) -> int:
         done = ", ".join(f"{m} {meta['done'].get(m, 0)}/{meta['iterations']}" for m in meta["methods"])
         print(f"symrl compare: stopped before the end ({done}); the same command resumes", file=sys.stderr)
         return 3
+    return 0
+
+
+def _print_written(result: dict) -> None:
+    if result["files"]:
+        print(Path(result["files"]["markdown"]).read_text())
+        print("wrote " + ", ".join(str(p) for p in result["files"].values()))
+
+
+def _report_only(task: str, out_dir: Path) -> int:
+    import json
+
+    from symrl.cli import UsageError
+    from symrl.compare.runner import COMPARE_JSON, rewrite_report
+
+    path = out_dir / COMPARE_JSON
+    if not path.exists():
+        raise UsageError(f"symrl compare: --report-only: {path}: no such file (run the comparison into --out first)")
+    found = json.loads(path.read_text()).get("task")
+    if found != task:
+        raise UsageError(f"symrl compare: --report-only: {path} holds task {found!r}, not {task!r}")
+    result = rewrite_report(out_dir)
+    _print_written(result)
+    if not result["files"]:
+        print(f"symrl compare: no table: no ppo episode has ended in {out_dir}", file=sys.stderr)
+        return 1
     return 0

@@ -11,12 +11,16 @@ Conventions (one rule each, used by every function, the table writers and the pl
   seed never logged a finished episode).
 - **Normalisation** (:class:`Normaliser`): ``(R - R_ref) / (H_ppo - R_ref)``, where ``H_ppo`` is
   the mean over PPO's seeds of their highest rewards and ``R_ref = min(0, R_start)``, with
-  ``R_start`` the lowest *first logged* return of every curve of the task (all methods, all
-  seeds). For the paper's tasks, whose returns are non-negative, ``R_ref = 0`` and this is the
-  paper's plain ratio ``R / H_ppo`` ("normalized by the value of the baseline PPO"). For tasks
-  with negative returns the ratio would flip sign or blow up, so the scale is shifted to start
-  at the worst initial return: 0 = the worst start of any run, 1 = PPO's mean highest reward.
-  The normalisation is affine and increasing, so rankings are those of the raw returns.
+  ``R_start`` the median over PPO's seeds of their *first logged* return. For the paper's tasks,
+  whose returns are non-negative, ``R_ref = 0`` and this is the paper's plain ratio ``R / H_ppo``
+  ("normalized by the value of the baseline PPO"). For tasks with negative returns the ratio
+  would flip sign or blow up, so the scale is shifted to start where PPO typically starts:
+  0 = PPO's median initial return, 1 = PPO's mean highest reward. Both ends come from PPO's runs
+  alone, so adding or dropping a method changes no other method's numbers, and the median keeps
+  one seed's diverged first episode from setting the scale. Where PPO's mean highest reward does
+  not exceed its median start (PPO did not improve within the budget), ``R_ref`` is PPO's lowest
+  logged return instead. The normalisation is affine and increasing, so rankings are those of
+  the raw returns.
 - **Steps-to-threshold**: thresholds are fractions (50/75/90/100 %) of PPO's mean highest
   reward *on the normalised scale*, i.e. raw ``R_ref + f·(H_ppo − R_ref)``. The value is the
   first training iteration (1-based count of completed iterations) whose logged return reaches
@@ -144,11 +148,19 @@ def first_return(curves: CurvesLike) -> np.ndarray:
     return np.where(finite.any(axis=1), r[np.arange(r.shape[0]), first], np.nan)
 
 
-def reference_return(*curves: CurvesLike) -> float:
-    """``R_ref = min(0, lowest first logged return of all the given curves)`` (module docstring)."""
-    starts = np.concatenate([first_return(c) for c in curves]) if curves else np.array([])
+def reference_return(baseline: CurvesLike) -> float:
+    """``R_ref`` of the baseline's curves (module docstring): ``min(0, median first logged return
+    over its seeds)``; where the baseline's mean highest reward does not exceed that, PPO's lowest
+    logged return instead; 0 when no seed has logged a return."""
+    c = as_curves(baseline)
+    starts = first_return(c)
     starts = starts[np.isfinite(starts)]
-    return float(min(0.0, starts.min())) if starts.size else 0.0
+    if not starts.size:
+        return 0.0
+    ref = float(min(0.0, np.median(starts)))
+    if mean_std(highest_reward(c))[0] <= ref:
+        ref = float(min(0.0, np.nanmin(c.returns)))
+    return ref
 
 
 @dataclass(frozen=True)
@@ -156,7 +168,7 @@ class Normaliser:
     """The affine map ``R -> (R - ref) / (baseline_highest - ref)`` of one task."""
 
     ref: float
-    """R_ref = min(0, lowest first logged return of all runs of the task)."""
+    """R_ref = min(0, median first logged return of the baseline's seeds)."""
     baseline_highest: float
     """H_ppo: mean over the baseline's seeds of their highest rewards (raw)."""
 
@@ -174,9 +186,9 @@ class Normaliser:
         return self.baseline_highest - self.ref
 
     @classmethod
-    def from_curves(cls, baseline: CurvesLike, *others: CurvesLike) -> Normaliser:
-        """From the baseline's curves; ``R_ref`` is taken over the baseline and all ``others``."""
-        return cls(reference_return(baseline, *others), mean_std(highest_reward(baseline))[0])
+    def from_curves(cls, baseline: CurvesLike) -> Normaliser:
+        """From the baseline's curves alone (``R_ref`` and ``H_ppo``)."""
+        return cls(reference_return(baseline), mean_std(highest_reward(baseline))[0])
 
     def __call__(self, r):
         return (np.asarray(r, dtype=np.float64) - self.ref) / self.scale
@@ -194,14 +206,12 @@ def normalised_highest_reward(
     Args:
         method_curves: ``[seeds, T]`` returns of the method.
         ppo_curves: ``[ppo_seeds, T']`` returns of PPO on the same task.
-        normaliser: the task's :class:`Normaliser`; by default built from these two methods
-            (``R_ref`` over both). :func:`summary_table` passes one built over all methods of the
-            task, so that every method shares one scale.
+        normaliser: the task's :class:`Normaliser`; by default built from `ppo_curves`.
 
     Returns:
         ``[seeds]``: ``(H_i - R_ref) / (H_ppo - R_ref)``; for non-negative returns ``H_i / H_ppo``.
     """
-    norm = normaliser or Normaliser.from_curves(ppo_curves, method_curves)
+    norm = normaliser or Normaliser.from_curves(ppo_curves)
     return norm(highest_reward(method_curves))
 
 
@@ -419,8 +429,7 @@ def summary_table(
     if baseline not in results:
         raise ValueError(f"summary_table: baseline {baseline!r} missing; methods given: {', '.join(results) or 'none'}")
     curves = {m: as_curves(c) for m, c in results.items()}
-    others = [c for m, c in curves.items() if m != baseline]
-    norm = Normaliser.from_curves(curves[baseline], *others)
+    norm = Normaliser.from_curves(curves[baseline])
     thresholds = tuple(float(f) for f in thresholds)
     kw = dict(level=level, n_resamples=n_resamples, seed=seed)
     rows = []

@@ -110,7 +110,7 @@ def footnote(rows: Sequence[Row]) -> str:
         f"Mean ± sample standard deviation (ddof=1) over seeds (n = {', '.join(map(str, seeds))} per method). "
         "Highest reward: the maximum logged episode return during training, normalised as "
         "(R − R_ref) / (H_PPO − R_ref), where H_PPO is PPO's mean highest reward over its seeds and "
-        "R_ref = min(0, lowest first logged return of all runs of the task); with non-negative returns "
+        "R_ref = min(0, PPO's median first logged return over its seeds); with non-negative returns "
         "R_ref = 0 and this is the paper's ratio R / H_PPO. "
         "Steps-to-threshold: the first training iteration whose logged return reaches 50/75/90/100% of H_PPO "
         "on this scale, divided by the task's iteration budget; 1 = never reached. "

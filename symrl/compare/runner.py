@@ -92,8 +92,6 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
                 break
         throughput[m] = json.loads((run_dir / SUMMARY_JSON).read_text()).get("env_steps_per_s")
         done[m] = budget
-    started = [m for m in methods if (out / m / METRICS_JSONL).exists() and (out / m / METRICS_JSONL).stat().st_size]
-    curves = {m: load_curves(out / m, seeds) for m in started}
     meta = {
         "task": task, "methods": methods, "seeds": seeds, "seed": seed, "iterations": budget,
         "complete": all(done.get(m) == budget for m in methods), "done": done,
@@ -101,10 +99,33 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
         "env_steps_per_s": throughput, "device": str(jax.devices()[0].device_kind),
         "versions": _versions(), "python": platform.python_version(),
     }
+    return _report(out, meta)
+
+
+def rewrite_report(out_dir: str | Path) -> dict:
+    """The tables and figures of a compare folder again, from its stored curves and compare.json,
+    without training (after copying a GPU run's folder back, or when the metrics have changed).
+    The metadata (command, device, versions, throughput) is kept as the training run wrote it.
+
+    Raises:
+        FileNotFoundError: `out_dir` holds no compare.json.
+    """
+    out = Path(out_dir)
+    path = out / COMPARE_JSON
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file; run `symrl compare` into this folder first")
+    return _report(out, json.loads(path.read_text()))
+
+
+def _report(out: Path, meta: dict) -> dict:
+    """Write the report of the methods in `meta` that have logged iterations, and compare.json."""
+    methods, seeds = meta["methods"], meta["seeds"]
+    started = [m for m in methods if (out / m / METRICS_JSONL).exists() and (out / m / METRICS_JSONL).stat().st_size]
+    curves = {m: load_curves(out / m, seeds) for m in started}
     rows, files = [], {}
     if "ppo" in curves and not np.all(np.isnan(curves["ppo"].returns)):
-        rows = summary_table(curves, budget, task=task)
-        files = write_report(rows, {task: curves}, out)
+        rows = summary_table(curves, meta["iterations"], task=meta["task"])
+        files = write_report(rows, {meta["task"]: curves}, out)
     meta["files"] = {k: str(Path(v).name) for k, v in files.items()}
     (out / COMPARE_JSON).write_text(json.dumps(meta, indent=2) + "\n")
     return {"rows": rows, "files": files, "meta": meta}
