@@ -15,7 +15,8 @@ SMALL = {"iterations": 4, "num_envs": 16, "unroll_length": 16, "num_minibatches"
 
 def test_compare_toy_two_methods_two_seeds(tmp_path):
     out = tmp_path / "cmp"
-    res = run_compare("toy-reach", ["ppo", "sym"], seeds=2, out_dir=out, overrides=SMALL, progress=False)
+    res = run_compare("toy-reach", ["ppo", "sym"], seeds=2, out_dir=out, overrides=SMALL, env={"episode_length": 32},
+                      progress=False)
     md = (out / "compare.md").read_text()
     assert "| toy-reach" in md or "toy-reach" in md
     assert sum(line.startswith("|") and (" ppo " in line.lower() or " sym " in line.lower()) for line in md.splitlines()) == 2
@@ -25,6 +26,8 @@ def test_compare_toy_two_methods_two_seeds(tmp_path):
         assert (out / name).stat().st_size > 1000
     meta = json.loads((out / "compare.json").read_text())
     assert meta["methods"] == ["ppo", "sym"] and meta["iterations"] == 4 and meta["seeds"] == 2
+    assert meta["env"] == {"episode_length": 32}
+    assert json.loads((out / "sym" / "config.json").read_text())["env"]["episode_length"] == 32
     c = load_curves(out / "sym", 2)
     assert c.returns.shape == (2, 4)
     assert [r.method for r in res["rows"]] == ["ppo", "sym"]
@@ -110,6 +113,7 @@ def test_asymmetric_task_leaves_out_aug():
     (["compare", "toy-reach", "--methods", "ppo,foo"], "unknown method 'foo'"),
     (["compare", "toy-reach", "--methods", "sym"], "must include ppo"),
     (["compare", "toy-reach", "--set", "bogus=1"], "bogus"),
+    (["compare", "toy-reach", "--env", "bogus=1"], "unknown env parameter 'bogus'"),
 ])
 def test_compare_bad_input(argv, words, capsys):
     assert main(argv) == 2

@@ -242,6 +242,9 @@ def _cli(capsys, *argv):
     (["train", TASK, "--method", "ppo", "--set", "no_such_key=1"], "no_such_key"),
     (["train", TASK, "--method", "ppo", "--set", "num_envs=many"], "num_envs"),
     (["train", TASK, "--method", "ppo", "--set", "novalue"], "novalue"),
+    (["train", TASK, "--method", "ppo", "--env", "no_such_param=1"], "no_such_param"),
+    (["train", TASK, "--method", "ppo", "--env", "episode_length=long"], "episode_length"),
+    (["train", TASK, "--method", "ppo", "--env", "novalue"], "--env 'novalue'"),
 ])
 def test_cli_bad_input_is_one_line_and_exit_2(capsys, argv, needle):
     status, out, err = _cli(capsys, *argv)
@@ -284,9 +287,13 @@ def test_cli_trains_resumes_and_writes_the_run_folder(capsys, tmp_path):
     assert len((out / "metrics.csv").read_text().splitlines()) == 1 + 6
     summary = json.loads((out / "summary.json").read_text())
     assert summary["iterations"] == 3 and len(summary["eval_return"]) == 2
-    # resuming with another method is refused
+    # resuming with another method, or other env parameters, is refused
     status, _, err = _cli(capsys, "train", TASK, "--method", "sym", "--iterations", "3", "--resume", *common)
     assert status == 2 and "method" in err
+    assert json.loads((out / "config.json").read_text())["env"]["episode_length"] == 50
+    status, _, err = _cli(capsys, "train", TASK, "--method", "ppo", "--iterations", "4", "--resume",
+                          "--env", "episode_length=30", *common)
+    assert status == 2 and err.count("\n") == 1 and "episode_length=50" in err and "30" in err
 
 
 def test_cli_method_names_match_the_registry():

@@ -24,6 +24,8 @@ def register(sub) -> None:
     p.add_argument("--iterations", type=int, metavar="K", help="override [train].iterations")
     p.add_argument("--num-envs", type=int, metavar="E", help="override [train].num_envs")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a training parameter")
+    p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
+                   help="override an env parameter of the spec's [env] (repeatable), e.g. --env episode_length=200")
     p.add_argument("--devices", type=int, metavar="D", help="split the envs over the first D devices (default: all)")
     p.add_argument("--out", metavar="DIR", help="output folder (default results/<TASK>)")
     p.add_argument("--time-limit", type=float, metavar="SECONDS",
@@ -38,7 +40,7 @@ def run(args) -> int:
     from symrl.cli import UsageError
     from symrl.envs import EnvParamError, names
     from symrl.train.command import METHOD_NAMES
-    from symrl.train.config import ConfigError, cli_overrides
+    from symrl.train.config import ConfigError, cli_overrides, env_overrides
 
     if args.task not in names():
         raise UsageError(f"symrl compare: unknown task {args.task!r}; valid: {', '.join(names())}")
@@ -52,6 +54,7 @@ def run(args) -> int:
         raise UsageError(f"symrl compare: --seeds must be at least 1, got {args.seeds}")
     try:
         overrides = cli_overrides(args.set, iterations=args.iterations, num_envs=args.num_envs, devices=args.devices)
+        env = env_overrides(args.env)
     except ConfigError as e:
         raise UsageError(f"symrl compare: {e}") from None
     from symrl.compare.runner import run_compare
@@ -61,7 +64,7 @@ def run(args) -> int:
         return _report_only(args.task, out_dir)
     try:
         result = run_compare(args.task, methods, seeds=args.seeds, seed=args.seed, out_dir=out_dir, overrides=overrides,
-                             progress=not args.no_progress, command="symrl " + shlex.join(sys.argv[1:]),
+                             env=env, progress=not args.no_progress, command="symrl " + shlex.join(sys.argv[1:]),
                              time_limit=args.time_limit)
     except (ConfigError, EnvParamError) as e:
         raise UsageError(f"symrl compare: {e}") from None

@@ -54,13 +54,15 @@ def run_finished(run_dir: Path, iterations: int) -> bool:
 
 
 def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str | Path,
-                overrides: Mapping | None = None, seed: int = 0, progress: bool = True,
+                overrides: Mapping | None = None, env: Mapping | None = None, seed: int = 0, progress: bool = True,
                 command: str | None = None, time_limit: float | None = None) -> dict:
     """Train `methods` on `task` (or resume them) and write the comparison into `out_dir`.
 
     `time_limit`: wall seconds for the whole call; when it passes, the running method checkpoints
     and stops, and the report is written from the curves so far (``meta["complete"]`` False,
     ``meta["done"]`` the iterations each method completed). Calling again resumes.
+
+    `env`: overrides of the task's ``[env]`` parameters (e.g. a shorter ``episode_length``).
 
     Returns a dict with the table rows, the written files and the metadata (also written to
     compare.json): each method's throughput, the device, the package versions.
@@ -73,9 +75,10 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     from symrl.train.loop import SUMMARY_JSON, Stopped, run_training
 
     stop_at = None if time_limit is None else time.monotonic() + time_limit
+    env_overrides = dict(env or {})
+    env = load(task, **env_overrides)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    env = load(task)
     methods = methods_for(env.spec, methods)
     throughput, done, budget = {}, {}, None
     for m in methods:
@@ -95,7 +98,7 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     meta = {
         "task": task, "methods": methods, "seeds": seeds, "seed": seed, "iterations": budget,
         "complete": all(done.get(m) == budget for m in methods), "done": done,
-        "overrides": dict(overrides or {}), "command": command,
+        "overrides": dict(overrides or {}), "env": env_overrides, "command": command,
         "env_steps_per_s": throughput, "device": str(jax.devices()[0].device_kind),
         "versions": _versions(), "python": platform.python_version(),
     }

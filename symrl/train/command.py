@@ -26,6 +26,8 @@ def register(sub) -> None:
     p.add_argument("--num-envs", type=int, metavar="E", help="override [train].num_envs")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any training parameter (repeatable), e.g. --set learning_rate=1e-3")
+    p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
+                   help="override an env parameter of the spec's [env] (repeatable), e.g. --env episode_length=200")
     p.add_argument("--devices", type=int, metavar="D",
                    help="split the envs over the first D devices (default: all; num_envs must divide by D)")
     p.add_argument("--out", metavar="DIR", help="run folder (default runs/<TASK>-<METHOD>)")
@@ -81,7 +83,7 @@ def _rollout_audit(task: str) -> int | None:
 def run(args) -> int:
     from symrl.cli import UsageError
     from symrl.envs import EnvParamError, UnknownEnvError, load, names
-    from symrl.train.config import ConfigError, TrainConfig, cli_overrides
+    from symrl.train.config import ConfigError, TrainConfig, cli_overrides, env_overrides
     from symrl.train.loop import ResumeError, Stopped, run_training
 
     if args.task not in names():
@@ -91,7 +93,7 @@ def run(args) -> int:
     try:
         overrides = cli_overrides(args.set, method=args.method, iterations=args.iterations, num_envs=args.num_envs,
                                   devices=args.devices)
-        env = load(args.task)
+        env = load(args.task, **env_overrides(args.env))
         config = TrainConfig.from_spec(env.spec, overrides)
     except (ConfigError, EnvParamError, UnknownEnvError) as e:
         raise UsageError(f"symrl train: {e}") from None

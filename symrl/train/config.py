@@ -149,23 +149,34 @@ class TrainConfig:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
 
 
-def parse_set(item: str) -> tuple[str, Any]:
+def parse_set(item: str, flag: str = "--set") -> tuple[str, Any]:
     """``"key=value"`` -> (key, value); the value is read as a TOML value (``3e-4``, ``[64, 64]``,
     ``true``), else kept as a string (``elu``).
 
     Raises:
-        ConfigError: no ``=``, or a key that is not a `TrainConfig` field.
+        ConfigError: no ``=``, or (for ``--set``) a key that is not a `TrainConfig` field; other
+            flags' keys (``--env``) are checked by whoever takes them.
     """
     if "=" not in item:
-        raise ConfigError(f"--set {item!r}: expected key=value")
+        raise ConfigError(f"{flag} {item!r}: expected key=value")
     key, raw = (s.strip() for s in item.split("=", 1))
-    if key not in TrainConfig.keys():
+    if flag == "--set" and key not in TrainConfig.keys():
         raise ConfigError(f"--set: unknown key {key!r}; valid: {', '.join(TrainConfig.keys())}")
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw
     return key, value
+
+
+def env_overrides(items) -> dict[str, Any]:
+    """The ``--env key=value`` items of a command line as a dict of env parameters (their names
+    and types are checked when the env is built).
+
+    Raises:
+        ConfigError: an item without ``=``.
+    """
+    return dict(parse_set(s, "--env") for s in items)
 
 
 def cli_overrides(sets, **flags) -> dict[str, Any]:

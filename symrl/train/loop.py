@@ -77,7 +77,8 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     out.mkdir(parents=True, exist_ok=True)
     task = task or getattr(env, "spec_name", type(env).__name__)
     trainer = trainer or make_train(config, env)
-    meta = {"task": task, "method": config.method, "seeds": seeds, "seed": seed, "config": config.to_dict()}
+    meta = {"task": task, "method": config.method, "seeds": seeds, "seed": seed, "config": config.to_dict(),
+            "env": env_params(env)}
 
     state = trainer.init_seeds(seed_keys(seed, seeds))
     start = 0
@@ -171,10 +172,23 @@ def _evaluate(trainer: Trainer, state, key, logger: RunLogger, iteration: int, p
     return returns
 
 
+def env_params(env) -> dict | None:
+    """The env's parameters (the spec's ``[env]`` with any overrides) as a dict, for config.json and
+    the resume check; None for an env without a params dataclass."""
+    params = getattr(env, "params", None)
+    return dataclasses.asdict(params) if dataclasses.is_dataclass(params) else None
+
+
 def _check_resumable(saved: dict, meta: dict, path: Path) -> None:
     for k in ("task", "method", "seeds", "seed"):
         if saved.get(k) != meta[k]:
             raise ResumeError(f"--resume: {path} is from {k} {saved.get(k)!r}, this run has {meta[k]!r}")
+    old_env, new_env = saved.get("env"), meta["env"]
+    if old_env is not None and new_env is not None:  # checkpoints before env parameters were recorded have none
+        for k in sorted(set(old_env) | set(new_env)):
+            if old_env.get(k) != new_env.get(k):
+                raise ResumeError(f"--resume: {path} was trained with env parameter {k}={old_env.get(k)!r}, "
+                                  f"this run has {new_env.get(k)!r}")
     old, new = saved.get("config", {}), meta["config"]
     for k in sorted(set(old) | set(new)):
         if k not in _RESUMABLE and old.get(k) != new.get(k):
