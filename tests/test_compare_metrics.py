@@ -228,6 +228,20 @@ def test_plot_writers(tmp_path, results):
     assert all(p.stat().st_size > 0 for p in paths.values())
 
 
+def test_reward_curves_axis_is_cut_above_a_diverged_episode():
+    # PPO starts at 0 and reaches 100; one sym seed's first episode diverged to -1e6
+    ppo = np.stack([np.linspace(0.0, 100.0, BUDGET)] * 3)
+    sym = ppo.copy()
+    sym[0, 0] = -1e6
+    fig = plot_reward_curves({"toy": {"ppo": ppo, "sym": sym}})
+    ax = fig.axes[0]
+    assert ax.get_ylim()[0] == -50.0 and ax.get_ylim()[1] > 100.0  # R_ref - scale / 2
+    assert any("axis cut at -50" in t.get_text() for t in ax.texts)
+    # without the outlier the axis is matplotlib's own and says nothing
+    ax = plot_reward_curves({"toy": {"ppo": ppo}}).axes[0]
+    assert ax.get_ylim()[0] > -50.0 and not ax.texts
+
+
 def test_method_colours_are_stable():
     a = method_colors(["sym", "ppo", "new"])
     b = method_colors(["ppo", "aug", "emlp", "marl", "sym", "mirror", "new"])

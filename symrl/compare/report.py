@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from symrl.compare.metrics import (
-    BOOTSTRAP_SEED, CI_LEVEL, N_RESAMPLES, CurvesLike, Row, as_curves, bootstrap_mean_ci, method_order,
+    BASELINE, BOOTSTRAP_SEED, CI_LEVEL, N_RESAMPLES, CurvesLike, Normaliser, Row, as_curves, bootstrap_mean_ci,
+    method_order,
 )
 
 METHOD_LABELS = {"ppo": "PPO", "aug": "Aug", "emlp": "EMLP", "marl": "MARL", "sym": "Sym", "mirror": "Mirror"}
@@ -251,17 +252,37 @@ def plot_reward_curves(
     fig, axes = _figure(len(curves_by_task), ncols)
     colors = method_colors({m for res in curves_by_task.values() for m in res})
     for ax, (task, results) in zip(axes, curves_by_task.items()):
+        lowest, highest = np.inf, -np.inf
         for m in method_order(results):
             c = as_curves(results[m])
             mean, low, high = curve_band(c, level, n_resamples, seed)
             ax.plot(c.env_steps, mean, color=colors[m], lw=1.5, label=method_label(m))
             ax.fill_between(c.env_steps, low, high, color=colors[m], alpha=0.2, lw=0)
+            lowest, highest = np.nanmin([lowest, *low, *mean]), np.nanmax([highest, *high, *mean])
+        _cut_axis(ax, results, lowest, highest)
         ax.set_title(task)
         ax.set_xlabel("environment steps")
         ax.set_ylabel("episode return")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize="small")
     return _save(fig, path, dpi)
+
+
+def _cut_axis(ax, results: Mapping[str, CurvesLike], lowest: float, highest: float) -> None:
+    """Keep the y axis on the scale of learning: where some curve (typically a diverged early
+    episode) falls more than half the normalisation scale below ``R_ref``, the axis starts there
+    instead and says so."""
+    if BASELINE not in results or not (np.isfinite(lowest) and np.isfinite(highest)):
+        return
+    try:
+        norm = Normaliser.from_curves(results[BASELINE])
+    except ValueError:
+        return
+    floor = norm.ref - 0.5 * norm.scale
+    if lowest < floor:
+        ax.set_ylim(floor, highest + 0.05 * (highest - floor))
+        ax.text(0.01, 0.01, f"axis cut at {floor:.4g} (lowest {lowest:.3g})", transform=ax.transAxes,
+                fontsize="x-small", color="0.4", va="bottom")
 
 
 def _bar_labels(rows: Sequence[Row]) -> dict[str, str]:
