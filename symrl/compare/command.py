@@ -92,18 +92,16 @@ def _print_written(result: dict) -> None:
 
 
 def _report_only(task: str, out_dir: Path) -> int:
-    import json
-
     from symrl.cli import UsageError
-    from symrl.compare.runner import COMPARE_JSON, rewrite_report
+    from symrl.compare.runner import CompareFolderError, rewrite_report
 
-    path = out_dir / COMPARE_JSON
-    if not path.exists():
-        raise UsageError(f"symrl compare: --report-only: {path}: no such file (run the comparison into --out first)")
-    found = json.loads(path.read_text()).get("task")
-    if found != task:
-        raise UsageError(f"symrl compare: --report-only: {path} holds task {found!r}, not {task!r}")
-    result = rewrite_report(out_dir)
+    try:
+        result = rewrite_report(out_dir, task)
+    except CompareFolderError as e:
+        raise UsageError(f"symrl compare: --report-only: {e}") from None
+    except ValueError as e:  # e.g. PPO's curves give no scale to normalise by
+        print(f"error: symrl compare: {e}", file=sys.stderr)
+        return 1
     _print_written(result)
     if not result["files"]:
         print(f"symrl compare: no table: no ppo episode has ended in {out_dir}", file=sys.stderr)

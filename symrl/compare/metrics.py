@@ -150,8 +150,8 @@ def first_return(curves: CurvesLike) -> np.ndarray:
 
 def reference_return(baseline: CurvesLike) -> float:
     """``R_ref`` of the baseline's curves (module docstring): ``min(0, median first logged return
-    over its seeds)``; where the baseline's mean highest reward does not exceed that, PPO's lowest
-    logged return instead; 0 when no seed has logged a return."""
+    over its seeds)``; where the baseline's mean highest reward does not exceed that, the
+    baseline's lowest logged return instead; 0 when no seed has logged a return."""
     c = as_curves(baseline)
     starts = first_return(c)
     starts = starts[np.isfinite(starts)]

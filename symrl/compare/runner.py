@@ -22,6 +22,10 @@ from symrl.train.logging import METRICS_JSONL
 COMPARE_JSON = "compare.json"
 
 
+class CompareFolderError(ValueError):
+    """A folder that `rewrite_report` cannot read a comparison from (one line naming the file)."""
+
+
 def methods_for(spec, methods: Sequence[str]) -> list[str]:
     """The paper leaves `aug` out on asymmetric tasks (§3.3): its mirrored samples are not
     consistent with the true dynamics there."""
@@ -105,19 +109,21 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     return _report(out, meta)
 
 
-def rewrite_report(out_dir: str | Path) -> dict:
+def rewrite_report(out_dir: str | Path, task: str | None = None) -> dict:
     """The tables and figures of a compare folder again, from its stored curves and compare.json,
     without training (after copying a GPU run's folder back, or when the metrics have changed).
     The metadata (command, device, versions, throughput) is kept as the training run wrote it.
 
     Raises:
-        FileNotFoundError: `out_dir` holds no compare.json.
+        CompareFolderError: `out_dir` holds no compare.json, or one of another task than `task`.
     """
-    out = Path(out_dir)
-    path = out / COMPARE_JSON
+    path = Path(out_dir) / COMPARE_JSON
     if not path.exists():
-        raise FileNotFoundError(f"{path}: no such file; run `symrl compare` into this folder first")
-    return _report(out, json.loads(path.read_text()))
+        raise CompareFolderError(f"{path}: no such file (run the comparison into this folder first)")
+    meta = json.loads(path.read_text())
+    if task is not None and meta.get("task") != task:
+        raise CompareFolderError(f"{path} holds task {meta.get('task')!r}, not {task!r}")
+    return _report(Path(out_dir), meta)
 
 
 def _report(out: Path, meta: dict) -> dict:

@@ -149,23 +149,27 @@ class TrainConfig:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
 
 
-def parse_set(item: str, flag: str = "--set") -> tuple[str, Any]:
+def _parse_assignment(item: str, flag: str) -> tuple[str, Any]:
     """``"key=value"`` -> (key, value); the value is read as a TOML value (``3e-4``, ``[64, 64]``,
-    ``true``), else kept as a string (``elu``).
-
-    Raises:
-        ConfigError: no ``=``, or (for ``--set``) a key that is not a `TrainConfig` field; other
-            flags' keys (``--env``) are checked by whoever takes them.
-    """
+    ``true``), else kept as a string (``elu``). ConfigError (naming `flag`) without ``=``."""
     if "=" not in item:
         raise ConfigError(f"{flag} {item!r}: expected key=value")
     key, raw = (s.strip() for s in item.split("=", 1))
-    if flag == "--set" and key not in TrainConfig.keys():
-        raise ConfigError(f"--set: unknown key {key!r}; valid: {', '.join(TrainConfig.keys())}")
     try:
-        value = tomllib.loads(f"v = {raw}")["v"]
+        return key, tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
-        value = raw
+        return key, raw
+
+
+def parse_set(item: str) -> tuple[str, Any]:
+    """A ``--set key=value`` item -> (key, value), the value read as TOML (see `_parse_assignment`).
+
+    Raises:
+        ConfigError: no ``=``, or a key that is not a `TrainConfig` field.
+    """
+    key, value = _parse_assignment(item, "--set")
+    if key not in TrainConfig.keys():
+        raise ConfigError(f"--set: unknown key {key!r}; valid: {', '.join(TrainConfig.keys())}")
     return key, value
 
 
@@ -176,7 +180,7 @@ def env_overrides(items) -> dict[str, Any]:
     Raises:
         ConfigError: an item without ``=``.
     """
-    return dict(parse_set(s, "--env") for s in items)
+    return dict(_parse_assignment(s, "--env") for s in items)
 
 
 def cli_overrides(sets, **flags) -> dict[str, Any]:
