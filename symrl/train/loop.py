@@ -183,13 +183,11 @@ def _check_resumable(saved: dict, meta: dict, path: Path) -> None:
     for k in ("task", "method", "seeds", "seed"):
         if saved.get(k) != meta[k]:
             raise ResumeError(f"--resume: {path} is from {k} {saved.get(k)!r}, this run has {meta[k]!r}")
-    old_env, new_env = saved.get("env"), meta["env"]
-    if old_env is not None and new_env is not None:  # checkpoints before env parameters were recorded have none
-        for k in sorted(set(old_env) | set(new_env)):
-            if old_env.get(k) != new_env.get(k):
-                raise ResumeError(f"--resume: {path} was trained with env parameter {k}={old_env.get(k)!r}, "
-                                  f"this run has {new_env.get(k)!r}")
-    old, new = saved.get("config", {}), meta["config"]
-    for k in sorted(set(old) | set(new)):
-        if k not in _RESUMABLE and old.get(k) != new.get(k):
-            raise ResumeError(f"--resume: {path} was trained with {k}={old.get(k)!r}, this run has {new.get(k)!r}")
+    tables = [("", saved.get("config", {}), meta["config"], _RESUMABLE)]
+    if saved.get("env") is not None and meta["env"] is not None:  # older checkpoints record no env parameters
+        tables.append(("env parameter ", saved["env"], meta["env"], ()))
+    for what, old, new, may_change in tables:
+        for k in sorted(set(old) | set(new)):
+            if k not in may_change and old.get(k) != new.get(k):
+                raise ResumeError(f"--resume: {path} was trained with {what}{k}={old.get(k)!r}, "
+                                  f"this run has {new.get(k)!r}")
