@@ -31,7 +31,8 @@ def register(sub) -> None:
     p.add_argument("--time-limit", type=float, metavar="SECONDS",
                    help="stop after this much wall time (checkpointed; exit 3); the same command resumes")
     p.add_argument("--report-only", action="store_true",
-                   help="train nothing: rewrite the tables and figures in --out from its stored curves and compare.json")
+                   help="train nothing: rewrite the tables and figures in --out from its stored curves and "
+                        "compare.json")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 
