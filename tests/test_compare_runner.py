@@ -67,7 +67,14 @@ def test_killed_compare_resumes(tmp_path):
     ppo_ckpt = (out / "ppo" / "checkpoint.msgpack").stat().st_mtime_ns
     run_training(TrainConfig.from_spec(env.spec, {**SMALL, "iterations": 2, "method": "sym"}), env, out / "sym",
                  seeds=2, progress=False, task="toy-reach")
-    run_compare("toy-reach", ["ppo", "sym"], seeds=2, out_dir=out, overrides=SMALL, progress=False)
+    # ppo trained on another card, before summary.json named the card: compare.json's card is its card
+    summary = json.loads((out / "ppo" / "summary.json").read_text())
+    assert summary.pop("device") == "cpu"
+    (out / "ppo" / "summary.json").write_text(json.dumps(summary))
+    meta = json.loads((out / "compare.json").read_text())
+    (out / "compare.json").write_text(json.dumps({**meta, "device": "card A", "devices": {}}))
+    meta = run_compare("toy-reach", ["ppo", "sym"], seeds=2, out_dir=out, overrides=SMALL, progress=False)["meta"]
+    assert meta["devices"] == {"ppo": "card A", "sym": "cpu"} and meta["device"] == "card A, cpu"
     assert (out / "ppo" / "checkpoint.msgpack").stat().st_mtime_ns == ppo_ckpt  # not retrained
     c = load_curves(out / "sym", 2)
     np.testing.assert_array_equal(c.iterations, [1, 2, 3, 4])  # continued from 2, no duplicated rows

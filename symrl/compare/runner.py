@@ -69,7 +69,8 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     `env`: overrides of the task's ``[env]`` parameters (e.g. a shorter ``episode_length``).
 
     Returns a dict with the table rows, the written files and the metadata (also written to
-    compare.json): each method's throughput, the device, the package versions.
+    compare.json): each method's throughput and card (``devices``; ``device`` lists every card
+    the comparison ran on, the one of this call included), the package versions.
     """
     import jax
 
@@ -84,7 +85,10 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     methods = methods_for(env.spec, methods)
-    throughput, done, budget = {}, {}, None
+    # a method that finished on an earlier call, before summary.json named its card, ran on the
+    # card that call's compare.json names
+    before = json.loads((out / COMPARE_JSON).read_text()) if (out / COMPARE_JSON).exists() else {}
+    throughput, cards, done, budget = {}, {}, {}, None
     for m in methods:
         config = TrainConfig.from_spec(env.spec, {**(overrides or {}), "method": m})
         budget = config.iterations
@@ -97,13 +101,17 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
             except Stopped as e:
                 done[m] = e.iteration
                 break
-        throughput[m] = json.loads((run_dir / SUMMARY_JSON).read_text()).get("env_steps_per_s")
+        summary = json.loads((run_dir / SUMMARY_JSON).read_text())
+        throughput[m] = summary.get("env_steps_per_s")
+        cards[m] = summary.get("device") or before.get("devices", {}).get(m) or before.get("device")
         done[m] = budget
+    here = str(jax.devices()[0].device_kind)
     meta = {
         "task": task, "methods": methods, "seeds": seeds, "seed": seed, "iterations": budget,
         "complete": all(done.get(m) == budget for m in methods), "done": done,
         "overrides": dict(overrides or {}), "env": env_overrides, "command": command,
-        "env_steps_per_s": throughput, "device": str(jax.devices()[0].device_kind),
+        "env_steps_per_s": throughput, "device": ", ".join(sorted({c for c in cards.values() if c} | {here})),
+        "devices": cards,
         "versions": _versions(), "python": platform.python_version(),
     }
     return _report(out, meta)

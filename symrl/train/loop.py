@@ -145,7 +145,7 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     summary = {
         **meta, "iterations": total, "env_steps_per_seed": total * per_iter,
         "first_iteration_s": first_time, "env_steps_per_s": (per_iter * seeds * len(times) / sum(times)) if times else None,
-        "eval_return": returns,
+        "eval_return": returns, "device": jax.devices()[0].device_kind,
     }
     (out / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n")
     return RunResult(out, state, returns, summary)
