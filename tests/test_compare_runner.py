@@ -89,6 +89,7 @@ def test_compare_stops_at_its_time_limit_and_resumes(tmp_path, capsys):
                       time_limit=0.0)
     meta = res["meta"]
     assert not meta["complete"] and meta["done"] == {"ppo": 4, "sym": 0}
+    assert meta["devices"] == {"ppo": "cpu", "sym": "cpu"} and meta["device"] == "cpu"  # sym stopped here
     assert [r.method for r in res["rows"]] == ["ppo"] and (out / "compare.md").exists()  # sym has no curve yet
     args = ["compare", "toy-reach", "--methods", "ppo,sym", "--seeds", "2", "--out", str(out), "--no-progress",
             *[a for k, v in SMALL.items() for a in ("--set", f"{k}={v}")]]

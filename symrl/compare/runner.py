@@ -69,8 +69,8 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     `env`: overrides of the task's ``[env]`` parameters (e.g. a shorter ``episode_length``).
 
     Returns a dict with the table rows, the written files and the metadata (also written to
-    compare.json): each method's throughput and card (``devices``; ``device`` lists every card
-    the comparison ran on, the one of this call included), the package versions.
+    compare.json): each method's throughput and card (``devices``; a method stopped half-way: the
+    card of this call; ``device`` lists them all), the package versions.
     """
     import jax
 
@@ -89,6 +89,7 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     # card that call's compare.json names
     before = json.loads((out / COMPARE_JSON).read_text()) if (out / COMPARE_JSON).exists() else {}
     throughput, cards, done, budget = {}, {}, {}, None
+    here = str(jax.devices()[0].device_kind)
     for m in methods:
         config = TrainConfig.from_spec(env.spec, {**(overrides or {}), "method": m})
         budget = config.iterations
@@ -99,18 +100,17 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
                 run_training(config, env, run_dir, seeds=seeds, seed=seed, resume=(run_dir / CHECKPOINT).exists(),
                              progress=progress, task=task, time_limit=left)
             except Stopped as e:
-                done[m] = e.iteration
+                done[m], cards[m] = e.iteration, here
                 break
         summary = json.loads((run_dir / SUMMARY_JSON).read_text())
         throughput[m] = summary.get("env_steps_per_s")
         cards[m] = summary.get("device") or before.get("devices", {}).get(m) or before.get("device")
         done[m] = budget
-    here = str(jax.devices()[0].device_kind)
     meta = {
         "task": task, "methods": methods, "seeds": seeds, "seed": seed, "iterations": budget,
         "complete": all(done.get(m) == budget for m in methods), "done": done,
         "overrides": dict(overrides or {}), "env": env_overrides, "command": command,
-        "env_steps_per_s": throughput, "device": ", ".join(sorted({c for c in cards.values() if c} | {here})),
+        "env_steps_per_s": throughput, "device": ", ".join(sorted({c for c in cards.values() if c})),
         "devices": cards,
         "versions": _versions(), "python": platform.python_version(),
     }
