@@ -7,6 +7,8 @@ the persistent compilation cache set up in conftest.py (they build the same prog
 
 import json
 import math
+import os
+import signal
 
 import jax
 import jax.numpy as jnp
@@ -153,6 +155,37 @@ def test_ctrl_c_and_time_limit_checkpoint_then_resume(tmp_path):
     _assert_trees_close(a.state, b.state, atol=0.0)
     rows = [json.loads(line) for line in (tmp_path / "a" / "metrics.jsonl").read_text().splitlines()]
     assert [(r["iteration"], r["seed"]) for r in rows] == [(i, s) for i in range(1, 5) for s in range(2)]
+
+
+def test_sigterm_stops_at_the_next_iteration_boundary(tmp_path):
+    """SIGTERM (`kill`; a background run ignores Ctrl-C) during iteration 3 lets it finish, then
+    checkpoints iteration 3 and stops; the handler from before the run is back afterwards."""
+    from symrl.train.loop import Stopped
+
+    tr = trainer("ppo")
+
+    class Kill:  # the trainer, with SIGTERM sent to this process during its third iteration
+        def __init__(self):
+            self.calls = 0
+
+        def __getattr__(self, name):
+            return getattr(tr, name)
+
+        def step_seeds(self, state):
+            self.calls += 1
+            if self.calls == 3:
+                os.kill(os.getpid(), signal.SIGTERM)
+            return tr.step_seeds(state)
+
+    before = signal.getsignal(signal.SIGTERM)
+    cfg = tr.config.replace(iterations=6, checkpoint_every=100)
+    with pytest.raises(Stopped) as e:
+        run_training(cfg, tr.env, tmp_path / "a", seeds=2, progress=False, trainer=Kill())
+    assert (e.value.iteration, e.value.reason) == (3, "SIGTERM")
+    assert read_meta(tmp_path / "a" / "checkpoint.msgpack")["iteration"] == 3
+    rows = [json.loads(line) for line in (tmp_path / "a" / "metrics.jsonl").read_text().splitlines()]
+    assert rows[-1]["iteration"] == 3
+    assert signal.getsignal(signal.SIGTERM) is before
 
 
 def test_vmapped_seeds_match_single_seed_runs():

@@ -13,7 +13,7 @@ def register(sub) -> None:
         description="Train each method (seeds vmapped) on TASK, then compute the paper's metrics (§3.4): highest "
                     "reward normalised by PPO's, steps-to-threshold at 50/75/90/100% of PPO's highest reward, "
                     "mean ± std and bootstrap 95% CIs. A killed compare resumes where it stopped. `aug` is left "
-                    "out on asymmetric tasks, as in the paper. Exit 3: stopped at --time-limit or Ctrl-C "
+                    "out on asymmetric tasks, as in the paper. Exit 3: stopped at --time-limit, Ctrl-C or SIGTERM "
                     "(the report holds the curves so far).",
     )
     p.add_argument("task", metavar="TASK")

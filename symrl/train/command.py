@@ -16,7 +16,7 @@ def register(sub) -> None:
         "train", help="train a policy (ppo, aug, emlp, marl, sym, mirror) on a task",
         description="Train METHOD on TASK with the task's [train] defaults. Runs the static symmetry audit "
                     "first and refuses a failing spec (exit 1) unless --no-audit. Exit 2 on bad input; exit 3 when "
-                    "stopped by --time-limit or Ctrl-C (a checkpoint is written; --resume continues).",
+                    "stopped by --time-limit, Ctrl-C or SIGTERM (a checkpoint is written; --resume continues).",
     )
     p.add_argument("task", metavar="TASK", help="registered task name (tasks/<TASK>.toml)")
     p.add_argument("--method", required=True, choices=METHOD_NAMES)

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import signal
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -69,8 +71,8 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     rerun with ``resume=True`` to continue).
 
     Raises:
-        Stopped: the time limit passed, or KeyboardInterrupt, before the last iteration; the
-            checkpoint of the last completed iteration has been written.
+        Stopped: the time limit passed, or SIGTERM or KeyboardInterrupt arrived, before the last
+            iteration; the checkpoint of the last completed iteration has been written.
     """
     stop_at = None if time_limit is None else time.monotonic() + time_limit
     out = Path(out_dir)
@@ -108,10 +110,13 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
         bar = tqdm(total=total, initial=start, desc=f"{task} {config.method}", unit="it", dynamic_ncols=True)
     first_time, times = None, []
     done = start  # iterations completed and logged; `state` is their state
+    sigterm, restore_sigterm = _on_sigterm()
     try:
         for it in range(start, total):
-            if stop_at is not None and time.monotonic() >= stop_at:
-                _stop(ckpt, state, {**meta, "iteration": done}, config, logger, Stopped(out, done, total, "time limit"))
+            timed_out = stop_at is not None and time.monotonic() >= stop_at
+            if sigterm.is_set() or timed_out:
+                reason = "SIGTERM" if sigterm.is_set() else "time limit"
+                _stop(ckpt, state, {**meta, "iteration": done}, config, logger, Stopped(out, done, total, reason))
             t0 = time.perf_counter()
             new_state, metrics = trainer.step_seeds(state)
             m = jax.device_get(metrics)
@@ -136,6 +141,7 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     except KeyboardInterrupt:
         _stop(ckpt, state, {**meta, "iteration": done}, config, logger, Stopped(out, done, total, "interrupted"))
     finally:
+        restore_sigterm()
         if bar is not None:
             bar.close()
     _save(ckpt, state, {**meta, "iteration": total}, config)
@@ -149,6 +155,19 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     }
     (out / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n")
     return RunResult(out, state, returns, summary)
+
+
+def _on_sigterm():
+    """SIGTERM (``kill``, ``timeout``, a job scheduler's limit) sets the returned event, which stops
+    the loop at the next iteration boundary with a checkpoint, as the time limit does. A background
+    (``nohup ... &``) run ignores SIGINT, so this is how one is stopped cleanly. Main thread only
+    (elsewhere the event never fires); the returned function restores the previous handler."""
+    hit = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        return hit, lambda: None
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: hit.set())
+    # None: a handler that C code installed, which Python cannot reinstall
+    return hit, lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
 def _save(ckpt: Path, state, meta: dict, config: TrainConfig) -> None:
