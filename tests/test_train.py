@@ -122,6 +122,22 @@ def test_resume_through_run_training(tmp_path, envs):
     assert [(r["iteration"], r["seed"]) for r in rows] == [(i, s) for i in range(1, 5) for s in range(2)]
 
 
+class _During:
+    """`trainer`, with `action()` run at the start of its `at`-th iteration (Ctrl-C pressed, SIGTERM sent)."""
+
+    def __init__(self, trainer, at, action):
+        self.trainer, self.at, self.action, self.calls = trainer, at, action, 0
+
+    def __getattr__(self, name):
+        return getattr(self.trainer, name)
+
+    def step_seeds(self, state):
+        self.calls += 1
+        if self.calls == self.at:
+            self.action()
+        return self.trainer.step_seeds(state)
+
+
 def test_ctrl_c_and_time_limit_checkpoint_then_resume(tmp_path):
     """Ctrl-C during iteration 3 stops at 2 with a checkpoint; a time limit that has passed stops
     before the next iteration; resuming both reaches the uninterrupted run exactly."""
@@ -129,22 +145,12 @@ def test_ctrl_c_and_time_limit_checkpoint_then_resume(tmp_path):
 
     tr = trainer("ppo")
 
-    class CtrlC:  # the trainer, with Ctrl-C pressed during its third iteration
-        def __init__(self):
-            self.calls = 0
-
-        def __getattr__(self, name):
-            return getattr(tr, name)
-
-        def step_seeds(self, state):
-            self.calls += 1
-            if self.calls == 3:
-                raise KeyboardInterrupt
-            return tr.step_seeds(state)
+    def ctrl_c():
+        raise KeyboardInterrupt
 
     cfg = tr.config.replace(iterations=4, checkpoint_every=100, checkpoint_envs=True)
     with pytest.raises(Stopped) as e:
-        run_training(cfg, tr.env, tmp_path / "a", seeds=2, progress=False, trainer=CtrlC())
+        run_training(cfg, tr.env, tmp_path / "a", seeds=2, progress=False, trainer=_During(tr, 3, ctrl_c))
     assert (e.value.iteration, e.value.reason) == (2, "interrupted")
     assert read_meta(tmp_path / "a" / "checkpoint.msgpack")["iteration"] == 2
     with pytest.raises(Stopped) as e:
@@ -163,24 +169,11 @@ def test_sigterm_stops_at_the_next_iteration_boundary(tmp_path):
     from symrl.train.loop import Stopped
 
     tr = trainer("ppo")
-
-    class Kill:  # the trainer, with SIGTERM sent to this process during its third iteration
-        def __init__(self):
-            self.calls = 0
-
-        def __getattr__(self, name):
-            return getattr(tr, name)
-
-        def step_seeds(self, state):
-            self.calls += 1
-            if self.calls == 3:
-                os.kill(os.getpid(), signal.SIGTERM)
-            return tr.step_seeds(state)
-
+    kill = _During(tr, 3, lambda: os.kill(os.getpid(), signal.SIGTERM))
     before = signal.getsignal(signal.SIGTERM)
     cfg = tr.config.replace(iterations=6, checkpoint_every=100)
     with pytest.raises(Stopped) as e:
-        run_training(cfg, tr.env, tmp_path / "a", seeds=2, progress=False, trainer=Kill())
+        run_training(cfg, tr.env, tmp_path / "a", seeds=2, progress=False, trainer=kill)
     assert (e.value.iteration, e.value.reason) == (3, "SIGTERM")
     assert read_meta(tmp_path / "a" / "checkpoint.msgpack")["iteration"] == 3
     rows = [json.loads(line) for line in (tmp_path / "a" / "metrics.jsonl").read_text().splitlines()]
