@@ -90,13 +90,15 @@ def test_compare_stops_at_its_time_limit_and_resumes(tmp_path, capsys):
     meta = res["meta"]
     assert not meta["complete"] and meta["done"] == {"ppo": 4, "sym": 0}
     assert meta["devices"] == {"ppo": "cpu", "sym": "cpu"} and meta["device"] == "cpu"  # sym stopped here
-    assert [r.method for r in res["rows"]] == ["ppo"] and (out / "compare.md").exists()  # sym has no curve yet
+    assert [r.method for r in res["rows"]] == ["ppo"]  # sym has no curve yet: no row, but the footnote names it
+    assert "Not started (no row yet): Sym;" in (out / "compare.md").read_text()
     args = ["compare", "toy-reach", "--methods", "ppo,sym", "--seeds", "2", "--out", str(out), "--no-progress",
             *[a for k, v in SMALL.items() for a in ("--set", f"{k}={v}")]]
     assert main(args + ["--time-limit", "0"]) == 3
     assert "sym 0/4" in capsys.readouterr().err
     assert main(args) == 0
     assert json.loads((out / "compare.json").read_text())["complete"]
+    assert "Not started" not in (out / "compare.md").read_text()
     np.testing.assert_array_equal(load_curves(out / "sym", 2).iterations, [1, 2, 3, 4])
 
 

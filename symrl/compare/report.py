@@ -101,8 +101,9 @@ def _marked_cells(group: Sequence[Row], digits: int) -> list[list[tuple[str, int
     return [list(cells) for cells in zip(*ranked)]
 
 
-def footnote(rows: Sequence[Row]) -> str:
-    """The table's footnote: how every number was computed (see :mod:`symrl.compare.metrics`)."""
+def footnote(rows: Sequence[Row], not_started: Sequence[str] = ()) -> str:
+    """The table's footnote: how every number was computed (see :mod:`symrl.compare.metrics`);
+    `not_started`: methods of the comparison that have no logged iteration yet, so no row."""
     rows = list(rows)
     seeds = sorted({r.n_seeds for r in rows})
     level = rows[0].level if rows else CI_LEVEL
@@ -131,11 +132,16 @@ def footnote(rows: Sequence[Row]) -> str:
                 f"{task or '(task)'}: partial — stopped before the budget ({', '.join(partial)} of {group[0].budget} "
                 "iterations); those rows cover the iterations trained so far only. The same command resumes."
             )
+    if not_started:
+        lines.append(f"Not started (no row yet): {', '.join(method_label(m) for m in not_started)}; "
+                     "the same command trains them.")
     return "\n".join(lines)
 
 
-def markdown_table(rows: Iterable[Row], digits: int = DIGITS, with_footnote: bool = True) -> str:
-    """Table 3 as Markdown: one line per (task, method), task name on the first line of its group."""
+def markdown_table(rows: Iterable[Row], digits: int = DIGITS, with_footnote: bool = True,
+                   not_started: Sequence[str] = ()) -> str:
+    """Table 3 as Markdown: one line per (task, method), task name on the first line of its group;
+    `not_started` as in :func:`footnote`."""
     rows = list(rows)
     if not rows:
         raise ValueError("markdown_table: no rows")
@@ -146,14 +152,15 @@ def markdown_table(rows: Iterable[Row], digits: int = DIGITS, with_footnote: boo
             text = [f"**{t}**" if rk == 0 else f"*{t}*" if rk == 1 else t for t, rk in cells]
             out.append("| " + " | ".join([task if i == 0 else "", _row_label(r), *text]) + " |")
     if with_footnote:
-        out += ["", footnote(rows)]
+        out += ["", footnote(rows, not_started)]
     return "\n".join(out) + "\n"
 
 
-def write_markdown(rows: Iterable[Row], path: str | Path, digits: int = DIGITS) -> Path:
+def write_markdown(rows: Iterable[Row], path: str | Path, digits: int = DIGITS,
+                   not_started: Sequence[str] = ()) -> Path:
     """Write :func:`markdown_table` (with footnote) to ``path``."""
     path = Path(path)
-    path.write_text(markdown_table(rows, digits), encoding="utf-8")
+    path.write_text(markdown_table(rows, digits, not_started=not_started), encoding="utf-8")
     return path
 
 
@@ -355,14 +362,15 @@ def plot_steps_to_threshold(rows: Iterable[Row], path: str | Path | None = None,
 
 
 def write_report(rows: Iterable[Row], curves_by_task: Mapping[str, Mapping[str, CurvesLike]] | None,
-                 out_dir: str | Path, *, stem: str = "compare") -> dict[str, Path]:
+                 out_dir: str | Path, *, stem: str = "compare", not_started: Sequence[str] = ()) -> dict[str, Path]:
     """All outputs into ``out_dir``: ``{stem}.md``, ``{stem}.csv``, ``{stem}_highest.png``,
-    ``{stem}_steps.png`` and, given the curves, ``{stem}_curves.png``. Returns name -> path."""
+    ``{stem}_steps.png`` and, given the curves, ``{stem}_curves.png``. Returns name -> path.
+    `not_started`: methods of the comparison without a row yet, named in the Markdown footnote."""
     rows = list(rows)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {
-        "markdown": write_markdown(rows, out / f"{stem}.md"),
+        "markdown": write_markdown(rows, out / f"{stem}.md", not_started=not_started),
         "csv": write_csv(rows, out / f"{stem}.csv"),
     }
     plot_highest_reward(rows, paths.setdefault("highest", out / f"{stem}_highest.png"))

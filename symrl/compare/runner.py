@@ -142,7 +142,7 @@ def _report(out: Path, meta: dict) -> dict:
     rows, files = [], {}
     if "ppo" in curves and not np.all(np.isnan(curves["ppo"].returns)):
         rows = summary_table(curves, meta["iterations"], task=meta["task"])
-        files = write_report(rows, {meta["task"]: curves}, out)
+        files = write_report(rows, {meta["task"]: curves}, out, not_started=[m for m in methods if m not in curves])
     meta["files"] = {k: str(Path(v).name) for k, v in files.items()}
     (out / COMPARE_JSON).write_text(json.dumps(meta, indent=2) + "\n")
     return {"rows": rows, "files": files, "meta": meta}
