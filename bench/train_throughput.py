@@ -3,7 +3,9 @@ ceiling at the same batch, in one process on one card (ARCHITECTURE.md, "Perform
 
 - ours: `Trainer.step_seeds` (one jitted iteration: rollout + GAE + epochs x minibatches), timed
   over `--iterations` iterations after a first (compiling) one.
-- seeds: the same at `--seeds` vmapped seeds, aggregate env-steps/s (target: >= 3.5x one seed at 5).
+- seeds: the same at `--seeds` vmapped seeds, aggregate env-steps/s (target: >= 3.5x one seed at 5),
+  beside the sim-only ceiling at the seeds' total batch (seeds x num_envs): where one seed's batch
+  already fills the card, that ceiling, not vmapping, bounds the aggregate.
 - brax: `brax.training.agents.ppo.train` on the same env instance, same batch (num_envs x unroll),
   minibatches, epochs, network sizes and activation; its own `training/sps` of the last of
   BRAX_EPOCHS training epochs (its first two compile). brax calls `jax.device_put_replicated`,
@@ -106,7 +108,7 @@ def bench_brax(task: str, num_envs: int, unroll: int, iterations: int) -> dict:
             "note": f"{np.round(sps).tolist()}"}
 
 
-def markdown(task, rows, sim, command) -> str:
+def markdown(task, rows, sim, command, sim_seeds=None) -> str:
     dev = jax.devices()[0]
     lines = [
         f"Command: `{command}`", "",
@@ -137,6 +139,10 @@ def markdown(task, rows, sim, command) -> str:
         r = multi[0]
         lines.append(f"- {r['seeds']} vmapped seeds, aggregate: "
                      f"{r['env_steps_per_s'] / by[('symrl ppo', 1)]['env_steps_per_s']:.2f}x one seed (target >= 3.5x at 5)")
+        if sim_seeds:
+            lines.append(f"- sim-only at the {r['seeds']} seeds' total batch ({sim_seeds['num_envs']} envs): "
+                         f"{sim_seeds['env_steps_per_s']:,.0f} env-steps/s, {sim_seeds['env_steps_per_s'] / sim['env_steps_per_s']:.2f}x "
+                         f"one seed's; the vmapped seeds train at {r['env_steps_per_s'] / sim_seeds['env_steps_per_s']:.0%} of it")
     return "\n".join(lines) + "\n"
 
 
@@ -168,13 +174,14 @@ def main(argv=None):
 
     def save():  # after every row: what finished survives a failure or a kill of what follows
         if args.out:
-            Path(args.out).write_text(markdown(args.task, rows, sim, command.strip()))
-            Path(args.out).with_suffix(".json").write_text(json.dumps({"sim": sim, "rows": rows}, indent=2, default=str))
+            Path(args.out).write_text(markdown(args.task, rows, sim, command.strip(), sim_seeds))
+            Path(args.out).with_suffix(".json").write_text(
+                json.dumps({"sim": sim, "sim_seeds": sim_seeds, "rows": rows}, indent=2, default=str))
 
     # one seed of each method, brax, then the vmapped seeds: a kill loses the last
     runs = [(m, 1) for m in args.methods.split(",") if m] + ([("brax", 1)] if not args.no_brax else []) \
         + ([("ppo", args.seeds)] if args.seeds > 1 else [])
-    rows = []
+    rows, sim_seeds = [], None
     for m, seeds in runs:
         try:
             rows.append(bench_brax(args.task, args.num_envs, args.unroll, args.iterations) if m == "brax" else
@@ -183,7 +190,14 @@ def main(argv=None):
         except Exception as e:  # one run's failure (ours or the peer's) must not lose the others' rows
             print(f"{m} ({seeds} seeds) failed: {type(e).__name__}: {e}", flush=True)
         save()
-    print(markdown(args.task, rows, sim, command.strip()))
+    if args.seeds > 1:  # last: the ceiling of the vmapped seeds' row
+        try:
+            sim_seeds = bench_task(args.task, args.num_envs * args.seeds, args.unroll, 3, {})
+            print(f"sim-only at {args.num_envs * args.seeds} envs: {sim_seeds['env_steps_per_s']:,.0f} env-steps/s", flush=True)
+        except Exception as e:  # e.g. out of memory at the larger batch
+            print(f"sim-only at {args.num_envs * args.seeds} envs failed: {type(e).__name__}: {e}", flush=True)
+        save()
+    print(markdown(args.task, rows, sim, command.strip(), sim_seeds))
 
 
 if __name__ == "__main__":
