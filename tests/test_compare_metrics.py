@@ -132,6 +132,8 @@ def test_mean_std_hand_computed():
     m, s = mean_std([2.0, np.nan, 4.0])
     assert (m, s) == (3.0, pytest.approx(np.sqrt(2)))
     assert mean_std([5.0])[0] == 5.0 and np.isnan(mean_std([5.0])[1])
+    assert np.std([0.21] * 5, ddof=1) > 0  # numpy's rounding residue, which a table would print
+    assert mean_std([0.21] * 5) == (0.21, 0.0)
     assert all(np.isnan(mean_std([np.nan])))
 
 

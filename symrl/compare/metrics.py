@@ -253,11 +253,13 @@ def steps_to_thresholds(
 
 def mean_std(values) -> tuple[float, float]:
     """Mean and sample standard deviation (``ddof=1``) of the finite values; std NaN for fewer
-    than two, both NaN for none."""
+    than two, both NaN for none. Equal values give exactly (value, 0), not a rounding residue."""
     v = np.asarray(values, dtype=np.float64).ravel()
     v = v[np.isfinite(v)]
     if v.size == 0:
         return float("nan"), float("nan")
+    if v.size > 1 and v.min() == v.max():
+        return float(v[0]), 0.0
     return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else float("nan")
 
 
