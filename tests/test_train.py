@@ -322,6 +322,20 @@ def test_cli_trains_resumes_and_writes_the_run_folder(capsys, tmp_path):
     assert status == 2 and err.count("\n") == 1 and "episode_length=50" in err and "30" in err
 
 
+def test_resume_check_compares_parameters_as_the_checkpoint_stores_them(tmp_path):
+    """A tuple env parameter (humanoid-backflip's phase_degrees) comes back from the checkpoint's JSON
+    as a list: the same value, so the resume goes on; another value is still refused."""
+    from symrl.train.loop import ResumeError, _check_resumable
+
+    meta = {"task": "t", "method": "ppo", "seeds": 2, "seed": 0, "config": {"lr": 3e-4},
+            "env": {"phase_degrees": (90.0, 180.0)}}
+    saved = json.loads(json.dumps(meta))
+    assert saved["env"]["phase_degrees"] == [90.0, 180.0]
+    _check_resumable(saved, meta, tmp_path / "checkpoint.msgpack")
+    with pytest.raises(ResumeError, match="phase_degrees"):
+        _check_resumable(saved, {**meta, "env": {"phase_degrees": (90.0, 270.0)}}, tmp_path / "checkpoint.msgpack")
+
+
 def test_cli_method_names_match_the_registry():
     from symrl.methods import METHODS
     from symrl.train.command import METHOD_NAMES

@@ -199,6 +199,7 @@ def env_params(env) -> dict | None:
 
 
 def _check_resumable(saved: dict, meta: dict, path: Path) -> None:
+    meta = json.loads(json.dumps(meta))  # as the checkpoint stores it (e.g. a tuple parameter as a list)
     for k in ("task", "method", "seeds", "seed"):
         if saved.get(k) != meta[k]:
             raise ResumeError(f"--resume: {path} is from {k} {saved.get(k)!r}, this run has {meta[k]!r}")
