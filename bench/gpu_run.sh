@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # One GPU command (device tool, 10-minute cap): throughput benchmark, then a resumable compare chunk.
 #
-#   [BENCH_METHODS=ppo,sym BENCH_LIMIT=400 TOTAL=600] bash bench/gpu_run.sh TASK ITERATIONS METHODS [bench]
+#   [BENCH_METHODS=ppo,sym BENCH_LIMIT=400 TOTAL=600 SIM_ENVS="4096 20480"] bash bench/gpu_run.sh TASK ITERATIONS METHODS [bench]
 #
+# SIM_ENVS: first time the sim-only ceiling of TASK at each of these batches (bench/sim_gpu_<TASK>_<N>.md,
+# ~25 s of compile each), e.g. one seed's batch and the vmapped seeds' total.
 # METHODS "-": the benchmark only. TOTAL: the command's wall budget [s]; the compare stops 40 s
 # before it, leaving time to pack what comes back.
 # The device returns at most 8 files, at most 2 folders down, so this writes under $OUT:
@@ -23,6 +25,10 @@ mkdir -p "$OUT/bench"
 { nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader
   python -c "import jax,flax,optax,mujoco,brax;print('jax',jax.__version__,'flax',flax.__version__,'optax',optax.__version__,'mujoco',mujoco.__version__,'brax',brax.__version__)"
 } > "$OUT/bench/card.txt" 2>&1
+for n in ${SIM_ENVS:-}; do
+  python bench/sim_throughput.py --tasks "$task" --num-envs "$n" --steps 32 --repeats 3 \
+    --out "$OUT/bench/sim_gpu_${task}_$n.md" 2>&1 | grep "^| $task" | tail -1
+done
 if [ "$bench" = bench ]; then
   timeout "${BENCH_LIMIT:-400}" python bench/train_throughput.py --task "$task" --iterations 5 \
     --methods "${BENCH_METHODS:-ppo,sym,sym:fuse_mirror=off,aug,marl,emlp,mirror}" --seeds 5 \
