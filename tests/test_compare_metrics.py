@@ -230,6 +230,15 @@ def test_plot_writers(tmp_path, results):
     assert all(p.stat().st_size > 0 for p in paths.values())
 
 
+def test_reward_curves_label_env_steps_in_engineering_notation():
+    # six-digit tick labels overlapped in a 4-inch panel (bimanual-handover's 51,200 steps)
+    ppo = np.stack([np.linspace(0.0, 100.0, BUDGET)] * 3)
+    fig = plot_reward_curves({"toy": {"ppo": Curves(ppo, env_steps=np.arange(1, BUDGET + 1) * 2048.0)}})
+    fig.canvas.draw()
+    labels = [t.get_text() for t in fig.axes[0].get_xticklabels() if t.get_text()]
+    assert labels and all(len(s) <= 4 and s[-1] in "k0" for s in labels), labels
+
+
 def test_reward_curves_axis_is_cut_above_a_diverged_episode():
     # PPO starts at 0 and reaches 100; one sym seed's first episode diverged to -1e6
     ppo = np.stack([np.linspace(0.0, 100.0, BUDGET)] * 3)

@@ -254,6 +254,8 @@ def plot_reward_curves(
     Returns:
         The matplotlib Figure.
     """
+    from matplotlib.ticker import EngFormatter
+
     if not curves_by_task:
         raise ValueError("plot_reward_curves: no tasks")
     fig, axes = _figure(len(curves_by_task), ncols)
@@ -269,6 +271,7 @@ def plot_reward_curves(
         _cut_axis(ax, results, lowest, highest)
         ax.set_title(task)
         ax.set_xlabel("environment steps")
+        ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 20k, 1.5M: six-digit ticks overlap
         ax.set_ylabel("episode return")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize="small")

@@ -107,6 +107,7 @@ def plot_rewards(out_dir: str | Path, title: str = "") -> Path:
 
     Drawn on a bare `Figure` (no pyplot), so the caller's matplotlib backend is left alone."""
     from matplotlib.figure import Figure
+    from matplotlib.ticker import EngFormatter
 
     out = Path(out_dir)
     rows, evals = read_jsonl(out / METRICS_JSONL), read_jsonl(out / EVAL_JSONL)
@@ -122,6 +123,7 @@ def plot_rewards(out_dir: str | Path, title: str = "") -> Path:
             if ev:
                 ax.plot(*zip(*ev), "o", color=line.get_color(), ms=4)
     ax.set_xlabel("env steps")
+    ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 20k, 1.5M rather than overlapping six digits
     ax.set_ylabel("episode return (line: training, dots: deterministic eval)")
     ax.set_title(title)
     ax.grid(alpha=0.3)
