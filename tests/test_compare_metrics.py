@@ -230,6 +230,24 @@ def test_plot_writers(tmp_path, results):
     assert all(p.stat().st_size > 0 for p in paths.values())
 
 
+def test_legend_names_every_method_when_the_first_task_lacks_one(results):
+    # an asymmetric task (no aug) first: its panel's legend would leave Aug out of the figure
+    asym = {m: r for m, r in results.items() if m != "aug"}
+    rows = summary_table(asym, BUDGET, task="asym") + summary_table(results, BUDGET, task="sym")
+    for fig in (plot_steps_to_threshold(rows), plot_reward_curves({"asym": asym, "sym": results})):
+        legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+        assert len(legends) == 1
+        assert sorted(t.get_text() for t in legends[0].get_texts()) == ["Aug", "PPO", "Sym"]
+
+
+def test_highest_reward_legend_fits_in_the_figure(tmp_path, results):
+    # one task of six methods: a one-row legend was wider than the 4-inch figure and cut off
+    six = {**results, "emlp": results["sym"], "marl": results["sym"], "mirror": results["aug"]}
+    fig = plot_highest_reward(summary_table(six, BUDGET, task="toy"), tmp_path / "highest.png")  # laid out as saved
+    box, page = fig.axes[0].get_legend().get_window_extent(), fig.bbox
+    assert page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0 and box.y1 <= page.y1, (box, page)
+
+
 def test_reward_curves_label_env_steps_in_engineering_notation():
     # six-digit tick labels overlapped in a 4-inch panel (bimanual-handover's 51,200 steps)
     ppo = np.stack([np.linspace(0.0, 100.0, BUDGET)] * 3)

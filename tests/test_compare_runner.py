@@ -1,5 +1,6 @@
 """`symrl compare` end to end on toy-reach (CPU): tables, figures, and resume of a killed compare."""
 
+import csv
 import json
 
 import numpy as np
@@ -53,6 +54,63 @@ def test_report_only_bad_input(tmp_path, capsys):
     assert main(["compare", "toy-reach", "--out", str(tmp_path), "--report-only"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "holds task 'humanoid-run', not 'toy-reach'" in err[0]
+
+
+def _fake_compare(folder, task, returns_by_method, command):
+    """A compare folder as `symrl compare` leaves it, from given returns ``[seeds, T]`` per method."""
+    folder.mkdir(parents=True)
+    seeds, t = next(iter(returns_by_method.values())).shape
+    for m, r in returns_by_method.items():
+        (folder / m).mkdir()
+        lines = [json.dumps({"iteration": i + 1, "env_steps": 100 * (i + 1), "seed": s, "episode_return": r[s, i]})
+                 for i in range(t) for s in range(seeds)]
+        (folder / m / "metrics.jsonl").write_text("\n".join(lines) + "\n")
+    meta = {"task": task, "methods": list(returns_by_method), "seeds": seeds, "iterations": t, "command": command,
+            "device": "cpu", "complete": True}
+    (folder / "compare.json").write_text(json.dumps(meta))
+
+
+def test_summary_gathers_folders_each_normalised_by_its_own_ppo(tmp_path, capsys):
+    ramp = np.linspace(0.0, 1.0, 10)
+    # A: PPO's best 10, sym's 12 -> 1.2; B (same task, another budget): PPO's best 100, sym's 50 -> 0.5
+    _fake_compare(tmp_path / "run-a", "toy-reach", {"ppo": np.stack([10 * ramp] * 2), "sym": np.stack([12 * ramp] * 2)},
+                  "symrl compare toy-reach A")
+    _fake_compare(tmp_path / "run-b", "toy-reach", {"ppo": np.stack([100 * ramp] * 2),
+                                                    "sym": np.stack([50 * ramp] * 2)}, "symrl compare toy-reach B")
+    out = tmp_path / "summary"
+    assert main(["summary", str(tmp_path / "run-a"), str(tmp_path / "run-b"), "--out", str(out)]) == 0
+    with open(out / "summary.csv") as f:
+        rows = list(csv.DictReader(f))
+    got = {(r["Task"], r["Method"]): float(r["highest_mean"]) for r in rows}
+    assert got == pytest.approx({("run-a", "PPO"): 1.0, ("run-a", "Sym"): 1.2, ("run-b", "PPO"): 1.0,
+                                 ("run-b", "Sym"): 0.5})
+    md = (out / "summary.md").read_text()
+    assert "| run-a | PPO" in md and "| run-b | PPO" in md
+    assert "run-a: R_ref = 0, H_PPO = 10" in md and "run-b: R_ref = 0, H_PPO = 100" in md
+    for name in ("summary_highest.png", "summary_steps.png"):
+        assert (out / name).stat().st_size > 1000
+    meta = json.loads((out / "summary.json").read_text())
+    assert [(f["label"], f["command"]) for f in meta["folders"]] == [("run-a", "symrl compare toy-reach A"),
+                                                                      ("run-b", "symrl compare toy-reach B")]
+    assert "summary.md" in capsys.readouterr().out
+
+
+def test_summary_bad_folders(tmp_path, capsys):
+    ramp = np.stack([np.linspace(0.0, 1.0, 4)] * 2)
+    _fake_compare(tmp_path / "a" / "run", "toy-reach", {"ppo": ramp}, "c")
+    _fake_compare(tmp_path / "b" / "run", "toy-reach", {"ppo": ramp}, "c")
+    _fake_compare(tmp_path / "noppo", "toy-reach", {"ppo": np.full((2, 4), np.nan)}, "c")
+    (tmp_path / "empty").mkdir()
+    cases = [
+        ([tmp_path / "empty"], "empty/compare.json: no such file"),
+        ([tmp_path / "a" / "run", tmp_path / "b" / "run"], "a second folder named 'run'"),
+        ([tmp_path / "noppo"], "noppo: no ppo episode has ended yet"),
+    ]
+    for folders, words in cases:
+        assert main(["summary", *map(str, folders), "--out", str(tmp_path / "out")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], err
+    assert not (tmp_path / "out").exists()
 
 
 def test_killed_compare_resumes(tmp_path):

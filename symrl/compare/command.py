@@ -1,4 +1,5 @@
-"""`symrl compare TASK --methods ppo,aug,emlp,marl,sym --seeds 5`: the paper's comparison on one task."""
+"""`symrl compare TASK --methods ppo,aug,emlp,marl,sym --seeds 5`: the paper's comparison on one task;
+`symrl summary DIR...`: one table and figure over several such comparisons."""
 
 from __future__ import annotations
 
@@ -35,6 +36,15 @@ def register(sub) -> None:
                         "compare.json")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
+
+    s = sub.add_parser(
+        "summary", help="one Table 3 and Figures 5-6 over several compare folders",
+        description="Gather the comparisons in DIR... (folders `symrl compare` wrote) into one table, CSV and bar "
+                    "charts, a group of rows per folder, each normalised by its own PPO. Trains nothing.",
+    )
+    s.add_argument("folders", nargs="+", metavar="DIR")
+    s.add_argument("--out", required=True, metavar="DIR", help="output folder (summary.md, .csv, .json, figures)")
+    s.set_defaults(func=run_summary)
 
 
 def run(args) -> int:
@@ -107,4 +117,16 @@ def _report_only(task: str, out_dir: Path) -> int:
     if not result["files"]:
         print(f"symrl compare: no table: no ppo episode has ended in {out_dir}", file=sys.stderr)
         return 1
+    return 0
+
+
+def run_summary(args) -> int:
+    from symrl.cli import UsageError
+    from symrl.compare.runner import CompareFolderError, summarise
+
+    try:
+        result = summarise(args.folders, args.out)
+    except CompareFolderError as e:
+        raise UsageError(f"symrl summary: {e}") from None
+    _print_written(result)
     return 0

@@ -221,6 +221,11 @@ def _save(fig, path: str | Path | None, dpi: int):
     return fig
 
 
+def _legend_on_fullest(axes, methods_per_panel: Sequence[set]) -> None:
+    """The legend on the first panel that shows the most methods (an asymmetric task's has no `aug`)."""
+    axes[max(range(len(axes)), key=lambda k: (len(methods_per_panel[k]), -k))].legend(fontsize="small")
+
+
 def curve_band(curves: CurvesLike, level: float = CI_LEVEL, n_resamples: int = N_RESAMPLES,
                seed: int = BOOTSTRAP_SEED) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean over seeds and its bootstrap CI per log point: ``(mean, low, high)``, each ``[T]``
@@ -274,7 +279,7 @@ def plot_reward_curves(
         ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 20k, 1.5M: six-digit ticks overlap
         ax.set_ylabel("episode return")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize="small")
+    _legend_on_fullest(axes, [set(res) for res in curves_by_task.values()])
     return _save(fig, path, dpi)
 
 
@@ -325,7 +330,8 @@ def plot_highest_reward(rows: Iterable[Row], path: str | Path | None = None, *, 
     methods = method_order(dict.fromkeys(r.method for r in rows))
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(max(4.0, 1.1 * len(groups) * max(len(methods), 2) / 2.5), 3.4), layout="constrained")
+    width = min(max(4.0, 1.1 * len(groups) * max(len(methods), 2) / 2.5), 15.0)
+    fig = Figure(figsize=(width, 3.4), layout="constrained")
     ax = fig.subplots()
     nan3 = (np.nan, np.nan, np.nan)
     series = {
@@ -334,10 +340,15 @@ def plot_highest_reward(rows: Iterable[Row], path: str | Path | None = None, *, 
         for m in methods
     }
     _bars(ax, [t or "(task)" for t in groups], series, method_colors(methods), _bar_labels(rows))
+    if len(groups) > 3:  # a summary over many folders: long group names side by side would overlap
+        ax.tick_params(axis="x", labelrotation=20)
+        for label in ax.get_xticklabels():
+            label.set_horizontalalignment("right")
     ax.axhline(1.0, color="k", lw=0.8, ls="--")
     ax.set_ylabel("highest reward (PPO = 1)")
-    ax.legend(fontsize="small", ncols=min(len(methods), 6), loc="upper center", bbox_to_anchor=(0.5, -0.1),
-              frameon=False)
+    # above the bars, in as many rows as the figure's width needs (~1.3 in a label)
+    ax.legend(fontsize="small", ncols=max(1, min(len(methods), int(width / 1.3))), loc="lower center",
+              bbox_to_anchor=(0.5, 1.0), frameon=False)
     return _save(fig, path, dpi)
 
 
@@ -360,7 +371,7 @@ def plot_steps_to_threshold(rows: Iterable[Row], path: str | Path | None = None,
         ax.set_title(task or "(task)")
         ax.set_xlabel("threshold (fraction of PPO's highest reward)")
         ax.set_ylabel("iterations / budget")
-    axes[0].legend(fontsize="small")
+    _legend_on_fullest(axes, [{r.method for r in g} for g in groups.values()])
     return _save(fig, path, dpi)
 
 

@@ -125,24 +125,69 @@ def rewrite_report(out_dir: str | Path, task: str | None = None) -> dict:
     Raises:
         CompareFolderError: `out_dir` holds no compare.json, or one of another task than `task`.
     """
-    path = Path(out_dir) / COMPARE_JSON
+    meta = _read_meta(Path(out_dir))
+    if task is not None and meta.get("task") != task:
+        raise CompareFolderError(f"{Path(out_dir) / COMPARE_JSON} holds task {meta.get('task')!r}, not {task!r}")
+    return _report(Path(out_dir), meta)
+
+
+def summarise(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
+    """One Table 3 over several compare folders (``summary.md``/``.csv``, ``summary_highest.png``,
+    ``summary_steps.png``, and ``summary.json`` naming each folder's command and card), from their
+    stored curves. Each folder is a group of rows labelled by its name, so two budgets of one task
+    (``humanoid-run-cpu64``, ``humanoid-run-cpu64-200``) stand side by side; each is normalised by
+    its own PPO. A folder's partial methods are marked as in its own table.
+
+    Raises:
+        CompareFolderError: a folder without compare.json, without a finished PPO episode, or two
+            folders of the same name.
+    """
+    rows, sources = [], []
+    for folder in map(Path, folders):
+        label = folder.resolve().name
+        if any(s["label"] == label for s in sources):
+            raise CompareFolderError(f"{folder}: a second folder named {label!r}; the summary labels rows by folder name")
+        meta = _read_meta(folder)
+        curves, not_started = _started_curves(folder, meta)
+        if "ppo" not in curves:
+            raise CompareFolderError(f"{folder}: no ppo episode has ended yet, so there is nothing to normalise by")
+        rows += summary_table(curves, meta["iterations"], task=label)
+        sources.append({"label": label, "folder": str(folder), "task": meta["task"], "command": meta.get("command"),
+                        "device": meta.get("device"), "complete": meta.get("complete"), "not_started": not_started})
+    if not rows:
+        raise CompareFolderError("no compare folders given")
+    out = Path(out_dir)
+    files = write_report(rows, None, out, stem="summary")
+    (out / "summary.json").write_text(json.dumps({"folders": sources, "files": {k: Path(v).name for k, v in files.items()}},
+                                                 indent=2) + "\n")
+    return {"rows": rows, "files": files, "folders": sources}
+
+
+def _read_meta(folder: Path) -> dict:
+    path = folder / COMPARE_JSON
     if not path.exists():
         raise CompareFolderError(f"{path}: no such file (run the comparison into this folder first)")
-    meta = json.loads(path.read_text())
-    if task is not None and meta.get("task") != task:
-        raise CompareFolderError(f"{path} holds task {meta.get('task')!r}, not {task!r}")
-    return _report(Path(out_dir), meta)
+    return json.loads(path.read_text())
+
+
+def _started_curves(out: Path, meta: dict) -> tuple[dict[str, Curves], list[str]]:
+    """The curves of `meta`'s methods that have logged iterations (PPO's only once one of its
+    episodes has ended: it is the scale), and the methods without."""
+    seeds = meta["seeds"]
+    curves = {m: load_curves(out / m, seeds) for m in meta["methods"]
+              if (out / m / METRICS_JSONL).exists() and (out / m / METRICS_JSONL).stat().st_size}
+    if "ppo" in curves and np.all(np.isnan(curves["ppo"].returns)):
+        del curves["ppo"]
+    return curves, [m for m in meta["methods"] if m not in curves]
 
 
 def _report(out: Path, meta: dict) -> dict:
     """Write the report of the methods in `meta` that have logged iterations, and compare.json."""
-    methods, seeds = meta["methods"], meta["seeds"]
-    started = [m for m in methods if (out / m / METRICS_JSONL).exists() and (out / m / METRICS_JSONL).stat().st_size]
-    curves = {m: load_curves(out / m, seeds) for m in started}
+    curves, not_started = _started_curves(out, meta)
     rows, files = [], {}
-    if "ppo" in curves and not np.all(np.isnan(curves["ppo"].returns)):
+    if "ppo" in curves:
         rows = summary_table(curves, meta["iterations"], task=meta["task"])
-        files = write_report(rows, {meta["task"]: curves}, out, not_started=[m for m in methods if m not in curves])
+        files = write_report(rows, {meta["task"]: curves}, out, not_started=not_started)
     meta["files"] = {k: str(Path(v).name) for k, v in files.items()}
     (out / COMPARE_JSON).write_text(json.dumps(meta, indent=2) + "\n")
     return {"rows": rows, "files": files, "meta": meta}
