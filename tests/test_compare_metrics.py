@@ -4,6 +4,7 @@ import csv
 
 import numpy as np
 import pytest
+from matplotlib.container import BarContainer
 
 from symrl.compare import (
     Curves, Normaliser, bootstrap_ci, bootstrap_mean_ci, csv_header, highest_reward, markdown_table, mean_std,
@@ -246,6 +247,34 @@ def test_highest_reward_legend_fits_in_the_figure(tmp_path, results):
     fig = plot_highest_reward(summary_table(six, BUDGET, task="toy"), tmp_path / "highest.png")  # laid out as saved
     box, page = fig.axes[0].get_legend().get_window_extent(), fig.bbox
     assert page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0 and box.y1 <= page.y1, (box, page)
+
+
+def test_bars_of_a_partial_run_are_hatched_in_its_own_group_only(results):
+    # two folders of one summary: sym stopped at 30 of 100 in "A" only; a "(partial)" on the
+    # method's legend entry could not say which group's bar it meant
+    stopped = {"ppo": results["ppo"], "sym": Curves(results["sym"][:, :30])}
+    rows = summary_table(stopped, BUDGET, task="A") + summary_table(results, BUDGET, task="B")
+    sym_colour = method_colors(["ppo", "aug", "sym"])["sym"]
+    for fig in (plot_highest_reward(rows), plot_steps_to_threshold(rows)):
+        hatched = {}
+        for ax in fig.axes:
+            for container in ax.containers:
+                if isinstance(container, BarContainer):
+                    flags = [bool(b.get_hatch()) for b in container]
+                    if container.get_label() == "Sym":
+                        hatched.setdefault(ax.get_title(), []).extend(flags)
+                    else:
+                        assert not any(flags), container.get_label()
+        if len(fig.axes) == 1:  # highest reward: groups A and B on one axis
+            assert hatched[""] == [True, False]
+        else:  # steps: one panel a group, every threshold's bar of the stopped run
+            assert all(hatched["A"]) and not any(hatched["B"])
+        legend = next(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)
+        labels = [t.get_text() for t in legend.get_texts()]
+        assert "hatched: stopped before the budget" in labels and "Sym" in labels
+    full = summary_table(results, BUDGET, task="B")
+    legend = plot_highest_reward(full).axes[0].get_legend()
+    assert all("stopped" not in t.get_text() for t in legend.get_texts())
 
 
 def test_reward_curves_label_env_steps_in_engineering_notation():

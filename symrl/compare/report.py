@@ -221,9 +221,24 @@ def _save(fig, path: str | Path | None, dpi: int):
     return fig
 
 
-def _legend_on_fullest(axes, methods_per_panel: Sequence[set]) -> None:
+PARTIAL_HATCH = "///"
+PARTIAL_LABEL = "hatched: stopped before the budget"
+
+
+def _legend(ax, partial: bool = False, **kw) -> None:
+    """The axis's legend, with an entry for the hatching of partial bars where any bar has it."""
+    handles, labels = ax.get_legend_handles_labels()
+    if partial:
+        from matplotlib.patches import Patch
+
+        handles.append(Patch(facecolor="white", edgecolor="0.35", hatch=PARTIAL_HATCH))
+        labels.append(PARTIAL_LABEL)
+    ax.legend(handles, labels, fontsize="small", **kw)
+
+
+def _legend_on_fullest(axes, methods_per_panel: Sequence[set], partial: bool = False) -> None:
     """The legend on the first panel that shows the most methods (an asymmetric task's has no `aug`)."""
-    axes[max(range(len(axes)), key=lambda k: (len(methods_per_panel[k]), -k))].legend(fontsize="small")
+    _legend(axes[max(range(len(axes)), key=lambda k: (len(methods_per_panel[k]), -k))], partial)
 
 
 def curve_band(curves: CurvesLike, level: float = CI_LEVEL, n_resamples: int = N_RESAMPLES,
@@ -300,25 +315,27 @@ def _cut_axis(ax, results: Mapping[str, CurvesLike], lowest: float, highest: flo
                 fontsize="x-small", color="0.4", va="bottom")
 
 
-def _bar_labels(rows: Sequence[Row]) -> dict[str, str]:
-    """Legend label per method; "(partial)" where a stopped compare left one of its runs unfinished."""
-    partial = {r.method for r in rows if r.trained is not None}
-    return {r.method: method_label(r.method) + (" (partial)" if r.method in partial else "") for r in rows}
-
-
-def _bars(ax, groups: Sequence[str], series: Mapping[str, list], colors: Mapping[str, str], labels: Mapping[str, str]):
-    """Grouped bars: ``series[method] = [(mean, low, high) per group]``; error bars from the CI."""
+def _bars(ax, groups: Sequence[str], series: Mapping[str, list], colors: Mapping[str, str]) -> bool:
+    """Grouped bars: ``series[method] = [(mean, low, high, partial) per group]``; error bars from the
+    CI; the bar of a run that a stopped compare left unfinished is hatched. Returns whether any is."""
     n = max(len(series), 1)
     width = 0.8 / n
     x = np.arange(len(groups))
+    any_partial = False
     for k, (m, vals) in enumerate(series.items()):
         mean = np.array([v[0] for v in vals])
         err = np.array([[v[0] - v[1], v[2] - v[0]] for v in vals]).T
         err = np.where(np.isfinite(err), np.maximum(err, 0.0), 0.0)
-        ax.bar(x + (k - (n - 1) / 2) * width, mean, width, yerr=err, capsize=2, color=colors[m],
-               label=labels[m], error_kw={"lw": 0.8})
+        bars = ax.bar(x + (k - (n - 1) / 2) * width, mean, width, yerr=err, capsize=2, color=colors[m],
+                      label=method_label(m), error_kw={"lw": 0.8})
+        for bar, v in zip(bars, vals):
+            if v[3]:
+                bar.set_hatch(PARTIAL_HATCH)
+                bar.set_edgecolor("white")
+                any_partial = True
     ax.set_xticks(x, groups)
     ax.grid(axis="y", alpha=0.3)
+    return any_partial
 
 
 def plot_highest_reward(rows: Iterable[Row], path: str | Path | None = None, *, dpi: int = 120):
@@ -333,13 +350,14 @@ def plot_highest_reward(rows: Iterable[Row], path: str | Path | None = None, *, 
     width = min(max(4.0, 1.1 * len(groups) * max(len(methods), 2) / 2.5), 15.0)
     fig = Figure(figsize=(width, 3.4), layout="constrained")
     ax = fig.subplots()
-    nan3 = (np.nan, np.nan, np.nan)
+    missing = (np.nan, np.nan, np.nan, False)
     series = {
-        m: [next(((r.highest.mean, r.highest.ci_low, r.highest.ci_high) for r in g if r.method == m), nan3)
+        m: [next(((r.highest.mean, r.highest.ci_low, r.highest.ci_high, r.trained is not None)
+                  for r in g if r.method == m), missing)
             for g in groups.values()]
         for m in methods
     }
-    _bars(ax, [t or "(task)" for t in groups], series, method_colors(methods), _bar_labels(rows))
+    partial = _bars(ax, [t or "(task)" for t in groups], series, method_colors(methods))
     if len(groups) > 3:  # a summary over many folders: long group names side by side would overlap
         ax.tick_params(axis="x", labelrotation=20)
         for label in ax.get_xticklabels():
@@ -347,8 +365,8 @@ def plot_highest_reward(rows: Iterable[Row], path: str | Path | None = None, *, 
     ax.axhline(1.0, color="k", lw=0.8, ls="--")
     ax.set_ylabel("highest reward (PPO = 1)")
     # above the bars, in as many rows as the figure's width needs (~1.3 in a label)
-    ax.legend(fontsize="small", ncols=max(1, min(len(methods), int(width / 1.3))), loc="lower center",
-              bbox_to_anchor=(0.5, 1.0), frameon=False)
+    _legend(ax, partial, ncols=max(1, min(len(methods) + partial, int(width / 1.3))), loc="lower center",
+            bbox_to_anchor=(0.5, 1.0), frameon=False)
     return _save(fig, path, dpi)
 
 
@@ -361,17 +379,19 @@ def plot_steps_to_threshold(rows: Iterable[Row], path: str | Path | None = None,
     groups = _group_by_task(rows)
     ths = _thresholds(rows)
     methods = method_order(dict.fromkeys(r.method for r in rows))
-    colors, labels = method_colors(methods), _bar_labels(rows)
+    colors = method_colors(methods)
     fig, axes = _figure(len(groups), ncols)
+    partial = False
     for ax, (task, group) in zip(axes, groups.items()):
         by_m = {r.method: r for r in group}
-        series = {m: [(s.mean, s.ci_low, s.ci_high) for s in by_m[m].steps] for m in methods if m in by_m}
-        _bars(ax, [_pct(f) for f in ths], series, colors, labels)
+        series = {m: [(s.mean, s.ci_low, s.ci_high, by_m[m].trained is not None) for s in by_m[m].steps]
+                  for m in methods if m in by_m}
+        partial |= _bars(ax, [_pct(f) for f in ths], series, colors)
         ax.set_ylim(0, 1.08)
         ax.set_title(task or "(task)")
         ax.set_xlabel("threshold (fraction of PPO's highest reward)")
         ax.set_ylabel("iterations / budget")
-    _legend_on_fullest(axes, [{r.method for r in g} for g in groups.values()])
+    _legend_on_fullest(axes, [{r.method for r in g} for g in groups.values()], partial)
     return _save(fig, path, dpi)
 
 

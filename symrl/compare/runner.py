@@ -136,7 +136,7 @@ def summarise(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
     ``summary_steps.png``, and ``summary.json`` naming each folder's command and card), from their
     stored curves. Each folder is a group of rows labelled by its name, so two budgets of one task
     (``humanoid-run-cpu64``, ``humanoid-run-cpu64-200``) stand side by side; each is normalised by
-    its own PPO. A folder's partial methods are marked as in its own table.
+    its own PPO. A folder's partial methods are marked as in its own table, and their bars hatched.
 
     Raises:
         CompareFolderError: a folder without compare.json, without a finished PPO episode, or two
