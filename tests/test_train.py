@@ -102,10 +102,12 @@ def test_kill_and_resume_matches_uninterrupted_run(tmp_path):
 @pytest.mark.parametrize("envs", [True, False])
 def test_resume_through_run_training(tmp_path, envs):
     """--resume semantics of the outer loop: 2 then resumed to 4 iterations == 4 straight (2 seeds),
-    exactly when the envs are checkpointed; without them the resumed envs start new episodes."""
+    exactly when the envs are checkpointed (the default for a batch this small); envs larger than
+    checkpoint_envs_mib are left out and the resumed envs start new episodes."""
     tr = trainer("ppo")
-    cfg = tr.config.replace(checkpoint_envs=envs)
+    cfg = tr.config if envs else tr.config.replace(checkpoint_envs_mib=0.001)  # toy-reach: ~2 KB of envs a seed
     a = run_training(cfg.replace(iterations=2), tr.env, tmp_path / "a", seeds=2, progress=False, trainer=tr)
+    assert read_meta(tmp_path / "a" / "checkpoint.msgpack")["envs_saved"] is envs
     size = (tmp_path / "a" / "checkpoint.msgpack").stat().st_size
     a = run_training(cfg.replace(iterations=4), tr.env, tmp_path / "a", seeds=2, resume=True, progress=False,
                      trainer=tr)
@@ -148,7 +150,7 @@ def test_ctrl_c_and_time_limit_checkpoint_then_resume(tmp_path):
     def ctrl_c():
         raise KeyboardInterrupt
 
-    cfg = tr.config.replace(iterations=4, checkpoint_every=100, checkpoint_envs=True)
+    cfg = tr.config.replace(iterations=4, checkpoint_every=100)  # envs checkpointed (small)
     with pytest.raises(Stopped) as e:
         run_training(cfg, tr.env, tmp_path / "a", seeds=2, progress=False, trainer=_During(tr, 3, ctrl_c))
     assert (e.value.iteration, e.value.reason) == (2, "interrupted")

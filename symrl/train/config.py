@@ -86,10 +86,12 @@ class TrainConfig:
     devices: int = 0
     """Devices to split the envs and minibatches over (0: all; symrl.train.sharding); num_envs and
     the minibatch size must divide by it."""
-    checkpoint_envs: bool = False
-    """Also checkpoint the environments mid-episode, so that a resumed run continues exactly as if
-    it had not stopped. Off (the default), a resumed run's envs start new episodes: an MJX
-    humanoid env's state is 29 KB, so 4096 envs would add 120 MB to every checkpoint."""
+    checkpoint_envs_mib: float = 32.0
+    """Also checkpoint the environments mid-episode where their state (all seeds together) is at
+    most this many MiB, so that a resumed run continues exactly as if it had not stopped. Above it
+    (0: always), a resumed run's envs start new episodes, and for about an episode its logged
+    returns come only from episodes that ended early. An MJX humanoid env's state is 29 KB: 64 envs
+    x 5 seeds are 9 MiB, 4096 envs x 5 seeds 590 MiB."""
 
     @property
     def batch_size(self) -> int:

@@ -26,7 +26,9 @@ from symrl.train.trainer import Trainer, make_train
 CONFIG_JSON = "config.json"
 SUMMARY_JSON = "summary.json"
 # configuration that may change on --resume (the run is extended, not changed)
-_RESUMABLE = {"iterations", "eval_every", "checkpoint_every", "checkpoint_envs", "devices", "fuse_mirror"}
+# "checkpoint_envs": the boolean that checkpoint_envs_mib replaced, in the config of older checkpoints
+_RESUMABLE = {"iterations", "eval_every", "checkpoint_every", "checkpoint_envs", "checkpoint_envs_mib", "devices",
+              "fuse_mirror"}
 
 
 class ResumeError(ValueError):
@@ -170,9 +172,14 @@ def _on_sigterm():
     return hit, lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
+def envs_checkpointed(state, config: TrainConfig) -> bool:
+    """Whether checkpoints hold the envs mid-episode: their state is within `config.checkpoint_envs_mib`."""
+    return sum(x.nbytes for x in jax.tree_util.tree_leaves(state.env)) <= config.checkpoint_envs_mib * 2**20
+
+
 def _save(ckpt: Path, state, meta: dict, config: TrainConfig) -> None:
-    """The whole state, or without the envs mid-episode (`config.checkpoint_envs` False)."""
-    if config.checkpoint_envs:
+    """The whole state, or without the envs mid-episode (see `envs_checkpointed`)."""
+    if envs_checkpointed(state, config):
         save_checkpoint(ckpt, state, {**meta, "envs_saved": True})
     else:
         save_checkpoint(ckpt, state.replace(env=()), {**meta, "envs_saved": False})
