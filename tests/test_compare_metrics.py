@@ -254,7 +254,6 @@ def test_bars_of_a_partial_run_are_hatched_in_its_own_group_only(results):
     # method's legend entry could not say which group's bar it meant
     stopped = {"ppo": results["ppo"], "sym": Curves(results["sym"][:, :30])}
     rows = summary_table(stopped, BUDGET, task="A") + summary_table(results, BUDGET, task="B")
-    sym_colour = method_colors(["ppo", "aug", "sym"])["sym"]
     for fig in (plot_highest_reward(rows), plot_steps_to_threshold(rows)):
         hatched = {}
         for ax in fig.axes:

@@ -105,7 +105,7 @@ def test_resume_through_run_training(tmp_path, envs):
     exactly when the envs are checkpointed (the default for a batch this small); envs larger than
     checkpoint_envs_mib are left out and the resumed envs start new episodes."""
     tr = trainer("ppo")
-    cfg = tr.config if envs else tr.config.replace(checkpoint_envs_mib=0.001)  # toy-reach: ~2 KB of envs a seed
+    cfg = tr.config if envs else tr.config.replace(checkpoint_envs_mib=0.01)  # toy-reach's envs: 37 KB a seed
     a = run_training(cfg.replace(iterations=2), tr.env, tmp_path / "a", seeds=2, progress=False, trainer=tr)
     assert read_meta(tmp_path / "a" / "checkpoint.msgpack")["envs_saved"] is envs
     size = (tmp_path / "a" / "checkpoint.msgpack").stat().st_size
