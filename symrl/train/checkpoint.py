@@ -1,7 +1,7 @@
 """Checkpoints without pickle: the whole `TrainState` as msgpack (flax.serialization), atomically.
 
 A checkpoint holds the network parameters, the optimiser state (Adam moments, the adaptive
-learning rate), both normalisers, the PRNG key, the iteration and, with `checkpoint_envs`, the
+learning rate), both normalisers, the PRNG key, the iteration and, where they fit `checkpoint_envs_mib`, the
 envs mid-episode, so that a resumed run continues exactly where the interrupted one stopped.
 """
 
