@@ -88,8 +88,8 @@ class TrainConfig:
     the minibatch size must divide by it."""
     checkpoint_envs_mib: float = 32.0
     """Also checkpoint the environments mid-episode where their state (all seeds together) is at
-    most this many MiB, so that a resumed run continues exactly as if it had not stopped. Above it
-    (0: every batch), a resumed run's envs start new episodes, and for about an episode its logged
+    most this many MiB (0: never), so that a resumed run continues exactly as if it had not stopped.
+    Otherwise a resumed run's envs start new episodes, and for about an episode its logged
     returns come only from episodes that ended early. An MJX humanoid env's state is 29 KB: 64 envs
     x 5 seeds are 9 MiB, 4096 envs x 5 seeds 590 MiB."""
 
