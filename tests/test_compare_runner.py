@@ -62,9 +62,9 @@ def _fake_compare(folder, task, returns_by_method, command):
     seeds, t = next(iter(returns_by_method.values())).shape
     for m, r in returns_by_method.items():
         (folder / m).mkdir()
-        lines = [json.dumps({"iteration": i + 1, "env_steps": 100 * (i + 1), "seed": s, "episode_return": r[s, i]})
-                 for i in range(t) for s in range(seeds)]
-        (folder / m / "metrics.jsonl").write_text("\n".join(lines) + "\n")
+        lines = ["iteration,env_steps,seed,episode_return"] + [f"{i + 1},{100 * (i + 1)},{s},{float(r[s, i])!r}"
+                                                              for i in range(t) for s in range(seeds)]
+        (folder / m / "metrics.csv").write_text("\n".join(lines) + "\n")
     meta = {"task": task, "methods": list(returns_by_method), "seeds": seeds, "iterations": t, "command": command,
             "device": "cpu", "complete": True}
     (folder / "compare.json").write_text(json.dumps(meta))

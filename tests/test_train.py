@@ -19,6 +19,7 @@ import symrl.envs as envs
 from symrl.cli import main
 from symrl.train.checkpoint import load_checkpoint, read_meta, save_checkpoint
 from symrl.train.config import ConfigError, TrainConfig, parse_set
+from symrl.train.logging import read_metrics
 from symrl.train.loop import run_training
 from symrl.train.trainer import make_train
 
@@ -120,7 +121,7 @@ def test_resume_through_run_training(tmp_path, envs):
         assert int(a.state.iteration[0]) == 4
         assert max(float(jnp.max(jnp.abs(x - y))) for x, y in zip(jax.tree_util.tree_leaves(a.state.params),
                                                                   jax.tree_util.tree_leaves(b.state.params))) > 0
-    rows = [json.loads(line) for line in (tmp_path / "a" / "metrics.jsonl").read_text().splitlines()]
+    rows = read_metrics(tmp_path / "a" / "metrics.csv")
     assert [(r["iteration"], r["seed"]) for r in rows] == [(i, s) for i in range(1, 5) for s in range(2)]
 
 
@@ -161,7 +162,7 @@ def test_ctrl_c_and_time_limit_checkpoint_then_resume(tmp_path):
     a = run_training(cfg, tr.env, tmp_path / "a", seeds=2, resume=True, progress=False, trainer=tr)
     b = run_training(cfg, tr.env, tmp_path / "b", seeds=2, progress=False, trainer=tr)
     _assert_trees_close(a.state, b.state, atol=0.0)
-    rows = [json.loads(line) for line in (tmp_path / "a" / "metrics.jsonl").read_text().splitlines()]
+    rows = read_metrics(tmp_path / "a" / "metrics.csv")
     assert [(r["iteration"], r["seed"]) for r in rows] == [(i, s) for i in range(1, 5) for s in range(2)]
 
 
@@ -178,7 +179,7 @@ def test_sigterm_stops_at_the_next_iteration_boundary(tmp_path):
         run_training(cfg, tr.env, tmp_path / "a", seeds=2, progress=False, trainer=kill)
     assert (e.value.iteration, e.value.reason) == (3, "SIGTERM")
     assert read_meta(tmp_path / "a" / "checkpoint.msgpack")["iteration"] == 3
-    rows = [json.loads(line) for line in (tmp_path / "a" / "metrics.jsonl").read_text().splitlines()]
+    rows = read_metrics(tmp_path / "a" / "metrics.csv")
     assert rows[-1]["iteration"] == 3
     assert signal.getsignal(signal.SIGTERM) is before
 
@@ -301,7 +302,7 @@ def test_cli_trains_resumes_and_writes_the_run_folder(capsys, tmp_path):
     common = ["--seeds", "2", "--out", str(out), "--no-progress", "--no-audit"]
     status, stdout, err = _cli(capsys, "train", TASK, "--method", "ppo", "--iterations", "2", *common)
     assert status == 0, err
-    for name in ("checkpoint.msgpack", "metrics.jsonl", "metrics.csv", "eval.jsonl", "reward.png", "config.json",
+    for name in ("checkpoint.msgpack", "metrics.csv", "eval.jsonl", "reward.png", "config.json",
                  "summary.json"):
         assert (out / name).exists(), name
     assert any((out / "tb").iterdir())
@@ -310,7 +311,7 @@ def test_cli_trains_resumes_and_writes_the_run_folder(capsys, tmp_path):
     assert status == 2 and "--resume" in err
     status, _, err = _cli(capsys, "train", TASK, "--method", "ppo", "--iterations", "3", "--resume", *common)
     assert status == 0, err
-    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    rows = read_metrics(out / "metrics.csv")
     assert [(r["iteration"], r["seed"]) for r in rows] == [(i, s) for i in (1, 2, 3) for s in (0, 1)]
     assert len((out / "metrics.csv").read_text().splitlines()) == 1 + 6
     summary = json.loads((out / "summary.json").read_text())
@@ -343,6 +344,35 @@ def test_cli_method_names_match_the_registry():
     from symrl.train.command import METHOD_NAMES
 
     assert tuple(METHODS) == METHOD_NAMES
+
+
+def test_metrics_csv_reads_back_what_was_logged_with_nan_as_none(tmp_path):
+    """metrics.csv round trip: ints stay ints, floats keep every digit, NaN (no episode ended yet)
+    is an empty cell that reads as None; a resume from iteration 1 drops the rows after it; a new
+    run replaces them."""
+    from symrl.train.logging import RunLogger
+
+    logger = RunLogger(tmp_path, tensorboard=False)
+    logger.log(1, 100, [{"episode_return": float("nan"), "kl": 0.1}, {"episode_return": 1 / 3, "kl": 0.2}])
+    logger.log(2, 200, [{"episode_return": -2.5, "kl": 0.3}, {"episode_return": 7.0, "kl": float("inf")}])
+    logger.close()
+    rows = read_metrics(tmp_path / "metrics.csv")
+    assert rows == [
+        {"iteration": 1, "env_steps": 100, "seed": 0, "episode_return": None, "kl": 0.1},
+        {"iteration": 1, "env_steps": 100, "seed": 1, "episode_return": 1 / 3, "kl": 0.2},
+        {"iteration": 2, "env_steps": 200, "seed": 0, "episode_return": -2.5, "kl": 0.3},
+        {"iteration": 2, "env_steps": 200, "seed": 1, "episode_return": 7.0, "kl": None},
+    ]
+    assert all(type(r[k]) is int for r in rows for k in ("iteration", "env_steps", "seed"))
+    RunLogger(tmp_path, tensorboard=False, resume_from=1).close()
+    assert read_metrics(tmp_path / "metrics.csv") == rows[:2]
+    assert read_metrics(tmp_path / "missing.csv") == []
+    # a new run into the folder (no checkpoint to resume) starts the files again
+    logger = RunLogger(tmp_path, tensorboard=False)
+    logger.log(1, 100, [{"episode_return": 5.0, "kl": 0.4}])
+    logger.close()
+    assert read_metrics(tmp_path / "metrics.csv") == [
+        {"iteration": 1, "env_steps": 100, "seed": 0, "episode_return": 5.0, "kl": 0.4}]
 
 
 def test_reward_plot_leaves_the_callers_matplotlib_backend_alone(tmp_path):

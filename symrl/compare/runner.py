@@ -17,7 +17,7 @@ import numpy as np
 
 from symrl.compare.metrics import Curves, summary_table
 from symrl.compare.report import write_report
-from symrl.train.logging import METRICS_JSONL
+from symrl.train.logging import METRICS_CSV, read_metrics
 
 COMPARE_JSON = "compare.json"
 
@@ -33,10 +33,8 @@ def methods_for(spec, methods: Sequence[str]) -> list[str]:
 
 
 def load_curves(run_dir: str | Path, seeds: int) -> Curves:
-    """Training episode return per seed and iteration from a run folder's metrics.jsonl."""
-    from symrl.train.logging import read_jsonl
-
-    rows = read_jsonl(Path(run_dir) / METRICS_JSONL)
+    """Training episode return per seed and iteration from a run folder's metrics.csv."""
+    rows = read_metrics(Path(run_dir) / METRICS_CSV)
     iters = sorted({r["iteration"] for r in rows})
     index = {it: i for i, it in enumerate(iters)}
     returns = np.full((seeds, len(iters)), np.nan)
@@ -174,8 +172,7 @@ def _started_curves(out: Path, meta: dict) -> tuple[dict[str, Curves], list[str]
     """The curves of `meta`'s methods that have logged iterations (PPO's only once one of its
     episodes has ended: it is the scale), and the methods without."""
     seeds = meta["seeds"]
-    curves = {m: load_curves(out / m, seeds) for m in meta["methods"]
-              if (out / m / METRICS_JSONL).exists() and (out / m / METRICS_JSONL).stat().st_size}
+    curves = {m: c for m in meta["methods"] if (c := load_curves(out / m, seeds)).iterations.size}
     if "ppo" in curves and np.all(np.isnan(curves["ppo"].returns)):
         del curves["ppo"]
     return curves, [m for m in meta["methods"] if m not in curves]

@@ -1,14 +1,14 @@
-"""Run-folder outputs: per-iteration metrics (JSONL, CSV, TensorBoard) and the reward-curve plot."""
+"""Run-folder outputs: per-iteration metrics (CSV, TensorBoard), eval returns (JSONL) and the reward-curve plot."""
 
 from __future__ import annotations
 
 import csv
 import json
 import math
+import shutil
 from pathlib import Path
 from typing import Any
 
-METRICS_JSONL = "metrics.jsonl"
 METRICS_CSV = "metrics.csv"
 EVAL_JSONL = "eval.jsonl"
 PLOT = "reward.png"
@@ -20,18 +20,26 @@ def _clean(v):
 
 
 class RunLogger:
-    """Appends one row per (iteration, seed) to metrics.jsonl and metrics.csv, and writes the same
-    scalars to TensorBoard (``tb/``) under ``seed<i>/<metric>``. Appending makes `--resume` continue
-    the same files."""
+    """Appends one row per (iteration, seed) to metrics.csv (an empty cell where a value is NaN:
+    e.g. no episode ended yet) and writes the same scalars to TensorBoard (``tb/``) under
+    ``seed<i>/<metric>``. Appending makes `--resume` continue the same files.
+
+    One metrics file, not a JSONL copy beside it: a comparison's committed curves are these files,
+    and the copy doubled them."""
 
     def __init__(self, out_dir: str | Path, tensorboard: bool = True, resume_from: int | None = None):
         """`resume_from`: the checkpoint's iteration; rows logged after it (by a run killed between
-        its last checkpoint and its death) are dropped, so the resumed run's rows replace them."""
+        its last checkpoint and its death) are dropped, so the resumed run's rows replace them.
+        None: a new run, which replaces the metrics (and TensorBoard logs) of any earlier one in
+        `out_dir` (e.g. a compare's method restarted without its checkpoint) rather than appending."""
         self.out = Path(out_dir)
         self.out.mkdir(parents=True, exist_ok=True)
-        if resume_from is not None:
+        if resume_from is None:
+            for name in (METRICS_CSV, EVAL_JSONL):
+                (self.out / name).unlink(missing_ok=True)
+            shutil.rmtree(self.out / "tb", ignore_errors=True)
+        else:
             _truncate(self.out, resume_from)
-        self._jsonl = open(self.out / METRICS_JSONL, "a")
         self._eval = open(self.out / EVAL_JSONL, "a")
         csv_path = self.out / METRICS_CSV
         self._csv_header = None
@@ -54,7 +62,6 @@ class RunLogger:
         """`rows[i]` holds seed i's scalars for this iteration."""
         for seed, row in enumerate(rows):
             rec = {"iteration": iteration, "env_steps": env_steps, "seed": seed, **{k: _clean(v) for k, v in row.items()}}
-            self._jsonl.write(json.dumps(rec) + "\n")
             if self._csv_header is None:
                 self._csv_header = list(rec)
                 csv.writer(self._csv).writerow(self._csv_header)
@@ -63,7 +70,6 @@ class RunLogger:
                 for k, v in rec.items():
                     if k not in ("iteration", "env_steps", "seed") and v is not None:
                         self._tb.add_scalar(f"seed{seed}/{k}", v, env_steps)
-        self._jsonl.flush()
         self._csv.flush()
 
     def log_eval(self, iteration: int, env_steps: int, returns: list[float], lengths: list[float]) -> None:
@@ -76,16 +82,15 @@ class RunLogger:
         self._eval.flush()
 
     def close(self) -> None:
-        for f in (self._jsonl, self._eval, self._csv):
+        for f in (self._eval, self._csv):
             f.close()
         if self._tb is not None:
             self._tb.close()
 
 
 def _truncate(out: Path, iteration: int) -> None:
-    for name in (METRICS_JSONL, EVAL_JSONL):
-        rows = [r for r in read_jsonl(out / name) if r["iteration"] <= iteration]
-        (out / name).write_text("".join(json.dumps(r) + "\n" for r in rows))
+    rows = [r for r in read_jsonl(out / EVAL_JSONL) if r["iteration"] <= iteration]
+    (out / EVAL_JSONL).write_text("".join(json.dumps(r) + "\n" for r in rows))
     csv_path = out / METRICS_CSV
     if csv_path.exists():
         with open(csv_path, newline="") as f:
@@ -102,6 +107,20 @@ def read_jsonl(path: str | Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
+_INT_COLUMNS = ("iteration", "env_steps", "seed")
+
+
+def read_metrics(path: str | Path) -> list[dict]:
+    """metrics.csv's rows as dicts: iteration, env_steps and seed as ints, the rest floats (None
+    where the cell is empty). A missing file reads as no rows."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        return [{k: (int(v) if k in _INT_COLUMNS else float(v)) if v != "" else None for k, v in row.items()}
+                for row in csv.DictReader(f)]
+
+
 def plot_rewards(out_dir: str | Path, title: str = "") -> Path:
     """reward.png: training episode return (and deterministic eval points) vs env steps, per seed.
 
@@ -110,7 +129,7 @@ def plot_rewards(out_dir: str | Path, title: str = "") -> Path:
     from matplotlib.ticker import EngFormatter
 
     out = Path(out_dir)
-    rows, evals = read_jsonl(out / METRICS_JSONL), read_jsonl(out / EVAL_JSONL)
+    rows, evals = read_metrics(out / METRICS_CSV), read_jsonl(out / EVAL_JSONL)
     fig = Figure(figsize=(6, 4))
     ax = fig.subplots()
     for seed in sorted({r["seed"] for r in rows}):

@@ -65,7 +65,7 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
                  time_limit: float | None = None) -> RunResult:
     """Train `config.method` on `env` for `config.iterations` iterations, N = `seeds` seeds vmapped.
 
-    Writes to `out_dir`: config.json, metrics.jsonl / metrics.csv (one row per iteration and seed),
+    Writes to `out_dir`: config.json, metrics.csv (one row per iteration and seed),
     eval.jsonl, tb/ (TensorBoard), checkpoint.msgpack (every `checkpoint_every` iterations and at
     the end), reward.png and summary.json.
 
