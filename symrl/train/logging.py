@@ -12,6 +12,7 @@ from typing import Any
 METRICS_CSV = "metrics.csv"
 EVAL_JSONL = "eval.jsonl"
 PLOT = "reward.png"
+TB_DIR = "tb"
 
 
 def _clean(v):
@@ -37,7 +38,7 @@ class RunLogger:
         if resume_from is None:
             for name in (METRICS_CSV, EVAL_JSONL):
                 (self.out / name).unlink(missing_ok=True)
-            shutil.rmtree(self.out / "tb", ignore_errors=True)
+            shutil.rmtree(self.out / TB_DIR, ignore_errors=True)
         else:
             _truncate(self.out, resume_from)
         self._eval = open(self.out / EVAL_JSONL, "a")
@@ -56,7 +57,7 @@ class RunLogger:
 
                 warnings.warn("tensorboardX is not installed; TensorBoard logging is off", stacklevel=2)
             else:
-                self._tb = SummaryWriter(str(self.out / "tb"))
+                self._tb = SummaryWriter(str(self.out / TB_DIR))
 
     def log(self, iteration: int, env_steps: int, rows: list[dict[str, Any]]) -> None:
         """`rows[i]` holds seed i's scalars for this iteration."""
