@@ -168,13 +168,14 @@ def test_ctrl_c_and_time_limit_checkpoint_then_resume(tmp_path):
 
 def test_sigterm_stops_at_the_next_iteration_boundary(tmp_path):
     """SIGTERM (`kill`; a background run ignores Ctrl-C) during iteration 3 lets it finish, then
-    checkpoints iteration 3 and stops; the handler from before the run is back afterwards."""
+    checkpoints iteration 3 and stops (checkpoint_every=0: no periodic checkpoints, but the one on
+    stopping); the handler from before the run is back afterwards."""
     from symrl.train.loop import Stopped
 
     tr = trainer("ppo")
     kill = _During(tr, 3, lambda: os.kill(os.getpid(), signal.SIGTERM))
     before = signal.getsignal(signal.SIGTERM)
-    cfg = tr.config.replace(iterations=6, checkpoint_every=100)
+    cfg = tr.config.replace(iterations=6, checkpoint_every=0)
     with pytest.raises(Stopped) as e:
         run_training(cfg, tr.env, tmp_path / "a", seeds=2, progress=False, trainer=kill)
     assert (e.value.iteration, e.value.reason) == (3, "SIGTERM")
@@ -252,6 +253,8 @@ def test_config_defaults_come_from_the_spec_and_overrides_win():
         TrainConfig.from_spec(spec, {"num_envs": "many"})
     with pytest.raises(ConfigError, match="num_minibatches"):
         TrainConfig.from_spec(spec, {"num_minibatches": 3, "num_envs": 5, "unroll_length": 1})
+    with pytest.raises(ConfigError, match="checkpoint_every: must be non-negative"):
+        TrainConfig.from_spec(spec, {"checkpoint_every": -1})
     with pytest.raises(AttributeError):
         cfg.clip = 0.1  # frozen
 

@@ -82,7 +82,7 @@ class TrainConfig:
     eval_envs: int = 16
     """Deterministic evaluation episodes per seed."""
     checkpoint_every: int = 10
-    """Write a checkpoint every k iterations (and at the end)."""
+    """Write a checkpoint every k iterations and at the end (0: only at the end and when stopped)."""
     devices: int = 0
     """Devices to split the envs and minibatches over (0: all; symrl.train.sharding); num_envs and
     the minibatch size must divide by it."""
@@ -112,8 +112,9 @@ class TrainConfig:
         for name in ("num_envs", "unroll_length", "num_minibatches", "num_epochs", "eval_envs"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name}: must be at least 1, got {getattr(self, name)}")
-        if self.iterations < 0:
-            raise ConfigError(f"iterations: must be non-negative, got {self.iterations}")
+        for name in ("iterations", "eval_every", "checkpoint_every"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"{name}: must be non-negative, got {getattr(self, name)}")
         if self.batch_size % self.num_minibatches:
             raise ConfigError(f"num_minibatches: {self.num_minibatches} does not divide num_envs * unroll_length "
                               f"= {self.batch_size}")

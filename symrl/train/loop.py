@@ -132,7 +132,7 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
             state, done = new_state, it + 1
             if config.eval_every and (it + 1) % config.eval_every == 0 and it + 1 < total:
                 _evaluate(trainer, state, eval_key, logger, it + 1, per_iter)
-            if (it + 1) % config.checkpoint_every == 0 and it + 1 < total:
+            if config.checkpoint_every and (it + 1) % config.checkpoint_every == 0 and it + 1 < total:
                 _save(ckpt, state, {**meta, "iteration": it + 1}, config)
             if bar is not None:
                 sps = per_iter * seeds / dt
