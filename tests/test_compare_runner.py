@@ -2,16 +2,29 @@
 
 import csv
 import json
+import os
 
 import numpy as np
 import pytest
 
 from symrl.cli import main
 from symrl.compare.runner import load_curves, methods_for, run_compare
+from symrl.train.loop import cpu_description
 
 # 4 iterations x 16 steps: every env finishes one 50-step episode
 SMALL = {"iterations": 4, "num_envs": 16, "unroll_length": 16, "num_minibatches": 2, "num_epochs": 1,
          "checkpoint_every": 1}
+
+
+def test_cpu_description_names_the_instruction_set_and_an_xla_cap(monkeypatch):
+    monkeypatch.delenv("XLA_FLAGS", raising=False)
+    plain = cpu_description()
+    assert f"{os.cpu_count()} cores" in plain and "capped" not in plain
+    if os.path.exists("/proc/cpuinfo"):
+        flags = open("/proc/cpuinfo").read()
+        assert ("AVX2" in plain) == (" avx2" in flags and " avx512f" not in flags)
+    monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=2 --xla_cpu_max_isa=SSE4_2")
+    assert cpu_description() == plain + " (XLA capped at SSE4_2)"
 
 
 def test_compare_toy_two_methods_two_seeds(tmp_path):
@@ -128,11 +141,13 @@ def test_killed_compare_resumes(tmp_path):
     # ppo trained on another card, before summary.json named the card: compare.json's card is its card
     summary = json.loads((out / "ppo" / "summary.json").read_text())
     assert summary.pop("device") == "cpu"
+    assert summary["cpu"] == cpu_description() and f"{os.cpu_count()} cores" in summary["cpu"]
     (out / "ppo" / "summary.json").write_text(json.dumps(summary))
     meta = json.loads((out / "compare.json").read_text())
     (out / "compare.json").write_text(json.dumps({**meta, "device": "card A", "devices": {}}))
     meta = run_compare("toy-reach", ["ppo", "sym"], seeds=2, out_dir=out, overrides=SMALL, progress=False)["meta"]
     assert meta["devices"] == {"ppo": "card A", "sym": "cpu"} and meta["device"] == "card A, cpu"
+    assert meta["cpus"] == {"ppo": cpu_description(), "sym": cpu_description()}
     assert (out / "ppo" / "checkpoint.msgpack").stat().st_mtime_ns == ppo_ckpt  # not retrained
     c = load_curves(out / "sym", 2)
     np.testing.assert_array_equal(c.iterations, [1, 2, 3, 4])  # continued from 2, no duplicated rows

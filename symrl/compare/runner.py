@@ -68,7 +68,9 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
 
     Returns a dict with the table rows, the written files and the metadata (also written to
     compare.json): each method's throughput and card (``devices``; a method stopped half-way: the
-    card of this call; ``device`` lists them all), the package versions.
+    card of this call; ``device`` lists them all), the host CPU each finished method ran on (``cpus``,
+    `symrl.train.loop.cpu_description`: CPU runs repeat bit for bit only on the same instruction set),
+    the package versions.
     """
     import jax
 
@@ -86,7 +88,7 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     # a method that finished on an earlier call, before summary.json named its card, ran on the
     # card that call's compare.json names
     before = json.loads((out / COMPARE_JSON).read_text()) if (out / COMPARE_JSON).exists() else {}
-    throughput, cards, done, budget = {}, {}, {}, None
+    throughput, cards, cpus, done, budget = {}, {}, {}, {}, None
     here = str(jax.devices()[0].device_kind)
     for m in methods:
         config = TrainConfig.from_spec(env.spec, {**(overrides or {}), "method": m})
@@ -103,13 +105,15 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
         summary = json.loads((run_dir / SUMMARY_JSON).read_text())
         throughput[m] = summary.get("env_steps_per_s")
         cards[m] = summary.get("device") or before.get("devices", {}).get(m) or before.get("device")
+        if summary.get("cpu"):
+            cpus[m] = summary["cpu"]
         done[m] = budget
     meta = {
         "task": task, "methods": methods, "seeds": seeds, "seed": seed, "iterations": budget,
         "complete": all(done.get(m) == budget for m in methods), "done": done,
         "overrides": dict(overrides or {}), "env": env_overrides, "command": command,
         "env_steps_per_s": throughput, "device": ", ".join(sorted({c for c in cards.values() if c})),
-        "devices": cards,
+        "devices": cards, "cpus": cpus,
         "versions": _versions(), "python": platform.python_version(),
     }
     return _report(out, meta)

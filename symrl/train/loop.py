@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import platform
+import re
 import signal
 import threading
 import time
@@ -153,10 +156,29 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     summary = {
         **meta, "iterations": total, "env_steps_per_seed": total * per_iter,
         "first_iteration_s": first_time, "env_steps_per_s": (per_iter * seeds * len(times) / sum(times)) if times else None,
-        "eval_return": returns, "device": jax.devices()[0].device_kind,
+        "eval_return": returns, "device": jax.devices()[0].device_kind, "cpu": cpu_description(),
     }
     (out / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n")
     return RunResult(out, state, returns, summary)
+
+
+def cpu_description() -> str:
+    """The host CPU: model, cores and the widest vector instruction set XLA's CPU backend may use,
+    e.g. ``"AMD EPYC, 2 cores, AVX2"``. XLA compiles for the host's instruction set, so the float
+    rounding of a CPU run (and a chaotic task's trajectory after it) is reproduced bit for bit only
+    where this matches; ``XLA_FLAGS=--xla_cpu_max_isa=...`` caps it and is named when set."""
+    model, flags = platform.processor() or platform.machine(), set()
+    try:
+        info = Path("/proc/cpuinfo").read_text()
+        model = re.search(r"^model name\s*:\s*(.+)$", info, re.M).group(1).strip()
+        flags = set(re.search(r"^flags\s*:\s*(.+)$", info, re.M).group(1).split())
+    except (OSError, AttributeError):
+        pass
+    isa = next((name for name, flag in (("AVX-512", "avx512f"), ("AVX2", "avx2"), ("AVX", "avx"), ("SSE4.2", "sse4_2"))
+                if flag in flags), None)
+    cap = re.search(r"--xla_cpu_max_isa=(\S+)", os.environ.get("XLA_FLAGS", ""))
+    return ", ".join(x for x in (model, f"{os.cpu_count()} cores", isa) if x) + (
+        f" (XLA capped at {cap.group(1)})" if cap else "")
 
 
 def _on_sigterm():
