@@ -276,6 +276,25 @@ def test_bars_of_a_partial_run_are_hatched_in_its_own_group_only(results):
     assert all("stopped" not in t.get_text() for t in legend.get_texts())
 
 
+def test_curve_of_a_stopped_run_ends_in_a_cross_and_says_so(results, tmp_path, monkeypatch):
+    import symrl.compare.report as report
+
+    stopped = {"ppo": results["ppo"], "sym": Curves(results["sym"][:, :30])}
+    rows = summary_table(stopped, BUDGET, task="toy")
+    seen = {}
+    monkeypatch.setattr(report, "plot_reward_curves", lambda curves, path, **kw: seen.update(kw))
+    report.write_report(rows, {"toy": stopped}, tmp_path)  # the report passes the stopped runs on
+    assert seen == {"stopped": {"toy": {"sym": f"30/{BUDGET}"}}}
+    monkeypatch.undo()
+    fig = plot_reward_curves({"toy": stopped}, **seen)
+    ax = fig.axes[0]
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    sym = lines[f"Sym (stopped at 30/{BUDGET} it)"]
+    assert sym.get_marker() == "x" and list(sym.get_markevery()) == [29]
+    assert lines["PPO"].get_marker() in ("None", "", None)
+    assert f"Sym (stopped at 30/{BUDGET} it)" in [t.get_text() for t in ax.get_legend().get_texts()]
+
+
 def test_reward_curves_label_env_steps_in_engineering_notation():
     # six-digit tick labels overlapped in a 4-inch panel (bimanual-handover's 51,200 steps)
     ppo = np.stack([np.linspace(0.0, 100.0, BUDGET)] * 3)

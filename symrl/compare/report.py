@@ -263,6 +263,7 @@ def plot_reward_curves(
     seed: int = BOOTSTRAP_SEED,
     ncols: int | None = None,
     dpi: int = 120,
+    stopped: Mapping[str, Mapping[str, str]] | None = None,
 ):
     """Figure 4: mean return over seeds vs env steps, with a bootstrap CI band, one panel per task.
 
@@ -270,6 +271,8 @@ def plot_reward_curves(
         curves_by_task: task -> method -> curves (:class:`Curves` for an env-step x axis; a bare
             array is plotted against the iteration).
         path: PNG to write, or None.
+        stopped: task -> method -> e.g. ``"22/150"`` for the runs a stopped compare left unfinished:
+            their curve ends in a cross and their legend entry (that panel's) says so.
 
     Returns:
         The matplotlib Figure.
@@ -285,7 +288,13 @@ def plot_reward_curves(
         for m in method_order(results):
             c = as_curves(results[m])
             mean, low, high = curve_band(c, level, n_resamples, seed)
-            ax.plot(c.env_steps, mean, color=colors[m], lw=1.5, label=method_label(m))
+            label = method_label(m)
+            done = (stopped or {}).get(task, {}).get(m)
+            line, = ax.plot(c.env_steps, mean, color=colors[m], lw=1.5,
+                            label=label if done is None else f"{label} (stopped at {done} it)")
+            if done is not None:
+                line.set_marker("x")
+                line.set_markevery([len(mean) - 1])
             ax.fill_between(c.env_steps, low, high, color=colors[m], alpha=0.2, lw=0)
             lowest, highest = np.nanmin([lowest, *low, *mean]), np.nanmax([highest, *high, *mean])
         _cut_axis(ax, results, lowest, highest)
@@ -294,7 +303,11 @@ def plot_reward_curves(
         ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 20k, 1.5M: six-digit ticks overlap
         ax.set_ylabel("episode return")
         ax.grid(alpha=0.3)
-    _legend_on_fullest(axes, [set(res) for res in curves_by_task.values()])
+    if stopped:  # each panel's legend then names its own unfinished runs
+        for ax in axes:
+            _legend(ax)
+    else:
+        _legend_on_fullest(axes, [set(res) for res in curves_by_task.values()])
     return _save(fig, path, dpi)
 
 
@@ -410,5 +423,9 @@ def write_report(rows: Iterable[Row], curves_by_task: Mapping[str, Mapping[str, 
     plot_highest_reward(rows, paths.setdefault("highest", out / f"{stem}_highest.png"))
     plot_steps_to_threshold(rows, paths.setdefault("steps", out / f"{stem}_steps.png"))
     if curves_by_task:
-        plot_reward_curves(curves_by_task, paths.setdefault("curves", out / f"{stem}_curves.png"))
+        stopped = {}
+        for r in rows:
+            if r.trained is not None:
+                stopped.setdefault(r.task, {})[r.method] = f"{r.trained}/{r.budget}"
+        plot_reward_curves(curves_by_task, paths.setdefault("curves", out / f"{stem}_curves.png"), stopped=stopped)
     return paths
