@@ -1,4 +1,4 @@
-"""symrl.train: learning on toy-reach, kill-and-resume, vmapped seeds, the NaN guard, the CLI.
+"""symrl.train: learning on toy-reach, kill-and-resume, vmapped seeds, repeatability, the NaN guard, the CLI.
 
 Compile time dominates on CPU, so the tests share trainers: every test that can uses toy-reach's
 default config (tasks/toy-reach.toml), so `trainer("ppo")` compiles once, and the CLI's runs hit
@@ -9,6 +9,8 @@ import json
 import math
 import os
 import signal
+import subprocess
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -309,6 +311,15 @@ def test_cli_trains_resumes_and_writes_the_run_folder(capsys, tmp_path):
                  "summary.json"):
         assert (out / name).exists(), name
     assert any((out / "tb").iterdir())
+    # the same command in a fresh process (other hash seed: no set or dict order leaks into the
+    # numbers) logs the same metrics bit for bit on the same CPU
+    other = tmp_path / "again"
+    argv = [sys.executable, "-m", "symrl.cli", "train", TASK, "--method", "ppo", "--iterations", "2", *common]
+    argv[argv.index(str(out))] = str(other)
+    r = subprocess.run(argv, env={**os.environ, "PYTHONHASHSEED": "7", "JAX_PLATFORMS": "cpu"}, capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert (other / "metrics.csv").read_bytes() == (out / "metrics.csv").read_bytes()
     # a second run into the same folder must say --resume
     status, _, err = _cli(capsys, "train", TASK, "--method", "ppo", "--iterations", "2", *common)
     assert status == 2 and "--resume" in err
