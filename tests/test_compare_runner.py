@@ -173,6 +173,17 @@ def test_compare_stops_at_its_time_limit_and_resumes(tmp_path, capsys):
     assert json.loads((out / "compare.json").read_text())["complete"]
     assert "Not started" not in (out / "compare.md").read_text()
     np.testing.assert_array_equal(load_curves(out / "sym", 2).iterations, [1, 2, 3, 4])
+    # the same folder with other seeds or settings is refused before anything trains, naming the field
+    report = (out / "compare.md").read_text()
+    for extra, words in [(["--seeds", "3"], "ppo/config.json is from seeds 2, this run has 3"),
+                         (["--set", "learning_rate=1e-3"], "ppo/config.json was trained with learning_rate=0.0003, "
+                                                           "this run has 0.001"),
+                         (["--env", "episode_length=32"], "ppo/config.json was trained with env parameter "
+                                                          "episode_length=50, this run has 32")]:
+        assert main(args + extra) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0] and "another --out" in err[0], err
+    assert (out / "compare.md").read_text() == report
 
 
 def test_compare_without_a_finished_episode_says_so(tmp_path, capsys):

@@ -342,15 +342,15 @@ def test_cli_trains_resumes_and_writes_the_run_folder(capsys, tmp_path):
 def test_resume_check_compares_parameters_as_the_checkpoint_stores_them(tmp_path):
     """A tuple env parameter (humanoid-backflip's phase_degrees) comes back from the checkpoint's JSON
     as a list: the same value, so the resume goes on; another value is still refused."""
-    from symrl.train.loop import ResumeError, _check_resumable
+    from symrl.train.loop import ResumeError, check_same_run
 
     meta = {"task": "t", "method": "ppo", "seeds": 2, "seed": 0, "config": {"lr": 3e-4},
             "env": {"phase_degrees": (90.0, 180.0)}}
     saved = json.loads(json.dumps(meta))
     assert saved["env"]["phase_degrees"] == [90.0, 180.0]
-    _check_resumable(saved, meta, tmp_path / "checkpoint.msgpack")
+    check_same_run(saved, meta, tmp_path / "checkpoint.msgpack")
     with pytest.raises(ResumeError, match="phase_degrees"):
-        _check_resumable(saved, {**meta, "env": {"phase_degrees": (90.0, 270.0)}}, tmp_path / "checkpoint.msgpack")
+        check_same_run(saved, {**meta, "env": {"phase_degrees": (90.0, 270.0)}}, tmp_path / "checkpoint.msgpack")
 
 
 def test_cli_method_names_match_the_registry():

@@ -68,7 +68,7 @@ def run(args) -> int:
         env = env_overrides(args.env)
     except ConfigError as e:
         raise UsageError(f"symrl compare: {e}") from None
-    from symrl.compare.runner import run_compare
+    from symrl.compare.runner import CompareFolderError, run_compare
 
     out_dir = Path(args.out or Path("results") / args.task)
     if args.report_only:
@@ -77,7 +77,7 @@ def run(args) -> int:
         result = run_compare(args.task, methods, seeds=args.seeds, seed=args.seed, out_dir=out_dir, overrides=overrides,
                              env=env, progress=not args.no_progress, command="symrl " + shlex.join(sys.argv[1:]),
                              time_limit=args.time_limit)
-    except (ConfigError, EnvParamError) as e:
+    except (ConfigError, EnvParamError, CompareFolderError) as e:
         raise UsageError(f"symrl compare: {e}") from None
     except ValueError as e:  # e.g. no PPO episode finished within the budget: nothing to normalise by
         print(f"error: symrl compare: {e}", file=sys.stderr)

@@ -23,7 +23,8 @@ COMPARE_JSON = "compare.json"
 
 
 class CompareFolderError(ValueError):
-    """A folder that `rewrite_report` cannot read a comparison from (one line naming the file)."""
+    """A folder that `rewrite_report` cannot read a comparison from, or whose runs are not the ones
+    `run_compare` is asked for (one line naming the file)."""
 
 
 def methods_for(spec, methods: Sequence[str]) -> list[str]:
@@ -66,6 +67,10 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
 
     `env`: overrides of the task's ``[env]`` parameters (e.g. a shorter ``episode_length``).
 
+    Raises:
+        CompareFolderError: `out_dir` holds a method trained with other seeds or settings (only
+            `iterations` and the logging settings may change: more iterations continue the runs).
+
     Returns a dict with the table rows, the written files and the metadata (also written to
     compare.json): each method's throughput and card (``devices``; a method stopped half-way: the
     card of this call; ``device`` lists them all), the host CPU each finished method ran on (``cpus``,
@@ -77,7 +82,7 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     from symrl.envs import load
     from symrl.train.checkpoint import CHECKPOINT
     from symrl.train.config import TrainConfig
-    from symrl.train.loop import SUMMARY_JSON, Stopped, run_training
+    from symrl.train.loop import CONFIG_JSON, SUMMARY_JSON, ResumeError, Stopped, check_same_run, run_meta, run_training
 
     stop_at = None if time_limit is None else time.monotonic() + time_limit
     env_overrides = dict(env or {})
@@ -90,8 +95,18 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     before = json.loads((out / COMPARE_JSON).read_text()) if (out / COMPARE_JSON).exists() else {}
     throughput, cards, cpus, done, budget = {}, {}, {}, {}, None
     here = str(jax.devices()[0].device_kind)
-    for m in methods:
-        config = TrainConfig.from_spec(env.spec, {**(overrides or {}), "method": m})
+    configs = {m: TrainConfig.from_spec(env.spec, {**(overrides or {}), "method": m}) for m in methods}
+    # a method this folder already holds must be the run this call asks for, or its curves would
+    # stand in the table under this call's command; checked before anything trains
+    for m, config in configs.items():
+        saved = out / m / CONFIG_JSON
+        if saved.exists():
+            try:
+                check_same_run(json.loads(saved.read_text()), run_meta(config, env, task=task, seeds=seeds, seed=seed),
+                               saved, prefix="")
+            except ResumeError as e:
+                raise CompareFolderError(f"{e}; another --out keeps both") from None
+    for m, config in configs.items():
         budget = config.iterations
         run_dir = out / m
         if not run_finished(run_dir, config.iterations):

@@ -84,8 +84,7 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     out.mkdir(parents=True, exist_ok=True)
     task = task or getattr(env, "spec_name", type(env).__name__)
     trainer = trainer or make_train(config, env)
-    meta = {"task": task, "method": config.method, "seeds": seeds, "seed": seed, "config": config.to_dict(),
-            "env": env_params(env)}
+    meta = run_meta(config, env, task=task, seeds=seeds, seed=seed)
 
     state = trainer.init_seeds(seed_keys(seed, seeds))
     start = 0
@@ -94,7 +93,7 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
         if not ckpt.exists():
             raise ResumeError(f"--resume: no checkpoint at {ckpt}")
         saved = read_meta(ckpt)
-        _check_resumable(saved, meta, ckpt)
+        check_same_run(saved, meta, ckpt)
         if saved.get("envs_saved", True):
             state, _ = load_checkpoint(ckpt, state)
         else:  # the envs start new episodes from their initial reset
@@ -227,16 +226,25 @@ def env_params(env) -> dict | None:
     return dataclasses.asdict(params) if dataclasses.is_dataclass(params) else None
 
 
-def _check_resumable(saved: dict, meta: dict, path: Path) -> None:
+def run_meta(config: TrainConfig, env, *, task: str, seeds: int, seed: int) -> dict:
+    """What identifies a run: written to its config.json and checkpoints, and compared on resume."""
+    return {"task": task, "method": config.method, "seeds": seeds, "seed": seed, "config": config.to_dict(),
+            "env": env_params(env)}
+
+
+def check_same_run(saved: dict, meta: dict, path: Path, prefix: str = "--resume: ") -> None:
+    """Raise `ResumeError` (one line: `prefix`, `path`, the first field that differs) unless `saved`
+    (a checkpoint's or config.json's `run_meta`) is the run `meta` describes, up to the settings a
+    resumed run may change (`iterations`, logging, devices)."""
     meta = json.loads(json.dumps(meta))  # as the checkpoint stores it (e.g. a tuple parameter as a list)
     for k in ("task", "method", "seeds", "seed"):
         if saved.get(k) != meta[k]:
-            raise ResumeError(f"--resume: {path} is from {k} {saved.get(k)!r}, this run has {meta[k]!r}")
+            raise ResumeError(f"{prefix}{path} is from {k} {saved.get(k)!r}, this run has {meta[k]!r}")
     tables = [("", saved.get("config", {}), meta["config"], _RESUMABLE)]
     if saved.get("env") is not None and meta["env"] is not None:  # older checkpoints record no env parameters
         tables.append(("env parameter ", saved["env"], meta["env"], ()))
     for what, old, new, may_change in tables:
         for k in sorted(set(old) | set(new)):
             if k not in may_change and old.get(k) != new.get(k):
-                raise ResumeError(f"--resume: {path} was trained with {what}{k}={old.get(k)!r}, "
+                raise ResumeError(f"{prefix}{path} was trained with {what}{k}={old.get(k)!r}, "
                                   f"this run has {new.get(k)!r}")
