@@ -179,7 +179,9 @@ def test_compare_stops_at_its_time_limit_and_resumes(tmp_path, capsys):
                          (["--set", "learning_rate=1e-3"], "ppo/config.json was trained with learning_rate=0.0003, "
                                                            "this run has 0.001"),
                          (["--env", "episode_length=32"], "ppo/config.json was trained with env parameter "
-                                                          "episode_length=50, this run has 32")]:
+                                                          "episode_length=50, this run has 32"),
+                         (["--set", "iterations=3"], "ppo/checkpoint.msgpack is at iteration 4, past this run's "
+                                                      "iterations=3")]:
         assert main(args + extra) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and words in err[0] and "another --out" in err[0], err

@@ -351,6 +351,11 @@ def test_resume_check_compares_parameters_as_the_checkpoint_stores_them(tmp_path
     check_same_run(saved, meta, tmp_path / "checkpoint.msgpack")
     with pytest.raises(ResumeError, match="phase_degrees"):
         check_same_run(saved, {**meta, "env": {"phase_degrees": (90.0, 270.0)}}, tmp_path / "checkpoint.msgpack")
+    # a checkpoint past this run's budget would log iterations beyond it
+    at = {**saved, "config": {"lr": 3e-4, "iterations": 8}, "iteration": 8}
+    check_same_run(at, {**meta, "config": {"lr": 3e-4, "iterations": 8}}, tmp_path / "checkpoint.msgpack")
+    with pytest.raises(ResumeError, match="is at iteration 8, past this run's iterations=6"):
+        check_same_run(at, {**meta, "config": {"lr": 3e-4, "iterations": 6}}, tmp_path / "checkpoint.msgpack")
 
 
 def test_cli_method_names_match_the_registry():

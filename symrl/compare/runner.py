@@ -69,7 +69,8 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
 
     Raises:
         CompareFolderError: `out_dir` holds a method trained with other seeds or settings (only
-            `iterations` and the logging settings may change: more iterations continue the runs).
+            `iterations` and the logging settings may change: more iterations continue the runs),
+            or one trained past `iterations`.
 
     Returns a dict with the table rows, the written files and the metadata (also written to
     compare.json): each method's throughput and card (``devices``; a method stopped half-way: the
@@ -80,7 +81,7 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     import jax
 
     from symrl.envs import load
-    from symrl.train.checkpoint import CHECKPOINT
+    from symrl.train.checkpoint import CHECKPOINT, read_meta
     from symrl.train.config import TrainConfig
     from symrl.train.loop import CONFIG_JSON, SUMMARY_JSON, ResumeError, Stopped, check_same_run, run_meta, run_training
 
@@ -99,13 +100,13 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     # a method this folder already holds must be the run this call asks for, or its curves would
     # stand in the table under this call's command; checked before anything trains
     for m, config in configs.items():
-        saved = out / m / CONFIG_JSON
-        if saved.exists():
-            try:
-                check_same_run(json.loads(saved.read_text()), run_meta(config, env, task=task, seeds=seeds, seed=seed),
-                               saved, prefix="")
-            except ResumeError as e:
-                raise CompareFolderError(f"{e}; another --out keeps both") from None
+        meta = run_meta(config, env, task=task, seeds=seeds, seed=seed)
+        for path, read in ((out / m / CONFIG_JSON, lambda p: json.loads(p.read_text())), (out / m / CHECKPOINT, read_meta)):
+            if path.exists():
+                try:
+                    check_same_run(read(path), meta, path, prefix="")
+                except ResumeError as e:
+                    raise CompareFolderError(f"{e}; another --out keeps both") from None
     for m, config in configs.items():
         budget = config.iterations
         run_dir = out / m

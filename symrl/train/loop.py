@@ -235,11 +235,15 @@ def run_meta(config: TrainConfig, env, *, task: str, seeds: int, seed: int) -> d
 def check_same_run(saved: dict, meta: dict, path: Path, prefix: str = "--resume: ") -> None:
     """Raise `ResumeError` (one line: `prefix`, `path`, the first field that differs) unless `saved`
     (a checkpoint's or config.json's `run_meta`) is the run `meta` describes, up to the settings a
-    resumed run may change (`iterations`, logging, devices)."""
+    resumed run may change (`iterations`, logging, devices), and a checkpoint's iteration is within
+    this run's `iterations`."""
     meta = json.loads(json.dumps(meta))  # as the checkpoint stores it (e.g. a tuple parameter as a list)
     for k in ("task", "method", "seeds", "seed"):
         if saved.get(k) != meta[k]:
             raise ResumeError(f"{prefix}{path} is from {k} {saved.get(k)!r}, this run has {meta[k]!r}")
+    budget = meta["config"].get("iterations")
+    if budget is not None and saved.get("iteration", 0) > budget:  # a checkpoint's: it would log past the budget
+        raise ResumeError(f"{prefix}{path} is at iteration {saved['iteration']}, past this run's iterations={budget}")
     tables = [("", saved.get("config", {}), meta["config"], _RESUMABLE)]
     if saved.get("env") is not None and meta["env"] is not None:  # older checkpoints record no env parameters
         tables.append(("env parameter ", saved["env"], meta["env"], ()))
