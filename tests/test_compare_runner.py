@@ -185,6 +185,11 @@ def test_compare_stops_at_its_time_limit_and_resumes(tmp_path, capsys):
         assert main(args + extra) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and words in err[0] and "another --out" in err[0], err
+    # more iterations continue from the checkpoints; a finished run without one (a fresh clone) is not started over
+    (out / "ppo" / "checkpoint.msgpack").unlink()
+    assert main(args + ["--set", "iterations=5"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "ppo/summary.json: ppo finished 4 iterations and has no checkpoint.msgpack" in err[0], err
     assert (out / "compare.md").read_text() == report
 
 

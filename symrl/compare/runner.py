@@ -81,9 +81,9 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     import jax
 
     from symrl.envs import load
-    from symrl.train.checkpoint import CHECKPOINT, read_meta
+    from symrl.train.checkpoint import CHECKPOINT
     from symrl.train.config import TrainConfig
-    from symrl.train.loop import CONFIG_JSON, SUMMARY_JSON, ResumeError, Stopped, check_same_run, run_meta, run_training
+    from symrl.train.loop import SUMMARY_JSON, Stopped, run_training
 
     stop_at = None if time_limit is None else time.monotonic() + time_limit
     env_overrides = dict(env or {})
@@ -97,16 +97,7 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     throughput, cards, cpus, done, budget = {}, {}, {}, {}, None
     here = str(jax.devices()[0].device_kind)
     configs = {m: TrainConfig.from_spec(env.spec, {**(overrides or {}), "method": m}) for m in methods}
-    # a method this folder already holds must be the run this call asks for, or its curves would
-    # stand in the table under this call's command; checked before anything trains
-    for m, config in configs.items():
-        meta = run_meta(config, env, task=task, seeds=seeds, seed=seed)
-        for path, read in ((out / m / CONFIG_JSON, lambda p: json.loads(p.read_text())), (out / m / CHECKPOINT, read_meta)):
-            if path.exists():
-                try:
-                    check_same_run(read(path), meta, path, prefix="")
-                except ResumeError as e:
-                    raise CompareFolderError(f"{e}; another --out keeps both") from None
+    _check_folder(out, configs, env, task=task, seeds=seeds, seed=seed)
     for m, config in configs.items():
         budget = config.iterations
         run_dir = out / m
@@ -133,6 +124,29 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
         "versions": _versions(), "python": platform.python_version(),
     }
     return _report(out, meta)
+
+
+def _check_folder(out: Path, configs: dict, env, *, task: str, seeds: int, seed: int) -> None:
+    """Raise `CompareFolderError` unless every method `out` already holds is the run this call asks
+    for, or its curves would stand in the table under this call's command. Checked before anything
+    trains."""
+    from symrl.train.checkpoint import CHECKPOINT, read_meta
+    from symrl.train.loop import CONFIG_JSON, SUMMARY_JSON, ResumeError, check_same_run, run_meta
+
+    for m, config in configs.items():
+        meta = run_meta(config, env, task=task, seeds=seeds, seed=seed)
+        for path, read in ((out / m / CONFIG_JSON, lambda p: json.loads(p.read_text())), (out / m / CHECKPOINT, read_meta)):
+            if path.exists():
+                try:
+                    check_same_run(read(path), meta, path, prefix="")
+                except ResumeError as e:
+                    raise CompareFolderError(f"{e}; another --out keeps both") from None
+        # a run finished at another budget whose checkpoint is gone (a fresh clone) would start over
+        done_before = out / m / SUMMARY_JSON
+        if done_before.exists() and not (out / m / CHECKPOINT).exists() and not run_finished(out / m, config.iterations):
+            n = json.loads(done_before.read_text()).get("iterations")
+            raise CompareFolderError(f"{done_before}: {m} finished {n} iterations and has no {CHECKPOINT} to continue "
+                                     f"from to {config.iterations}; another --out keeps both")
 
 
 def rewrite_report(out_dir: str | Path, task: str | None = None) -> dict:
