@@ -168,6 +168,24 @@ def test_ctrl_c_and_time_limit_checkpoint_then_resume(tmp_path):
     assert [(r["iteration"], r["seed"]) for r in rows] == [(i, s) for i in range(1, 5) for s in range(2)]
 
 
+def test_throughput_of_a_resumed_run_covers_every_segment(tmp_path):
+    """summary.json's env_steps_per_s of a run stopped at 2 and resumed to 4 counts the timed
+    iterations of both segments (each segment's first, compiling, iteration left out): 0.3 s of
+    sleep in segment 1's timed iteration caps it, though segment 2 runs at full speed."""
+    import time
+
+    tr = trainer("ppo")
+    slow = _During(tr, 2, lambda: time.sleep(0.3))
+    cfg = tr.config.replace(iterations=2)
+    first = run_training(cfg, tr.env, tmp_path / "a", seeds=2, progress=False, trainer=slow).summary
+    assert first["timed_iterations"] == 1 and first["env_steps_per_s"] < tr.env_steps_per_iteration * 2 / 0.3
+    assert read_meta(tmp_path / "a" / "checkpoint.msgpack")["timed"]["iterations"] == 1
+    a = run_training(cfg.replace(iterations=4), tr.env, tmp_path / "a", seeds=2, resume=True, progress=False,
+                     trainer=tr).summary
+    assert a["timed_iterations"] == 2
+    assert a["env_steps_per_s"] < tr.env_steps_per_iteration * 2 * 2 / 0.3
+
+
 def test_sigterm_stops_at_the_next_iteration_boundary(tmp_path):
     """SIGTERM (`kill`; a background run ignores Ctrl-C) during iteration 3 lets it finish, then
     checkpoints iteration 3 and stops (checkpoint_every=0: no periodic checkpoints, but the one on

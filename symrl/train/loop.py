@@ -70,7 +70,9 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
 
     Writes to `out_dir`: config.json, metrics.csv (one row per iteration and seed),
     eval.jsonl, tb/ (TensorBoard), checkpoint.msgpack (every `checkpoint_every` iterations and at
-    the end), reward.png and summary.json.
+    the end), reward.png and summary.json. summary.json's ``env_steps_per_s`` is over every segment of a
+    run that stopped and resumed on the same kind of device (``timed_iterations`` of them; each segment's
+    first iteration, which compiles, is left out and its time is ``first_iteration_s``).
 
     `time_limit`: seconds of wall time after which the run checkpoints and stops (for job limits:
     rerun with ``resume=True`` to continue).
@@ -88,6 +90,9 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
 
     state = trainer.init_seeds(seed_keys(seed, seeds))
     start = 0
+    # timed iterations and their seconds over every segment of the run on this device (a segment's first
+    # iteration, which compiles, left out): the throughput of a run that stopped and resumed is the whole run's
+    device, timed_n, timed_s = jax.devices()[0].device_kind, 0, 0.0
     ckpt = out / CHECKPOINT
     if resume:
         if not ckpt.exists():
@@ -101,6 +106,8 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
             state = restored.replace(env=state.env)
         state = jax.tree_util.tree_map(jnp.asarray, state)
         start = int(np.asarray(state.iteration).reshape(-1)[0])
+        if saved.get("timed", {}).get("device") == device:  # the throughput tally goes on across resumes
+            timed_n, timed_s = saved["timed"]["iterations"], saved["timed"]["seconds"]
     (out / CONFIG_JSON).write_text(json.dumps(meta, indent=2) + "\n")
 
     logger = RunLogger(out, resume_from=start if resume else None)
@@ -112,30 +119,35 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
         from tqdm import tqdm
 
         bar = tqdm(total=total, initial=start, desc=f"{task} {config.method}", unit="it", dynamic_ncols=True)
-    first_time, times = None, []
+    first_time = None
     done = start  # iterations completed and logged; `state` is their state
+
+    def timed():
+        return {"iterations": timed_n, "seconds": timed_s, "device": device}
+
     sigterm, restore_sigterm = _on_sigterm()
     try:
         for it in range(start, total):
             timed_out = stop_at is not None and time.monotonic() >= stop_at
             if sigterm.is_set() or timed_out:
                 reason = "SIGTERM" if sigterm.is_set() else "time limit"
-                _stop(ckpt, state, {**meta, "iteration": done}, config, logger, Stopped(out, done, total, reason))
+                _stop(ckpt, state, {**meta, "iteration": done, "timed": timed()}, config, logger,
+                      Stopped(out, done, total, reason))
             t0 = time.perf_counter()
             new_state, metrics = trainer.step_seeds(state)
             m = jax.device_get(metrics)
             dt = time.perf_counter() - t0
-            if first_time is None:
-                first_time = dt  # includes compilation
-            else:
-                times.append(dt)
             rows = [{k: float(v[i]) for k, v in dataclasses.asdict(m).items()} for i in range(seeds)]
             logger.log(it + 1, (it + 1) * per_iter, rows)
             state, done = new_state, it + 1
+            if first_time is None:
+                first_time = dt  # includes compilation
+            else:
+                timed_n, timed_s = timed_n + 1, timed_s + dt
             if config.eval_every and (it + 1) % config.eval_every == 0 and it + 1 < total:
                 _evaluate(trainer, state, eval_key, logger, it + 1, per_iter)
             if config.checkpoint_every and (it + 1) % config.checkpoint_every == 0 and it + 1 < total:
-                _save(ckpt, state, {**meta, "iteration": it + 1}, config)
+                _save(ckpt, state, {**meta, "iteration": it + 1, "timed": timed()}, config)
             if bar is not None:
                 sps = per_iter * seeds / dt
                 ended = [r["episode_return"] for r in rows if not np.isnan(r["episode_return"])]
@@ -143,19 +155,20 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
                 bar.set_postfix_str(f"{sps:,.0f} env-steps/s, return {ret}")
                 bar.update(1)
     except KeyboardInterrupt:
-        _stop(ckpt, state, {**meta, "iteration": done}, config, logger, Stopped(out, done, total, "interrupted"))
+        _stop(ckpt, state, {**meta, "iteration": done, "timed": timed()}, config, logger,
+              Stopped(out, done, total, "interrupted"))
     finally:
         restore_sigterm()
         if bar is not None:
             bar.close()
-    _save(ckpt, state, {**meta, "iteration": total}, config)
+    _save(ckpt, state, {**meta, "iteration": total, "timed": timed()}, config)
     returns = _evaluate(trainer, state, eval_key, logger, total, per_iter)
     logger.close()
     plot_rewards(out, title=f"{task}: {config.method}, {seeds} seed(s)")
     summary = {
         **meta, "iterations": total, "env_steps_per_seed": total * per_iter,
-        "first_iteration_s": first_time, "env_steps_per_s": (per_iter * seeds * len(times) / sum(times)) if times else None,
-        "eval_return": returns, "device": jax.devices()[0].device_kind, "cpu": cpu_description(),
+        "first_iteration_s": first_time, "env_steps_per_s": (per_iter * seeds * timed_n / timed_s) if timed_n else None,
+        "timed_iterations": timed_n, "eval_return": returns, "device": device, "cpu": cpu_description(),
     }
     (out / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n")
     return RunResult(out, state, returns, summary)
