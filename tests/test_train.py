@@ -384,9 +384,10 @@ def test_cli_method_names_match_the_registry():
 
 
 def test_metrics_csv_reads_back_what_was_logged_with_nan_as_none(tmp_path):
-    """metrics.csv round trip: ints stay ints, floats keep every digit, NaN (no episode ended yet)
-    is an empty cell that reads as None; a resume from iteration 1 drops the rows after it; a new
-    run replaces them."""
+    """metrics.csv round trip: ints stay ints, floats keep every float32 digit in the fewest
+    characters (the trainer's precision; a float64 file of the same values reads the same), NaN (no
+    episode ended yet) is an empty cell that reads as None; a resume from iteration 1 drops the rows
+    after it; a new run replaces them."""
     from symrl.train.logging import RunLogger
 
     logger = RunLogger(tmp_path, tensorboard=False)
@@ -394,12 +395,18 @@ def test_metrics_csv_reads_back_what_was_logged_with_nan_as_none(tmp_path):
     logger.log(2, 200, [{"episode_return": -2.5, "kl": 0.3}, {"episode_return": 7.0, "kl": float("inf")}])
     logger.close()
     rows = read_metrics(tmp_path / "metrics.csv")
+    f32 = lambda x: float(np.float32(x))
     assert rows == [
-        {"iteration": 1, "env_steps": 100, "seed": 0, "episode_return": None, "kl": 0.1},
-        {"iteration": 1, "env_steps": 100, "seed": 1, "episode_return": 1 / 3, "kl": 0.2},
-        {"iteration": 2, "env_steps": 200, "seed": 0, "episode_return": -2.5, "kl": 0.3},
+        {"iteration": 1, "env_steps": 100, "seed": 0, "episode_return": None, "kl": f32(0.1)},
+        {"iteration": 1, "env_steps": 100, "seed": 1, "episode_return": f32(1 / 3), "kl": f32(0.2)},
+        {"iteration": 2, "env_steps": 200, "seed": 0, "episode_return": -2.5, "kl": f32(0.3)},
         {"iteration": 2, "env_steps": 200, "seed": 1, "episode_return": 7.0, "kl": None},
     ]
+    assert (tmp_path / "metrics.csv").read_text().splitlines()[2] == "1,100,1,0.33333334,0.2"
+    wide = tmp_path / "wide.csv"  # as written before: float64's repr of each float32
+    wide.write_text("iteration,env_steps,seed,episode_return,kl\n"
+                    f"1,100,1,{f32(1 / 3)!r},{f32(0.2)!r}\n")
+    assert read_metrics(wide) == rows[1:2]
     assert all(type(r[k]) is int for r in rows for k in ("iteration", "env_steps", "seed"))
     RunLogger(tmp_path, tensorboard=False, resume_from=1).close()
     assert read_metrics(tmp_path / "metrics.csv") == rows[:2]
@@ -409,7 +416,7 @@ def test_metrics_csv_reads_back_what_was_logged_with_nan_as_none(tmp_path):
     logger.log(1, 100, [{"episode_return": 5.0, "kl": 0.4}])
     logger.close()
     assert read_metrics(tmp_path / "metrics.csv") == [
-        {"iteration": 1, "env_steps": 100, "seed": 0, "episode_return": 5.0, "kl": 0.4}]
+        {"iteration": 1, "env_steps": 100, "seed": 0, "episode_return": 5.0, "kl": f32(0.4)}]
 
 
 def test_reward_plot_leaves_the_callers_matplotlib_backend_alone(tmp_path):
