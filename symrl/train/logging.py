@@ -73,7 +73,7 @@ class RunLogger:
             csv.writer(self._csv).writerow([_cell(k, rec.get(k)) for k in self._csv_header])
             if self._tb is not None:
                 for k, v in rec.items():
-                    if k not in ("iteration", "env_steps", "seed") and v is not None:
+                    if k not in _INT_COLUMNS and v is not None:
                         self._tb.add_scalar(f"seed{seed}/{k}", v, env_steps)
         self._csv.flush()
 

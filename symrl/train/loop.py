@@ -122,8 +122,8 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     first_time = None
     done = start  # iterations completed and logged; `state` is their state
 
-    def timed():
-        return {"iterations": timed_n, "seconds": timed_s, "device": device}
+    def meta_at(iteration: int) -> dict:  # a checkpoint's meta, with the throughput tally so far
+        return {**meta, "iteration": iteration, "timed": {"iterations": timed_n, "seconds": timed_s, "device": device}}
 
     sigterm, restore_sigterm = _on_sigterm()
     try:
@@ -131,8 +131,7 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
             timed_out = stop_at is not None and time.monotonic() >= stop_at
             if sigterm.is_set() or timed_out:
                 reason = "SIGTERM" if sigterm.is_set() else "time limit"
-                _stop(ckpt, state, {**meta, "iteration": done, "timed": timed()}, config, logger,
-                      Stopped(out, done, total, reason))
+                _stop(ckpt, state, meta_at(done), config, logger, Stopped(out, done, total, reason))
             t0 = time.perf_counter()
             new_state, metrics = trainer.step_seeds(state)
             m = jax.device_get(metrics)
@@ -147,7 +146,7 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
             if config.eval_every and (it + 1) % config.eval_every == 0 and it + 1 < total:
                 _evaluate(trainer, state, eval_key, logger, it + 1, per_iter)
             if config.checkpoint_every and (it + 1) % config.checkpoint_every == 0 and it + 1 < total:
-                _save(ckpt, state, {**meta, "iteration": it + 1, "timed": timed()}, config)
+                _save(ckpt, state, meta_at(it + 1), config)
             if bar is not None:
                 sps = per_iter * seeds / dt
                 ended = [r["episode_return"] for r in rows if not np.isnan(r["episode_return"])]
@@ -155,13 +154,12 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
                 bar.set_postfix_str(f"{sps:,.0f} env-steps/s, return {ret}")
                 bar.update(1)
     except KeyboardInterrupt:
-        _stop(ckpt, state, {**meta, "iteration": done, "timed": timed()}, config, logger,
-              Stopped(out, done, total, "interrupted"))
+        _stop(ckpt, state, meta_at(done), config, logger, Stopped(out, done, total, "interrupted"))
     finally:
         restore_sigterm()
         if bar is not None:
             bar.close()
-    _save(ckpt, state, {**meta, "iteration": total, "timed": timed()}, config)
+    _save(ckpt, state, meta_at(total), config)
     returns = _evaluate(trainer, state, eval_key, logger, total, per_iter)
     logger.close()
     plot_rewards(out, title=f"{task}: {config.method}, {seeds} seed(s)")
