@@ -7,9 +7,10 @@ import pytest
 from matplotlib.container import BarContainer
 
 from symrl.compare import (
-    Curves, Normaliser, bootstrap_ci, bootstrap_mean_ci, csv_header, highest_reward, markdown_table, mean_std,
-    method_colors, normalised_highest_reward, plot_highest_reward, plot_reward_curves, plot_steps_to_threshold,
-    reference_return, steps_to_threshold, summary_table, table_header, write_csv, write_markdown, write_report,
+    Curves, Evaluation, Normaliser, bootstrap_ci, bootstrap_mean_ci, csv_header, highest_reward, markdown_table,
+    mean_std, method_colors, normalised_highest_reward, plot_highest_reward, plot_reward_curves,
+    plot_steps_to_threshold, reference_return, steps_to_threshold, summary_table, table_header, write_csv,
+    write_markdown, write_report,
 )
 
 BUDGET = 100
@@ -213,6 +214,32 @@ def test_a_method_stopped_before_the_budget_is_marked_partial(tmp_path, results)
     with write_csv(rows, tmp_path / "t.csv").open() as f:
         table = list(csv.DictReader(f))
     assert [r["iterations_trained"] for r in table] == ["100", "30"]
+
+
+def test_evaluation_gives_return_per_step_and_its_table_and_csv_columns(tmp_path, results):
+    """Two methods of equal return per step, one surviving twice as long; a third never evaluated."""
+    ev = {"ppo": Evaluation.of(100, [400.0, 600.0], [100.0, 150.0]),
+          "sym": Evaluation.of(80, [2000.0, 2400.0, np.nan], [500.0, 600.0, 0.0])}
+    np.testing.assert_allclose(ev["ppo"].per_step.values, [4.0, 4.0])
+    assert ev["ppo"].returns.mean == 500.0 and ev["ppo"].lengths.mean == 125.0
+    # a seed whose evaluation gave no finite return or no step counts in no statistic
+    assert ev["sym"].per_step.n == 2 and ev["sym"].returns.mean == 2200.0 and ev["sym"].lengths.n == 3
+    rows = summary_table(results, BUDGET, task="toy", evaluations=ev)
+    assert {r.method: r.evaluation for r in rows} == {"ppo": ev["ppo"], "aug": None, "sym": ev["sym"]}
+    text = markdown_table(rows)
+    header = "| Task | Method | Iteration | Eval return | Episode length | Return / step |"
+    assert text.index(header) > text.index("R_ref")
+    body = {line.split("|")[2].strip(): [c.strip() for c in line.split("|")[3:-1]]
+            for line in text.split("Eval return")[1].splitlines() if line.startswith("| ")}
+    # four-digit returns print whole, not as 2.2e+03
+    assert body == {"PPO": ["100", "500 ± 141", "125 ± 35.4", "4 ± 0"], "Aug": ["—"] * 4,
+                    "Sym": ["80", "2200 ± 283", "367 ± 321", "4 ± 0"]}
+    assert "Eval return" not in markdown_table(summary_table(results, BUDGET, task="toy"))
+    with write_csv(rows, tmp_path / "t.csv").open() as f:
+        table = {r["Method"]: r for r in csv.DictReader(f)}
+    assert table["Sym"]["eval_iteration"] == "80" and float(table["Sym"]["eval_length_mean"]) == pytest.approx(1100 / 3)
+    assert float(table["PPO"]["eval_return_per_step_std"]) == 0.0
+    assert table["Aug"]["eval_iteration"] == "" and table["Aug"]["eval_return_per_step_ci_high"] == ""
 
 
 # --- plots ---------------------------------------------------------------------------------------

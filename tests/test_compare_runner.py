@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from symrl.cli import main
-from symrl.compare.runner import load_curves, methods_for, run_compare
+from symrl.compare.runner import load_curves, load_evaluation, methods_for, run_compare
 from symrl.train.loop import cpu_description
 
 # 4 iterations x 16 steps: every env finishes one 50-step episode
@@ -33,7 +33,10 @@ def test_compare_toy_two_methods_two_seeds(tmp_path):
                       progress=False)
     md = (out / "compare.md").read_text()
     assert "| toy-reach" in md or "toy-reach" in md
-    assert sum(line.startswith("|") and (" ppo " in line.lower() or " sym " in line.lower()) for line in md.splitlines()) == 2
+    table3, evaluation = md.split("| Eval return |")
+    for part in (table3, evaluation):
+        assert sum(line.startswith("|") and (" ppo " in line.lower() or " sym " in line.lower())
+                   for line in part.splitlines()) == 2
     csv_rows = (out / "compare.csv").read_text().strip().splitlines()
     assert len(csv_rows) == 1 + 2
     for name in ("compare_highest.png", "compare_steps.png", "compare_curves.png"):
@@ -44,6 +47,11 @@ def test_compare_toy_two_methods_two_seeds(tmp_path):
     assert json.loads((out / "sym" / "config.json").read_text())["env"]["episode_length"] == 32
     c = load_curves(out / "sym", 2)
     assert c.returns.shape == (2, 4)
+    # each method's final evaluation (at the budget) is in the table, as the run's summary.json has it
+    ev = load_evaluation(out / "sym", 2)
+    assert ev.iteration == 4 and ev.lengths.n == 2
+    np.testing.assert_allclose(ev.returns.values, json.loads((out / "sym" / "summary.json").read_text())["eval_return"])
+    assert sum(line.startswith("|  | Sym | 4 |") for line in md.splitlines()) == 1
     assert [r.method for r in res["rows"]] == ["ppo", "sym"]
     # --report-only writes the same tables again from the stored curves, training nothing and
     # keeping the training run's metadata
@@ -58,6 +66,19 @@ def test_compare_toy_two_methods_two_seeds(tmp_path):
     assert (out / "compare_curves.png").stat().st_size > 1000
     assert json.loads((out / "compare.json").read_text())["device"] == "the card it trained on"
     assert (out / "sym" / "checkpoint.msgpack").stat().st_mtime_ns == ckpt
+
+
+def test_load_evaluation_takes_the_last_one_and_marks_missing_seeds(tmp_path):
+    assert load_evaluation(tmp_path, 3) is None
+    recs = [(4, 0, 10.0, 5.0), (4, 1, 20.0, 5.0), (4, 2, 30.0, 5.0), (8, 0, 40.0, 10.0), (8, 2, None, 10.0)]
+    (tmp_path / "eval.jsonl").write_text("".join(
+        json.dumps({"iteration": it, "env_steps": 16 * it, "seed": s, "eval_return": r, "eval_length": n}) + "\n"
+        for it, s, r, n in recs))
+    ev = load_evaluation(tmp_path, 3)
+    assert ev.iteration == 8
+    np.testing.assert_array_equal(ev.returns.values, [40.0, np.nan, np.nan])
+    np.testing.assert_array_equal(ev.lengths.values, [10.0, np.nan, 10.0])
+    np.testing.assert_array_equal(ev.per_step.values, [4.0, np.nan, np.nan])
 
 
 def test_report_only_bad_input(tmp_path, capsys):

@@ -9,6 +9,7 @@ from symrl.compare.metrics import (
     METHODS,
     THRESHOLDS,
     Curves,
+    Evaluation,
     Normaliser,
     Row,
     Stat,
@@ -41,7 +42,8 @@ from symrl.compare.report import (
 )
 
 __all__ = [
-    "BASELINE", "METHODS", "METHOD_COLORS", "METHOD_LABELS", "THRESHOLDS", "Curves", "Normaliser", "Row", "Stat",
+    "BASELINE", "METHODS", "METHOD_COLORS", "METHOD_LABELS", "THRESHOLDS", "Curves", "Evaluation", "Normaliser", "Row",
+    "Stat",
     "as_curves", "bootstrap_ci", "bootstrap_mean_ci", "csv_header", "curve_band", "highest_reward", "markdown_table",
     "mean_std", "method_colors", "method_order", "normalised_highest_reward", "plot_highest_reward",
     "plot_reward_curves", "plot_steps_to_threshold", "reference_return", "steps_to_threshold", "steps_to_thresholds",

@@ -373,6 +373,29 @@ class Stat:
 
 
 @dataclass(frozen=True, eq=False)
+class Evaluation:
+    """A method's last deterministic evaluation (its run's eval.jsonl): per seed, the mean return and
+    length of that seed's evaluation episodes, and their ratio, the return per step. On tasks with
+    an alive bonus the length says how much of a return is survival."""
+
+    iteration: int
+    """The training iteration the evaluation was taken after."""
+    returns: Stat
+    lengths: Stat
+    per_step: Stat
+
+    @classmethod
+    def of(cls, iteration: int, returns, lengths, level: float = CI_LEVEL, n_resamples: int = N_RESAMPLES,
+           seed: int = BOOTSTRAP_SEED) -> Evaluation:
+        r = np.asarray(returns, dtype=np.float64).ravel()
+        n = np.asarray(lengths, dtype=np.float64).ravel()
+        with np.errstate(divide="ignore", invalid="ignore"):
+            per_step = np.where(n > 0, r / n, np.nan)
+        kw = dict(level=level, n_resamples=n_resamples, seed=seed)
+        return cls(int(iteration), Stat.of(r, **kw), Stat.of(n, **kw), Stat.of(per_step, **kw))
+
+
+@dataclass(frozen=True, eq=False)
 class Row:
     """One line of the paper's Table 3: a method on a task."""
 
@@ -393,6 +416,8 @@ class Row:
     trained: int | None = None
     """Iterations the method has trained when fewer than ``budget`` (a stopped compare: its numbers
     cover those only); None when it trained the whole budget."""
+    evaluation: Evaluation | None = None
+    """The method's last deterministic evaluation, where the caller has one."""
     extras: dict = field(default_factory=dict)
     """Free-form annotations a caller may add (e.g. wall-clock); ignored by the writers."""
 
@@ -413,6 +438,7 @@ def summary_table(
     level: float = CI_LEVEL,
     n_resamples: int = N_RESAMPLES,
     seed: int = BOOTSTRAP_SEED,
+    evaluations: Mapping[str, Evaluation] | None = None,
 ) -> list[Row]:
     """Table 3 rows of one task: per method, normalised highest reward and steps-to-threshold.
 
@@ -424,6 +450,8 @@ def summary_table(
         baseline: the method that defines the scale and the thresholds.
         thresholds: fractions of the baseline's mean highest reward.
         level, n_resamples, seed: bootstrap CI settings.
+        evaluations: method -> its last :class:`Evaluation`, attached to its row (methods without
+            one get None).
 
     Returns:
         One :class:`Row` per method, in :func:`method_order`.
@@ -445,5 +473,6 @@ def summary_table(
             steps=tuple(Stat.of(s, **kw) for s in steps), thresholds=thresholds,
             raw_highest=Stat.of(raw, **kw), normaliser=norm, budget=int(budget), level=level,
             n_resamples=n_resamples, trained=last if last < budget else None,
+            evaluation=(evaluations or {}).get(m),
         ))
     return rows

@@ -59,7 +59,11 @@ def table_header(thresholds: Sequence[float]) -> list[str]:
 
 
 def _fmt(x: float, digits: int = DIGITS) -> str:
-    return "nan" if not np.isfinite(x) else f"{x:.{digits}g}"
+    """`digits` significant digits; a number of more integer digits than that as a whole number
+    (2514, not 2.51e+03)."""
+    if not np.isfinite(x):
+        return "nan"
+    return f"{x:.0f}" if abs(x) >= 10 ** digits else f"{x:.{digits}g}"
 
 
 def _cell(mean: float, std: float, digits: int = DIGITS) -> str:
@@ -153,7 +157,30 @@ def markdown_table(rows: Iterable[Row], digits: int = DIGITS, with_footnote: boo
             out.append("| " + " | ".join([task if i == 0 else "", _row_label(r), *text]) + " |")
     if with_footnote:
         out += ["", footnote(rows, not_started)]
+    if any(r.evaluation is not None for r in rows):
+        out += ["", evaluation_table(rows, digits)]
     return "\n".join(out) + "\n"
+
+
+EVALUATION_HEADER = ("Task", "Method", "Iteration", "Eval return", "Episode length", "Return / step")
+
+
+def evaluation_table(rows: Iterable[Row], digits: int = DIGITS) -> str:
+    """The rows' last deterministic evaluations as Markdown (mean ± std over seeds; "—" for a method
+    not yet evaluated), with a line saying what the columns are."""
+    out = ["| " + " | ".join(EVALUATION_HEADER) + " |", "|---|---|" + "---:|" * (len(EVALUATION_HEADER) - 2)]
+    for task, group in _group_by_task(rows).items():
+        for i, r in enumerate(group):
+            e = r.evaluation
+            cells = ["—"] * 4 if e is None else [
+                str(e.iteration), *(_cell(s.mean, s.std, digits) for s in (e.returns, e.lengths, e.per_step))]
+            out.append("| " + " | ".join([task if i == 0 else "", _row_label(r), *cells]) + " |")
+    out += ["", "Deterministic evaluation (the policy's mean action) after the iteration shown, the last in each "
+                "method's eval.jsonl: per seed the mean return and length of its evaluation episodes (`eval_envs` "
+                "of the run's config), then mean ± std over seeds. Return / step is return ÷ length: where a task "
+                "pays an alive bonus, a longer episode at the same return per step means the policy survives "
+                "longer rather than moving better."]
+    return "\n".join(out)
 
 
 def write_markdown(rows: Iterable[Row], path: str | Path, digits: int = DIGITS,
@@ -170,14 +197,22 @@ def csv_header(thresholds: Sequence[float]) -> list[str]:
     names = ["highest"] + [f"steps_{f * 100:g}" for f in thresholds]
     for n in names:
         cols += [f"{n}_mean", f"{n}_std", f"{n}_ci_low", f"{n}_ci_high"]
-    return cols + ["raw_highest_mean", "raw_highest_std", "r_ref", "ppo_highest", "budget", "iterations_trained"]
+    cols += ["raw_highest_mean", "raw_highest_std", "r_ref", "ppo_highest", "budget", "iterations_trained",
+             "eval_iteration"]
+    for n in EVALUATION_STATS:
+        cols += [f"{n}_mean", f"{n}_std", f"{n}_ci_low", f"{n}_ci_high"]
+    return cols
+
+
+EVALUATION_STATS = ("eval_return", "eval_length", "eval_return_per_step")
+"""The CSV's names of :class:`~symrl.compare.metrics.Evaluation`'s three statistics, in its field order."""
 
 
 def write_csv(rows: Iterable[Row], path: str | Path, digits: int = DIGITS) -> Path:
     """Write Table 3 as CSV: one line per (task, method); the task is repeated on every line.
 
     Text cells carry no best/second-best marks (CSV has no styling); the numeric columns are
-    written at full precision.
+    written at full precision. The last evaluation's columns are empty for a row without one.
     """
     rows = list(rows)
     if not rows:
@@ -195,6 +230,13 @@ def write_csv(rows: Iterable[Row], path: str | Path, digits: int = DIGITS) -> Pa
             n = r.normaliser
             line += [num(r.raw_highest.mean), num(r.raw_highest.std), num(n.ref), num(n.baseline_highest), r.budget,
                      r.budget if r.trained is None else r.trained]
+            e = r.evaluation
+            if e is None:
+                line += [""] * (1 + 4 * len(EVALUATION_STATS))
+            else:
+                line.append(e.iteration)
+                for s in (e.returns, e.lengths, e.per_step):
+                    line += [num(s.mean), num(s.std), num(s.ci_low), num(s.ci_high)]
             w.writerow(line)
     return path
 

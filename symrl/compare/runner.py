@@ -15,9 +15,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from symrl.compare.metrics import Curves, summary_table
+from symrl.compare.metrics import Curves, Evaluation, summary_table
 from symrl.compare.report import write_report
-from symrl.train.logging import METRICS_CSV, read_metrics
+from symrl.train.logging import EVAL_JSONL, METRICS_CSV, read_jsonl, read_metrics
 
 COMPARE_JSON = "compare.json"
 
@@ -47,6 +47,21 @@ def load_curves(run_dir: str | Path, seeds: int) -> Curves:
         if v is not None and r["seed"] < seeds:
             returns[r["seed"], j] = v
     return Curves(returns, env_steps=steps, iterations=np.asarray(iters))
+
+
+def load_evaluation(run_dir: str | Path, seeds: int) -> Evaluation | None:
+    """The last deterministic evaluation in a run folder's eval.jsonl (NaN for a seed it lacks, or
+    whose return was not finite); None before the first."""
+    records = read_jsonl(Path(run_dir) / EVAL_JSONL)
+    if not records:
+        return None
+    last = max(r["iteration"] for r in records)
+    returns, lengths = np.full(seeds, np.nan), np.full(seeds, np.nan)
+    for r in records:
+        if r["iteration"] == last and r["seed"] < seeds:
+            for out, key in ((returns, "eval_return"), (lengths, "eval_length")):
+                out[r["seed"]] = np.nan if r.get(key) is None else r[key]
+    return Evaluation.of(last, returns, lengths)
 
 
 def run_finished(run_dir: Path, iterations: int) -> bool:
@@ -183,7 +198,8 @@ def summarise(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
         curves, not_started = _started_curves(folder, meta)
         if "ppo" not in curves:
             raise CompareFolderError(f"{folder}: no ppo episode has ended yet, so there is nothing to normalise by")
-        rows += summary_table(curves, meta["iterations"], task=label)
+        rows += summary_table(curves, meta["iterations"], task=label,
+                              evaluations=_evaluations(folder, meta, curves))
         sources.append({"label": label, "folder": str(folder), "task": meta["task"], "command": meta.get("command"),
                         "device": meta.get("device"), "complete": meta.get("complete"), "not_started": not_started})
     if not rows:
@@ -212,12 +228,17 @@ def _started_curves(out: Path, meta: dict) -> tuple[dict[str, Curves], list[str]
     return curves, [m for m in meta["methods"] if m not in curves]
 
 
+def _evaluations(out: Path, meta: dict, methods) -> dict[str, Evaluation]:
+    return {m: e for m in methods if (e := load_evaluation(out / m, meta["seeds"])) is not None}
+
+
 def _report(out: Path, meta: dict) -> dict:
     """Write the report of the methods in `meta` that have logged iterations, and compare.json."""
     curves, not_started = _started_curves(out, meta)
     rows, files = [], {}
     if "ppo" in curves:
-        rows = summary_table(curves, meta["iterations"], task=meta["task"])
+        rows = summary_table(curves, meta["iterations"], task=meta["task"],
+                             evaluations=_evaluations(out, meta, curves))
         files = write_report(rows, {meta["task"]: curves}, out, not_started=not_started)
     meta["files"] = {k: str(Path(v).name) for k, v in files.items()}
     (out / COMPARE_JSON).write_text(json.dumps(meta, indent=2) + "\n")
