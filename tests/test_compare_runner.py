@@ -147,6 +147,46 @@ def test_summary_bad_folders(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+def test_pool_stacks_the_seeds_of_two_compares_and_rejects_other_runs(tmp_path, capsys):
+    import shutil
+
+    from symrl.compare.metrics import highest_reward
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    run_compare("toy-reach", ["ppo", "sym"], seeds=2, seed=0, out_dir=a, overrides=SMALL, progress=False)
+    run_compare("toy-reach", ["ppo"], seeds=2, seed=2, out_dir=b, overrides=SMALL, progress=False)
+    out = tmp_path / "pooled"
+    assert main(["summary", "--pool", str(a), str(b), "--out", str(out)]) == 0
+    with open(out / "summary.csv") as f:
+        rows = {r["Method"]: r for r in csv.DictReader(f)}
+    assert list(rows) == ["PPO"]  # sym is in one folder only
+    raw = np.concatenate([highest_reward(load_curves(d / "ppo", 2)) for d in (a, b)])
+    assert rows["PPO"]["n_seeds"] == "4"
+    assert float(rows["PPO"]["raw_highest_mean"]) == pytest.approx(raw.mean())
+    # normalised by the pooled PPO: its 4 seeds' mean highest reward is 1
+    assert float(rows["PPO"]["ppo_highest"]) == pytest.approx(raw.mean())
+    scale = raw.mean() - float(rows["PPO"]["r_ref"])
+    assert float(rows["PPO"]["highest_std"]) == pytest.approx(raw.std(ddof=1) / scale)
+    evals = [json.loads((d / "ppo" / "summary.json").read_text())["eval_return"] for d in (a, b)]
+    assert float(rows["PPO"]["eval_return_mean"]) == pytest.approx(np.mean(evals))
+    meta = json.loads((out / "summary.json").read_text())
+    assert meta["pooled"] and [f["seeds"] for f in meta["folders"]] == [[0, 1], [2, 3]]
+    assert meta["folders"][0]["left_out"] == ["sym"]
+    assert (out / "summary_curves.png").stat().st_size > 1000
+    # a folder of the same seeds, or of another learning rate, is another run: refused, naming the file
+    shutil.copytree(b, tmp_path / "b2")
+    shutil.copytree(b, tmp_path / "c")
+    shutil.rmtree(tmp_path / "c" / "ppo")
+    run_compare("toy-reach", ["ppo"], seeds=2, seed=4, out_dir=tmp_path / "c",
+                overrides={**SMALL, "learning_rate": 1e-3}, progress=False)
+    capsys.readouterr()
+    for folders, words in (([a], "at least two"), ([a, b, tmp_path / "b2"], "b2/compare.json: its seeds start at 2"),
+                           ([a, tmp_path / "c"], "c/ppo/config.json was trained with learning_rate=0.001")):
+        assert main(["summary", "--pool", *map(str, folders), "--out", str(tmp_path / "x")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], err
+
+
 def test_killed_compare_resumes(tmp_path):
     from symrl.envs import load
     from symrl.train.config import TrainConfig

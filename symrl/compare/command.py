@@ -40,10 +40,14 @@ def register(sub) -> None:
     s = sub.add_parser(
         "summary", help="one Table 3 and Figures 5-6 over several compare folders",
         description="Gather the comparisons in DIR... (folders `symrl compare` wrote) into one table, CSV and bar "
-                    "charts, a group of rows per folder, each normalised by its own PPO. Trains nothing.",
+                    "charts, a group of rows per folder, each normalised by its own PPO; with --pool, folders of "
+                    "one comparison on disjoint seeds as one group of rows. Trains nothing.",
     )
     s.add_argument("folders", nargs="+", metavar="DIR")
     s.add_argument("--out", required=True, metavar="DIR", help="output folder (summary.md, .csv, .json, figures)")
+    s.add_argument("--pool", action="store_true",
+                   help="the folders are one comparison run on disjoint seeds (--seed 0, --seed 5, ...): pool their "
+                        "seeds into one group of rows, normalised by the pooled PPO")
     s.set_defaults(func=run_summary)
 
 
@@ -122,10 +126,10 @@ def _report_only(task: str, out_dir: Path) -> int:
 
 def run_summary(args) -> int:
     from symrl.cli import UsageError
-    from symrl.compare.runner import CompareFolderError, summarise
+    from symrl.compare.runner import CompareFolderError, pool, summarise
 
     try:
-        result = summarise(args.folders, args.out)
+        result = (pool if args.pool else summarise)(args.folders, args.out)
     except CompareFolderError as e:
         raise UsageError(f"symrl summary: {e}") from None
     _print_written(result)

@@ -211,6 +211,74 @@ def summarise(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
     return {"rows": rows, "files": files, "folders": sources}
 
 
+def pool(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
+    """One comparison from several compare folders that ran the same methods and settings on
+    disjoint seeds (``--seed 0`` and ``--seed 5``, say): their seeds pooled into one Table 3, its
+    evaluation table and Figures 4–6 (``summary.*`` in `out_dir`, with ``summary.json`` naming each
+    folder's command and seeds), normalised by the pooled PPO. Only the methods every folder has
+    are pooled; ``summary.json`` names the others.
+
+    Raises:
+        CompareFolderError: fewer than two folders, a folder that is not a finished comparison, or
+            folders that differ in task, budget, settings or log points, or share a seed.
+    """
+    from symrl.train.loop import CONFIG_JSON, ResumeError, check_same_run
+
+    folders = [Path(f) for f in folders]
+    if len(folders) < 2:
+        raise CompareFolderError("--pool needs at least two compare folders")
+    metas = [_read_meta(f) for f in folders]
+    first, base = metas[0], folders[0]
+    for f, meta in zip(folders, metas):
+        if not meta.get("complete"):
+            raise CompareFolderError(f"{f / COMPARE_JSON}: the comparison has not finished; finish it before pooling")
+        for key in ("task", "iterations"):
+            if meta.get(key) != first.get(key):
+                raise CompareFolderError(f"{f / COMPARE_JSON}: {key} {meta.get(key)!r}, but {base / COMPARE_JSON} "
+                                         f"has {first.get(key)!r}")
+    spans = sorted((m["seed"], m["seed"] + m["seeds"], f) for f, m in zip(folders, metas))
+    for (_, end, f), (start, _, g) in zip(spans, spans[1:]):
+        if start < end:
+            raise CompareFolderError(f"{g / COMPARE_JSON}: its seeds start at {start}, inside those of {f}; "
+                                     "pooled seeds must differ")
+    methods = [m for m in first["methods"] if all(m in meta["methods"] for meta in metas)]
+    if "ppo" not in methods:
+        raise CompareFolderError("ppo is not in every folder, so there is nothing to normalise by")
+    curves, evaluations = {}, {}
+    for m in methods:
+        # the same run up to its seeds, as a resume would accept it
+        ref = json.loads((base / m / CONFIG_JSON).read_text())
+        for f in folders[1:]:
+            saved = json.loads((f / m / CONFIG_JSON).read_text())
+            try:
+                check_same_run(saved, {**ref, "seed": saved["seed"], "seeds": saved["seeds"]}, f / m / CONFIG_JSON,
+                               prefix="")
+            except ResumeError as e:
+                raise CompareFolderError(f"{e} (in {base / m / CONFIG_JSON}); pooled runs differ in their seeds only") \
+                    from None
+        parts = [load_curves(f / m, meta["seeds"]) for f, meta in zip(folders, metas)]
+        for f, c in zip(folders[1:], parts[1:]):
+            if not np.array_equal(c.iterations, parts[0].iterations):
+                raise CompareFolderError(f"{f / m / METRICS_CSV}: logged at other iterations than "
+                                         f"{base / m / METRICS_CSV}")
+        curves[m] = Curves(np.concatenate([c.returns for c in parts]), parts[0].env_steps, parts[0].iterations)
+        evals = [load_evaluation(f / m, meta["seeds"]) for f, meta in zip(folders, metas)]
+        if all(e is not None and e.iteration == evals[0].iteration for e in evals):
+            evaluations[m] = Evaluation.of(evals[0].iteration, np.concatenate([e.returns.values for e in evals]),
+                                           np.concatenate([e.lengths.values for e in evals]))
+    task = first["task"]
+    rows = summary_table(curves, first["iterations"], task=task, evaluations=evaluations)
+    out = Path(out_dir)
+    files = write_report(rows, {task: curves}, out, stem="summary")
+    sources = [{"folder": str(f), "command": meta.get("command"), "device": meta.get("device"),
+                "seeds": list(range(meta["seed"], meta["seed"] + meta["seeds"])),
+                "left_out": [m for m in meta["methods"] if m not in methods]} for f, meta in zip(folders, metas)]
+    (out / "summary.json").write_text(json.dumps({"pooled": True, "task": task, "methods": methods, "folders": sources,
+                                                  "files": {k: Path(v).name for k, v in files.items()}},
+                                                 indent=2) + "\n")
+    return {"rows": rows, "files": files, "folders": sources}
+
+
 def _read_meta(folder: Path) -> dict:
     path = folder / COMPARE_JSON
     if not path.exists():
