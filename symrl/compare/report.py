@@ -163,6 +163,8 @@ def markdown_table(rows: Iterable[Row], digits: int = DIGITS, with_footnote: boo
 
 
 EVALUATION_HEADER = ("Task", "Method", "Iteration", "Eval return", "Episode length", "Return / step")
+EVALUATION_STATS = ("eval_return", "eval_length", "eval_return_per_step")
+"""The CSV's names of :class:`~symrl.compare.metrics.Evaluation`'s three statistics, in its field order."""
 
 
 def evaluation_table(rows: Iterable[Row], digits: int = DIGITS) -> str:
@@ -202,10 +204,6 @@ def csv_header(thresholds: Sequence[float]) -> list[str]:
     for n in EVALUATION_STATS:
         cols += [f"{n}_mean", f"{n}_std", f"{n}_ci_low", f"{n}_ci_high"]
     return cols
-
-
-EVALUATION_STATS = ("eval_return", "eval_length", "eval_return_per_step")
-"""The CSV's names of :class:`~symrl.compare.metrics.Evaluation`'s three statistics, in its field order."""
 
 
 def write_csv(rows: Iterable[Row], path: str | Path, digits: int = DIGITS) -> Path:
