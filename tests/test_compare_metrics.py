@@ -8,7 +8,7 @@ from matplotlib.container import BarContainer
 
 from symrl.compare import (
     Curves, Evaluation, Normaliser, bootstrap_ci, bootstrap_mean_ci, csv_header, highest_reward, markdown_table,
-    mean_std, method_colors, normalised_highest_reward, plot_highest_reward, plot_reward_curves,
+    mean_std, method_colors, normalised_highest_reward, plot_evaluation, plot_highest_reward, plot_reward_curves,
     plot_steps_to_threshold, reference_return, steps_to_threshold, summary_table, table_header, write_csv,
     write_markdown, write_report,
 )
@@ -256,6 +256,21 @@ def test_plot_writers(tmp_path, results):
     paths = write_report(rows, None, tmp_path / "out")  # no curves: no curve plot
     assert set(paths) == {"markdown", "csv", "highest", "steps"}
     assert all(p.stat().st_size > 0 for p in paths.values())
+
+
+def test_evaluation_plot_has_a_bar_per_evaluated_method_with_its_episode_length_under_it(tmp_path, results):
+    ev = {"ppo": Evaluation.of(100, [400.0, 600.0], [100.0, 150.0]),
+          "sym": Evaluation.of(80, [2000.0, 2400.0], [500.0, 600.0])}
+    rows = summary_table(results, BUDGET, task="toy", evaluations=ev)  # aug: not evaluated
+    ax = plot_evaluation(rows, tmp_path / "eval.png").axes[0]
+    assert png_ok(tmp_path / "eval.png")
+    heights = {c.get_label(): [b.get_height() for b in c] for c in ax.containers if isinstance(c, BarContainer)}
+    assert heights == {"PPO": [500.0], "Sym": [2200.0]}
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["125", "550"]
+    assert "after iteration 80, 100" in ax.get_xlabel()
+    with pytest.raises(ValueError, match="no row has an evaluation"):
+        plot_evaluation(summary_table(results, BUDGET, task="toy"))
+    assert "evaluation" in write_report(rows, None, tmp_path / "out")  # beside the other figures
 
 
 def test_legend_names_every_method_when_the_first_task_lacks_one(results):

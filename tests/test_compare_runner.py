@@ -39,7 +39,7 @@ def test_compare_toy_two_methods_two_seeds(tmp_path):
                    for line in part.splitlines()) == 2
     csv_rows = (out / "compare.csv").read_text().strip().splitlines()
     assert len(csv_rows) == 1 + 2
-    for name in ("compare_highest.png", "compare_steps.png", "compare_curves.png"):
+    for name in ("compare_highest.png", "compare_steps.png", "compare_curves.png", "compare_evaluation.png"):
         assert (out / name).stat().st_size > 1000
     meta = json.loads((out / "compare.json").read_text())
     assert meta["methods"] == ["ppo", "sym"] and meta["iterations"] == 4 and meta["seeds"] == 2
@@ -172,7 +172,7 @@ def test_pool_stacks_the_seeds_of_two_compares_and_rejects_other_runs(tmp_path, 
     meta = json.loads((out / "summary.json").read_text())
     assert meta["pooled"] and [f["seeds"] for f in meta["folders"]] == [[0, 1], [2, 3]]
     assert meta["folders"][0]["left_out"] == ["sym"]
-    assert (out / "summary_curves.png").stat().st_size > 1000
+    assert all((out / f"summary_{name}.png").stat().st_size > 1000 for name in ("curves", "evaluation"))
     # a folder of the same seeds, or of another learning rate, is another run: refused, naming the file
     shutil.copytree(b, tmp_path / "b2")
     shutil.copytree(b, tmp_path / "c")

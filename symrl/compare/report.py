@@ -448,10 +448,45 @@ def plot_steps_to_threshold(rows: Iterable[Row], path: str | Path | None = None,
     return _save(fig, path, dpi)
 
 
+def plot_evaluation(rows: Iterable[Row], path: str | Path | None = None, *, ncols: int | None = None,
+                    dpi: int = 120):
+    """The last deterministic evaluation: per task a panel of each evaluated method's eval return (bars
+    with CI error bars, on the task's own scale), each bar's mean episode length under it, which says
+    how much of the return is survival. A method without an evaluation has no bar."""
+    from matplotlib.container import BarContainer
+
+    rows = [r for r in rows if r.evaluation is not None]
+    if not rows:
+        raise ValueError("plot_evaluation: no row has an evaluation")
+    groups = _group_by_task(rows)
+    methods = method_order(dict.fromkeys(r.method for r in rows))
+    colors = method_colors(methods)
+    fig, axes = _figure(len(groups), ncols)
+    partial = False
+    for ax, (task, group) in zip(axes, groups.items()):
+        by_m = {r.method: r for r in group}
+        present = [m for m in methods if m in by_m]
+        series = {m: [(by_m[m].evaluation.returns.mean, by_m[m].evaluation.returns.ci_low,
+                       by_m[m].evaluation.returns.ci_high, by_m[m].trained is not None)] for m in present}
+        partial |= _bars(ax, [""], series, colors)
+        # under each bar, its mean episode length
+        bars = [c[0] for c in ax.containers if isinstance(c, BarContainer)]
+        ax.set_xticks([b.get_x() + b.get_width() / 2 for b in bars],
+                      [_fmt(by_m[m].evaluation.lengths.mean) for m in present], fontsize="small")
+        iterations = sorted({by_m[m].evaluation.iteration for m in present})
+        ax.set_title(task or "(task)")
+        ax.set_xlabel("mean episode length (after iteration " + ", ".join(map(str, iterations)) + ")",
+                      fontsize="small")
+        ax.set_ylabel("eval return (deterministic)")
+    _legend_on_fullest(axes, [{r.method for r in g} for g in groups.values()], partial)
+    return _save(fig, path, dpi)
+
+
 def write_report(rows: Iterable[Row], curves_by_task: Mapping[str, Mapping[str, CurvesLike]] | None,
                  out_dir: str | Path, *, stem: str = "compare", not_started: Sequence[str] = ()) -> dict[str, Path]:
     """All outputs into ``out_dir``: ``{stem}.md``, ``{stem}.csv``, ``{stem}_highest.png``,
-    ``{stem}_steps.png`` and, given the curves, ``{stem}_curves.png``. Returns name -> path.
+    ``{stem}_steps.png``, where any row has an evaluation ``{stem}_evaluation.png`` and, given the
+    curves, ``{stem}_curves.png``. Returns name -> path.
     `not_started`: methods of the comparison without a row yet, named in the Markdown footnote."""
     rows = list(rows)
     out = Path(out_dir)
@@ -462,6 +497,8 @@ def write_report(rows: Iterable[Row], curves_by_task: Mapping[str, Mapping[str, 
     }
     plot_highest_reward(rows, paths.setdefault("highest", out / f"{stem}_highest.png"))
     plot_steps_to_threshold(rows, paths.setdefault("steps", out / f"{stem}_steps.png"))
+    if any(r.evaluation is not None for r in rows):
+        plot_evaluation(rows, paths.setdefault("evaluation", out / f"{stem}_evaluation.png"))
     if curves_by_task:
         stopped = {}
         for r in rows:
