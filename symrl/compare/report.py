@@ -423,20 +423,32 @@ def plot_highest_reward(rows: Iterable[Row], path: str | Path | None = None, *, 
     return _save(fig, path, dpi)
 
 
+def _task_panels(rows: Sequence[Row], ncols: int | None):
+    """A figure of one panel a task: the figure, ``(axis, task, {method: row})`` per panel, and the
+    methods in table order with their colours."""
+    groups = _group_by_task(rows)
+    methods = method_order(dict.fromkeys(r.method for r in rows))
+    fig, axes = _figure(len(groups), ncols)
+    panels = [(ax, task, {r.method: r for r in group}) for ax, (task, group) in zip(axes, groups.items())]
+    return fig, panels, methods, method_colors(methods)
+
+
+def _finish_panels(fig, panels, partial: bool, path: str | Path | None, dpi: int):
+    """The legend of a :func:`_task_panels` figure, on its fullest panel; saved when given a path."""
+    _legend_on_fullest([ax for ax, _, _ in panels], [set(by_m) for _, _, by_m in panels], partial)
+    return _save(fig, path, dpi)
+
+
 def plot_steps_to_threshold(rows: Iterable[Row], path: str | Path | None = None, *, ncols: int | None = None,
                             dpi: int = 120):
     """Figure 6: steps-to-threshold at each fraction, grouped bars per method, one panel per task."""
     rows = list(rows)
     if not rows:
         raise ValueError("plot_steps_to_threshold: no rows")
-    groups = _group_by_task(rows)
     ths = _thresholds(rows)
-    methods = method_order(dict.fromkeys(r.method for r in rows))
-    colors = method_colors(methods)
-    fig, axes = _figure(len(groups), ncols)
+    fig, panels, methods, colors = _task_panels(rows, ncols)
     partial = False
-    for ax, (task, group) in zip(axes, groups.items()):
-        by_m = {r.method: r for r in group}
+    for ax, task, by_m in panels:
         series = {m: [(s.mean, s.ci_low, s.ci_high, by_m[m].trained is not None) for s in by_m[m].steps]
                   for m in methods if m in by_m}
         partial |= _bars(ax, [_pct(f) for f in ths], series, colors)
@@ -444,8 +456,7 @@ def plot_steps_to_threshold(rows: Iterable[Row], path: str | Path | None = None,
         ax.set_title(task or "(task)")
         ax.set_xlabel("threshold (fraction of PPO's highest reward)")
         ax.set_ylabel("iterations / budget")
-    _legend_on_fullest(axes, [{r.method for r in g} for g in groups.values()], partial)
-    return _save(fig, path, dpi)
+    return _finish_panels(fig, panels, partial, path, dpi)
 
 
 def plot_evaluation(rows: Iterable[Row], path: str | Path | None = None, *, ncols: int | None = None,
@@ -458,13 +469,9 @@ def plot_evaluation(rows: Iterable[Row], path: str | Path | None = None, *, ncol
     rows = [r for r in rows if r.evaluation is not None]
     if not rows:
         raise ValueError("plot_evaluation: no row has an evaluation")
-    groups = _group_by_task(rows)
-    methods = method_order(dict.fromkeys(r.method for r in rows))
-    colors = method_colors(methods)
-    fig, axes = _figure(len(groups), ncols)
+    fig, panels, methods, colors = _task_panels(rows, ncols)
     partial = False
-    for ax, (task, group) in zip(axes, groups.items()):
-        by_m = {r.method: r for r in group}
+    for ax, task, by_m in panels:
         present = [m for m in methods if m in by_m]
         series = {m: [(by_m[m].evaluation.returns.mean, by_m[m].evaluation.returns.ci_low,
                        by_m[m].evaluation.returns.ci_high, by_m[m].trained is not None)] for m in present}
@@ -478,8 +485,7 @@ def plot_evaluation(rows: Iterable[Row], path: str | Path | None = None, *, ncol
         ax.set_xlabel("mean episode length (after iteration " + ", ".join(map(str, iterations)) + ")",
                       fontsize="small")
         ax.set_ylabel("eval return (deterministic)")
-    _legend_on_fullest(axes, [{r.method for r in g} for g in groups.values()], partial)
-    return _save(fig, path, dpi)
+    return _finish_panels(fig, panels, partial, path, dpi)
 
 
 def write_report(rows: Iterable[Row], curves_by_task: Mapping[str, Mapping[str, CurvesLike]] | None,
