@@ -185,6 +185,26 @@ def test_pool_stacks_the_seeds_of_two_compares_and_rejects_other_runs(tmp_path, 
         assert main(["summary", "--pool", *map(str, folders), "--out", str(tmp_path / "x")]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and words in err[0], err
+    # a summary takes the pooled folder as one group of rows, pooled again from the folders it names,
+    # which are found beside it once the three have moved together
+    moved = tmp_path / "moved"
+    moved.mkdir()
+    for d in (a, b, out):
+        d.rename(moved / d.name)
+    assert main(["summary", str(moved / "pooled"), str(moved / "a"), "--out", str(tmp_path / "s")]) == 0
+    with open(tmp_path / "s" / "summary.csv") as f:
+        got = {(r["Task"], r["Method"]): r for r in csv.DictReader(f)}
+    assert list(got) == [("pooled", "PPO"), ("a", "PPO"), ("a", "Sym")]
+    assert got["pooled", "PPO"]["n_seeds"] == "4" and got["a", "PPO"]["n_seeds"] == "2"
+    assert float(got["pooled", "PPO"]["raw_highest_mean"]) == pytest.approx(raw.mean())
+    assert float(got["pooled", "PPO"]["eval_return_mean"]) == pytest.approx(np.mean(evals))
+    meta = json.loads((tmp_path / "s" / "summary.json").read_text())
+    assert [f["folder"] for f in meta["folders"][0]["pooled"]] == [str(moved / "a"), str(moved / "b")]
+    shutil.rmtree(moved / "b")
+    capsys.readouterr()
+    assert main(["summary", str(moved / "pooled"), "--out", str(tmp_path / "s2")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "pooled/summary.json: pooled folder" in err[0] and str(b) in err[0], err
 
 
 def test_killed_compare_resumes(tmp_path):

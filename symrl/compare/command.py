@@ -40,8 +40,9 @@ def register(sub) -> None:
     s = sub.add_parser(
         "summary", help="one Table 3 and Figures 5-6 over several compare folders",
         description="Gather the comparisons in DIR... (folders `symrl compare` wrote) into one table, CSV and bar "
-                    "charts, a group of rows per folder, each normalised by its own PPO; with --pool, folders of "
-                    "one comparison on disjoint seeds as one group of rows. Trains nothing.",
+                    "charts, a group of rows per folder, each normalised by its own PPO (a folder that --pool wrote "
+                    "counts as one, its seeds pooled); with --pool, folders of one comparison on disjoint seeds as "
+                    "one group of rows. Trains nothing.",
     )
     s.add_argument("folders", nargs="+", metavar="DIR")
     s.add_argument("--out", required=True, metavar="DIR", help="output folder (summary.md, .csv, .json, figures)")

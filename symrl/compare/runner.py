@@ -184,16 +184,25 @@ def summarise(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
     stored curves. Each folder is a group of rows labelled by its name, so two budgets of one task
     (``humanoid-run-cpu64``, ``humanoid-run-cpu64-200``) stand side by side; each is normalised by
     its own PPO. A folder's partial methods are marked as in its own table, and their bars hatched.
+    A folder that ``symrl summary --pool`` wrote stands for its pooled comparison: its rows are pooled
+    again from the folders its summary.json names, so a summary can gather ten-seed results.
 
     Raises:
-        CompareFolderError: a folder without compare.json, without a finished PPO episode, or two
-            folders of the same name.
+        CompareFolderError: a folder without compare.json (or a pooled summary.json), without a
+            finished PPO episode, or two folders of the same name.
     """
     rows, sources = [], []
     for folder in map(Path, folders):
         label = folder.resolve().name
         if any(s["label"] == label for s in sources):
             raise CompareFolderError(f"{folder}: a second folder named {label!r}; the summary labels rows by folder name")
+        parts = _pooled_parts(folder)
+        if parts is not None:
+            pooled = _pool_rows(parts, label=label)
+            rows += pooled["rows"]
+            sources.append({"label": label, "folder": str(folder), "task": pooled["task"], "pooled": pooled["folders"],
+                            "complete": True, "not_started": []})
+            continue
         meta = _read_meta(folder)
         curves, not_started = _started_curves(folder, meta)
         if "ppo" not in curves:
@@ -222,9 +231,40 @@ def pool(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
         CompareFolderError: fewer than two folders, a folder that is not a finished comparison, or
             folders that differ in task, budget, settings or log points, or share a seed.
     """
+    pooled = _pool_rows([Path(f) for f in folders])
+    out = Path(out_dir)
+    task = pooled["task"]
+    files = write_report(pooled["rows"], {task: pooled["curves"]}, out, stem="summary")
+    (out / "summary.json").write_text(json.dumps({"pooled": True, "task": task, "methods": pooled["methods"],
+                                                  "folders": pooled["folders"],
+                                                  "files": {k: Path(v).name for k, v in files.items()}},
+                                                 indent=2) + "\n")
+    return {"rows": pooled["rows"], "files": files, "folders": pooled["folders"]}
+
+
+def _pooled_parts(folder: Path) -> list[Path] | None:
+    """The compare folders a ``summary --pool`` folder pooled, or None for any other folder. Each is
+    looked up as recorded (relative to the working directory then) and else beside `folder`."""
+    path = folder / "summary.json"
+    if (folder / COMPARE_JSON).exists() or not path.exists():
+        return None
+    meta = json.loads(path.read_text())
+    if not meta.get("pooled"):
+        return None
+    parts = []
+    for f in meta["folders"]:
+        recorded = Path(f["folder"])
+        found = next((c for c in (recorded, folder.parent / recorded.name) if (c / COMPARE_JSON).exists()), None)
+        if found is None:
+            raise CompareFolderError(f"{path}: pooled folder {recorded} not found (nor beside {folder})")
+        parts.append(found)
+    return parts
+
+
+def _pool_rows(folders: list[Path], *, label: str | None = None) -> dict:
+    """`pool`'s rows (task label `label`, else the task's name), curves, methods and sources."""
     from symrl.train.loop import CONFIG_JSON, ResumeError, check_same_run
 
-    folders = [Path(f) for f in folders]
     if len(folders) < 2:
         raise CompareFolderError("--pool needs at least two compare folders")
     metas = [_read_meta(f) for f in folders]
@@ -266,17 +306,11 @@ def pool(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
         if all(e is not None and e.iteration == evals[0].iteration for e in evals):
             evaluations[m] = Evaluation.of(evals[0].iteration, np.concatenate([e.returns.values for e in evals]),
                                            np.concatenate([e.lengths.values for e in evals]))
-    task = first["task"]
-    rows = summary_table(curves, first["iterations"], task=task, evaluations=evaluations)
-    out = Path(out_dir)
-    files = write_report(rows, {task: curves}, out, stem="summary")
+    rows = summary_table(curves, first["iterations"], task=label or first["task"], evaluations=evaluations)
     sources = [{"folder": str(f), "command": meta.get("command"), "device": meta.get("device"),
                 "seeds": list(range(meta["seed"], meta["seed"] + meta["seeds"])),
                 "left_out": [m for m in meta["methods"] if m not in methods]} for f, meta in zip(folders, metas)]
-    (out / "summary.json").write_text(json.dumps({"pooled": True, "task": task, "methods": methods, "folders": sources,
-                                                  "files": {k: Path(v).name for k, v in files.items()}},
-                                                 indent=2) + "\n")
-    return {"rows": rows, "files": files, "folders": sources}
+    return {"rows": rows, "curves": curves, "methods": methods, "task": first["task"], "folders": sources}
 
 
 def _read_meta(folder: Path) -> dict:
