@@ -20,6 +20,8 @@ from symrl.compare.report import write_report
 from symrl.train.logging import EVAL_JSONL, METRICS_CSV, read_jsonl, read_metrics
 
 COMPARE_JSON = "compare.json"
+# what `summarise` and `pool` write beside their tables; a pooled one names the folders it pooled
+REPORT_JSON = "summary.json"
 
 
 class CompareFolderError(ValueError):
@@ -215,8 +217,8 @@ def summarise(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
         raise CompareFolderError("no compare folders given")
     out = Path(out_dir)
     files = write_report(rows, None, out, stem="summary")
-    (out / "summary.json").write_text(json.dumps({"folders": sources, "files": {k: Path(v).name for k, v in files.items()}},
-                                                 indent=2) + "\n")
+    (out / REPORT_JSON).write_text(json.dumps({"folders": sources, "files": {k: Path(v).name for k, v in files.items()}},
+                                              indent=2) + "\n")
     return {"rows": rows, "files": files, "folders": sources}
 
 
@@ -235,17 +237,17 @@ def pool(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
     out = Path(out_dir)
     task = pooled["task"]
     files = write_report(pooled["rows"], {task: pooled["curves"]}, out, stem="summary")
-    (out / "summary.json").write_text(json.dumps({"pooled": True, "task": task, "methods": pooled["methods"],
-                                                  "folders": pooled["folders"],
-                                                  "files": {k: Path(v).name for k, v in files.items()}},
-                                                 indent=2) + "\n")
+    (out / REPORT_JSON).write_text(json.dumps({"pooled": True, "task": task, "methods": pooled["methods"],
+                                               "folders": pooled["folders"],
+                                               "files": {k: Path(v).name for k, v in files.items()}},
+                                              indent=2) + "\n")
     return {"rows": pooled["rows"], "files": files, "folders": pooled["folders"]}
 
 
 def _pooled_parts(folder: Path) -> list[Path] | None:
     """The compare folders a ``summary --pool`` folder pooled, or None for any other folder. Each is
     looked up as recorded (relative to the working directory then) and else beside `folder`."""
-    path = folder / "summary.json"
+    path = folder / REPORT_JSON
     if (folder / COMPARE_JSON).exists() or not path.exists():
         return None
     meta = json.loads(path.read_text())
