@@ -127,6 +127,10 @@ def test_summary_gathers_folders_each_normalised_by_its_own_ppo(tmp_path, capsys
     assert [(f["label"], f["command"]) for f in meta["folders"]] == [("run-a", "symrl compare toy-reach A"),
                                                                       ("run-b", "symrl compare toy-reach B")]
     assert "summary.md" in capsys.readouterr().out
+    # a glob that matches the summary's own folder too: run again, the same two groups
+    first = (out / "summary.md").read_text()
+    assert main(["summary", str(tmp_path / "run-a"), str(tmp_path / "run-b"), str(out), "--out", str(out)]) == 0
+    assert (out / "summary.md").read_text() == first
 
 
 def test_summary_bad_folders(tmp_path, capsys):

@@ -188,13 +188,16 @@ def summarise(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
     its own PPO. A folder's partial methods are marked as in its own table, and their bars hatched.
     A folder that ``symrl summary --pool`` wrote stands for its pooled comparison: its rows are pooled
     again from the folders its summary.json names, so a summary can gather ten-seed results.
+    `out_dir` itself is left out of `folders`, so a glob that matches it (``results/*-pooled --out
+    results/summary-cpu-pooled``) can be run again.
 
     Raises:
         CompareFolderError: a folder without compare.json (or a pooled summary.json), without a
             finished PPO episode, or two folders of the same name.
     """
     rows, sources = [], []
-    for folder in map(Path, folders):
+    out = Path(out_dir)
+    for folder in (f for f in map(Path, folders) if f.resolve() != out.resolve()):
         label = folder.resolve().name
         if any(s["label"] == label for s in sources):
             raise CompareFolderError(f"{folder}: a second folder named {label!r}; the summary labels rows by folder name")
@@ -215,7 +218,6 @@ def summarise(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
                         "device": meta.get("device"), "complete": meta.get("complete"), "not_started": not_started})
     if not rows:
         raise CompareFolderError("no compare folders given")
-    out = Path(out_dir)
     files = write_report(rows, None, out, stem="summary")
     (out / REPORT_JSON).write_text(json.dumps({"folders": sources, "files": {k: Path(v).name for k, v in files.items()}},
                                               indent=2) + "\n")
