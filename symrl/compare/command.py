@@ -45,8 +45,8 @@ def register(sub) -> None:
                     "one group of rows. Trains nothing.",
     )
     s.add_argument("folders", nargs="+", metavar="DIR")
-    s.add_argument("--out", required=True, metavar="DIR", help="output folder (summary.md, .csv, .json, figures); left out of DIR... where a glob "
-                        "matches it")
+    s.add_argument("--out", required=True, metavar="DIR",
+                   help="output folder (summary.md, .csv, .json, figures); left out of DIR... where a glob matches it")
     s.add_argument("--pool", action="store_true",
                    help="the folders are one comparison run on disjoint seeds (--seed 0, --seed 5, ...): pool their "
                         "seeds into one group of rows, normalised by the pooled PPO")
