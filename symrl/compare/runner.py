@@ -218,9 +218,7 @@ def summarise(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
                         "device": meta.get("device"), "complete": meta.get("complete"), "not_started": not_started})
     if not rows:
         raise CompareFolderError("no compare folders given")
-    files = write_report(rows, None, out, stem="summary")
-    (out / REPORT_JSON).write_text(json.dumps({"folders": sources, "files": {k: Path(v).name for k, v in files.items()}},
-                                              indent=2) + "\n")
+    files = _write_summary(out, rows, None, {"folders": sources})
     return {"rows": rows, "files": files, "folders": sources}
 
 
@@ -238,12 +236,18 @@ def pool(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
     pooled = _pool_rows([Path(f) for f in folders])
     out = Path(out_dir)
     task = pooled["task"]
-    files = write_report(pooled["rows"], {task: pooled["curves"]}, out, stem="summary")
-    (out / REPORT_JSON).write_text(json.dumps({"pooled": True, "task": task, "methods": pooled["methods"],
-                                               "folders": pooled["folders"],
-                                               "files": {k: Path(v).name for k, v in files.items()}},
-                                              indent=2) + "\n")
+    files = _write_summary(out, pooled["rows"], {task: pooled["curves"]},
+                           {"pooled": True, "task": task, "methods": pooled["methods"], "folders": pooled["folders"]})
     return {"rows": pooled["rows"], "files": files, "folders": pooled["folders"]}
+
+
+def _write_summary(out: Path, rows, curves, meta: dict) -> dict[str, Path]:
+    """`summarise`'s and `pool`'s outputs: the report (``summary.*``) and `meta` with the files' names
+    in ``summary.json``."""
+    files = write_report(rows, curves, out, stem="summary")
+    (out / REPORT_JSON).write_text(json.dumps({**meta, "files": {k: Path(v).name for k, v in files.items()}},
+                                              indent=2) + "\n")
+    return files
 
 
 def _pooled_parts(folder: Path) -> list[Path] | None:
