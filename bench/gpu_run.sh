@@ -3,6 +3,9 @@
 #
 #   [BENCH_METHODS=ppo,sym BENCH_LIMIT=400 TOTAL=600 SIM_ENVS="4096 20480"] bash bench/gpu_run.sh TASK ITERATIONS METHODS [bench]
 #
+# BENCH_ARGS: more flags of bench/train_throughput.py, BENCH_NAME its output's name (default train_gpu_TASK), e.g.
+#   BENCH_METHODS=ppo BENCH_ARGS="--no-brax --scaling-envs 512" BENCH_NAME=train_gpu_TASK_scaling
+#
 # SIM_ENVS: first time the sim-only ceiling of TASK at each of these batches (bench/sim_gpu_<TASK>_<N>.md,
 # ~25 s of compile each), e.g. one seed's batch and the vmapped seeds' total.
 # METHODS "-": the benchmark only. TOTAL: the command's wall budget [s]; the compare stops 40 s
@@ -34,8 +37,8 @@ for n in ${SIM_ENVS:-}; do
 done
 if [ "$bench" = bench ]; then
   timeout "${BENCH_LIMIT:-400}" python bench/train_throughput.py --task "$task" --iterations 5 \
-    --methods "${BENCH_METHODS:-ppo,sym,sym:fuse_mirror=off,aug,marl,emlp,mirror}" --seeds 5 \
-    --out "$OUT/bench/train_gpu_$task.md" 2>&1 | grep -v Warning | tail -30
+    --methods "${BENCH_METHODS:-ppo,sym,sym:fuse_mirror=off,aug,marl,emlp,mirror}" --seeds 5 ${BENCH_ARGS:-} \
+    --out "$OUT/bench/${BENCH_NAME:-train_gpu_$task}.md" 2>&1 | grep -v Warning | tail -30
 fi
 [ "$methods" = - ] && { ls -la "$OUT/bench"; exit 0; }
 python -m symrl.cli compare "$task" --methods "$methods" --seeds 5 --iterations "$iters" \

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Unpack what one bench/gpu_run.sh command sent back (the device tool's files_at folder) into the
-# working tree: bench/train_gpu_<TASK>.md/.json and its card, bench/sim_gpu_<TASK>_<N>.md, results/<TASK>/
+# working tree: bench/train_gpu_<TASK>[_scaling].md/.json and its card, bench/sim_gpu_<TASK>_<N>.md, results/<TASK>/
 # (compare.json names its own card), and the checkpoint
 # of a method stopped half-way (git-ignored; carry it with the next command to resume).
 #
@@ -10,7 +10,10 @@ src=$1 task=$2
 cd "$(dirname "$0")/.."
 # the benchmark's card only with a benchmark: a compare-only command ran on whatever card came
 [ -f "$src/bench/train_gpu_$task.md" ] && cp "$src/bench/card.txt" "bench/train_gpu_${task}_card.txt"
-for f in "$src"/bench/train_gpu_"$task".* "$src"/bench/sim_gpu_"$task"_*.md; do [ -f "$f" ] && cp "$f" bench/; done
+[ -f "$src/bench/train_gpu_${task}_scaling.md" ] && cp "$src/bench/card.txt" "bench/train_gpu_${task}_scaling_card.txt"
+for f in "$src"/bench/train_gpu_"$task"{,_scaling}.{md,json} "$src"/bench/sim_gpu_"$task"_*.md; do
+  [ -f "$f" ] && cp "$f" bench/
+done
 [ -f "$src/results_$task.tar.gz" ] && tar xzf "$src/results_$task.tar.gz"
 if ls "$src"/ckpt_"$task".tar.part-* >/dev/null 2>&1; then
   cat "$src"/ckpt_"$task".tar.part-* | tar xf -

@@ -6,6 +6,8 @@ ceiling at the same batch, in one process on one card (ARCHITECTURE.md, "Perform
 - seeds: the same at `--seeds` vmapped seeds, aggregate env-steps/s (target: >= 3.5x one seed at 5),
   beside the sim-only ceiling at the seeds' total batch (seeds x num_envs): where one seed's batch
   already fills the card, that ceiling, not vmapping, bounds the aggregate.
+- scaling (`--scaling-envs N`): ppo at 1 and at `--seeds` seeds of N envs each, with the sim-only
+  ceiling at both batches: the vmapped seeds' speed-up where one seed does not fill the card.
 - brax: `brax.training.agents.ppo.train` on the same env instance, same batch (num_envs x unroll),
   minibatches, epochs, network sizes and activation; its own `training/sps` of the last of
   BRAX_EPOCHS training epochs (its first two compile). brax calls `jax.device_put_replicated`,
@@ -108,42 +110,62 @@ def bench_brax(task: str, num_envs: int, unroll: int, iterations: int) -> dict:
             "note": f"{np.round(sps).tolist()}"}
 
 
-def markdown(task, rows, sim, command, sim_seeds=None) -> str:
+def markdown(task, rows, sim, command, sim_seeds=None, scaling=None) -> str:
+    """`scaling`: the ``--scaling-envs`` sim-only ceilings, ``{"one": ..., "seeds": ...}``."""
     dev = jax.devices()[0]
     lines = [
         f"Command: `{command}`", "",
         f"Device: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}; host {platform.machine()}.", "",
         f"Task {task}. Sim-only ceiling at the same batch: **{sim['env_steps_per_s']:,.0f}** env-steps/s "
         f"({sim['num_envs']} envs, {sim['steps']}-step scan, compile {sim['compile_s']:.1f} s).", "",
-        "| run | seeds | envs/seed | unroll | env-steps/s | s / iteration | first iteration [s] | vs sim-only (one seed's batch) |",
+        "| run | seeds | envs/seed | unroll | env-steps/s | s / iteration | first iteration [s] "
+        "| vs sim-only (one seed's batch) |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
+    ceiling = {sim["num_envs"]: sim["env_steps_per_s"]}
+    if scaling and scaling.get("one"):
+        ceiling[scaling["one"]["num_envs"]] = scaling["one"]["env_steps_per_s"]
     for r in rows:
         first = f"{r['first_iteration_s']:.1f}" if r.get("first_iteration_s") else "-"
         spi = f"{r['s_per_iteration']:.3f}" if r.get("s_per_iteration") else "-"
+        vs = f"{r['env_steps_per_s'] / ceiling[r['num_envs']]:.0%}" if r["num_envs"] in ceiling else "-"
         lines.append(f"| {r['what']} | {r['seeds']} | {r['num_envs']} | {r['unroll']} | {r['env_steps_per_s']:,.0f} | "
-                     f"{spi} | {first} | {r['env_steps_per_s'] / sim['env_steps_per_s']:.0%} |")
-    by = {(r["what"], r["seeds"]): r for r in rows}
+                     f"{spi} | {first} | {vs} |")
+    by = {(r["what"], r["seeds"], r["num_envs"]): r["env_steps_per_s"] for r in rows}
+    n = sim["num_envs"]
+    ppo = by.get(("symrl ppo", 1, n))
     lines.append("")
-    if ("symrl ppo", 1) in by and ("symrl sym", 1) in by:
-        lines.append(f"- `sym` time per env-step relative to `ppo`: "
-                     f"{by[('symrl ppo', 1)]['env_steps_per_s'] / by[('symrl sym', 1)]['env_steps_per_s']:.2f}x (target <= 1.25x)")
-    if ("symrl ppo", 1) in by and ("brax ppo", 1) in by:
-        lines.append(f"- `ppo` vs brax PPO env-steps/s: "
-                     f"{by[('symrl ppo', 1)]['env_steps_per_s'] / by[('brax ppo', 1)]['env_steps_per_s']:.2f}x (target >= 1)")
-    if ("symrl ppo", 1) in by:
-        lines.append(f"- `ppo` training / sim-only ceiling: "
-                     f"{by[('symrl ppo', 1)]['env_steps_per_s'] / sim['env_steps_per_s']:.0%} (target >= 50%)")
-    multi = [r for r in rows if r["what"] == "symrl ppo" and r["seeds"] > 1]
-    if multi and ("symrl ppo", 1) in by:
-        r = multi[0]
-        lines.append(f"- {r['seeds']} vmapped seeds, aggregate: "
-                     f"{r['env_steps_per_s'] / by[('symrl ppo', 1)]['env_steps_per_s']:.2f}x one seed (target >= 3.5x at 5)")
-        if sim_seeds:
-            lines.append(f"- sim-only at the {r['seeds']} seeds' total batch ({sim_seeds['num_envs']} envs): "
-                         f"{sim_seeds['env_steps_per_s']:,.0f} env-steps/s, {sim_seeds['env_steps_per_s'] / sim['env_steps_per_s']:.2f}x "
-                         f"one seed's; the vmapped seeds train at {r['env_steps_per_s'] / sim_seeds['env_steps_per_s']:.0%} of it")
+    if ppo and ("symrl sym", 1, n) in by:
+        lines.append(f"- `sym` time per env-step relative to `ppo`: {ppo / by[('symrl sym', 1, n)]:.2f}x "
+                     "(target <= 1.25x)")
+    if ppo and ("brax ppo", 1, n) in by:
+        lines.append(f"- `ppo` vs brax PPO env-steps/s: {ppo / by[('brax ppo', 1, n)]:.2f}x (target >= 1)")
+    if ppo:
+        lines.append(f"- `ppo` training / sim-only ceiling: {ppo / sim['env_steps_per_s']:.0%} (target >= 50%)")
+    lines += _scaling_lines(rows, sim, sim_seeds)
+    if scaling:
+        lines += _scaling_lines(rows, scaling.get("one"), scaling.get("seeds"))
     return "\n".join(lines) + "\n"
+
+
+def _scaling_lines(rows, one_sim, seeds_sim) -> list[str]:
+    """The vmapped seeds' speed-up over one seed at `one_sim`'s envs per seed, and the sim-only
+    ceiling at their total batch (`seeds_sim`) beside it."""
+    if not one_sim:
+        return []
+    n = one_sim["num_envs"]
+    one = next((r for r in rows if r["what"] == "symrl ppo" and r["seeds"] == 1 and r["num_envs"] == n), None)
+    multi = next((r for r in rows if r["what"] == "symrl ppo" and r["seeds"] > 1 and r["num_envs"] == n), None)
+    if not (one and multi):
+        return []
+    out = [f"- {multi['seeds']} vmapped seeds of {n} envs, aggregate: "
+           f"{multi['env_steps_per_s'] / one['env_steps_per_s']:.2f}x one seed (target >= 3.5x at 5)"]
+    if seeds_sim:
+        out.append(f"- sim-only at the {multi['seeds']} seeds' total batch ({seeds_sim['num_envs']} envs): "
+                   f"{seeds_sim['env_steps_per_s']:,.0f} env-steps/s, "
+                   f"{seeds_sim['env_steps_per_s'] / one_sim['env_steps_per_s']:.2f}x one seed's; the vmapped seeds "
+                   f"train at {multi['env_steps_per_s'] / seeds_sim['env_steps_per_s']:.0%} of it")
+    return out
 
 
 def main(argv=None):
@@ -156,6 +178,8 @@ def main(argv=None):
                     "e.g. sym:fuse_mirror=off")
     ap.add_argument("--seeds", type=int, default=5, help="also time ppo with this many vmapped seeds (0: skip)")
     ap.add_argument("--no-brax", action="store_true")
+    ap.add_argument("--scaling-envs", type=int, metavar="N",
+                    help="also time ppo at 1 and --seeds seeds of N envs each, with the sim-only ceiling at both")
     ap.add_argument("--out", help="write the Markdown table here (and the raw rows as .json beside it)")
     args = ap.parse_args(argv)
     from symrl.symmetry import load_spec
@@ -174,30 +198,43 @@ def main(argv=None):
 
     def save():  # after every row: what finished survives a failure or a kill of what follows
         if args.out:
-            Path(args.out).write_text(markdown(args.task, rows, sim, command.strip(), sim_seeds))
+            Path(args.out).write_text(markdown(args.task, rows, sim, command.strip(), sim_seeds, scaling))
             Path(args.out).with_suffix(".json").write_text(
-                json.dumps({"sim": sim, "sim_seeds": sim_seeds, "rows": rows}, indent=2, default=str))
+                json.dumps({"sim": sim, "sim_seeds": sim_seeds, "scaling": scaling, "rows": rows}, indent=2,
+                           default=str))
 
     # one seed of each method, brax, then the vmapped seeds: a kill loses the last
     runs = [(m, 1) for m in args.methods.split(",") if m] + ([("brax", 1)] if not args.no_brax else []) \
         + ([("ppo", args.seeds)] if args.seeds > 1 else [])
-    rows, sim_seeds = [], None
-    for m, seeds in runs:
+    runs = [(m, seeds, args.num_envs) for m, seeds in runs]
+    if args.scaling_envs and args.seeds > 1:
+        runs += [("ppo", 1, args.scaling_envs), ("ppo", args.seeds, args.scaling_envs)]
+    rows, sim_seeds, scaling = [], None, {}
+    for m, seeds, num_envs in runs:
         try:
-            rows.append(bench_brax(args.task, args.num_envs, args.unroll, args.iterations) if m == "brax" else
-                        bench_ours(args.task, m, args.num_envs, args.unroll, args.iterations, seeds))
+            rows.append(bench_brax(args.task, num_envs, args.unroll, args.iterations) if m == "brax" else
+                        bench_ours(args.task, m, num_envs, args.unroll, args.iterations, seeds))
             print(rows[-1], flush=True)
         except Exception as e:  # one run's failure (ours or the peer's) must not lose the others' rows
             print(f"{m} ({seeds} seeds) failed: {type(e).__name__}: {e}", flush=True)
         save()
-    if args.seeds > 1:  # last: the ceiling of the vmapped seeds' row
+    # last: the ceilings of the vmapped seeds' rows
+    ceilings = [("seeds", args.num_envs * args.seeds)] if args.seeds > 1 else []
+    if args.scaling_envs and args.seeds > 1:
+        ceilings += [("one", args.scaling_envs), ("scaled seeds", args.scaling_envs * args.seeds)]
+    for what, n in ceilings:
         try:
-            sim_seeds = bench_task(args.task, args.num_envs * args.seeds, args.unroll, 3, {})
-            print(f"sim-only at {args.num_envs * args.seeds} envs: {sim_seeds['env_steps_per_s']:,.0f} env-steps/s", flush=True)
+            got = bench_task(args.task, n, args.unroll, 3, {})
+            print(f"sim-only at {n} envs: {got['env_steps_per_s']:,.0f} env-steps/s", flush=True)
         except Exception as e:  # e.g. out of memory at the larger batch
-            print(f"sim-only at {args.num_envs * args.seeds} envs failed: {type(e).__name__}: {e}", flush=True)
+            print(f"sim-only at {n} envs failed: {type(e).__name__}: {e}", flush=True)
+            continue
+        if what == "seeds":
+            sim_seeds = got
+        else:
+            scaling["seeds" if what == "scaled seeds" else "one"] = got
         save()
-    print(markdown(args.task, rows, sim, command.strip(), sim_seeds))
+    print(markdown(args.task, rows, sim, command.strip(), sim_seeds, scaling))
 
 
 if __name__ == "__main__":
