@@ -258,16 +258,18 @@ def test_plot_writers(tmp_path, results):
     assert all(p.stat().st_size > 0 for p in paths.values())
 
 
-def test_evaluation_plot_has_a_bar_per_evaluated_method_with_its_episode_length_under_it(tmp_path, results):
+def test_evaluation_plot_has_a_bar_per_evaluated_method_with_its_episode_length_and_ci_under_it(tmp_path, results):
     ev = {"ppo": Evaluation.of(100, [400.0, 600.0], [100.0, 150.0]),
-          "sym": Evaluation.of(80, [2000.0, 2400.0], [500.0, 600.0])}
-    rows = summary_table(results, BUDGET, task="toy", evaluations=ev)  # aug: not evaluated
+          "sym": Evaluation.of(80, [2000.0, 2400.0], [500.0, 600.0]),
+          "emlp": Evaluation.of(80, [900.0], [300.0])}  # one seed: no CI to print
+    rows = summary_table({**results, "emlp": results["sym"]}, BUDGET, task="toy", evaluations=ev)  # aug: none
     ax = plot_evaluation(rows, tmp_path / "eval.png").axes[0]
     assert png_ok(tmp_path / "eval.png")
     heights = {c.get_label(): [b.get_height() for b in c] for c in ax.containers if isinstance(c, BarContainer)}
-    assert heights == {"PPO": [500.0], "Sym": [2200.0]}
-    assert [t.get_text() for t in ax.get_xticklabels()] == ["125", "550"]
-    assert "after iteration 80, 100" in ax.get_xlabel()
+    assert heights == {"PPO": [500.0], "EMLP": [900.0], "Sym": [2200.0]}
+    # two seeds: the resample means are the two lengths and their mean, so the 95% CI spans the two
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["125\n100–150", "300", "550\n500–600"]
+    assert "95% CI" in ax.get_xlabel() and "after iteration 80, 100" in ax.get_xlabel()
     with pytest.raises(ValueError, match="no row has an evaluation"):
         plot_evaluation(summary_table(results, BUDGET, task="toy"))
     assert "evaluation" in write_report(rows, None, tmp_path / "out")  # beside the other figures

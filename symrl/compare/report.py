@@ -476,16 +476,24 @@ def plot_evaluation(rows: Iterable[Row], path: str | Path | None = None, *, ncol
         series = {m: [(by_m[m].evaluation.returns.mean, by_m[m].evaluation.returns.ci_low,
                        by_m[m].evaluation.returns.ci_high, by_m[m].trained is not None)] for m in present}
         partial |= _bars(ax, [""], series, colors)
-        # under each bar, its mean episode length
+        # under each bar, its mean episode length and that mean's CI
         bars = [c[0] for c in ax.containers if isinstance(c, BarContainer)]
         ax.set_xticks([b.get_x() + b.get_width() / 2 for b in bars],
-                      [_fmt(by_m[m].evaluation.lengths.mean) for m in present], fontsize="small")
+                      [_length_label(by_m[m].evaluation.lengths) for m in present], fontsize="x-small")
         iterations = sorted({by_m[m].evaluation.iteration for m in present})
         ax.set_title(task or "(task)")
-        ax.set_xlabel("mean episode length (after iteration " + ", ".join(map(str, iterations)) + ")",
-                      fontsize="small")
+        ax.set_xlabel(f"mean episode length, {by_m[present[0]].level:.0%} CI (after iteration "
+                      + ", ".join(map(str, iterations)) + ")", fontsize="small")
         ax.set_ylabel("eval return (deterministic)")
     return _finish_panels(fig, panels, partial, path, dpi)
+
+
+def _length_label(lengths) -> str:
+    """A bar's tick in the evaluation figure: the mean episode length over its CI (no CI line where
+    the CI is undefined or a single point, e.g. one seed)."""
+    if np.isfinite(lengths.ci_low) and lengths.ci_high > lengths.ci_low:
+        return f"{_fmt(lengths.mean)}\n{_fmt(lengths.ci_low)}–{_fmt(lengths.ci_high)}"
+    return _fmt(lengths.mean)
 
 
 def write_report(rows: Iterable[Row], curves_by_task: Mapping[str, Mapping[str, CurvesLike]] | None,
