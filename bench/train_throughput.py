@@ -110,9 +110,11 @@ def bench_brax(task: str, num_envs: int, unroll: int, iterations: int) -> dict:
             "note": f"{np.round(sps).tolist()}"}
 
 
-def markdown(task, rows, sim, command, sim_seeds=None, scaling=None) -> str:
-    """`scaling`: the ``--scaling-envs`` sim-only ceilings, ``{"one": ..., "seeds": ...}``."""
+def markdown(task, rows, ceilings, num_envs, command) -> str:
+    """`ceilings`: sim-only results by batch (num_envs -> bench_task's dict); `num_envs`: one seed's
+    batch of the headline rows."""
     dev = jax.devices()[0]
+    sim = ceilings[num_envs]
     lines = [
         f"Command: `{command}`", "",
         f"Device: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}; host {platform.machine()}.", "",
@@ -122,50 +124,37 @@ def markdown(task, rows, sim, command, sim_seeds=None, scaling=None) -> str:
         "| vs sim-only (one seed's batch) |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    ceiling = {sim["num_envs"]: sim["env_steps_per_s"]}
-    if scaling and scaling.get("one"):
-        ceiling[scaling["one"]["num_envs"]] = scaling["one"]["env_steps_per_s"]
     for r in rows:
         first = f"{r['first_iteration_s']:.1f}" if r.get("first_iteration_s") else "-"
         spi = f"{r['s_per_iteration']:.3f}" if r.get("s_per_iteration") else "-"
-        vs = f"{r['env_steps_per_s'] / ceiling[r['num_envs']]:.0%}" if r["num_envs"] in ceiling else "-"
+        roof = ceilings.get(r["num_envs"])
+        vs = f"{r['env_steps_per_s'] / roof['env_steps_per_s']:.0%}" if roof else "-"
         lines.append(f"| {r['what']} | {r['seeds']} | {r['num_envs']} | {r['unroll']} | {r['env_steps_per_s']:,.0f} | "
                      f"{spi} | {first} | {vs} |")
     by = {(r["what"], r["seeds"], r["num_envs"]): r["env_steps_per_s"] for r in rows}
-    n = sim["num_envs"]
-    ppo = by.get(("symrl ppo", 1, n))
+    ppo = by.get(("symrl ppo", 1, num_envs))
     lines.append("")
-    if ppo and ("symrl sym", 1, n) in by:
-        lines.append(f"- `sym` time per env-step relative to `ppo`: {ppo / by[('symrl sym', 1, n)]:.2f}x "
+    if ppo and ("symrl sym", 1, num_envs) in by:
+        lines.append(f"- `sym` time per env-step relative to `ppo`: {ppo / by[('symrl sym', 1, num_envs)]:.2f}x "
                      "(target <= 1.25x)")
-    if ppo and ("brax ppo", 1, n) in by:
-        lines.append(f"- `ppo` vs brax PPO env-steps/s: {ppo / by[('brax ppo', 1, n)]:.2f}x (target >= 1)")
+    if ppo and ("brax ppo", 1, num_envs) in by:
+        lines.append(f"- `ppo` vs brax PPO env-steps/s: {ppo / by[('brax ppo', 1, num_envs)]:.2f}x (target >= 1)")
     if ppo:
         lines.append(f"- `ppo` training / sim-only ceiling: {ppo / sim['env_steps_per_s']:.0%} (target >= 50%)")
-    lines += _scaling_lines(rows, sim, sim_seeds)
-    if scaling:
-        lines += _scaling_lines(rows, scaling.get("one"), scaling.get("seeds"))
+    # the vmapped seeds' speed-up at each batch a seed, beside the sim-only ceilings of one seed's and their total batch
+    for r in rows:
+        one = by.get(("symrl ppo", 1, r["num_envs"]))
+        if r["what"] != "symrl ppo" or r["seeds"] == 1 or not one:
+            continue
+        n, total = r["num_envs"], r["num_envs"] * r["seeds"]
+        lines.append(f"- {r['seeds']} vmapped seeds of {n} envs, aggregate: {r['env_steps_per_s'] / one:.2f}x one seed "
+                     "(target >= 3.5x at 5)")
+        if n in ceilings and total in ceilings:
+            top = ceilings[total]["env_steps_per_s"]
+            lines.append(f"- sim-only at the {r['seeds']} seeds' total batch ({total} envs): {top:,.0f} env-steps/s, "
+                         f"{top / ceilings[n]['env_steps_per_s']:.2f}x one seed's; the vmapped seeds train at "
+                         f"{r['env_steps_per_s'] / top:.0%} of it")
     return "\n".join(lines) + "\n"
-
-
-def _scaling_lines(rows, one_sim, seeds_sim) -> list[str]:
-    """The vmapped seeds' speed-up over one seed at `one_sim`'s envs per seed, and the sim-only
-    ceiling at their total batch (`seeds_sim`) beside it."""
-    if not one_sim:
-        return []
-    n = one_sim["num_envs"]
-    one = next((r for r in rows if r["what"] == "symrl ppo" and r["seeds"] == 1 and r["num_envs"] == n), None)
-    multi = next((r for r in rows if r["what"] == "symrl ppo" and r["seeds"] > 1 and r["num_envs"] == n), None)
-    if not (one and multi):
-        return []
-    out = [f"- {multi['seeds']} vmapped seeds of {n} envs, aggregate: "
-           f"{multi['env_steps_per_s'] / one['env_steps_per_s']:.2f}x one seed (target >= 3.5x at 5)"]
-    if seeds_sim:
-        out.append(f"- sim-only at the {multi['seeds']} seeds' total batch ({seeds_sim['num_envs']} envs): "
-                   f"{seeds_sim['env_steps_per_s']:,.0f} env-steps/s, "
-                   f"{seeds_sim['env_steps_per_s'] / one_sim['env_steps_per_s']:.2f}x one seed's; the vmapped seeds "
-                   f"train at {multi['env_steps_per_s'] / seeds_sim['env_steps_per_s']:.0%} of it")
-    return out
 
 
 def main(argv=None):
@@ -189,8 +178,8 @@ def main(argv=None):
     args.unroll = args.unroll or int(train.get("unroll_length", 16))
     from sim_throughput import bench_task
 
-    sim = bench_task(args.task, args.num_envs, args.unroll, 3, {})
-    print(f"sim-only: {sim['env_steps_per_s']:,.0f} env-steps/s", flush=True)
+    ceilings = {args.num_envs: bench_task(args.task, args.num_envs, args.unroll, 3, {})}
+    print(f"sim-only: {ceilings[args.num_envs]['env_steps_per_s']:,.0f} env-steps/s", flush=True)
     given = list(argv if argv is not None else sys.argv[1:])
     if args.out and args.out in given:  # gpu_run.sh writes under the device's $OUT; the file lands in bench/
         given[given.index(args.out)] = f"bench/{Path(args.out).name}"
@@ -198,43 +187,36 @@ def main(argv=None):
 
     def save():  # after every row: what finished survives a failure or a kill of what follows
         if args.out:
-            Path(args.out).write_text(markdown(args.task, rows, sim, command.strip(), sim_seeds, scaling))
-            Path(args.out).with_suffix(".json").write_text(
-                json.dumps({"sim": sim, "sim_seeds": sim_seeds, "scaling": scaling, "rows": rows}, indent=2,
-                           default=str))
+            Path(args.out).write_text(markdown(args.task, rows, ceilings, args.num_envs, command.strip()))
+            Path(args.out).with_suffix(".json").write_text(json.dumps(
+                {"sim": ceilings[args.num_envs], "ceilings": ceilings, "rows": rows}, indent=2, default=str))
 
-    # one seed of each method, brax, then the vmapped seeds: a kill loses the last
-    runs = [(m, 1) for m in args.methods.split(",") if m] + ([("brax", 1)] if not args.no_brax else []) \
-        + ([("ppo", args.seeds)] if args.seeds > 1 else [])
-    runs = [(m, seeds, args.num_envs) for m, seeds in runs]
-    if args.scaling_envs and args.seeds > 1:
-        runs += [("ppo", 1, args.scaling_envs), ("ppo", args.seeds, args.scaling_envs)]
-    rows, sim_seeds, scaling = [], None, {}
+    # one seed of each method, brax, then the vmapped seeds (and those of --scaling-envs): a kill loses the last
+    per_seed = [args.num_envs] + ([args.scaling_envs] if args.scaling_envs else [])
+    runs = [(m, 1, args.num_envs) for m in args.methods.split(",") if m] \
+        + ([("brax", 1, args.num_envs)] if not args.no_brax else []) \
+        + ([("ppo", args.seeds, args.num_envs)] if args.seeds > 1 else []) \
+        + ([("ppo", 1, args.scaling_envs), ("ppo", args.seeds, args.scaling_envs)]
+           if args.scaling_envs and args.seeds > 1 else [])
+    rows = []
     for m, seeds, num_envs in runs:
         try:
             rows.append(bench_brax(args.task, num_envs, args.unroll, args.iterations) if m == "brax" else
                         bench_ours(args.task, m, num_envs, args.unroll, args.iterations, seeds))
             print(rows[-1], flush=True)
         except Exception as e:  # one run's failure (ours or the peer's) must not lose the others' rows
-            print(f"{m} ({seeds} seeds) failed: {type(e).__name__}: {e}", flush=True)
+            print(f"{m} ({seeds} seeds of {num_envs} envs) failed: {type(e).__name__}: {e}", flush=True)
         save()
-    # last: the ceilings of the vmapped seeds' rows
-    ceilings = [("seeds", args.num_envs * args.seeds)] if args.seeds > 1 else []
-    if args.scaling_envs and args.seeds > 1:
-        ceilings += [("one", args.scaling_envs), ("scaled seeds", args.scaling_envs * args.seeds)]
-    for what, n in ceilings:
-        try:
-            got = bench_task(args.task, n, args.unroll, 3, {})
-            print(f"sim-only at {n} envs: {got['env_steps_per_s']:,.0f} env-steps/s", flush=True)
-        except Exception as e:  # e.g. out of memory at the larger batch
-            print(f"sim-only at {n} envs failed: {type(e).__name__}: {e}", flush=True)
-            continue
-        if what == "seeds":
-            sim_seeds = got
-        else:
-            scaling["seeds" if what == "scaled seeds" else "one"] = got
-        save()
-    print(markdown(args.task, rows, sim, command.strip(), sim_seeds, scaling))
+    # last: the sim-only ceilings of the vmapped seeds' rows (their total batch, and one seed's where not yet timed)
+    if args.seeds > 1:
+        for n in sorted({b for n in per_seed for b in (n, n * args.seeds)} - set(ceilings)):
+            try:
+                ceilings[n] = bench_task(args.task, n, args.unroll, 3, {})
+                print(f"sim-only at {n} envs: {ceilings[n]['env_steps_per_s']:,.0f} env-steps/s", flush=True)
+            except Exception as e:  # e.g. out of memory at the larger batch
+                print(f"sim-only at {n} envs failed: {type(e).__name__}: {e}", flush=True)
+            save()
+    print(markdown(args.task, rows, ceilings, args.num_envs, command.strip()))
 
 
 if __name__ == "__main__":
