@@ -9,8 +9,9 @@ set -eu
 src=$1 task=$2
 cd "$(dirname "$0")/.."
 # the benchmark's card only with a benchmark: a compare-only command ran on whatever card came
-[ -f "$src/bench/train_gpu_$task.md" ] && cp "$src/bench/card.txt" "bench/train_gpu_${task}_card.txt"
-[ -f "$src/bench/train_gpu_${task}_scaling.md" ] && cp "$src/bench/card.txt" "bench/train_gpu_${task}_scaling_card.txt"
+for name in "train_gpu_$task" "train_gpu_${task}_scaling"; do
+  [ -f "$src/bench/$name.md" ] && cp "$src/bench/card.txt" "bench/${name}_card.txt"
+done
 for f in "$src"/bench/train_gpu_"$task"{,_scaling}.{md,json} "$src"/bench/sim_gpu_"$task"_*.md; do
   [ -f "$f" ] && cp "$f" bench/
 done
