@@ -105,7 +105,8 @@ def bench_brax(task: str, num_envs: int, unroll: int, iterations: int) -> dict:
     )
     wall = time.perf_counter() - t0
     return {"what": "brax ppo", "seeds": 1, "num_envs": num_envs, "unroll": unroll, "first_iteration_s": None,
-            "env_steps_per_s": sps[-1] if sps else float("nan"), "s_per_iteration": per_update / sps[-1] if sps else None,
+            "env_steps_per_s": sps[-1] if sps else float("nan"),
+            "s_per_iteration": per_update / sps[-1] if sps else None,
             "wall_s": wall, "sps_per_epoch": sps, "minibatches": cfg.num_minibatches, "epochs": cfg.num_epochs,
             "note": f"{np.round(sps).tolist()}"}
 

@@ -304,7 +304,8 @@ def main(argv=None) -> int:
         "",
         f"Machine: {cpu}, {os.cpu_count()} logical cores, Python {platform.python_version()}, numpy "
         f"{np.__version__}, scipy {scipy.__version__}, cvxpy {cv_version}, clarabel (Python) "
-        f"{getattr(clarabel, '__version__', '?')}; symrl._verify {v.__version__} (release build, clarabel 0.11 in Rust). "
+        f"{getattr(clarabel, '__version__', '?')}; symrl._verify {v.__version__} "
+        "(release build, clarabel 0.11 in Rust). "
         f"Load average before/after: {load0:.1f} / {os.getloadavg()[0]:.1f} (shared machine; fastest of "
         f"{args.repeats} runs, single runs where marked).",
         "",

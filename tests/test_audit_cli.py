@@ -19,12 +19,15 @@ GOOD = open(__import__("symrl.symmetry", fromlist=["x"]).load_spec("toy-reach", 
 # (description, edit of the good spec, field the message must name, words it must contain)
 BAD = [
     ("malformed toml", lambda s: s.replace("[[obs]]", "[[obs]", 1), "toml", ""),
-    ("unknown joint", lambda s: s.replace('to = "right_shoulder"', 'to = "right_shouldr"'), "joints[0].to", "unknown joint"),
+    ("unknown joint", lambda s: s.replace('to = "right_shoulder"', 'to = "right_shouldr"'), "joints[0].to",
+     "unknown joint"),
     ("unknown block", lambda s: s.replace('to = "target_r"', 'to = "target_x"'), "obs[2].to", "unknown block"),
-    ("duplicated P", lambda s: s.replace('to = "right_elbow"', 'to = "right_shoulder"'), "joints[1].to", "already the target"),
+    ("duplicated P", lambda s: s.replace('to = "right_elbow"', 'to = "right_shoulder"'), "joints[1].to",
+     "already the target"),
     ("flip index out of range", lambda s: s.replace("flip = [1]", "flip = [2]", 1), "obs[2].flip", "out of range"),
     ("sign not ±1", lambda s: s.replace("flip = -1", "flip = 2", 1), "joints[0].flip", "must be 1 or -1"),
-    ("to of another size", lambda s: s.replace('name = "target_r"\ndim = 2', 'name = "target_r"\ndim = 3'), "obs[2].to", "dim"),
+    ("to of another size", lambda s: s.replace('name = "target_r"\ndim = 2', 'name = "target_r"\ndim = 3'), "obs[2].to",
+     "dim"),
     ("dims do not match", lambda s: s.replace("total_obs = 16", "total_obs = 15"), "task.total_obs", "sum"),
     ("joint block dim", lambda s: s.replace('name = "q"\ndim = 4', 'name = "q"\ndim = 5'), "obs[0].dim", "joint list"),
     ("bad side", lambda s: s.replace('side = "L"', 'side = "left"', 1), "joints[0].side", "L, R, L+R"),
@@ -66,7 +69,8 @@ def test_all_shipped_specs_pass(capsys):
 def test_failing_check_exits_1(tmp_path, capsys):
     # a valid file whose operator is not an involution: the left elbow's sign differs from its partner's
     p = tmp_path / "asym_sign.toml"
-    p.write_text(GOOD.replace('name = "left_elbow"\nside = "L"\nflip = -1', 'name = "left_elbow"\nside = "L"\nflip = 1'))
+    p.write_text(GOOD.replace('name = "left_elbow"\nside = "L"\nflip = -1',
+                              'name = "left_elbow"\nside = "L"\nflip = 1'))
     assert main(["audit", str(p), "--static", "--json"]) == 1
     report = json.loads(capsys.readouterr().out)[0]
     failed = {c["name"] for c in report["checks"] if not c["passed"]}

@@ -32,7 +32,8 @@ def test_toy_reach_passes(good):
 
 
 @pytest.mark.parametrize("edit,named", [(flip_elbows, ["left_elbow", "right_elbow"]),
-                                        (swap_targets_and_tips, ["target_l", "target_r", "tip_l", "tip_r"])], ids=["elbow", "swap"])
+                                        (swap_targets_and_tips, ["target_l", "target_r", "tip_l", "tip_r"])],
+                         ids=["elbow", "swap"])
 def test_broken_spec_detected_named_recovered(edit, named, tmp_path):
     p = tmp_path / "broken.toml"
     p.write_text(edit(GOOD))

@@ -6,7 +6,8 @@ import sys
 
 import pytest
 
-PROBE = "from symrl.cli import compile_cache; used = compile_cache(); import jax; print(used, jax.config.jax_compilation_cache_dir)"
+PROBE = ("from symrl.cli import compile_cache; used = compile_cache(); import jax; "
+         "print(used, jax.config.jax_compilation_cache_dir)")
 
 
 def _probe(**env) -> list[str]:

@@ -56,8 +56,8 @@ def test_named_code_exists(page):
 @pytest.mark.parametrize("page", [*PAGES, README], ids=lambda p: p.name)
 def test_named_paths_exist(page):
     text = page.read_text()
-    paths = re.findall(r"`((?:symrl|tests|docs|notebooks|tasks|bench|verify)/[\w./-]+\.(?:py|md|ipynb|toml)(?:::\w+)?)`",
-                       text)
+    paths = re.findall(r"`((?:symrl|tests|docs|notebooks|tasks|bench|verify)/[\w./-]+"
+                       r"\.(?:py|md|ipynb|toml)(?:::\w+)?)`", text)
     missing = []
     for p in sorted(set(paths)):
         file, _, func = p.partition("::")

@@ -130,7 +130,8 @@ def test_scripted_reacher_beats_random_actions():
         (s, ret), _ = jax.lax.scan(body, (s, jnp.zeros(128)), jax.random.split(key, env.episode_length))
         return ret.mean()
 
-    scripted = jax.jit(lambda k: episode_return(lambda s, _: jax.vmap(env.scripted_action)(s), k))(jax.random.PRNGKey(0))
+    scripted = jax.jit(lambda k: episode_return(lambda s, _: jax.vmap(env.scripted_action)(s), k))(
+        jax.random.PRNGKey(0))
     rand = jax.jit(lambda k: episode_return(lambda s, k: jax.random.uniform(k, (128, 4), minval=-1, maxval=1), k))(
         jax.random.PRNGKey(0))
     assert scripted > 20.0 and rand < -60.0

@@ -40,7 +40,8 @@ def run(args) -> int:
     else:
         print("\n\n".join(a.render() for a in audits))
         failed = [a.spec.name for a in audits if not a.passed]
-        print(f"\n{len(audits) - len(failed)}/{len(audits)} specs pass" + (f"; failing: {', '.join(failed)}" if failed else ""))
+        print(f"\n{len(audits) - len(failed)}/{len(audits)} specs pass"
+              + (f"; failing: {', '.join(failed)}" if failed else ""))
     sys.stdout.flush()
     return 0 if all(a.passed for a in audits) else 1
 
@@ -86,6 +87,7 @@ def _rollout(args, targets, audits) -> int:
         failed = [a.spec.name for a, r in results if not (a.passed and r.passed)]
         for w in written:
             print(f"wrote {w}")
-        print(f"{len(results) - len(failed)}/{len(results)} specs pass" + (f"; failing: {', '.join(failed)}" if failed else ""))
+        print(f"{len(results) - len(failed)}/{len(results)} specs pass"
+              + (f"; failing: {', '.join(failed)}" if failed else ""))
     sys.stdout.flush()
     return 0 if all(a.passed and r.passed for a, r in results) else 1

@@ -354,7 +354,8 @@ def spec_changes(spec: Spec, perm, sign) -> tuple[list[dict], list[str]]:
             continue
         tk, s = rows.pop()
         if tk != j.to:
-            changes.append(dict(kind="joint", name=j.name, field="to", old=spec.joints[j.to].name, new=spec.joints[tk].name))
+            changes.append(dict(kind="joint", name=j.name, field="to", old=spec.joints[j.to].name,
+                                new=spec.joints[tk].name))
         if s != j.flip:
             changes.append(dict(kind="joint", name=j.name, field="flip", old=j.flip, new=s))
     return changes, notes
@@ -436,7 +437,8 @@ def kinematics_check(spec: Spec, model) -> RolloutRow:
             continue
         sp = (spec.joints[j.to].name, j.flip)
         if sp != (d.partner, d.flip):
-            worst.append((f"{j.name}: spec to={sp[0]} flip={sp[1]:+d}, kinematics to={d.partner} flip={d.flip:+d}", 1.0))
+            worst.append((f"{j.name}: spec to={sp[0]} flip={sp[1]:+d}, "
+                          f"kinematics to={d.partner} flip={d.flip:+d}", 1.0))
     n = len(worst)
     return RolloutRow("spec_vs_kinematics", float(n), 0.0, n == 0, float(n), float(n) / max(len(spec.joints), 1),
                       float(n), tuple(worst), f"{n} joint rows disagree with the model's kinematics" if n else "")
@@ -512,7 +514,8 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
     # eq. 9 claims the mirror of the intrinsic state only: an asymmetric task's reward may tell
     # the hands apart (bimanual-place rewards the right hand's reach), so it is reported, not judged
     paired("reward_symmetry", d["mrew"].reshape(-1, 1), d["rew"].reshape(-1, 1), ["reward"],
-           info="asymmetric (eq. 9) task: its reward need not be mirror-invariant" if spec.mode == "asymmetric" else None)
+           info=("asymmetric (eq. 9) task: its reward need not be mirror-invariant"
+                 if spec.mode == "asymmetric" else None))
     paired("dynamics_symmetry", d["mobs1"], ms(d["obs1"]), kn, keep)
     half = len(d["init"]) // 2
     init_ops = ops
@@ -541,7 +544,9 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
         audit.notes += notes
         if spec.mode == "asymmetric":
             _eq8_probe(audit, spec, ops, d, res, names, v, seed)
-            changes = [c for c in changes if not (c["kind"] == "obs" and spec.obs[[b.name for b in spec.obs].index(c["name"])].kind == "extrinsic")]
+            changes = [c for c in changes
+                       if not (c["kind"] == "obs"
+                               and spec.obs[[b.name for b in spec.obs].index(c["name"])].kind == "extrinsic")]
         audit.changed = changes
         if changes:
             audit.fixed_toml = fixed_toml(Path(spec.path).read_text(), changes)

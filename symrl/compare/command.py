@@ -64,7 +64,8 @@ def run(args) -> int:
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     bad = [m for m in methods if m not in METHOD_NAMES]
     if bad or not methods:
-        raise UsageError(f"symrl compare: --methods: unknown method {bad[0] if bad else ''!r}; valid: {', '.join(METHOD_NAMES)}")
+        raise UsageError(f"symrl compare: --methods: unknown method {bad[0] if bad else ''!r}; "
+                         f"valid: {', '.join(METHOD_NAMES)}")
     if "ppo" not in methods:
         raise UsageError("symrl compare: --methods must include ppo (the metrics are normalised by PPO)")
     if args.seeds < 1:

@@ -152,7 +152,8 @@ def _check_folder(out: Path, configs: dict, env, *, task: str, seeds: int, seed:
 
     for m, config in configs.items():
         meta = run_meta(config, env, task=task, seeds=seeds, seed=seed)
-        for path, read in ((out / m / CONFIG_JSON, lambda p: json.loads(p.read_text())), (out / m / CHECKPOINT, read_meta)):
+        for path, read in ((out / m / CONFIG_JSON, lambda p: json.loads(p.read_text())),
+                           (out / m / CHECKPOINT, read_meta)):
             if path.exists():
                 try:
                     check_same_run(read(path), meta, path, prefix="")
@@ -160,7 +161,8 @@ def _check_folder(out: Path, configs: dict, env, *, task: str, seeds: int, seed:
                     raise CompareFolderError(f"{e}; another --out keeps both") from None
         # a run finished at another budget whose checkpoint is gone (a fresh clone) would start over
         done_before = out / m / SUMMARY_JSON
-        if done_before.exists() and not (out / m / CHECKPOINT).exists() and not run_finished(out / m, config.iterations):
+        if (done_before.exists() and not (out / m / CHECKPOINT).exists()
+                and not run_finished(out / m, config.iterations)):
             n = json.loads(done_before.read_text()).get("iterations")
             raise CompareFolderError(f"{done_before}: {m} finished {n} iterations and has no {CHECKPOINT} to continue "
                                      f"from to {config.iterations}; another --out keeps both")
@@ -200,7 +202,8 @@ def summarise(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
     for folder in (f for f in map(Path, folders) if f.resolve() != out.resolve()):
         label = folder.resolve().name
         if any(s["label"] == label for s in sources):
-            raise CompareFolderError(f"{folder}: a second folder named {label!r}; the summary labels rows by folder name")
+            raise CompareFolderError(f"{folder}: a second folder named {label!r}; "
+                                     "the summary labels rows by folder name")
         parts = _pooled_parts(folder)
         if parts is not None:
             pooled = _pool_rows(parts, label=label)

@@ -111,7 +111,8 @@ def derive_hinge_table(model: mujoco.MjModel, tol: float = 1e-6) -> dict[str, Mi
 
 def _tendon_terms(model: mujoco.MjModel, t: int) -> dict[int, float]:
     if model.tendon_num[t] == 0 or any(
-            model.wrap_type[model.tendon_adr[t] + i] != mujoco.mjtWrap.mjWRAP_JOINT for i in range(model.tendon_num[t])):
+            model.wrap_type[model.tendon_adr[t] + i] != mujoco.mjtWrap.mjWRAP_JOINT
+            for i in range(model.tendon_num[t])):
         raise ValueError(f"tendon {model.tendon(t).name!r}: only fixed tendons are supported")
     adr = model.tendon_adr[t]
     return {int(model.wrap_objid[adr + i]): float(model.wrap_prm[adr + i]) for i in range(model.tendon_num[t])}

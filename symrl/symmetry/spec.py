@@ -227,7 +227,8 @@ def _parse(file: str, raw: dict) -> Spec:
         if k is None:
             raise SpecError(file, where, f"{what} (not listed in known_inconsistencies)")
         if k["printed"] != printed or k["used"] != actual:
-            raise SpecError(file, where, f"{what}, but known_inconsistencies lists printed {k['printed']}, used {k['used']}")
+            raise SpecError(file, where,
+                            f"{what}, but known_inconsistencies lists printed {k['printed']}, used {k['used']}")
         warns.append(f"{file}: {field}: printed {printed}, using {actual} ({k.get('note', 'printed inconsistency')})")
 
     rows = _get(raw, "joints", list, "joints", file)
@@ -278,7 +279,8 @@ def _parse(file: str, raw: dict) -> Spec:
         if is_j:
             for f in ("flip", "flip_period", "to"):
                 if f in r:
-                    raise SpecError(file, f"obs[{i}].{f}", "not allowed on a joint-indexed block (it follows the joint list)")
+                    raise SpecError(file, f"obs[{i}].{f}",
+                                    "not allowed on a joint-indexed block (it follows the joint list)")
         flip = _get(r, "flip", list, f"obs[{i}].flip", file, [])
         period = _get(r, "flip_period", int, f"obs[{i}].flip_period", file, None)
         if period is not None and (period < 1 or dims[i] % period):
@@ -288,7 +290,8 @@ def _parse(file: str, raw: dict) -> Spec:
             if not isinstance(x, int) or isinstance(x, bool):
                 raise SpecError(file, f"obs[{i}].flip", f"indices must be integers, got {x!r}")
             if not 0 <= x < span:
-                raise SpecError(file, f"obs[{i}].flip", f"index {x} out of range for {'period' if period else 'dim'} {span}")
+                raise SpecError(file, f"obs[{i}].flip",
+                                f"index {x} out of range for {'period' if period else 'dim'} {span}")
         if len(set(flip)) != len(flip):
             raise SpecError(file, f"obs[{i}].flip", f"duplicate index in {flip}")
         to = i
@@ -298,9 +301,11 @@ def _parse(file: str, raw: dict) -> Spec:
                 raise SpecError(file, f"obs[{i}].to", f"unknown block {t!r}")
             to = bnames[t]
             if dims[to] != dims[i]:
-                raise SpecError(file, f"obs[{i}].to", f"block {t!r} has dim {dims[to]}, {r['name']!r} has dim {dims[i]}")
+                raise SpecError(file, f"obs[{i}].to",
+                                f"block {t!r} has dim {dims[to]}, {r['name']!r} has dim {dims[i]}")
         if to in btargeted:
-            raise SpecError(file, f"obs[{i}].to", f"{brows[to]['name']!r} is already the target of obs[{btargeted[to]}]")
+            raise SpecError(file, f"obs[{i}].to",
+                            f"{brows[to]['name']!r} is already the target of obs[{btargeted[to]}]")
         btargeted[to] = i
         blocks.append(ObsBlock(r["name"], dims[i], kind, bool(is_j), tuple(flip), period, to, r["dim"]))
 

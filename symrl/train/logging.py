@@ -66,7 +66,8 @@ class RunLogger:
     def log(self, iteration: int, env_steps: int, rows: list[dict[str, Any]]) -> None:
         """`rows[i]` holds seed i's scalars for this iteration."""
         for seed, row in enumerate(rows):
-            rec = {"iteration": iteration, "env_steps": env_steps, "seed": seed, **{k: _clean(v) for k, v in row.items()}}
+            rec = {"iteration": iteration, "env_steps": env_steps, "seed": seed,
+                   **{k: _clean(v) for k, v in row.items()}}
             if self._csv_header is None:
                 self._csv_header = list(rec)
                 csv.writer(self._csv).writerow(self._csv_header)

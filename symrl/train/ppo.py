@@ -57,7 +57,8 @@ def ppo_loss(params, method: Method, config, obs_stats, value_stats, batch: Batc
     """rl_games' actor-critic loss for one minibatch.
 
     loss = -J + value_coef · clipped value loss - entropy_coef · entropy + bounds_coef · bounds
-    + the method's extra loss (`mirror`'s mirror loss), with J the method's per-sample objective (J_PPO, J_sym or J_MARL) averaged over the batch the
+    + the method's extra loss (`mirror`'s mirror loss), with J the method's per-sample objective
+    (J_PPO, J_sym or J_MARL) averaged over the batch the
     method learns from (`aug` doubles it with mirrored copies). The value loss is computed in
     normalised-value units when `config.normalize_value`.
 

@@ -152,7 +152,8 @@ class Trainer:
         metrics = Metrics(
             episode_return=jnp.nanmean(env.last_return), episodes=jnp.sum(tr.done),
             reward=jnp.mean(tr.reward), policy_loss=aux.policy_loss, value_loss=aux.value_loss,
-            entropy=aux.entropy, bounds_loss=aux.bounds_loss, extra_loss=aux.extra_loss, kl=aux.kl, clip_frac=aux.clip_frac, grad_norm=gnorm,
+            entropy=aux.entropy, bounds_loss=aux.bounds_loss, extra_loss=aux.extra_loss, kl=aux.kl,
+            clip_frac=aux.clip_frac, grad_norm=gnorm,
             learning_rate=opt_state.hyperparams["learning_rate"], value_mean=jnp.mean(values),
             nan_resets=jnp.sum(tr.nonfinite),
         )

@@ -1,4 +1,5 @@
-"""Smoke test of the rollout-audit bindings against a built wheel: PYTHONPATH=<unzipped wheel> python verify/examples/rollout_smoke.py"""
+"""Smoke test of the rollout-audit bindings against a built wheel:
+PYTHONPATH=<unzipped wheel> python verify/examples/rollout_smoke.py"""
 import sys, time
 import os
 TOY = os.path.join(os.path.dirname(__file__), "../../tasks/toy-reach.toml")
@@ -44,7 +45,8 @@ except v.VerifyError as e:
 g = 60; x = rng.normal(size=(2000, g)); p = rng.permutation(g); s = rng.choice([-1., 1.], g)
 y = x[:, p] * s
 t0 = time.time(); r = v.nearest_operator(x, y, np.arange(g), np.ones(g), [list(range(g))])
-print("g=60:", time.time() - t0, "s", r["status"], (r["perm"] == p).all(), (r["sign"] == s).all(), len(r["changed"]), r["rounding_gap"])
+print("g=60:", time.time() - t0, "s", r["status"], (r["perm"] == p).all(), (r["sign"] == s).all(), len(r["changed"]),
+      r["rounding_gap"])
 print("OK")
 g = v.obs_groups(TOY); n = v.obs_names(TOY)
 print(g, n[:3])

@@ -23,7 +23,8 @@ mod exc {
         symrl._verify,
         VerifyError,
         PyValueError,
-        "Input the verifier rejects (shapes, non-finite samples, groups) or a QP solver status other than Solved/AlmostSolved; the message is one line."
+        "Input the verifier rejects (shapes, non-finite samples, groups) or a QP solver status other than \
+         Solved/AlmostSolved; the message is one line."
     );
 }
 use exc::VerifyError as PyVerifyError;
@@ -291,7 +292,8 @@ impl PyRolloutCheck {
     fn __repr__(&self) -> String {
         let c = &self.inner.check;
         format!(
-            "RolloutCheck(name={:?}, residual={:e}, tolerance={:e}, passed={}, max={:e}, mean={:e}, p99={:e}, worst={:?})",
+            "RolloutCheck(name={:?}, residual={:e}, tolerance={:e}, passed={}, max={:e}, mean={:e}, \
+             p99={:e}, worst={:?})",
             c.name,
             c.residual,
             c.tolerance,

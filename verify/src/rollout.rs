@@ -313,7 +313,8 @@ pub fn paired_check_layout(
         format!("|a-b| <= {atol:e}")
     };
     let detail = format!(
-        "{n} samples × {d} entries, {tol_text}; per-sample max: mean {mean:.3e}, p99 {p99:.3e}, max {max:.3e}; worst: {}",
+        "{n} samples × {d} entries, {tol_text}; per-sample max: mean {mean:.3e}, p99 {p99:.3e}, \
+         max {max:.3e}; worst: {}",
         fmt_worst(&worst)
     );
     Ok(RolloutCheck {

@@ -576,7 +576,8 @@ fn parse_known(
                     return Err(row.err(
                         "field",
                         format!(
-                            "unknown field '{f}' (expected \"task.total_obs\", \"task.total_act\" or \"obs.<block>.dim\")"
+                            "unknown field '{f}' \
+                             (expected \"task.total_obs\", \"task.total_act\" or \"obs.<block>.dim\")"
                         ),
                     ))
                 }
@@ -661,7 +662,8 @@ fn resolve_dims(spec: &mut Spec, obs: &mut [ObsBlock]) -> Result<()> {
                 &file,
                 format!("obs[{b}].dim"),
                 format!(
-                    "joint-indexed block has dim {} but the joint list has {n} entries (not listed in known_inconsistencies)",
+                    "joint-indexed block has dim {} but the joint list has {n} entries \
+                     (not listed in known_inconsistencies)",
                     block.dim
                 ),
             ));

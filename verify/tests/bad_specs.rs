@@ -403,8 +403,10 @@ fn listed_inconsistencies_become_warnings_and_use_the_used_value() {
     b[0] = obs_joints("q", 4);
     let task = TASK.replace("total_obs = 13", "total_obs = 12");
     // Listed in another order than the warnings come out (total_act, blocks, total_obs).
-    let known = "[[known_inconsistencies]]\nfield = \"task.total_obs\"\nprinted = 12\nused = 13\n\n\
-                 [[known_inconsistencies]]\nfield = \"obs.q.dim\"\nprinted = 4\nused = 5\nnote = \"Table 1 prints 4.\"\n\n";
+    let known =
+        "[[known_inconsistencies]]\nfield = \"task.total_obs\"\nprinted = 12\nused = 13\n\n\
+         [[known_inconsistencies]]\nfield = \"obs.q.dim\"\nprinted = 4\nused = 5\n\
+         note = \"Table 1 prints 4.\"\n\n";
     let text = render(&task, &joints(), &b, known);
     let (path, r) = load(&text);
     let r = r.unwrap();

@@ -268,7 +268,9 @@ proptest! {
             prop_assert!(c.passed, "{}: {} > {}: {}\n{}", c.name, c.residual, c.tolerance, c.detail, render(&g));
         }
         // The same operators given as raw arrays pass too.
-        let raw = check_arrays(&i64s(&o.obs_perm), &o.obs_sign, &i64s(&o.act_perm), &o.act_sign, &i64s(&o.left), onehot(&o)).unwrap();
+        let raw = check_arrays(
+            &i64s(&o.obs_perm), &o.obs_sign, &i64s(&o.act_perm), &o.act_sign, &i64s(&o.left), onehot(&o)
+        ).unwrap();
         prop_assert!(raw.passed(), "{:#?}", raw);
     }
 
@@ -285,7 +287,8 @@ proptest! {
         prop_assert_eq!(o.mirror_obs(&s), dense);
         // eq. 3 on a vector: split, swap through M̂_a, recombine.
         let h = o.half_dim();
-        let (al, ar): (Vec<f64>, Vec<f64>) = (o.left.iter().map(|&i| a[i]).collect(), o.right.iter().map(|&i| a[i]).collect());
+        let (al, ar): (Vec<f64>, Vec<f64>) =
+            (o.left.iter().map(|&i| a[i]).collect(), o.right.iter().map(|&i| a[i]).collect());
         let mut split = vec![0.0; 2 * h];
         for k in 0..h {
             split[k] = ar[k] / o.half_sign[k];
@@ -304,7 +307,9 @@ proptest! {
     }
 
     #[test]
-    fn a_corrupted_permutation_entry_is_detected(g in gen_spec(), at in any::<prop::sample::Index>(), to in any::<prop::sample::Index>()) {
+    fn a_corrupted_permutation_entry_is_detected(
+        g in gen_spec(), at in any::<prop::sample::Index>(), to in any::<prop::sample::Index>()
+    ) {
         let o = operators(&g);
         prop_assume!(o.act_dim > 1);
         let i = at.index(o.act_dim);
@@ -328,7 +333,9 @@ proptest! {
             let i = paired[at.index(paired.len())];
             let mut sign = o.act_sign.clone();
             sign[i] = -sign[i];
-            let r = check_arrays(&i64s(&o.obs_perm), &o.obs_sign, &i64s(&o.act_perm), &sign, &i64s(&o.left), onehot(&o)).unwrap();
+            let r = check_arrays(
+                &i64s(&o.obs_perm), &o.obs_sign, &i64s(&o.act_perm), &sign, &i64s(&o.left), onehot(&o)
+            ).unwrap();
             let c = r.check("act_involution").unwrap();
             prop_assert!(!c.passed, "act_sign[{}] flipped went unnoticed", i);
             prop_assert!(c.detail.contains(&format!("a[{i}]")), "{}", c.detail);
@@ -339,7 +346,9 @@ proptest! {
             let i = paired[at.index(paired.len())];
             let mut sign = o.obs_sign.clone();
             sign[i] = -sign[i];
-            let r = check_arrays(&i64s(&o.obs_perm), &sign, &i64s(&o.act_perm), &o.act_sign, &i64s(&o.left), onehot(&o)).unwrap();
+            let r = check_arrays(
+                &i64s(&o.obs_perm), &sign, &i64s(&o.act_perm), &o.act_sign, &i64s(&o.left), onehot(&o)
+            ).unwrap();
             prop_assert!(!r.check("obs_involution").unwrap().passed, "obs_sign[{}] flipped went unnoticed", i);
         }
     }
