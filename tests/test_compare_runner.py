@@ -177,6 +177,10 @@ def test_pool_stacks_the_seeds_of_two_compares_and_rejects_other_runs(tmp_path, 
     assert meta["pooled"] and [f["seeds"] for f in meta["folders"]] == [[0, 1], [2, 3]]
     assert meta["folders"][0]["left_out"] == ["sym"]
     assert all((out / f"summary_{name}.png").stat().st_size > 1000 for name in ("curves", "evaluation"))
+    # a glob that matches the pooled folder too: run again, the same table
+    first = (out / "summary.md").read_text()
+    assert main(["summary", "--pool", str(a), str(b), str(out), "--out", str(out)]) == 0
+    assert (out / "summary.md").read_text() == first
     # a folder of the same seeds, or of another learning rate, is another run: refused, naming the file
     shutil.copytree(b, tmp_path / "b2")
     shutil.copytree(b, tmp_path / "c")

@@ -199,7 +199,7 @@ def summarise(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
     """
     rows, sources = [], []
     out = Path(out_dir)
-    for folder in (f for f in map(Path, folders) if f.resolve() != out.resolve()):
+    for folder in _inputs(folders, out):
         label = folder.resolve().name
         if any(s["label"] == label for s in sources):
             raise CompareFolderError(f"{folder}: a second folder named {label!r}; "
@@ -230,18 +230,24 @@ def pool(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
     disjoint seeds (``--seed 0`` and ``--seed 5``, say): their seeds pooled into one Table 3, its
     evaluation table and Figures 4–6 (``summary.*`` in `out_dir`, with ``summary.json`` naming each
     folder's command and seeds), normalised by the pooled PPO. Only the methods every folder has
-    are pooled; ``summary.json`` names the others.
+    are pooled; ``summary.json`` names the others. `out_dir` itself is left out of `folders`, as in
+    `summarise`.
 
     Raises:
         CompareFolderError: fewer than two folders, a folder that is not a finished comparison, or
             folders that differ in task, budget, settings or log points, or share a seed.
     """
-    pooled = _pool_rows([Path(f) for f in folders])
     out = Path(out_dir)
+    pooled = _pool_rows(_inputs(folders, out))
     task = pooled["task"]
     files = _write_summary(out, pooled["rows"], {task: pooled["curves"]},
                            {"pooled": True, "task": task, "methods": pooled["methods"], "folders": pooled["folders"]})
     return {"rows": pooled["rows"], "files": files, "folders": pooled["folders"]}
+
+
+def _inputs(folders: Sequence[str | Path], out: Path) -> list[Path]:
+    """`folders` without `out`, which a glob over the results may match."""
+    return [f for f in map(Path, folders) if f.resolve() != out.resolve()]
 
 
 def _write_summary(out: Path, rows, curves, meta: dict) -> dict[str, Path]:
