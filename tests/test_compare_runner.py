@@ -45,6 +45,8 @@ def test_compare_toy_two_methods_two_seeds(tmp_path):
     assert meta["methods"] == ["ppo", "sym"] and meta["iterations"] == 4 and meta["seeds"] == 2
     assert meta["env"] == {"episode_length": 32}
     assert json.loads((out / "sym" / "config.json").read_text())["env"]["episode_length"] == 32
+    # the finished runs' curves are packed, and read back from the packed files
+    assert all((out / m / "metrics.csv.gz").exists() and not (out / m / "metrics.csv").exists() for m in ("ppo", "sym"))
     c = load_curves(out / "sym", 2)
     assert c.returns.shape == (2, 4)
     # each method's final evaluation (at the budget) is in the table, as the run's summary.json has it

@@ -419,6 +419,40 @@ def test_metrics_csv_reads_back_what_was_logged_with_nan_as_none(tmp_path):
         {"iteration": 1, "env_steps": 100, "seed": 0, "episode_return": 5.0, "kl": f32(0.4)}]
 
 
+def test_packed_metrics_read_the_same_and_a_resume_unpacks_them(tmp_path):
+    """pack_metrics: metrics.csv becomes metrics.csv.gz (the same curves, the same bytes each time),
+    which reads back row for row; a resume unpacks it, drops the rows after its checkpoint and
+    appends; a new run removes it."""
+    import gzip
+
+    from symrl.train.logging import METRICS_GZ, RunLogger, metrics_file, pack_metrics
+
+    logger = RunLogger(tmp_path, tensorboard=False)
+    for it in (1, 2, 3):
+        logger.log(it, 100 * it, [{"episode_return": it / 3}, {"episode_return": -float(it)}])
+    logger.close()
+    plain = (tmp_path / "metrics.csv").read_bytes()
+    rows = read_metrics(tmp_path / "metrics.csv")
+    pack_metrics(tmp_path)
+    packed = tmp_path / METRICS_GZ
+    assert not (tmp_path / "metrics.csv").exists() and metrics_file(tmp_path) == packed
+    assert gzip.decompress(packed.read_bytes()) == plain and len(packed.read_bytes()) < len(plain)
+    assert read_metrics(packed) == rows
+    first = packed.read_bytes()
+    RunLogger(tmp_path, tensorboard=False, resume_from=3).close()
+    assert metrics_file(tmp_path) == tmp_path / "metrics.csv" and not packed.exists()
+    pack_metrics(tmp_path)
+    assert packed.read_bytes() == first  # no file name or time in the gzip header
+    logger = RunLogger(tmp_path, tensorboard=False, resume_from=1)
+    logger.log(2, 200, [{"episode_return": 9.0}, {"episode_return": 8.0}])
+    logger.close()
+    got = read_metrics(metrics_file(tmp_path))
+    assert got[:2] == rows[:2] and [r["episode_return"] for r in got[2:]] == [9.0, 8.0] and len(got) == 4
+    pack_metrics(tmp_path)
+    RunLogger(tmp_path, tensorboard=False).close()
+    assert not packed.exists() and read_metrics(metrics_file(tmp_path)) == []
+
+
 def test_reward_plot_leaves_the_callers_matplotlib_backend_alone(tmp_path):
     """A notebook that trains keeps its inline backend: plot_rewards draws on a bare Figure."""
     import matplotlib

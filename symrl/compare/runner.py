@@ -17,7 +17,7 @@ import numpy as np
 
 from symrl.compare.metrics import Curves, Evaluation, summary_table
 from symrl.compare.report import write_report
-from symrl.train.logging import EVAL_JSONL, METRICS_CSV, read_jsonl, read_metrics
+from symrl.train.logging import EVAL_JSONL, metrics_file, pack_metrics, read_jsonl, read_metrics
 
 COMPARE_JSON = "compare.json"
 # what `summarise` and `pool` write beside their tables; a pooled one names the folders it pooled
@@ -36,8 +36,8 @@ def methods_for(spec, methods: Sequence[str]) -> list[str]:
 
 
 def load_curves(run_dir: str | Path, seeds: int) -> Curves:
-    """Training episode return per seed and iteration from a run folder's metrics.csv."""
-    rows = read_metrics(Path(run_dir) / METRICS_CSV)
+    """Training episode return per seed and iteration from a run folder's metrics.csv (or .csv.gz)."""
+    rows = read_metrics(metrics_file(run_dir))
     iters = sorted({r["iteration"] for r in rows})
     index = {it: i for i, it in enumerate(iters)}
     returns = np.full((seeds, len(iters)), np.nan)
@@ -316,8 +316,8 @@ def _pool_rows(folders: list[Path], *, label: str | None = None) -> dict:
         parts = [load_curves(f / m, meta["seeds"]) for f, meta in zip(folders, metas)]
         for f, c in zip(folders[1:], parts[1:]):
             if not np.array_equal(c.iterations, parts[0].iterations):
-                raise CompareFolderError(f"{f / m / METRICS_CSV}: logged at other iterations than "
-                                         f"{base / m / METRICS_CSV}")
+                raise CompareFolderError(f"{metrics_file(f / m)}: logged at other iterations than "
+                                         f"{metrics_file(base / m)}")
         curves[m] = Curves(np.concatenate([c.returns for c in parts]), parts[0].env_steps, parts[0].iterations)
         evals = [load_evaluation(f / m, meta["seeds"]) for f, meta in zip(folders, metas)]
         if all(e is not None and e.iteration == evals[0].iteration for e in evals):
@@ -352,8 +352,12 @@ def _evaluations(out: Path, meta: dict, methods) -> dict[str, Evaluation]:
 
 
 def _report(out: Path, meta: dict) -> dict:
-    """Write the report of the methods in `meta` that have logged iterations, and compare.json."""
+    """Write the report of the methods in `meta` that have logged iterations, and compare.json. The
+    curves of the methods that finished `meta`'s budget are packed (`pack_metrics`) after reading."""
     curves, not_started = _started_curves(out, meta)
+    for m in meta["methods"]:
+        if run_finished(out / m, meta["iterations"]):
+            pack_metrics(out / m)
     rows, files = [], {}
     if "ppo" in curves:
         rows = summary_table(curves, meta["iterations"], task=meta["task"],

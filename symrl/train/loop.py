@@ -68,7 +68,8 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
                  time_limit: float | None = None) -> RunResult:
     """Train `config.method` on `env` for `config.iterations` iterations, N = `seeds` seeds vmapped.
 
-    Writes to `out_dir`: config.json, metrics.csv (one row per iteration and seed),
+    Writes to `out_dir`: config.json, metrics.csv (one row per iteration and seed; a compare packs a
+    finished run's into metrics.csv.gz, which a resume unpacks),
     eval.jsonl, tb/ (TensorBoard), checkpoint.msgpack (every `checkpoint_every` iterations and at
     the end), reward.png and summary.json. summary.json's ``env_steps_per_s`` is over every segment of a
     run that stopped and resumed on the same kind of device (``timed_iterations`` of them; each segment's
