@@ -9,7 +9,7 @@ from matplotlib.container import BarContainer
 from symrl.compare import (
     Curves, Evaluation, Normaliser, bootstrap_ci, bootstrap_mean_ci, csv_header, highest_reward, markdown_table,
     mean_std, method_colors, normalised_highest_reward, plot_evaluation, plot_highest_reward, plot_reward_curves,
-    plot_steps_to_threshold, reference_return, steps_to_threshold, summary_table, table_header, write_csv,
+    plot_steps_to_threshold, reference_return, run_details, steps_to_threshold, summary_table, table_header, write_csv,
     write_markdown, write_report,
 )
 
@@ -182,6 +182,32 @@ def test_markdown_writer(tmp_path, results):
     assert not cells["Aug"].startswith("*")
     assert cells["PPO"] == "*1 ± 0.1*"
     assert "R_ref" in markdown_table(rows) and "ddof=1" in markdown_table(rows)
+
+
+def test_run_details_list_each_method_and_warn_of_mixed_hosts(tmp_path, results):
+    amd, intel = "AMD EPYC, 2 cores, AVX2", "Intel Xeon, 2 cores, AVX-512"
+    meta = {"methods": ["ppo", "sym", "aug"], "command": "symrl compare toy --seeds 3",
+            "devices": dict.fromkeys(["ppo", "sym", "aug"], "cpu"), "cpus": dict.fromkeys(["ppo", "sym", "aug"], amd),
+            "env_steps_per_s": {"ppo": 3118.3, "sym": 2487.0}, "versions": {"jax": "0.10.2"}, "python": "3.11.7"}
+    text = run_details(meta)
+    lines = text.splitlines()
+    assert lines[0] == "## Run" and "`symrl compare toy --seeds 3`" in lines
+    assert "| PPO | cpu | AMD EPYC, 2 cores, AVX2 | 3,118 |" in lines
+    assert "| Aug | cpu | AMD EPYC, 2 cores, AVX2 | — |" in lines  # not finished: no speed yet
+    assert "jax 0.10.2, Python 3.11.7." in lines and "Mixed hosts" not in text
+    # one method on another instruction set: warned
+    assert "**Mixed hosts**" in run_details({**meta, "cpus": {**meta["cpus"], "aug": intel}})
+    # on one GPU model the host CPU does not matter; two GPU models do
+    gpu = {**meta, "devices": dict.fromkeys(meta["methods"], "NVIDIA H100"), "cpus": {**meta["cpus"], "aug": intel}}
+    assert "Mixed hosts" not in run_details(gpu)
+    assert "Mixed hosts" in run_details({**gpu, "devices": {**gpu["devices"], "sym": "NVIDIA H200"}})
+    # a folder written before per-method devices and host CPUs: the one device, no CPU column
+    old = run_details({"methods": ["ppo", "sym"], "device": "NVIDIA H100", "env_steps_per_s": {"ppo": 1e6}})
+    assert "| Method | Device | Env-steps/s |" in old and "| Sym | NVIDIA H100 | — |" in old
+    # written after the tables
+    md = write_markdown(summary_table(results, BUDGET, task="toy"), tmp_path / "t.md", run=meta).read_text()
+    assert md.index("R_ref") < md.index("## Run")
+    assert md.endswith(text)
 
 
 def test_csv_writer(tmp_path, results):

@@ -33,7 +33,8 @@ def test_compare_toy_two_methods_two_seeds(tmp_path):
                       progress=False)
     md = (out / "compare.md").read_text()
     assert "| toy-reach" in md or "toy-reach" in md
-    table3, evaluation = md.split("| Eval return |")
+    tables, run = md.split("## Run")
+    table3, evaluation = tables.split("| Eval return |")
     for part in (table3, evaluation):
         assert sum(line.startswith("|") and (" ppo " in line.lower() or " sym " in line.lower())
                    for line in part.splitlines()) == 2
@@ -55,6 +56,8 @@ def test_compare_toy_two_methods_two_seeds(tmp_path):
     np.testing.assert_allclose(ev.returns.values, json.loads((out / "sym" / "summary.json").read_text())["eval_return"])
     assert sum(line.startswith("|  | Sym | 4 |") for line in md.splitlines()) == 1
     assert [r.method for r in res["rows"]] == ["ppo", "sym"]
+    # how it ran, below the tables: each method on this host, no mixed-hosts warning
+    assert f"| Sym | cpu | {cpu_description()} |" in run and "Mixed hosts" not in run
     # --report-only writes the same tables again from the stored curves, training nothing and
     # keeping the training run's metadata
     meta["device"] = "the card it trained on"

@@ -185,11 +185,47 @@ def evaluation_table(rows: Iterable[Row], digits: int = DIGITS) -> str:
     return "\n".join(out)
 
 
+def run_details(meta: Mapping) -> str:
+    """How a comparison ran, from its ``compare.json`` metadata: the command, per method the device,
+    the host CPU (where recorded) and the training env-steps/s ("—" until it finishes), the package
+    versions, and a warning where the methods ran on different devices, or on CPU on different host
+    CPUs: their env-steps/s then do not compare, and a CPU run repeats bit for bit only on the same
+    instruction set."""
+    devices, cpus, speed = (dict(meta.get(k) or {}) for k in ("devices", "cpus", "env_steps_per_s"))
+    methods = list(meta.get("methods", ()))
+    if not devices and meta.get("device") and "," not in meta["device"]:  # a folder from before "devices"
+        devices = dict.fromkeys(methods, meta["device"])
+    out = ["## Run", ""]
+    if meta.get("command"):
+        out += [f"`{meta['command']}`", ""]
+    if methods:
+        header = ["Method", "Device", *(["Host CPU"] if cpus else []), "Env-steps/s"]
+        out += ["| " + " | ".join(header) + " |", "|" + "---|" * (len(header) - 1) + "---:|"]
+        for m in methods:
+            cells = [method_label(m), devices.get(m) or "—", *([cpus.get(m, "—")] if cpus else []),
+                     f"{speed[m]:,.0f}" if speed.get(m) else "—"]
+            out.append("| " + " | ".join(cells) + " |")
+        out.append("")
+    versions = ", ".join(f"{k} {v}" for k, v in (meta.get("versions") or {}).items())
+    if meta.get("python"):
+        versions += f"{', ' if versions else ''}Python {meta['python']}"
+    if versions:
+        out += [versions + ".", ""]
+    hosts = {(devices.get(m), cpus.get(m) if devices.get(m) == "cpu" else None) for m in methods if devices.get(m)}
+    if len(hosts) > 1:
+        out += ["**Mixed hosts**: these methods ran on different devices or host CPUs, so their env-steps/s "
+                "do not compare with each other, and a CPU run repeats bit for bit only on the host CPU's "
+                "instruction set.", ""]
+    return "\n".join(out)
+
+
 def write_markdown(rows: Iterable[Row], path: str | Path, digits: int = DIGITS,
-                   not_started: Sequence[str] = ()) -> Path:
-    """Write :func:`markdown_table` (with footnote) to ``path``."""
+                   not_started: Sequence[str] = (), run: Mapping | None = None) -> Path:
+    """Write :func:`markdown_table` (with footnote) to ``path``, followed by :func:`run_details` of
+    `run` (a comparison's metadata) where given."""
     path = Path(path)
-    path.write_text(markdown_table(rows, digits, not_started=not_started), encoding="utf-8")
+    text = markdown_table(rows, digits, not_started=not_started)
+    path.write_text(text + ("\n" + run_details(run) if run is not None else ""), encoding="utf-8")
     return path
 
 
@@ -497,16 +533,18 @@ def _length_label(lengths) -> str:
 
 
 def write_report(rows: Iterable[Row], curves_by_task: Mapping[str, Mapping[str, CurvesLike]] | None,
-                 out_dir: str | Path, *, stem: str = "compare", not_started: Sequence[str] = ()) -> dict[str, Path]:
+                 out_dir: str | Path, *, stem: str = "compare", not_started: Sequence[str] = (),
+                 run: Mapping | None = None) -> dict[str, Path]:
     """All outputs into ``out_dir``: ``{stem}.md``, ``{stem}.csv``, ``{stem}_highest.png``,
     ``{stem}_steps.png``, where any row has an evaluation ``{stem}_evaluation.png`` and, given the
     curves, ``{stem}_curves.png``. Returns name -> path.
-    `not_started`: methods of the comparison without a row yet, named in the Markdown footnote."""
+    `not_started`: methods of the comparison without a row yet, named in the Markdown footnote;
+    `run`: the comparison's metadata, for the Markdown's :func:`run_details`."""
     rows = list(rows)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {
-        "markdown": write_markdown(rows, out / f"{stem}.md", not_started=not_started),
+        "markdown": write_markdown(rows, out / f"{stem}.md", not_started=not_started, run=run),
         "csv": write_csv(rows, out / f"{stem}.csv"),
     }
     plot_highest_reward(rows, paths.setdefault("highest", out / f"{stem}_highest.png"))

@@ -362,7 +362,7 @@ def _report(out: Path, meta: dict) -> dict:
     if "ppo" in curves:
         rows = summary_table(curves, meta["iterations"], task=meta["task"],
                              evaluations=_evaluations(out, meta, curves))
-        files = write_report(rows, {meta["task"]: curves}, out, not_started=not_started)
+        files = write_report(rows, {meta["task"]: curves}, out, not_started=not_started, run=meta)
     meta["files"] = {k: str(Path(v).name) for k, v in files.items()}
     (out / COMPARE_JSON).write_text(json.dumps(meta, indent=2) + "\n")
     return {"rows": rows, "files": files, "meta": meta}
