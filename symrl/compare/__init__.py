@@ -44,10 +44,10 @@ from symrl.compare.report import (
 )
 
 __all__ = [
-    "BASELINE", "METHODS", "METHOD_COLORS", "METHOD_LABELS", "THRESHOLDS", "Curves", "Evaluation", "Normaliser", "Row",
-    "Stat",
-    "as_curves", "bootstrap_ci", "bootstrap_mean_ci", "csv_header", "curve_band", "highest_reward", "markdown_table",
-    "mean_std", "method_colors", "method_order", "normalised_highest_reward", "plot_evaluation",
+    "BASELINE", "METHODS", "METHOD_COLORS", "METHOD_LABELS", "THRESHOLDS", "Curves", "Evaluation", "Normaliser",
+    "Row", "Stat", "as_curves", "bootstrap_ci", "bootstrap_mean_ci", "csv_header", "curve_band", "highest_reward",
+    "markdown_table", "mean_std", "method_colors", "method_order", "normalised_highest_reward", "plot_evaluation",
     "plot_highest_reward", "plot_reward_curves", "plot_steps_to_threshold", "reference_return", "run_details",
-    "steps_to_threshold", "steps_to_thresholds", "summary_table", "table_header", "write_csv", "write_markdown", "write_report",
+    "steps_to_threshold", "steps_to_thresholds", "summary_table", "table_header", "write_csv", "write_markdown",
+    "write_report",
 ]
