@@ -12,6 +12,7 @@ from symrl.compare import (
     plot_steps_to_threshold, reference_return, run_details, steps_to_threshold, summary_table, table_header, write_csv,
     write_markdown, write_report,
 )
+from symrl.compare.report import UNRECORDED_CPU, sources_details
 
 BUDGET = 100
 
@@ -197,6 +198,8 @@ def test_run_details_list_each_method_and_warn_of_mixed_hosts(tmp_path, results)
     assert "jax 0.10.2, Python 3.11.7." in lines and "Mixed hosts" not in text
     # one method on another instruction set: warned
     assert "**Mixed hosts**" in run_details({**meta, "cpus": {**meta["cpus"], "aug": intel}})
+    assert "Mixed hosts" not in run_details({**meta, "cpus": {"ppo": amd}})  # the others' not recorded
+    assert "Mixed hosts" in run_details({**meta, "cpus": {}, "devices": {**meta["devices"], "sym": "NVIDIA H100"}})
     # on one GPU model the host CPU does not matter; two GPU models do
     gpu = {**meta, "devices": dict.fromkeys(meta["methods"], "NVIDIA H100"), "cpus": {**meta["cpus"], "aug": intel}}
     assert "Mixed hosts" not in run_details(gpu)
@@ -205,9 +208,31 @@ def test_run_details_list_each_method_and_warn_of_mixed_hosts(tmp_path, results)
     old = run_details({"methods": ["ppo", "sym"], "device": "NVIDIA H100", "env_steps_per_s": {"ppo": 1e6}})
     assert "| Method | Device | Env-steps/s |" in old and "| Sym | NVIDIA H100 | — |" in old
     # written after the tables
-    md = write_markdown(summary_table(results, BUDGET, task="toy"), tmp_path / "t.md", run=meta).read_text()
+    md = write_markdown(summary_table(results, BUDGET, task="toy"), tmp_path / "t.md", appendix=text).read_text()
     assert md.index("R_ref") < md.index("## Run")
     assert md.endswith(text)
+
+
+def test_sources_link_each_folder_and_warn_where_pooled_folders_ran_on_other_hosts(tmp_path):
+    amd, intel = "cpu (AMD EPYC, 2 cores, AVX2)", "cpu (Intel Xeon, 2 cores, AVX-512)"
+    sources = [{"folder": str(tmp_path / "a"), "seeds": [0, 1, 2], "hosts": [amd], "command": "symrl compare t",
+                "left_out": ["aug"]},
+               {"folder": str(tmp_path / "b"), "seeds": [3, 4], "hosts": [amd], "left_out": []}]
+    text = sources_details(sources, tmp_path / "pooled", pooled=True)
+    lines = text.splitlines()
+    assert lines[0] == "## Sources"
+    assert f"- [a](../a/compare.md); seeds 0–2; {amd}; left out: Aug: `symrl compare t`" in lines
+    assert f"- [b](../b/compare.md); seeds 3–4; {amd}" in lines
+    assert "Mixed hosts" not in text
+    unrecorded = [{**sources[0], "hosts": [UNRECORDED_CPU]}, sources[1]]  # from before host CPUs were recorded
+    assert "Mixed hosts" not in sources_details(unrecorded, tmp_path / "pooled", pooled=True)
+    sources[1]["hosts"] = [amd, intel]
+    assert "**Mixed hosts**: the pooled folders" in sources_details(sources, tmp_path / "pooled", pooled=True)
+    # a summary's groups are normalised one by one, so their hosts may differ; a pooled group links
+    # its summary, and its hosts are those of the folders it pooled
+    text = sources_details([{"folder": str(tmp_path / "a"), "label": "a", "task": "t", "hosts": [amd]},
+                            {"folder": str(tmp_path / "b"), "label": "b", "task": "t", "pooled": sources}], tmp_path)
+    assert "Mixed hosts" not in text and f"- [b](b/summary.md); t; {amd}, {intel}" in text.splitlines()
 
 
 def test_csv_writer(tmp_path, results):

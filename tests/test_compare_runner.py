@@ -132,6 +132,9 @@ def test_summary_gathers_folders_each_normalised_by_its_own_ppo(tmp_path, capsys
     assert [(f["label"], f["command"]) for f in meta["folders"]] == [("run-a", "symrl compare toy-reach A"),
                                                                       ("run-b", "symrl compare toy-reach B")]
     assert "summary.md" in capsys.readouterr().out
+    # below the tables, each folder linked, with where it ran and its command
+    assert ("- [run-a](../run-a/compare.md); toy-reach; cpu (host CPU not recorded): `symrl compare toy-reach A`"
+            in md.split("## Sources")[1])
     # a glob that matches the summary's own folder too: run again, the same two groups
     first = (out / "summary.md").read_text()
     assert main(["summary", str(tmp_path / "run-a"), str(tmp_path / "run-b"), str(out), "--out", str(out)]) == 0
@@ -181,6 +184,9 @@ def test_pool_stacks_the_seeds_of_two_compares_and_rejects_other_runs(tmp_path, 
     meta = json.loads((out / "summary.json").read_text())
     assert meta["pooled"] and [f["seeds"] for f in meta["folders"]] == [[0, 1], [2, 3]]
     assert meta["folders"][0]["left_out"] == ["sym"]
+    sources = (out / "summary.md").read_text().split("## Sources")[1]
+    assert f"- [a](../a/compare.md); seeds 0–1; cpu ({cpu_description()}); left out: Sym" in sources
+    assert "seeds 2–3" in sources and "Mixed hosts" not in sources
     assert all((out / f"summary_{name}.png").stat().st_size > 1000 for name in ("curves", "evaluation"))
     # a glob that matches the pooled folder too: run again, the same table
     first = (out / "summary.md").read_text()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import itertools
+import os
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
@@ -185,16 +186,47 @@ def evaluation_table(rows: Iterable[Row], digits: int = DIGITS) -> str:
     return "\n".join(out)
 
 
+MIXED_HOSTS = ("**Mixed hosts**: {what} ran on different devices or host CPUs, so {speeds}a CPU run repeats bit for "
+               "bit only on the instruction set of the host CPU it ran on.")
+
+
+UNRECORDED_CPU = "cpu (host CPU not recorded)"
+"""Where :func:`method_hosts` says a CPU run from before host CPUs were recorded ran."""
+
+
+def _method_devices(meta: Mapping) -> dict[str, str]:
+    """Each method's device in a comparison's metadata; a folder written before per-method devices
+    names one device for all."""
+    if meta.get("devices"):
+        return dict(meta["devices"])
+    one = meta.get("device")
+    return dict.fromkeys(meta.get("methods", ()), one) if one and "," not in one else {}
+
+
+def method_hosts(meta: Mapping) -> dict[str, str]:
+    """Where each method of a comparison's metadata (``compare.json``) ran: its device and, on CPU,
+    the host CPU where recorded, e.g. ``"cpu (AMD EPYC, 2 cores, AVX2)"``."""
+    cpus = meta.get("cpus") or {}
+    return {m: (f"cpu ({cpus[m]})" if cpus.get(m) else UNRECORDED_CPU) if d == "cpu" else d
+            for m, d in _method_devices(meta).items() if d}
+
+
+def _mixed(hosts: Iterable[str]) -> bool:
+    """Whether `hosts` (as :func:`method_hosts` names them) differ; :data:`UNRECORDED_CPU` counts as
+    any recorded CPU."""
+    hosts = set(hosts)
+    if any(h.startswith("cpu (") for h in hosts - {UNRECORDED_CPU}):
+        hosts.discard(UNRECORDED_CPU)
+    return len(hosts) > 1
+
+
 def run_details(meta: Mapping) -> str:
     """How a comparison ran, from its ``compare.json`` metadata: the command, per method the device,
     the host CPU (where recorded) and the training env-steps/s ("—" until it finishes), the package
-    versions, and a warning where the methods ran on different devices, or on CPU on different host
-    CPUs: their env-steps/s then do not compare, and a CPU run repeats bit for bit only on the same
-    instruction set."""
-    devices, cpus, speed = (dict(meta.get(k) or {}) for k in ("devices", "cpus", "env_steps_per_s"))
+    versions, and :data:`MIXED_HOSTS` where the methods ran on different devices, or on CPU on
+    different host CPUs."""
+    devices, cpus, speed = _method_devices(meta), meta.get("cpus") or {}, meta.get("env_steps_per_s") or {}
     methods = list(meta.get("methods", ()))
-    if not devices and meta.get("device") and "," not in meta["device"]:  # a folder from before "devices"
-        devices = dict.fromkeys(methods, meta["device"])
     out = ["## Run", ""]
     if meta.get("command"):
         out += [f"`{meta['command']}`", ""]
@@ -211,21 +243,41 @@ def run_details(meta: Mapping) -> str:
         versions += f"{', ' if versions else ''}Python {meta['python']}"
     if versions:
         out += [versions + ".", ""]
-    hosts = {(devices.get(m), cpus.get(m) if devices.get(m) == "cpu" else None) for m in methods if devices.get(m)}
-    if len(hosts) > 1:
-        out += ["**Mixed hosts**: these methods ran on different devices or host CPUs, so their env-steps/s "
-                "do not compare with each other, and a CPU run repeats bit for bit only on the host CPU's "
-                "instruction set.", ""]
+    if _mixed(method_hosts(meta).values()):
+        speeds = "their env-steps/s do not compare with each other, and "
+        out += [MIXED_HOSTS.format(what="these methods", speeds=speeds), ""]
     return "\n".join(out)
 
 
+def sources_details(sources: Sequence[Mapping], out_dir: str | Path, *, pooled: bool = False) -> str:
+    """The folders a summary was made from, as `summarise` and `pool` record them: per folder a link
+    to its report (whose "Run" section tells more), its seeds where pooled, where its methods ran
+    (``hosts``; a pooled folder's are those of the folders it pooled), its left-out methods and its
+    command. For a `pooled` summary, :data:`MIXED_HOSTS` where its folders ran on different hosts."""
+    out, every = ["## Sources", ""], set()
+    for s in sources:
+        folder = Path(s["folder"])
+        report = folder / ("summary.md" if "pooled" in s else "compare.md")
+        hosts = sorted({h for part in (s.get("pooled") or [s]) for h in part.get("hosts", ())})
+        every.update(hosts)
+        seeds = s.get("seeds")
+        facts = [f"seeds {seeds[0]}–{seeds[-1]}" if seeds else s.get("task"), ", ".join(hosts) or None,
+                 f"left out: {', '.join(method_label(m) for m in s['left_out'])}" if s.get("left_out") else None]
+        line = f"- [{s.get('label', folder.name)}]({os.path.relpath(report, out_dir)})"
+        line += "".join(f"; {f}" for f in facts if f)
+        out.append(line + (f": `{s['command']}`" if s.get("command") else ""))
+    if pooled and _mixed(every):
+        out += ["", MIXED_HOSTS.format(what="the pooled folders", speeds="")]
+    return "\n".join(out) + "\n"
+
+
 def write_markdown(rows: Iterable[Row], path: str | Path, digits: int = DIGITS,
-                   not_started: Sequence[str] = (), run: Mapping | None = None) -> Path:
-    """Write :func:`markdown_table` (with footnote) to ``path``, followed by :func:`run_details` of
-    `run` (a comparison's metadata) where given."""
+                   not_started: Sequence[str] = (), appendix: str = "") -> Path:
+    """Write :func:`markdown_table` (with footnote) to ``path``, then `appendix` (a section such as
+    :func:`run_details`) after a blank line where given."""
     path = Path(path)
     text = markdown_table(rows, digits, not_started=not_started)
-    path.write_text(text + ("\n" + run_details(run) if run is not None else ""), encoding="utf-8")
+    path.write_text(text + ("\n" + appendix if appendix else ""), encoding="utf-8")
     return path
 
 
@@ -534,17 +586,17 @@ def _length_label(lengths) -> str:
 
 def write_report(rows: Iterable[Row], curves_by_task: Mapping[str, Mapping[str, CurvesLike]] | None,
                  out_dir: str | Path, *, stem: str = "compare", not_started: Sequence[str] = (),
-                 run: Mapping | None = None) -> dict[str, Path]:
+                 appendix: str = "") -> dict[str, Path]:
     """All outputs into ``out_dir``: ``{stem}.md``, ``{stem}.csv``, ``{stem}_highest.png``,
     ``{stem}_steps.png``, where any row has an evaluation ``{stem}_evaluation.png`` and, given the
     curves, ``{stem}_curves.png``. Returns name -> path.
     `not_started`: methods of the comparison without a row yet, named in the Markdown footnote;
-    `run`: the comparison's metadata, for the Markdown's :func:`run_details`."""
+    `appendix`: a section to end the Markdown with (as :func:`write_markdown`)."""
     rows = list(rows)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {
-        "markdown": write_markdown(rows, out / f"{stem}.md", not_started=not_started, run=run),
+        "markdown": write_markdown(rows, out / f"{stem}.md", not_started=not_started, appendix=appendix),
         "csv": write_csv(rows, out / f"{stem}.csv"),
     }
     plot_highest_reward(rows, paths.setdefault("highest", out / f"{stem}_highest.png"))

@@ -16,7 +16,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from symrl.compare.metrics import Curves, Evaluation, summary_table
-from symrl.compare.report import write_report
+from symrl.compare.report import method_hosts, run_details, sources_details, write_report
 from symrl.train.logging import EVAL_JSONL, metrics_file, pack_metrics, read_jsonl, read_metrics
 
 COMPARE_JSON = "compare.json"
@@ -218,7 +218,8 @@ def summarise(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
         rows += summary_table(curves, meta["iterations"], task=label,
                               evaluations=_evaluations(folder, meta, curves))
         sources.append({"label": label, "folder": str(folder), "task": meta["task"], "command": meta.get("command"),
-                        "device": meta.get("device"), "complete": meta.get("complete"), "not_started": not_started})
+                        "device": meta.get("device"), "hosts": sorted(set(method_hosts(meta).values())),
+                        "complete": meta.get("complete"), "not_started": not_started})
     if not rows:
         raise CompareFolderError("no compare folders given")
     files = _write_summary(out, rows, None, {"folders": sources})
@@ -253,7 +254,8 @@ def _inputs(folders: Sequence[str | Path], out: Path) -> list[Path]:
 def _write_summary(out: Path, rows, curves, meta: dict) -> dict[str, Path]:
     """`summarise`'s and `pool`'s outputs: the report (``summary.*``) and `meta` with the files' names
     in ``summary.json``."""
-    files = write_report(rows, curves, out, stem="summary")
+    files = write_report(rows, curves, out, stem="summary",
+                         appendix=sources_details(meta["folders"], out, pooled=meta.get("pooled", False)))
     (out / REPORT_JSON).write_text(json.dumps({**meta, "files": {k: Path(v).name for k, v in files.items()}},
                                               indent=2) + "\n")
     return files
@@ -325,6 +327,7 @@ def _pool_rows(folders: list[Path], *, label: str | None = None) -> dict:
                                            np.concatenate([e.lengths.values for e in evals]))
     rows = summary_table(curves, first["iterations"], task=label or first["task"], evaluations=evaluations)
     sources = [{"folder": str(f), "command": meta.get("command"), "device": meta.get("device"),
+                "hosts": sorted({h for m, h in method_hosts(meta).items() if m in methods}),
                 "seeds": list(range(meta["seed"], meta["seed"] + meta["seeds"])),
                 "left_out": [m for m in meta["methods"] if m not in methods]} for f, meta in zip(folders, metas)]
     return {"rows": rows, "curves": curves, "methods": methods, "task": first["task"], "folders": sources}
@@ -362,7 +365,8 @@ def _report(out: Path, meta: dict) -> dict:
     if "ppo" in curves:
         rows = summary_table(curves, meta["iterations"], task=meta["task"],
                              evaluations=_evaluations(out, meta, curves))
-        files = write_report(rows, {meta["task"]: curves}, out, not_started=not_started, run=meta)
+        files = write_report(rows, {meta["task"]: curves}, out, not_started=not_started,
+                             appendix=run_details(meta))
     meta["files"] = {k: str(Path(v).name) for k, v in files.items()}
     (out / COMPARE_JSON).write_text(json.dumps(meta, indent=2) + "\n")
     return {"rows": rows, "files": files, "meta": meta}
