@@ -226,7 +226,7 @@ def test_pool_stacks_the_seeds_of_two_compares_and_rejects_other_runs(tmp_path, 
     assert len(err) == 1 and "pooled/summary.json: pooled folder" in err[0] and str(b) in err[0], err
 
 
-def test_killed_compare_resumes(tmp_path):
+def test_killed_compare_resumes(tmp_path, capsys):
     from symrl.envs import load
     from symrl.train.config import TrainConfig
     from symrl.train.loop import run_training
@@ -242,12 +242,18 @@ def test_killed_compare_resumes(tmp_path):
     summary = json.loads((out / "ppo" / "summary.json").read_text())
     assert summary.pop("device") == "cpu"
     assert summary["cpu"] == cpu_description() and f"{os.cpu_count()} cores" in summary["cpu"]
-    (out / "ppo" / "summary.json").write_text(json.dumps(summary))
+    # ... and on another host CPU, which the resume warns of before it trains, and the report names
+    other = "Other CPU, 2 cores, SSE4.2"
+    (out / "ppo" / "summary.json").write_text(json.dumps({**summary, "cpu": other}))
     meta = json.loads((out / "compare.json").read_text())
-    (out / "compare.json").write_text(json.dumps({**meta, "device": "card A", "devices": {}}))
+    (out / "compare.json").write_text(json.dumps({**meta, "device": "card A", "devices": {}, "cpus": {"ppo": other}}))
+    capsys.readouterr()
     meta = run_compare("toy-reach", ["ppo", "sym"], seeds=2, out_dir=out, overrides=SMALL, progress=False)["meta"]
+    err = capsys.readouterr().err
+    assert f"compare.json: ppo ran on {other}, this host is {cpu_description()}" in err
     assert meta["devices"] == {"ppo": "card A", "sym": "cpu"} and meta["device"] == "card A, cpu"
-    assert meta["cpus"] == {"ppo": cpu_description(), "sym": cpu_description()}
+    assert meta["cpus"] == {"ppo": other, "sym": cpu_description()}
+    assert "**Mixed hosts**" in (out / "compare.md").read_text()
     assert (out / "ppo" / "checkpoint.msgpack").stat().st_mtime_ns == ppo_ckpt  # not retrained
     c = load_curves(out / "sym", 2)
     np.testing.assert_array_equal(c.iterations, [1, 2, 3, 4])  # continued from 2, no duplicated rows
@@ -263,6 +269,7 @@ def test_compare_stops_at_its_time_limit_and_resumes(tmp_path, capsys):
     meta = res["meta"]
     assert not meta["complete"] and meta["done"] == {"ppo": 4, "sym": 0}
     assert meta["devices"] == {"ppo": "cpu", "sym": "cpu"} and meta["device"] == "cpu"  # sym stopped here
+    assert meta["cpus"] == {"ppo": cpu_description(), "sym": cpu_description()}
     assert [r.method for r in res["rows"]] == ["ppo"]  # sym has no curve yet: no row, but the footnote names it
     assert "Not started (no row yet): Sym;" in (out / "compare.md").read_text()
     args = ["compare", "toy-reach", "--methods", "ppo,sym", "--seeds", "2", "--out", str(out), "--no-progress",

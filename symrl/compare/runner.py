@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import platform
+import sys
 import time
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -91,16 +92,17 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
 
     Returns a dict with the table rows, the written files and the metadata (also written to
     compare.json): each method's throughput and card (``devices``; a method stopped half-way: the
-    card of this call; ``device`` lists them all), the host CPU each finished method ran on (``cpus``,
-    `symrl.train.loop.cpu_description`: CPU runs repeat bit for bit only on the same instruction set),
-    the package versions.
+    card of this call; ``device`` lists them all), the host CPU each method ran on (``cpus``,
+    `symrl.train.loop.cpu_description`; a method stopped half-way: this call's host), the package
+    versions. CPU runs repeat bit for bit only on the same instruction set, so on CPU a folder whose
+    ``cpus`` name another host gets a one-line warning on stderr before anything trains.
     """
     import jax
 
     from symrl.envs import load
     from symrl.train.checkpoint import CHECKPOINT
     from symrl.train.config import TrainConfig
-    from symrl.train.loop import SUMMARY_JSON, Stopped, run_training
+    from symrl.train.loop import SUMMARY_JSON, Stopped, cpu_description, run_training
 
     stop_at = None if time_limit is None else time.monotonic() + time_limit
     env_overrides = dict(env or {})
@@ -112,9 +114,14 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     # card that call's compare.json names
     before = json.loads((out / COMPARE_JSON).read_text()) if (out / COMPARE_JSON).exists() else {}
     throughput, cards, cpus, done, budget = {}, {}, {}, {}, None
-    here = str(jax.devices()[0].device_kind)
+    here, host = str(jax.devices()[0].device_kind), cpu_description()
     configs = {m: TrainConfig.from_spec(env.spec, {**(overrides or {}), "method": m}) for m in methods}
     _check_folder(out, configs, env, task=task, seeds=seeds, seed=seed)
+    elsewhere = {m: c for m, c in (before.get("cpus") or {}).items() if c != host and m in methods}
+    if elsewhere and jax.default_backend() == "cpu":
+        print(f"symrl compare: warning: {out / COMPARE_JSON}: {', '.join(elsewhere)} ran on "
+              f"{'; '.join(sorted(set(elsewhere.values())))}, this host is {host}: env-steps/s will not compare, and "
+              "a CPU run repeats bit for bit only on the instruction set it ran on", file=sys.stderr)
     for m, config in configs.items():
         budget = config.iterations
         run_dir = out / m
@@ -124,7 +131,7 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
                 run_training(config, env, run_dir, seeds=seeds, seed=seed, resume=(run_dir / CHECKPOINT).exists(),
                              progress=progress, task=task, time_limit=left)
             except Stopped as e:
-                done[m], cards[m] = e.iteration, here
+                done[m], cards[m], cpus[m] = e.iteration, here, host
                 break
         summary = json.loads((run_dir / SUMMARY_JSON).read_text())
         throughput[m] = summary.get("env_steps_per_s")
