@@ -117,7 +117,9 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     here, host = str(jax.devices()[0].device_kind), cpu_description()
     configs = {m: TrainConfig.from_spec(env.spec, {**(overrides or {}), "method": m}) for m in methods}
     _check_folder(out, configs, env, task=task, seeds=seeds, seed=seed)
-    elsewhere = {m: c for m, c in (before.get("cpus") or {}).items() if c != host and m in methods}
+    devices_before = before.get("devices") or {}
+    elsewhere = {m: c for m, c in (before.get("cpus") or {}).items()
+                 if m in methods and c != host and devices_before.get(m, "cpu") == "cpu"}  # CPU runs only
     if elsewhere and jax.default_backend() == "cpu":
         print(f"symrl compare: warning: {out / COMPARE_JSON}: {', '.join(elsewhere)} ran on "
               f"{'; '.join(sorted(set(elsewhere.values())))}, this host is {host}: env-steps/s will not compare, and "
