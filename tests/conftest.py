@@ -4,6 +4,12 @@ XLA compile time dominates these tests on CPU. The cache (default ``~/.cache/sym
 ``$SYMRL_JAX_CACHE``) lets repeated runs, and tests within one run that build identical programs
 (test_train.py's CLI runs rebuild the trainers its other tests compiled), skip recompiling. Every
 test passes with an empty cache, only slower.
+
+The README's test command runs the files in two pytest-xdist workers (`-n 2 --dist loadfile`: a
+file's tests stay in one process, so its lru_cached rollouts are built once). Both workers use the
+one cache folder: JAX writes an entry without a lock, and an entry read while the other worker is
+still writing it is incomplete: JAX reports the failed read as a warning and compiles instead.
+On 2 cores with an empty cache the suite takes 13 min this way against 19 min in one process.
 """
 
 import os
