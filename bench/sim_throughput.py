@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import platform
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -93,6 +94,15 @@ def markdown(rows: list[dict], command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def bench_command(script: str, argv, out: str | None) -> str:
+    """The command line that regenerates a report, with `out` shown as ``bench/<name>``: gpu_run.sh
+    writes under the device's $OUT and gpu_unpack.sh puts the file in bench/."""
+    given = list(argv if argv is not None else sys.argv[1:])
+    if out and out in given:
+        given[given.index(out)] = f"bench/{Path(out).name}"
+    return f"python bench/{script} " + shlex.join(given)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--num-envs", type=int, default=64)
@@ -109,8 +119,7 @@ def main(argv=None):
         row = bench_task(task, args.num_envs, args.steps, args.repeats, overrides)
         print(f"{task}: {row['env_steps_per_s']:,.0f} env-steps/s, compile {row['compile_s']:.1f} s", flush=True)
         rows.append(row)
-    command = "python bench/sim_throughput.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    text = markdown(rows, command.strip())
+    text = markdown(rows, bench_command("sim_throughput.py", argv, args.out))
     print(text)
     if args.out:
         Path(args.out).write_text(text)

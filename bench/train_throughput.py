@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import shlex
 import sys
 import time
 from pathlib import Path
@@ -177,14 +176,11 @@ def main(argv=None):
     train = load_spec(args.task, warn=False).train
     args.num_envs = args.num_envs or int(train.get("num_envs", 4096))
     args.unroll = args.unroll or int(train.get("unroll_length", 16))
-    from sim_throughput import bench_task
+    from sim_throughput import bench_command, bench_task
 
     ceilings = {args.num_envs: bench_task(args.task, args.num_envs, args.unroll, 3, {})}
     print(f"sim-only: {ceilings[args.num_envs]['env_steps_per_s']:,.0f} env-steps/s", flush=True)
-    given = list(argv if argv is not None else sys.argv[1:])
-    if args.out and args.out in given:  # gpu_run.sh writes under the device's $OUT; the file lands in bench/
-        given[given.index(args.out)] = f"bench/{Path(args.out).name}"
-    command = "python bench/train_throughput.py " + shlex.join(given)
+    command = bench_command("train_throughput.py", argv, args.out)
 
     def save():  # after every row: what finished survives a failure or a kill of what follows
         if args.out:
