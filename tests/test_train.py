@@ -369,6 +369,13 @@ def test_resume_check_compares_parameters_as_the_checkpoint_stores_them(tmp_path
     check_same_run(saved, meta, tmp_path / "checkpoint.msgpack")
     with pytest.raises(ResumeError, match="phase_degrees"):
         check_same_run(saved, {**meta, "env": {"phase_degrees": (90.0, 270.0)}}, tmp_path / "checkpoint.msgpack")
+    # a record older than the env parameters (either side: `summary --pool` checks a newer folder against an
+    # older one) is compared on the rest
+    older = {k: v for k, v in saved.items() if k != "env"}
+    check_same_run(saved, older, tmp_path / "config.json")
+    check_same_run(older, meta, tmp_path / "config.json")
+    with pytest.raises(ResumeError, match="lr"):
+        check_same_run(saved, {**older, "config": {"lr": 1e-3}}, tmp_path / "config.json")
     # a checkpoint past this run's budget would log iterations beyond it
     at = {**saved, "config": {"lr": 3e-4, "iterations": 8}, "iteration": 8}
     check_same_run(at, {**meta, "config": {"lr": 3e-4, "iterations": 8}}, tmp_path / "checkpoint.msgpack")

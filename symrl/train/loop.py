@@ -257,7 +257,7 @@ def check_same_run(saved: dict, meta: dict, path: Path, prefix: str = "--resume:
     if budget is not None and saved.get("iteration", 0) > budget:  # a checkpoint's: it would log past the budget
         raise ResumeError(f"{prefix}{path} is at iteration {saved['iteration']}, past this run's iterations={budget}")
     tables = [("", saved.get("config", {}), meta["config"], _RESUMABLE)]
-    if saved.get("env") is not None and meta["env"] is not None:  # older checkpoints record no env parameters
+    if saved.get("env") is not None and meta.get("env") is not None:  # older records have no env parameters
         tables.append(("env parameter ", saved["env"], meta["env"], ()))
     for what, old, new, may_change in tables:
         for k in sorted(set(old) | set(new)):
