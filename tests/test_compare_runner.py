@@ -319,7 +319,6 @@ def test_asymmetric_task_leaves_out_aug():
 @pytest.mark.parametrize("argv,words", [
     (["compare", "nope"], "unknown task 'nope'"),
     (["compare", "toy-reach", "--methods", "ppo,foo"], "unknown method 'foo'"),
-    (["compare", "toy-reach", "--methods", "sym"], "must include ppo"),
     (["compare", "toy-reach", "--set", "bogus=1"], "bogus"),
     (["compare", "toy-reach", "--env", "bogus=1"], "unknown env parameter 'bogus'"),
 ])
@@ -327,3 +326,23 @@ def test_compare_bad_input(argv, words, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0]
+
+
+def test_compare_adds_methods_one_call_at_a_time(tmp_path, capsys):
+    """`--methods sym` into a folder that holds ppo adds sym to its report; into an empty folder, or a
+    folder of other seeds, it is refused in one line."""
+    sets = [a for k, v in SMALL.items() for a in ("--set", f"{k}={v}")]
+    args = ["compare", "toy-reach", "--seeds", "2", "--out", str(tmp_path), "--no-progress", *sets]
+    assert main([*args[:2], "--methods", "sym", *args[2:]]) == 2
+    assert "must include ppo" in capsys.readouterr().err
+    assert main([*args[:2], "--methods", "ppo", *args[2:]]) == 0
+    assert main([*args[:2], "--methods", "sym", *args[2:]]) == 0
+    meta = json.loads((tmp_path / "compare.json").read_text())
+    assert meta["methods"] == ["ppo", "sym"] and meta["complete"] and set(meta["done"]) == {"ppo", "sym"}
+    assert set(meta["env_steps_per_s"]) == {"ppo", "sym"}
+    table = (tmp_path / "compare.md").read_text()
+    assert "| PPO |" in table and "| Sym |" in table
+    capsys.readouterr()
+    assert main([*args[:2], "--methods", "marl", "--seed", "3", *args[2:]]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "seed 0" in err[0] and "ppo, sym" in err[0]

@@ -19,7 +19,8 @@ def register(sub) -> None:
     )
     p.add_argument("task", metavar="TASK")
     p.add_argument("--methods", default="ppo,aug,emlp,marl,sym,mirror",
-                   help="comma-separated (default: the paper's five and mirror)")
+                   help="comma-separated (default: the paper's five and mirror); must include ppo unless --out holds it "
+                        "already: methods trained there before stay in the report")
     p.add_argument("--seeds", type=int, default=5, metavar="N")
     p.add_argument("--seed", type=int, default=0, help="seed i uses PRNGKey(seed + i)")
     p.add_argument("--iterations", type=int, metavar="K", help="override [train].iterations")
@@ -66,8 +67,6 @@ def run(args) -> int:
     if bad or not methods:
         raise UsageError(f"symrl compare: --methods: unknown method {bad[0] if bad else ''!r}; "
                          f"valid: {', '.join(METHOD_NAMES)}")
-    if "ppo" not in methods:
-        raise UsageError("symrl compare: --methods must include ppo (the metrics are normalised by PPO)")
     if args.seeds < 1:
         raise UsageError(f"symrl compare: --seeds must be at least 1, got {args.seeds}")
     try:

@@ -116,6 +116,8 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     throughput, cards, cpus, done, budget = {}, {}, {}, {}, None
     here, host = str(jax.devices()[0].device_kind), cpu_description()
     configs = {m: TrainConfig.from_spec(env.spec, {**(overrides or {}), "method": m}) for m in methods}
+    kept = _kept_methods(out, before, methods, task=task, seeds=seeds, seed=seed,
+                         iterations=next(iter(configs.values())).iterations)
     _check_folder(out, configs, env, task=task, seeds=seeds, seed=seed)
     devices_before = before.get("devices") or {}
     elsewhere = {m: c for m, c in (before.get("cpus") or {}).items()
@@ -141,6 +143,11 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
         if summary.get("cpu"):
             cpus[m] = summary["cpu"]
         done[m] = budget
+    for m in kept:  # methods an earlier call trained into this folder, reported beside this call's
+        for into, key in ((throughput, "env_steps_per_s"), (cards, "devices"), (cpus, "cpus"), (done, "done")):
+            if m in (before.get(key) or {}):
+                into[m] = before[key][m]
+    methods = kept + methods
     meta = {
         "task": task, "methods": methods, "seeds": seeds, "seed": seed, "iterations": budget,
         "complete": all(done.get(m) == budget for m in methods), "done": done,
@@ -150,6 +157,28 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
         "versions": _versions(), "python": platform.python_version(),
     }
     return _report(out, meta)
+
+
+def _kept_methods(out: Path, before: dict, methods: Sequence[str], *, task: str, seeds: int, seed: int,
+                  iterations: int) -> list[str]:
+    """The methods an earlier call trained into `out` that this call does not name: they stay in the
+    report, so a comparison can be run one method per call (``--methods ppo``, then ``--methods sym``).
+    They must be the same comparison: task, seeds and budget.
+
+    Raises:
+        CompareFolderError: the folder's compare.json differs in task, seeds or iterations from this
+            call while keeping other methods, or neither it nor `methods` has ppo (the scale).
+    """
+    kept = [m for m in before.get("methods", []) if m not in methods]
+    if kept:
+        for key, want in (("task", task), ("seeds", seeds), ("seed", seed), ("iterations", iterations)):
+            if before.get(key) != want:
+                raise CompareFolderError(f"{out / COMPARE_JSON}: {key} {before.get(key)!r} (methods "
+                                         f"{', '.join(kept)}), this call asks for {want!r}; another --out keeps both")
+    if "ppo" not in methods and "ppo" not in kept:
+        raise CompareFolderError("--methods must include ppo (the metrics are normalised by PPO), "
+                                 f"unless {out} already holds it")
+    return kept
 
 
 def _check_folder(out: Path, configs: dict, env, *, task: str, seeds: int, seed: int) -> None:

@@ -1,0 +1,190 @@
+"""The GPU queue (bench/gpu_queue.toml): which runs are done, which is next, run it, unpack it.
+
+    python bench/gpu_queue.py list                 # every entry and its state
+    python bench/gpu_queue.py next                 # the next open entry (exit 1: none left)
+    python bench/gpu_queue.py run --out DIR        # train the next open entry, pack it into DIR
+    python bench/gpu_queue.py unpack DIR           # what `run` packed: into results/, then pool the seeds
+
+`run` is what `bench/gpu_run.sh next` calls on the GPU machine. It trains each method of the entry
+with `symrl compare` (one call a method, seeds vmapped) and after each finished method writes
+``<task>-gpu<envs>-<iterations>.seeds<a>-<b>.tar.gz`` (the seed group's folder without checkpoints
+or TensorBoard logs) into DIR, so whatever finished comes back even if the command is cut short.
+An entry is done when its folder holds every method finished at the entry's iterations; committing
+what `unpack` wrote marks it so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tarfile
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+QUEUE = ROOT / "bench" / "gpu_queue.toml"
+
+
+@dataclass(frozen=True)
+class Entry:
+    index: int
+    task: str
+    iterations: int
+    seeds: tuple[int, ...]
+    methods: tuple[str, ...]
+    num_envs: int
+
+    @property
+    def budget_folder(self) -> str:
+        """The folder of all seed groups of this task and budget, relative to the repository root."""
+        return f"results/{self.task}-gpu{self.num_envs}-{self.iterations}"
+
+    @property
+    def folder(self) -> str:
+        return f"{self.budget_folder}/{group_name(self.seeds)}"
+
+    def done(self, root: Path = ROOT) -> bool:
+        return all(_finished(root / self.folder / m, self.iterations) for m in self.methods)
+
+    def describe(self) -> str:
+        return f"#{self.index} {self.task} {self.iterations} it., seeds {_span(self.seeds)}: {', '.join(self.methods)}"
+
+
+def group_name(seeds) -> str:
+    return f"seeds{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else f"seeds{seeds[0]}"
+
+
+def _span(seeds) -> str:
+    return f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else str(seeds[0])
+
+
+def _finished(run_dir: Path, iterations: int) -> bool:
+    p = run_dir / "summary.json"
+    return p.exists() and json.loads(p.read_text()).get("iterations") == iterations
+
+
+def load_queue(path: Path = QUEUE) -> list[Entry]:
+    """The entries of `path`; one line naming the entry and field on a malformed one (ValueError)."""
+    from symrl.symmetry import load_spec
+    from symrl.train.command import METHOD_NAMES
+
+    data = tomllib.loads(path.read_text())
+    entries = []
+    for i, raw in enumerate(data.get("run", []), start=1):
+        where = f"{path.name}: run #{i}"
+        unknown = set(raw) - {"task", "iterations", "seeds", "methods"}
+        if unknown:
+            raise ValueError(f"{where}: unknown field {sorted(unknown)[0]!r}")
+        seeds = tuple(raw.get("seeds", ()))
+        if not seeds or list(seeds) != list(range(seeds[0], seeds[0] + len(seeds))):
+            raise ValueError(f"{where}: seeds must be consecutive integers, got {list(seeds)}")
+        methods = tuple(raw.get("methods", ()))
+        bad = [m for m in methods if m not in METHOD_NAMES]
+        if bad or not methods:
+            raise ValueError(f"{where}: methods: unknown method {bad[0] if bad else ''!r}")
+        spec = load_spec(raw["task"], warn=False)
+        entries.append(Entry(i, raw["task"], int(raw["iterations"]), seeds, methods, int(spec.train["num_envs"])))
+    for e in entries:  # a group folder holds one comparison: ppo must be trained there first
+        first = next(f for f in entries if f.folder == e.folder)
+        if "ppo" not in first.methods:
+            raise ValueError(f"{path.name}: run #{first.index}: the first entry of {first.folder} must train ppo")
+    return entries
+
+
+def next_entry(entries: list[Entry], root: Path = ROOT) -> Entry | None:
+    return next((e for e in entries if not e.done(root)), None)
+
+
+def archive_name(entry: Entry) -> str:
+    return f"{Path(entry.budget_folder).name}.{group_name(entry.seeds)}.tar.gz"
+
+
+def pack(entry: Entry, out: Path, root: Path = ROOT) -> Path:
+    """The entry's seed-group folder, without checkpoints and TensorBoard logs, as one archive in `out`."""
+    path = out / archive_name(entry)
+    skip = {"checkpoint.msgpack", "tb"}
+    with tarfile.open(path, "w:gz") as tar:
+        tar.add(root / entry.folder, arcname=entry.folder,
+                filter=lambda info: None if Path(info.name).name in skip else info)
+    return path
+
+
+def run(entry: Entry, out: Path) -> int:
+    """Train `entry` (one `symrl compare` call a method) and pack the folder after each method."""
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"gpu queue: running {entry.describe()}", flush=True)
+    for m in entry.methods:
+        if _finished(ROOT / entry.folder / m, entry.iterations):
+            continue
+        cmd = [sys.executable, "-m", "symrl.cli", "compare", entry.task, "--methods", m,
+               "--seeds", str(len(entry.seeds)), "--seed", str(entry.seeds[0]),
+               "--iterations", str(entry.iterations), "--out", entry.folder, "--no-progress"]
+        rc = subprocess.call(cmd, cwd=ROOT)
+        if rc != 0:
+            print(f"gpu queue: {m} exited {rc}", file=sys.stderr)
+            return rc
+        pack(entry, out)
+    return 0
+
+
+def unpack(src: Path, root: Path = ROOT) -> list[str]:
+    """Extract every archive `run` wrote in `src` into `root`, then pool each budget folder's finished
+    seed groups into its summary (``symrl summary --pool``); returns the folders written."""
+    from symrl.compare.runner import CompareFolderError, pool
+
+    written = []
+    for archive in sorted(src.glob("*.tar.gz")):
+        with tarfile.open(archive) as tar:
+            names = tar.getnames()
+            if not names or any(not n.startswith("results/") or ".." in Path(n).parts for n in names):
+                raise ValueError(f"{archive}: not an archive of results/ folders")
+            tar.extractall(root, filter="data")
+        written.append(names[0].split("/")[0] + "/" + names[0].split("/")[1])
+    for budget in sorted({str(Path(w)) for w in written}):
+        groups = sorted(p for p in (root / budget).glob("seeds*") if (p / "compare.json").exists())
+        if len(groups) > 1:
+            try:
+                pool([p.relative_to(root) for p in groups], Path(budget))
+            except CompareFolderError as e:
+                print(f"gpu queue: {budget}: not pooled yet: {e}")
+    return written
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    sub.add_parser("list")
+    sub.add_parser("next")
+    r = sub.add_parser("run")
+    r.add_argument("--out", type=Path, required=True)
+    u = sub.add_parser("unpack")
+    u.add_argument("src", type=Path)
+    args = ap.parse_args(argv)
+    import os
+
+    os.chdir(ROOT)  # the queue's folders and the pooled summaries name paths from the repository root
+    sys.path.insert(0, str(ROOT))
+    entries = load_queue()
+    if args.cmd == "list":
+        for e in entries:
+            print(f"{'done' if e.done() else 'open'}  {e.describe()}  -> {e.folder}")
+        return 0
+    if args.cmd == "unpack":
+        for w in unpack(args.src):
+            print(f"unpacked into {w}")
+        return 0
+    entry = next_entry(entries)
+    if entry is None:
+        print("gpu queue: every entry is done")
+        return 1
+    if args.cmd == "next":
+        print(entry.describe())
+        return 0
+    return run(entry, args.out)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,67 @@
+"""bench/gpu_queue.py: the queue file parses, names its folders by task, envs and budget, finds the
+next open entry from the finished runs, and packs and unpacks a seed group's folder."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+spec = importlib.util.spec_from_file_location("gpu_queue", ROOT / "bench" / "gpu_queue.py")
+gpu_queue = importlib.util.module_from_spec(spec)
+sys.modules["gpu_queue"] = gpu_queue
+spec.loader.exec_module(gpu_queue)
+
+
+def test_the_shipped_queue_parses_and_each_group_trains_ppo_first():
+    entries = gpu_queue.load_queue()
+    assert entries[0].task == "humanoid-run" and entries[0].methods == ("ppo",)
+    assert entries[0].folder == "results/humanoid-run-gpu4096-1000/seeds0-1"
+    # every task and budget covers seeds 0-4 for each of its methods, each seed once
+    cover = {}
+    for e in entries:
+        for m in e.methods:
+            cover.setdefault((e.task, e.iterations, m), []).extend(e.seeds)
+    assert all(sorted(s) == [0, 1, 2, 3, 4] for s in cover.values()), cover
+    assert {t for t, _, _ in cover} == {"humanoid-run", "quadruped-locomotion", "humanoid-backflip"}
+
+
+def _finish(root: Path, folder: str, method: str, iterations: int) -> None:
+    d = root / folder / method
+    d.mkdir(parents=True)
+    (d / "summary.json").write_text(json.dumps({"iterations": iterations}))
+    (d / "checkpoint.msgpack").write_bytes(b"x" * 10)
+
+
+def test_next_entry_follows_the_finished_runs_and_pack_unpack_round_trip(tmp_path):
+    entries = gpu_queue.load_queue()
+    assert gpu_queue.next_entry(entries, tmp_path) is entries[0]
+    _finish(tmp_path, entries[0].folder, "ppo", 999)  # another budget: not this entry's run
+    assert gpu_queue.next_entry(entries, tmp_path) is entries[0]
+    (tmp_path / entries[0].folder / "ppo").rename(tmp_path / "old")
+    _finish(tmp_path, entries[0].folder, "ppo", 1000)
+    assert gpu_queue.next_entry(entries, tmp_path) is entries[1]
+    # a two-method entry is done only with both
+    two = next(e for e in entries if len(e.methods) == 2)
+    _finish(tmp_path, two.folder, two.methods[0], two.iterations)
+    assert not two.done(tmp_path)
+
+    out, dest = tmp_path / "out", tmp_path / "dest"
+    out.mkdir()
+    archive = gpu_queue.pack(entries[0], out, tmp_path)
+    assert archive.name == "humanoid-run-gpu4096-1000.seeds0-1.tar.gz"
+    assert gpu_queue.unpack(out, dest) == ["results/humanoid-run-gpu4096-1000"]
+    assert entries[0].done(dest) and not (dest / entries[0].folder / "ppo" / "checkpoint.msgpack").exists()
+
+
+def test_a_malformed_entry_is_named(tmp_path):
+    bad = tmp_path / "q.toml"
+    bad.write_text('[[run]]\ntask = "humanoid-run"\niterations = 10\nseeds = [0, 2]\nmethods = ["ppo"]\n')
+    with pytest.raises(ValueError, match=r"q.toml: run #1: seeds must be consecutive"):
+        gpu_queue.load_queue(bad)
+    bad.write_text('[[run]]\ntask = "humanoid-run"\niterations = 10\nseeds = [0]\nmethods = ["sym"]\n')
+    with pytest.raises(ValueError, match=r"run #1: the first entry of results/humanoid-run-gpu4096-10/seeds0 must "
+                                         "train ppo"):
+        gpu_queue.load_queue(bad)
