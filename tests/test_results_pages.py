@@ -1,0 +1,62 @@
+"""The results pages cannot rot: docs/results.md, results/README.md and the README's results block are
+what `python -m symrl.compare.pages` makes of the folders under results/ (as docs/cli.md is the
+--help output), and every folder's name says the task, backend, envs and iterations its files hold."""
+
+import json
+import shutil
+
+import pytest
+
+from symrl.compare import pages
+
+ROOT = pages.ROOT
+
+
+def test_committed_pages_match_the_folders():
+    stale = [str(p.relative_to(ROOT)) for p, text in pages.render_all().items() if p.read_text() != text]
+    assert not stale, f"{stale} out of date: run {pages.COMMAND}"
+
+
+def test_every_folder_is_indexed_and_every_task_has_a_section():
+    budgets = pages.load_results(ROOT / "results")
+    index = (ROOT / "results" / "README.md").read_text()
+    results = (ROOT / "docs" / "results.md").read_text()
+    assert all(f"| {b.name} (" in index for b in budgets)
+    assert all(f"## {t}\n" in results for t in {b.task for b in budgets})
+    for b in budgets:  # five bullets at most per task
+        if b is pages.largest(budgets, b.task):
+            assert 1 <= len(pages.findings(b, pages.PAPER_TASKS.get(b.task))) <= 5
+
+
+def _budget(tmp_path, name="humanoid-run-gpu4096-150"):
+    """A copy of the GPU folder's one seed group under tmp_path/results/<name>/seeds0-4."""
+    src = ROOT / "results" / "humanoid-run-gpu4096-150" / "seeds0-4"
+    dst = tmp_path / "results" / name / "seeds0-4"
+    shutil.copytree(src, dst)
+    return dst.parent
+
+
+def test_a_budget_with_an_unfinished_group_and_no_pool(tmp_path):
+    """What the GPU runs leave while they land: one finished group, one begun (compare.json, no table)."""
+    budget = _budget(tmp_path)
+    begun = budget / "seeds5"
+    begun.mkdir()
+    meta = json.loads((budget / "seeds0-4" / "compare.json").read_text())
+    (begun / "compare.json").write_text(json.dumps({**meta, "seed": 5, "seeds": 1, "complete": False}))
+    (b,) = pages.load_results(tmp_path / "results")
+    assert b.seeds == [0, 1, 2, 3, 4] and [g.path.name for g in b.outside] == ["seeds5"]
+    text = pages.render_results([b], tmp_path)
+    assert "Not in this table yet: seeds5." in text and "seeds 0–4 (5)" in text
+    block = pages.render_readme_block([b], tmp_path)
+    assert "| Sym | 1.35 ± 0.142 |" in block and "seeds0-4/compare_curves.png" in block
+
+
+@pytest.mark.parametrize("name,words", [
+    ("humanoid-run-gpu4096", "not a <task>-<cpu|gpu><envs>-<iterations> folder name"),
+    ("humanoid-run-gpu4096-1000", "iterations 150, the folder name says 1000"),
+    ("humanoid-run-gpu64-150", "num_envs 4096, the folder name says 64"),
+])
+def test_a_folder_whose_name_disagrees_is_refused(tmp_path, name, words):
+    _budget(tmp_path, name)
+    with pytest.raises(pages.ResultsFolderError, match=words.replace("|", r"\|").replace("<", ".").replace(">", ".")):
+        pages.load_results(tmp_path / "results")
