@@ -3,7 +3,7 @@
     python bench/gpu_queue.py list                 # every entry and its state
     python bench/gpu_queue.py next                 # the next open entry (exit 1: none left)
     python bench/gpu_queue.py run --out DIR        # train the next open entry, pack it into DIR
-    python bench/gpu_queue.py unpack DIR           # what `run` packed: into results/, then pool the seeds
+    python bench/gpu_queue.py unpack DIR           # what `run` packed: into results/, pool the seeds, pages
 
 `run` is what `bench/gpu_run.sh next` calls on the GPU machine. It trains each method of the entry
 with `symrl compare` (one call a method, seeds vmapped) and after each finished method writes
@@ -153,6 +153,13 @@ def unpack(src: Path, root: Path = ROOT) -> list[str]:
     return written
 
 
+def refresh_pages() -> int:
+    """docs/results.md, results/README.md and the README's results block, from the folders."""
+    from symrl.compare import pages
+
+    return pages.main([])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -175,7 +182,7 @@ def main(argv=None) -> int:
     if args.cmd == "unpack":
         for w in unpack(args.src):
             print(f"unpacked into {w}")
-        return 0
+        return refresh_pages()
     entry = next_entry(entries)
     if entry is None:
         print("gpu queue: every entry is done")

@@ -2,8 +2,10 @@
 # One command on a GPU machine: the next open run of bench/gpu_queue.toml, or a throughput benchmark.
 #
 #   bash bench/gpu_run.sh next                      # the queue's next open entry (bench/gpu_queue.py run)
-#   [BENCH_METHODS=ppo,sym BENCH_LIMIT=400 BENCH_ARGS=... BENCH_NAME=... SIM_ENVS="4096 20480"] \
-#     bash bench/gpu_run.sh bench TASK              # sim-only ceilings, then bench/train_throughput.py
+#   [SIM_ENVS="4096 20480" PROFILE_METHODS=ppo,sym BENCH_METHODS=ppo,sym BENCH_LIMIT=400 \
+#    BENCH_ARGS=... BENCH_NAME=...] bash bench/gpu_run.sh bench TASK
+#       the sim-only ceilings at SIM_ENVS envs, a profile of one iteration of each of PROFILE_METHODS
+#       (bench/profile_iteration.py), then bench/train_throughput.py (BENCH_METHODS=-: skipped)
 #
 # What it assumes about the GPU machine: Linux x86-64 with an NVIDIA card, `nvidia-smi`, Python 3.12
 # with jax (CUDA), flax and optax installed, no package index within reach; the repository's working
@@ -12,7 +14,7 @@
 # symrl/_verify.abi3.so; $OUT an empty folder whose files are what comes back. Nothing is left
 # to resume on the machine: an entry of the queue trains its methods to the end, and each finished
 # method's folder is packed into $OUT at once (bench/gpu_queue.py unpack puts it into results/).
-# The benchmark writes $OUT/bench/card.txt and $OUT/bench/<name>.md/.json (gpu_unpack.sh copies them).
+# The benchmark writes $OUT/bench/card.txt and $OUT/bench/<name>.md/.json (bench/gpu_unpack.sh copies them).
 set -u
 mode=${1:?usage: bash bench/gpu_run.sh next | bench TASK}
 python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site \
@@ -37,7 +39,10 @@ for n in ${SIM_ENVS:-}; do
   python3 bench/sim_throughput.py --tasks "$task" --num-envs "$n" --steps 32 --repeats 3 \
     --out "$OUT/bench/sim_gpu_${task}_$n.md" 2>&1 | grep "^| $task" | tail -1
 done
-timeout "${BENCH_LIMIT:-400}" python3 bench/train_throughput.py --task "$task" --iterations 5 \
+[ -n "${PROFILE_METHODS:-}" ] && timeout "${PROFILE_LIMIT:-200}" python3 bench/profile_iteration.py --task "$task" \
+  --methods "$PROFILE_METHODS" --out "$OUT/bench/profile_gpu_$task.md" 2>&1 | grep -v Warning | tail -30
+[ "${BENCH_METHODS:-x}" = - ] || timeout "${BENCH_LIMIT:-400}" python3 bench/train_throughput.py --task "$task" \
+  --iterations 5 \
   --methods "${BENCH_METHODS:-ppo,sym,sym:fuse_mirror=off,aug,marl,emlp,mirror}" --seeds 5 ${BENCH_ARGS:-} \
   --out "$OUT/bench/${BENCH_NAME:-train_gpu_$task}.md" 2>&1 | grep -v Warning | tail -30
 ls -la "$OUT/bench"

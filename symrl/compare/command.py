@@ -19,8 +19,8 @@ def register(sub) -> None:
     )
     p.add_argument("task", metavar="TASK")
     p.add_argument("--methods", default="ppo,aug,emlp,marl,sym,mirror",
-                   help="comma-separated (default: the paper's five and mirror); must include ppo unless --out holds it "
-                        "already: methods trained there before stay in the report")
+                   help="comma-separated (default: the paper's five and mirror); must include ppo unless "
+                        "--out holds it already: methods trained there before stay in the report")
     p.add_argument("--seeds", type=int, default=5, metavar="N")
     p.add_argument("--seed", type=int, default=0, help="seed i uses PRNGKey(seed + i)")
     p.add_argument("--iterations", type=int, metavar="K", help="override [train].iterations")

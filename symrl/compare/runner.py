@@ -301,7 +301,8 @@ def _write_summary(out: Path, rows, curves, meta: dict) -> dict[str, Path]:
 
 def _pooled_parts(folder: Path) -> list[Path] | None:
     """The compare folders a ``summary --pool`` folder pooled, or None for any other folder. Each is
-    looked up as recorded (relative to the working directory then) and else beside `folder`."""
+    looked up as recorded (relative to the working directory then), else inside `folder` (a budget
+    folder's seed groups), else beside it."""
     path = folder / REPORT_JSON
     if (folder / COMPARE_JSON).exists() or not path.exists():
         return None
@@ -311,7 +312,8 @@ def _pooled_parts(folder: Path) -> list[Path] | None:
     parts = []
     for f in meta["folders"]:
         recorded = Path(f["folder"])
-        found = next((c for c in (recorded, folder.parent / recorded.name) if (c / COMPARE_JSON).exists()), None)
+        found = next((c for c in (recorded, folder / recorded.name, folder.parent / recorded.name)
+                      if (c / COMPARE_JSON).exists()), None)
         if found is None:
             raise CompareFolderError(f"{path}: pooled folder {recorded} not found (nor beside {folder})")
         parts.append(found)

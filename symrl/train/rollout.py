@@ -117,7 +117,8 @@ def env_step(env: Env, carry: EnvCarry, action, key, episode_length: int):
         (EnvCarry, StepResult)
     """
     b = carry.t.shape[0]
-    nxt = jax.vmap(env.step)(carry.state, action)
+    with jax.named_scope("env_step"):
+        nxt = jax.vmap(env.step)(carry.state, action)
     nonfinite = ~_finite(nxt)
     reward = jnp.where(nonfinite, 0.0, nxt.reward)
     terminal = (nxt.done > 0.5) | nonfinite
@@ -125,7 +126,8 @@ def env_step(env: Env, carry: EnvCarry, action, key, episode_length: int):
     done = terminal | (t >= episode_length)
     next_obs = jnp.where(nonfinite[:, None], 0.0, nxt.obs)
     ep_return = carry.ep_return + reward
-    fresh = jax.vmap(env.reset)(jax.random.split(key, b))
+    with jax.named_scope("reset"):
+        fresh = jax.vmap(env.reset)(jax.random.split(key, b))
     # the stored done flag means "episode ended"; the state fed back is the fresh one where done
     state = _where(done, fresh, nxt.replace(reward=reward, done=jnp.zeros_like(nxt.done)))
     carry = EnvCarry(
@@ -143,9 +145,10 @@ def rollout(env: Env, method: Method, params, obs_stats, carry: EnvCarry, key, u
     def one_step(carry: EnvCarry, key):
         k_act, k_reset = jax.random.split(key)
         obs = carry.state.obs
-        dist = method.policy(params, obs_stats, obs)
-        sample = dist.sample(k_act)
-        action = jnp.clip(method.env_action(sample), -1.0, 1.0)
+        with jax.named_scope("policy"):
+            dist = method.policy(params, obs_stats, obs)
+            sample = dist.sample(k_act)
+            action = jnp.clip(method.env_action(sample), -1.0, 1.0)
         carry, out = env_step(env, carry, action, k_reset, episode_length)
         tr = Transition(
             obs=obs, sample=sample, logp=method.log_prob(dist, sample), mean=dist.mean,

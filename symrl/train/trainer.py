@@ -122,30 +122,36 @@ class Trainer:
     def _step(self, state: TrainState) -> tuple[TrainState, Metrics]:
         cfg, method = self.config, self.method
         key, k_roll, k_sgd = jax.random.split(state.key, 3)
-        env, tr = rollout(self.env, method, state.params, state.obs_stats, state.env, k_roll, cfg.unroll_length,
-                          self.episode_length)
+        # the named scopes label the parts in a profile (bench/profile_iteration.py); they change nothing
+        with jax.named_scope("rollout"):
+            env, tr = rollout(self.env, method, state.params, state.obs_stats, state.env, k_roll, cfg.unroll_length,
+                              self.episode_length)
         env, tr = split(env, self.mesh), split(tr, self.mesh, axis=1)
 
-        values, next_values = self._value(state, tr.obs), self._value(state, tr.next_obs)
-        adv, returns = compute_gae(tr.reward, values, next_values, tr.terminal, tr.done, cfg.gamma, cfg.gae_lambda)
-        if cfg.normalize_advantage:
-            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-        value_stats = update_value_stats(state.value_stats, returns) if cfg.normalize_value else state.value_stats
+        with jax.named_scope("gae"):
+            values, next_values = self._value(state, tr.obs), self._value(state, tr.next_obs)
+            adv, returns = compute_gae(tr.reward, values, next_values, tr.terminal, tr.done, cfg.gamma,
+                                       cfg.gae_lambda)
+            if cfg.normalize_advantage:
+                adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+            value_stats = update_value_stats(state.value_stats, returns) if cfg.normalize_value else state.value_stats
 
         # [T, B, ...] -> [B*T, ...], env-major, so that each device's envs stay a contiguous block
         flat = lambda x: jnp.swapaxes(x, 0, 1).reshape((-1,) + x.shape[2:])
         batch = split(Batch(obs=flat(tr.obs), sample=flat(tr.sample), old_logp=flat(tr.logp), old_mean=flat(tr.mean),
                             old_log_std=flat(tr.log_std), advantage=flat(adv), returns=flat(returns),
                             old_value=flat(values)), self.mesh)
-        params, opt_state, aux, gnorm = sgd_update(method, cfg, self.optimizer, state.params, state.opt_state,
-                                                   state.obs_stats, value_stats, batch, k_sgd,
-                                                   shard=lambda mb: split(mb, self.mesh, axis=1))
+        with jax.named_scope("update"):
+            params, opt_state, aux, gnorm = sgd_update(method, cfg, self.optimizer, state.params, state.opt_state,
+                                                       state.obs_stats, value_stats, batch, k_sgd,
+                                                       shard=lambda mb: split(mb, self.mesh, axis=1))
         params, opt_state = replicate((params, opt_state), self.mesh)
         # The normaliser is updated after the SGD so that one iteration's rollout and SGD see the
         # same statistics (the first epoch's ratio is exactly 1).
         obs_stats = state.obs_stats
         if cfg.normalize_obs:
-            obs_stats = update_obs_stats(obs_stats, tr.obs, self.ops if method.symmetric_stats else None)
+            with jax.named_scope("obs_stats"):
+                obs_stats = update_obs_stats(obs_stats, tr.obs, self.ops if method.symmetric_stats else None)
 
         new_state = TrainState(params=params, opt_state=opt_state, obs_stats=obs_stats, value_stats=value_stats,
                                env=env, key=key, iteration=state.iteration + 1)

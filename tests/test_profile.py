@@ -1,0 +1,42 @@
+"""bench/profile_iteration.py: ops are assigned to the trainer's named scopes through the compiled
+module's op_name metadata, as a profile of one iteration reports them."""
+
+import importlib.util
+import re
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "bench"))
+spec = importlib.util.spec_from_file_location("profile_iteration", ROOT / "bench" / "profile_iteration.py")
+prof = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(prof)
+
+
+def test_scope_of_reads_transformed_scope_names():
+    assert prof.scope_of("jit(_step)/vmap(rollout)/while/body/closed_call/policy/MLP/Dense_1/dot_general") \
+        == "rollout/policy"
+    assert prof.scope_of("jit(_step)/vmap(rollout)/while/body/env_step/vmap()/step/forward/dot_general") \
+        == "rollout/env_step"
+    assert prof.scope_of("jit(_step)/vmap(update)/while/body/transpose(jvp(MLP))/Dense_1/dot_general") == "update"
+    assert prof.scope_of("jit(_step)/vmap(update)/MjxSymEnv.reset/sub") == "update"  # not the scope "reset"
+    assert prof.scope_of("jit(_step)/add") == "other"
+
+
+def test_instruction_scopes_of_a_compiled_function():
+    def f(x, w):
+        with jax.named_scope("rollout"):
+            with jax.named_scope("policy"):
+                h = jnp.tanh(x @ w)
+        with jax.named_scope("update"):
+            return jnp.sum(jnp.sin(h @ w.T))
+
+    x, w = jnp.ones((64, 32)), jnp.ones((32, 16))
+    scopes = prof.instruction_scopes(jax.jit(f).lower(x, w).compile().as_text())
+    assert {"rollout/policy", "update"} <= set(scopes.values())
+    hlo = jax.jit(f).lower(x, w).compile().as_text()
+    dots = [re.match(r"\s*(?:ROOT )?%?([\w.\-]+) =", line).group(1) for line in hlo.splitlines() if " dot(" in line]
+    assert sorted(scopes[d] for d in dots) == ["rollout/policy", "update"]
