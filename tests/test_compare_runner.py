@@ -340,6 +340,9 @@ def test_compare_adds_methods_one_call_at_a_time(tmp_path, capsys):
     meta = json.loads((tmp_path / "compare.json").read_text())
     assert meta["methods"] == ["ppo", "sym"] and meta["complete"] and set(meta["done"]) == {"ppo", "sym"}
     assert set(meta["env_steps_per_s"]) == {"ppo", "sym"}
+    assert [c.split("--methods ")[1].split()[0] for c in meta["commands"].values()] == ["ppo", "sym"]
+    assert "--no-progress" not in meta["command"] and meta["command"].endswith(f"--out {tmp_path}")
+    assert (tmp_path / "compare.md").read_text().count("`symrl compare toy-reach --methods") == 2
     table = (tmp_path / "compare.md").read_text()
     assert "| PPO |" in table and "| Sym |" in table
     capsys.readouterr()

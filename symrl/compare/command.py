@@ -81,7 +81,7 @@ def run(args) -> int:
         return _report_only(args.task, out_dir)
     try:
         result = run_compare(args.task, methods, seeds=args.seeds, seed=args.seed, out_dir=out_dir, overrides=overrides,
-                             env=env, progress=not args.no_progress, command="symrl " + shlex.join(sys.argv[1:]),
+                             env=env, progress=not args.no_progress, command=_command(args, methods, out_dir),
                              time_limit=args.time_limit)
     except (ConfigError, EnvParamError, CompareFolderError) as e:
         raise UsageError(f"symrl compare: {e}") from None
@@ -100,6 +100,19 @@ def run(args) -> int:
         print(f"symrl compare: stopped before the end ({done}); the same command resumes", file=sys.stderr)
         return 3
     return 0
+
+
+def _command(args, methods: list[str], out_dir: Path) -> str:
+    """The command that trains what this call trains, for the report: its settings, not how the call
+    was scheduled (``--time-limit``, ``--no-progress`` and ``--devices`` change no result)."""
+    words = ["symrl", "compare", args.task, "--methods", ",".join(methods), "--seeds", str(args.seeds)]
+    if args.seed:
+        words += ["--seed", str(args.seed)]
+    for flag, value in (("--iterations", args.iterations), ("--num-envs", args.num_envs)):
+        if value is not None:
+            words += [flag, str(value)]
+    words += [w for kv in args.set for w in ("--set", kv)] + [w for kv in args.env for w in ("--env", kv)]
+    return shlex.join(words + ["--out", str(out_dir)])
 
 
 def _print_written(result: dict) -> None:

@@ -27,7 +27,7 @@ from functools import cached_property
 from pathlib import Path
 
 from symrl.compare.paper import PAPER_TASKS, PaperTask
-from symrl.compare.report import METHOD_LABELS, UNRECORDED_CPU, method_hosts
+from symrl.compare.report import METHOD_LABELS, UNRECORDED_CPU, meta_commands, method_hosts
 
 ROOT = Path(__file__).resolve().parents[2]
 FOLDER_RE = re.compile(r"^(?P<task>[a-z0-9-]+?)-(?P<backend>cpu|gpu)(?P<envs>\d+)-(?P<iterations>\d+)$")
@@ -213,7 +213,7 @@ class Budget:
     def commands(self) -> list[str]:
         """The commands that wrote the table: each group's ``symrl compare``, then the pool's."""
         root = self.path.parent.parent
-        cmds = [g.meta["command"] for g in self.shown[3] if g.meta.get("command")]
+        cmds = [c for g in self.shown[3] for c in meta_commands(g.meta)]
         if self.pool is not None:
             parts = " ".join(_rel(g.path, root) for g in self.pooled_groups)
             cmds.append(f"symrl summary --pool {parts} --out {_rel(self.path, root)}")

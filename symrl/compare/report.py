@@ -220,6 +220,13 @@ def _mixed(hosts: Iterable[str]) -> bool:
     return len(hosts) > 1
 
 
+def meta_commands(meta: Mapping) -> list[str]:
+    """The commands that trained a comparison's methods, in order, each once: one where a single
+    `symrl compare` trained them all, one a method where they were added one call at a time."""
+    per_method = [c for c in (meta.get("commands") or {}).values() if c]
+    return list(dict.fromkeys(per_method)) or ([meta["command"]] if meta.get("command") else [])
+
+
 def run_details(meta: Mapping) -> str:
     """How a comparison ran, from its ``compare.json`` metadata: the command, per method the device,
     the host CPU (where recorded) and the training env-steps/s ("—" until it finishes), the package
@@ -228,8 +235,8 @@ def run_details(meta: Mapping) -> str:
     devices, cpus, speed = _method_devices(meta), meta.get("cpus") or {}, meta.get("env_steps_per_s") or {}
     methods = list(meta.get("methods", ()))
     out = ["## Run", ""]
-    if meta.get("command"):
-        out += [f"`{meta['command']}`", ""]
+    for c in meta_commands(meta):
+        out += [f"`{c}`", ""]
     if methods:
         header = ["Method", "Device", *(["Host CPU"] if cpus else []), "Env-steps/s"]
         out += ["| " + " | ".join(header) + " |", "|" + "---|" * (len(header) - 1) + "---:|"]

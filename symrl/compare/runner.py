@@ -91,7 +91,8 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
             or one trained past `iterations`.
 
     Returns a dict with the table rows, the written files and the metadata (also written to
-    compare.json): each method's throughput and card (``devices``; a method stopped half-way: the
+    compare.json): the command of this call and, per method, the one that trained it (``commands``:
+    a method an earlier call added keeps its own), each method's throughput and card (``devices``; a method stopped half-way: the
     card of this call; ``device`` lists them all), the host CPU each method ran on (``cpus``,
     `symrl.train.loop.cpu_description`; a method stopped half-way: this call's host), the package
     versions. CPU runs repeat bit for bit only on the same instruction set, so on CPU a folder whose
@@ -143,15 +144,18 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
         if summary.get("cpu"):
             cpus[m] = summary["cpu"]
         done[m] = budget
+    commands = {m: command for m in methods}
     for m in kept:  # methods an earlier call trained into this folder, reported beside this call's
         for into, key in ((throughput, "env_steps_per_s"), (cards, "devices"), (cpus, "cpus"), (done, "done")):
             if m in (before.get(key) or {}):
                 into[m] = before[key][m]
+        commands[m] = (before.get("commands") or {}).get(m, before.get("command"))
     methods = kept + methods
     meta = {
         "task": task, "methods": methods, "seeds": seeds, "seed": seed, "iterations": budget,
         "complete": all(done.get(m) == budget for m in methods), "done": done,
         "overrides": dict(overrides or {}), "env": env_overrides, "command": command,
+        "commands": {m: commands[m] for m in methods},
         "env_steps_per_s": throughput, "device": ", ".join(sorted({c for c in cards.values() if c})),
         "devices": cards, "cpus": cpus,
         "versions": _versions(), "python": platform.python_version(),
