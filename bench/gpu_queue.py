@@ -2,21 +2,24 @@
 
     python bench/gpu_queue.py list                 # every entry and its state
     python bench/gpu_queue.py next                 # the next open entry (exit 1: none left)
-    python bench/gpu_queue.py run --out DIR        # train the next open entry, pack it into DIR
-    python bench/gpu_queue.py unpack DIR           # what `run` packed: into results/, pool the seeds, pages
+    python bench/gpu_queue.py run --out DIR        # run the next open entry, write what it made into DIR
+    python bench/gpu_queue.py unpack DIR           # what came back: into results/ and bench/, pool, pages
 
-`run` is what `bench/gpu_run.sh next` calls on the GPU machine. It trains each method of the entry
-with `symrl compare` (one call a method, seeds vmapped) and after each finished method writes
-``<task>-gpu<envs>-<iterations>.seeds<a>-<b>.tar.gz`` (the seed group's folder without checkpoints
-or TensorBoard logs) into DIR, so whatever finished comes back even if the command is cut short.
-An entry is done when its folder holds every method finished at the entry's iterations; committing
-what `unpack` wrote marks it so.
+`run` is what `bash bench/gpu_run.sh next` calls on the GPU machine. A training entry trains each of
+its methods with `symrl compare` (one call a method, seeds vmapped) and after each finished method
+writes ``<task>-gpu<envs>-<iterations>.seeds<a>-<b>.tar.gz`` (the seed group's folder without
+checkpoints or TensorBoard logs) into DIR, so whatever finished comes back even if the command is
+cut short. A bench entry writes DIR/bench/: bench/profile_iteration.py's and
+bench/train_throughput.py's tables, and the card they ran on. A training entry is done when its
+folder holds every method finished at the entry's iterations, a bench entry when its tables are in
+bench/ with the entry's commands; committing what `unpack` wrote marks it so.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import subprocess
 import sys
 import tarfile
@@ -26,6 +29,37 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 QUEUE = ROOT / "bench" / "gpu_queue.toml"
+
+
+@dataclass(frozen=True)
+class Bench:
+    """A throughput entry: a profile of one iteration of each of `profile`, then the training
+    throughput of `methods` (one seed each), brax's PPO, five vmapped seeds of ppo and the sim-only
+    ceiling, on `task` at its own batch."""
+
+    index: int
+    task: str
+    methods: tuple[str, ...]
+    profile: tuple[str, ...]
+
+    def commands(self) -> dict[str, str]:
+        """bench/ file -> the command that writes it (as the file records it)."""
+        t = self.task
+        return {f"bench/profile_gpu_{t}.md": f"python bench/profile_iteration.py --task {t} --methods "
+                                              f"{','.join(self.profile)} --out bench/profile_gpu_{t}.md",
+                f"bench/train_gpu_{t}.md": f"python bench/train_throughput.py --task {t} --iterations 5 --methods "
+                                           f"{','.join(self.methods)} --seeds 5 --out bench/train_gpu_{t}.md"}
+
+    def done(self, root: Path = ROOT) -> bool:
+        return all((root / f).exists() and c in (root / f).read_text() for f, c in self.commands().items())
+
+    def describe(self) -> str:
+        return (f"#{self.index} {self.task} throughput: profile {', '.join(self.profile)}; "
+                f"train {', '.join(self.methods)}, brax ppo, 5 seeds, sim-only")
+
+    @property
+    def folder(self) -> str:
+        return "bench"
 
 
 @dataclass(frozen=True)
@@ -66,7 +100,7 @@ def _finished(run_dir: Path, iterations: int) -> bool:
     return p.exists() and json.loads(p.read_text()).get("iterations") == iterations
 
 
-def load_queue(path: Path = QUEUE) -> list[Entry]:
+def load_queue(path: Path = QUEUE) -> list[Entry | Bench]:
     """The entries of `path`; one line naming the entry and field on a malformed one (ValueError)."""
     from symrl.symmetry import load_spec
     from symrl.train.command import METHOD_NAMES
@@ -75,9 +109,21 @@ def load_queue(path: Path = QUEUE) -> list[Entry]:
     entries = []
     for i, raw in enumerate(data.get("run", []), start=1):
         where = f"{path.name}: run #{i}"
-        unknown = set(raw) - {"task", "iterations", "seeds", "methods"}
+        kind = raw.get("kind", "train")
+        fields = {"train": {"task", "iterations", "seeds", "methods"}, "bench": {"task", "methods", "profile"}}
+        if kind not in fields:
+            raise ValueError(f"{where}: kind must be 'train' or 'bench', got {kind!r}")
+        unknown = set(raw) - fields[kind] - {"kind"}
         if unknown:
             raise ValueError(f"{where}: unknown field {sorted(unknown)[0]!r}")
+        if kind == "bench":
+            named = list(raw.get("methods", ())) + list(raw.get("profile", ()))
+            bad = [m for m in named if m.split(":")[0] not in METHOD_NAMES]
+            if bad or not named:
+                raise ValueError(f"{where}: unknown method {bad[0] if bad else ''!r}")
+            load_spec(raw["task"], warn=False)
+            entries.append(Bench(i, raw["task"], tuple(raw.get("methods", ())), tuple(raw.get("profile", ()))))
+            continue
         seeds = tuple(raw.get("seeds", ()))
         if not seeds or list(seeds) != list(range(seeds[0], seeds[0] + len(seeds))):
             raise ValueError(f"{where}: seeds must be consecutive integers, got {list(seeds)}")
@@ -87,14 +133,14 @@ def load_queue(path: Path = QUEUE) -> list[Entry]:
             raise ValueError(f"{where}: methods: unknown method {bad[0] if bad else ''!r}")
         spec = load_spec(raw["task"], warn=False)
         entries.append(Entry(i, raw["task"], int(raw["iterations"]), seeds, methods, int(spec.train["num_envs"])))
-    for e in entries:  # a group folder holds one comparison: ppo must be trained there first
+    for e in (e for e in entries if isinstance(e, Entry)):  # a group folder: ppo must be trained there first
         first = next(f for f in entries if f.folder == e.folder)
         if "ppo" not in first.methods:
             raise ValueError(f"{path.name}: run #{first.index}: the first entry of {first.folder} must train ppo")
     return entries
 
 
-def next_entry(entries: list[Entry], root: Path = ROOT) -> Entry | None:
+def next_entry(entries: list, root: Path = ROOT):
     return next((e for e in entries if not e.done(root)), None)
 
 
@@ -112,10 +158,24 @@ def pack(entry: Entry, out: Path, root: Path = ROOT) -> Path:
     return path
 
 
-def run(entry: Entry, out: Path) -> int:
-    """Train `entry` (one `symrl compare` call a method) and pack the folder after each method."""
+def run_bench(entry: Bench, out: Path) -> int:
+    """Each of the entry's commands, writing under ``out/bench/`` (a failure does not stop the next)."""
+    (out / "bench").mkdir(parents=True, exist_ok=True)
+    rc = 0
+    for f, command in entry.commands().items():
+        args = command.split()[1:]  # "python" -> this interpreter
+        args[args.index("--out") + 1] = str(out / f)
+        rc = subprocess.call([sys.executable, *args], cwd=ROOT) or rc
+    return rc
+
+
+def run(entry, out: Path) -> int:
+    """Run `entry`: a bench entry's commands, or a training entry (one `symrl compare` call a method),
+    packing the folder after each method."""
     out.mkdir(parents=True, exist_ok=True)
     print(f"gpu queue: running {entry.describe()}", flush=True)
+    if isinstance(entry, Bench):
+        return run_bench(entry, out)
     for m in entry.methods:
         if _finished(ROOT / entry.folder / m, entry.iterations):
             continue
@@ -131,11 +191,18 @@ def run(entry: Entry, out: Path) -> int:
 
 
 def unpack(src: Path, root: Path = ROOT) -> list[str]:
-    """Extract every archive `run` wrote in `src` into `root`, then pool each budget folder's finished
-    seed groups into its summary (``symrl summary --pool``); returns the folders written."""
+    """Copy the bench tables in ``src/bench/`` into ``root/bench/`` (with ``card.txt`` beside the
+    training-throughput table as ``<name>_card.txt``), extract every archive `run` wrote in `src`
+    into `root`, then pool each budget folder's finished seed groups into its summary
+    (``symrl summary --pool``); returns the files and folders written."""
     from symrl.compare.runner import CompareFolderError, pool
 
     written = []
+    for table in sorted((src / "bench").glob("*_gpu_*.md")) + sorted((src / "bench").glob("*_gpu_*.json")):
+        shutil.copyfile(table, root / "bench" / table.name)
+        written.append(f"bench/{table.name}")
+        if table.name.startswith("train_gpu_") and table.suffix == ".md" and (src / "bench" / "card.txt").exists():
+            shutil.copyfile(src / "bench" / "card.txt", root / "bench" / f"{table.stem}_card.txt")
     for archive in sorted(src.glob("*.tar.gz")):
         with tarfile.open(archive) as tar:
             names = tar.getnames()
@@ -143,7 +210,7 @@ def unpack(src: Path, root: Path = ROOT) -> list[str]:
                 raise ValueError(f"{archive}: not an archive of results/ folders")
             tar.extractall(root, filter="data")
         written.append(names[0].split("/")[0] + "/" + names[0].split("/")[1])
-    for budget in sorted({str(Path(w)) for w in written}):
+    for budget in sorted({w for w in written if w.startswith("results/")}):
         groups = sorted(p for p in (root / budget).glob("seeds*") if (p / "compare.json").exists())
         if len(groups) > 1:
             try:

@@ -14,7 +14,8 @@
 # symrl/_verify.abi3.so; $OUT an empty folder whose files are what comes back. Nothing is left
 # to resume on the machine: an entry of the queue trains its methods to the end, and each finished
 # method's folder is packed into $OUT at once (bench/gpu_queue.py unpack puts it into results/).
-# The benchmark writes $OUT/bench/card.txt and $OUT/bench/<name>.md/.json (bench/gpu_unpack.sh copies them).
+# The benchmark writes $OUT/bench/card.txt and $OUT/bench/<name>.md/.json; `python bench/gpu_queue.py
+# unpack DIR` copies them into bench/, as it does for a queue entry.
 set -u
 mode=${1:?usage: bash bench/gpu_run.sh next | bench TASK}
 python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site \

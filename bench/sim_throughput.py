@@ -96,7 +96,7 @@ def markdown(rows: list[dict], command: str) -> str:
 
 def bench_command(script: str, argv, out: str | None) -> str:
     """The command line that regenerates a report, with `out` shown as ``bench/<name>``: gpu_run.sh
-    writes under the device's $OUT and gpu_unpack.sh puts the file in bench/."""
+    writes under the GPU machine's $OUT and `bench/gpu_queue.py unpack` puts the file in bench/."""
     given = list(argv if argv is not None else sys.argv[1:])
     if out and out in given:
         given[given.index(out)] = f"bench/{Path(out).name}"

@@ -16,7 +16,8 @@ spec.loader.exec_module(gpu_queue)
 
 
 def test_the_shipped_queue_parses_and_each_group_trains_ppo_first():
-    entries = gpu_queue.load_queue()
+    bench, *entries = gpu_queue.load_queue()
+    assert isinstance(bench, gpu_queue.Bench) and bench.task == "humanoid-run"
     assert entries[0].task == "humanoid-run" and entries[0].methods == ("ppo",)
     assert entries[0].folder == "results/humanoid-run-gpu4096-1000/seeds0-1"
     # every task and budget covers seeds 0-4 for each of its methods, each seed once
@@ -36,7 +37,15 @@ def _finish(root: Path, folder: str, method: str, iterations: int) -> None:
 
 
 def test_next_entry_follows_the_finished_runs_and_pack_unpack_round_trip(tmp_path):
-    entries = gpu_queue.load_queue()
+    bench, *entries = gpu_queue.load_queue()
+    assert gpu_queue.next_entry([bench, *entries], tmp_path) is bench
+    (tmp_path / "bench").mkdir()
+    for f, command in bench.commands().items():  # a table of another command leaves the entry open
+        (tmp_path / f).write_text(f"Command: `{command.replace('ppo,sym', 'ppo')}`\n")
+    assert not bench.done(tmp_path)
+    for f, command in bench.commands().items():
+        (tmp_path / f).write_text(f"Command: `{command}`\n\n| table |\n")
+    assert bench.done(tmp_path)
     assert gpu_queue.next_entry(entries, tmp_path) is entries[0]
     _finish(tmp_path, entries[0].folder, "ppo", 999)  # another budget: not this entry's run
     assert gpu_queue.next_entry(entries, tmp_path) is entries[0]
@@ -49,11 +58,17 @@ def test_next_entry_follows_the_finished_runs_and_pack_unpack_round_trip(tmp_pat
     assert not two.done(tmp_path)
 
     out, dest = tmp_path / "out", tmp_path / "dest"
-    out.mkdir()
+    (out / "bench").mkdir(parents=True)
+    (dest / "bench").mkdir(parents=True)
     archive = gpu_queue.pack(entries[0], out, tmp_path)
     assert archive.name == "humanoid-run-gpu4096-1000.seeds0-1.tar.gz"
-    assert gpu_queue.unpack(out, dest) == ["results/humanoid-run-gpu4096-1000"]
+    for f in bench.commands():
+        (out / f).write_text((tmp_path / f).read_text())
+    (out / "bench" / "card.txt").write_text("NVIDIA H100 80GB HBM3\n")
+    assert gpu_queue.unpack(out, dest) == ["bench/profile_gpu_humanoid-run.md", "bench/train_gpu_humanoid-run.md",
+                                           "results/humanoid-run-gpu4096-1000"]
     assert entries[0].done(dest) and not (dest / entries[0].folder / "ppo" / "checkpoint.msgpack").exists()
+    assert bench.done(dest) and (dest / "bench" / "train_gpu_humanoid-run_card.txt").read_text().startswith("NVIDIA")
 
 
 def test_a_malformed_entry_is_named(tmp_path):
