@@ -8,10 +8,9 @@ ceiling at the same batch, in one process on one card (ARCHITECTURE.md, "Perform
   already fills the card, that ceiling, not vmapping, bounds the aggregate.
 - scaling (`--scaling-envs N`): ppo at 1 and at `--seeds` seeds of N envs each, with the sim-only
   ceiling at both batches: the vmapped seeds' speed-up where one seed does not fill the card.
-- brax: `brax.training.agents.ppo.train` on the same env instance, same batch (num_envs x unroll),
-  minibatches, epochs, network sizes and activation; its own `training/sps` of the last of
-  BRAX_EPOCHS training epochs (its first two compile). brax calls `jax.device_put_replicated`,
-  which current jax removed: this script shims it (here only, never in the library).
+- brax: `brax.training.agents.ppo.train` through `symrl.interop.brax.train_ppo` (the same batch,
+  num_envs x unroll, minibatches, epochs, network sizes and activation); its own `training/sps` of
+  the last of BRAX_EPOCHS training epochs (its first two compile).
 - sim-only: bench/sim_throughput.py's scan of env.step with random actions, `unroll` steps.
 
 Usage (repository root):
@@ -70,39 +69,22 @@ BRAX_EPOCHS = 4
 
 
 def bench_brax(task: str, num_envs: int, unroll: int, iterations: int) -> dict:
-    import functools
-
     import numpy as np
-    from brax.training.agents.ppo import networks as ppo_networks
-    from brax.training.agents.ppo import train as ppo
 
+    from symrl.interop.brax import train_ppo
+
+    overrides = {"num_envs": num_envs, "unroll_length": unroll}
+    per_update = num_envs * unroll
+    sps, cfg = [], None
+    t0 = time.perf_counter()
+    train_ppo(task, overrides=overrides, num_timesteps=per_update * iterations * BRAX_EPOCHS,
+              num_evals=BRAX_EPOCHS + 1, num_eval_envs=128,
+              progress_fn=lambda step, m: sps.append(float(m["training/sps"])) if "training/sps" in m else None)
+    wall = time.perf_counter() - t0
     from symrl.envs import load
     from symrl.train.config import TrainConfig
 
-    if not hasattr(jax, "device_put_replicated"):  # removed from jax; brax 0.14.2 still calls it
-        def device_put_replicated(x, devices):
-            return jax.tree.map(lambda a: jax.device_put(jnp.stack([a] * len(devices)), devices[0]), x)
-        jax.device_put_replicated = device_put_replicated
-
-    env = load(task)
-    cfg = TrainConfig.from_spec(env.spec, {"num_envs": num_envs, "unroll_length": unroll})
-    per_update = num_envs * unroll
-    sps = []
-    t0 = time.perf_counter()
-    ppo.train(
-        environment=env, num_timesteps=per_update * iterations * BRAX_EPOCHS, num_envs=num_envs,
-        episode_length=int(getattr(env, "episode_length", 1000)), unroll_length=unroll,
-        batch_size=num_envs // cfg.num_minibatches, num_minibatches=cfg.num_minibatches,
-        num_updates_per_batch=cfg.num_epochs, learning_rate=cfg.learning_rate, discounting=cfg.gamma,
-        gae_lambda=cfg.gae_lambda, clipping_epsilon=cfg.clip, normalize_observations=True,
-        max_grad_norm=cfg.max_grad_norm, num_evals=BRAX_EPOCHS + 1, num_eval_envs=128, seed=0,
-        network_factory=functools.partial(ppo_networks.make_ppo_networks,
-                                          policy_hidden_layer_sizes=tuple(cfg.actor_hidden),
-                                          value_hidden_layer_sizes=tuple(cfg.critic_hidden),
-                                          activation=getattr(jax.nn, cfg.activation)),
-        progress_fn=lambda step, m: sps.append(float(m["training/sps"])) if "training/sps" in m else None,
-    )
-    wall = time.perf_counter() - t0
+    cfg = TrainConfig.from_spec(load(task).spec, overrides)
     return {"what": "brax ppo", "seeds": 1, "num_envs": num_envs, "unroll": unroll, "first_iteration_s": None,
             "env_steps_per_s": sps[-1] if sps else float("nan"),
             "s_per_iteration": per_update / sps[-1] if sps else None,

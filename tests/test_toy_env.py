@@ -138,21 +138,18 @@ def test_scripted_reacher_beats_random_actions():
 
 
 @pytest.mark.slow
-def test_brax_ppo_runs_on_toy_reach(monkeypatch):
-    """brax's own PPO trains on our env unchanged (the env is a plain brax `Env`)."""
-    from brax.training.agents.ppo import train as brax_ppo
+def test_brax_ppo_runs_on_toy_reach():
+    """brax's own PPO trains on our env unchanged (the env is a plain brax `Env`), through
+    `symrl.interop.brax` on the installed jax."""
+    from symrl.interop.brax import train_ppo
 
-    try:
-        jax.device_put_replicated  # noqa: B018
-    except AttributeError:  # brax 0.14.2 still calls it; newer jax removed it
-        monkeypatch.setattr(jax, "device_put_replicated", lambda x, devices: jax.tree_util.tree_map(
-            lambda a: jax.device_put(jnp.stack([jnp.asarray(a)] * len(devices))), x), raising=False)
-    env = envs.load("toy-reach")
-    _, params, metrics = brax_ppo.train(
-        environment=env, num_timesteps=8192, episode_length=env.episode_length, num_envs=16, batch_size=16,
-        num_minibatches=4, unroll_length=8, num_updates_per_batch=1, num_evals=2, num_eval_envs=16,
-        normalize_observations=True, seed=0)
-    assert np.isfinite(metrics["eval/episode_reward"])
+    steps = []
+    _, params, metrics = train_ppo("toy-reach", num_timesteps=8192, num_evals=2, num_eval_envs=16,
+                                   overrides={"num_envs": 16, "unroll_length": 8, "num_minibatches": 4,
+                                              "num_epochs": 1},
+                                   progress_fn=lambda step, m: steps.append(step))
+    assert np.isfinite(metrics["eval/episode_reward"]) and steps[-1] >= 8192
+    assert not hasattr(jax, "device_put_replicated") or jax.__version_info__ < (0, 5)  # the shim is gone again
 
 
 def test_a_task_of_your_own_registers_with_its_spec_file(tmp_path):
