@@ -2,7 +2,23 @@
 
 import os as _os
 
-__version__ = "0.1.0"
+
+def _version() -> str:
+    """The installed package's version, which maturin takes from verify/Cargo.toml; from that file
+    where symrl runs from a source tree it was not installed from (``PYTHONPATH=.``)."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("symrl")
+    except metadata.PackageNotFoundError:
+        import re
+
+        cargo = _os.path.join(_os.path.dirname(_os.path.dirname(__file__)), "verify", "Cargo.toml")
+        with open(cargo, encoding="utf-8") as f:
+            return re.search(r'^version = "([^"]+)"', f.read(), re.M).group(1)
+
+
+__version__ = _version()
 
 XLA_CPU_SCHEDULER_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler"
 

@@ -23,3 +23,16 @@ def test_ci_runs_the_readme_test_command():
     assert test in ci.splitlines()
     # CI installs exactly as the README does (the README's first command without its main job)
     assert install.split(" && .venv/bin/symrl")[0] in ci
+
+
+def test_the_version_is_written_once():
+    """verify/Cargo.toml holds the version; the package, CITATION.cff and pyproject.toml follow it."""
+    import tomllib
+
+    import symrl
+
+    cargo = tomllib.loads((ROOT / "verify" / "Cargo.toml").read_text())["package"]["version"]
+    pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert "version" not in pyproject and "version" in pyproject["dynamic"]
+    assert symrl.__version__ == cargo
+    assert re.search(r"^version: (\S+)$", (ROOT / "CITATION.cff").read_text(), re.M).group(1) == cargo
