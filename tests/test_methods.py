@@ -5,6 +5,8 @@ Tolerance: float32 throughout. Log-densities are sums of a few dozen terms of ma
 O(1) differences a broken symmetry gives; the `ppo` control shows such a difference).
 """
 
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -20,61 +22,13 @@ from symrl.train.ppo import adapt_learning_rate
 
 TOL = dict(rtol=1e-5, atol=1e-5)
 
-# A spec with a joint on the symmetry plane (L+R), so merge_action's mean is exercised.
-CENTRAL_SPEC = """
-[task]
-name = "central-toy"
-mode = "symmetric"
-[[joints]]
-name = "waist"
-side = "L+R"
-flip = -1
-to = "waist"
-[[joints]]
-name = "l_hip"
-side = "L"
-flip = 1
-to = "r_hip"
-[[joints]]
-name = "r_hip"
-side = "R"
-flip = 1
-to = "l_hip"
-[[joints]]
-name = "l_knee"
-side = "L"
-flip = -1
-to = "r_knee"
-[[joints]]
-name = "r_knee"
-side = "R"
-flip = -1
-to = "l_knee"
-[[obs]]
-name = "q"
-dim = 5
-kind = "intrinsic"
-joints = true
-[[obs]]
-name = "base_vel"
-dim = 3
-kind = "intrinsic"
-flip = [1]
-[[obs]]
-name = "goal"
-dim = 2
-kind = "extrinsic"
-flip = [1]
-"""
+# A spec with a joint on the symmetry plane (L+R), so merge_action's mean is exercised (the Rust tests read it too).
+CENTRAL_SPEC = Path(__file__).parent / "data" / "central.toml"
 
 
 @pytest.fixture(scope="module", params=["toy-reach", "central"])
-def ops(request, tmp_path_factory):
-    if request.param == "central":
-        path = tmp_path_factory.mktemp("spec") / "central-toy.toml"
-        path.write_text(CENTRAL_SPEC)
-        return load_spec(path).operators()
-    return load_spec("toy-reach").operators()
+def ops(request):
+    return load_spec(CENTRAL_SPEC if request.param == "central" else "toy-reach").operators()
 
 
 def _fitted_stats(ops, key):

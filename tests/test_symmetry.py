@@ -2,6 +2,7 @@
 
 import re
 import warnings
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -13,36 +14,8 @@ from symrl.symmetry import (
 )
 
 SPECS = spec_files()
-CENTRAL = """
-[task]
-name = "central"
-mode = "symmetric"
-[[joints]]
-name = "waist"
-side = "L+R"
-flip = -1
-to = "waist"
-[[joints]]
-name = "l_hip"
-side = "L"
-flip = 1
-to = "r_hip"
-[[joints]]
-name = "r_hip"
-side = "R"
-flip = 1
-to = "l_hip"
-[[obs]]
-name = "q"
-dim = 3
-kind = "intrinsic"
-joints = true
-[[obs]]
-name = "omega"
-dim = 3
-kind = "intrinsic"
-flip = [0, 2]
-"""
+CENTRAL_PATH = Path(__file__).parent / "data" / "central.toml"  # the Rust tests read it too
+CENTRAL = CENTRAL_PATH.read_text()
 
 
 def test_every_shipped_spec_loads():
@@ -96,22 +69,21 @@ def test_mirror_functions_batched_and_jitted():
     np.testing.assert_allclose(mo(x), x @ ops.dense()["M_s"].T.astype(np.float32), atol=1e-6)
 
 
-def test_split_merge_and_central_joint(tmp_path):
-    p = tmp_path / "central.toml"
-    p.write_text(CENTRAL)
-    spec = load_spec(p)
+def test_split_merge_and_central_joint():
+    spec = load_spec(CENTRAL_PATH)
     ops = spec.operators()
-    np.testing.assert_array_equal(ops.left, [0, 1])   # waist (virtual left copy), l_hip
-    np.testing.assert_array_equal(ops.right, [0, 2])  # waist (virtual right copy), r_hip
-    a = jnp.array([0.3, -0.7, 0.2])
+    np.testing.assert_array_equal(ops.left, [0, 1, 3])   # waist (virtual left copy), l_hip, l_knee
+    np.testing.assert_array_equal(ops.right, [0, 2, 4])  # waist (virtual right copy), r_hip, r_knee
+    a = jnp.array([0.3, -0.7, 0.2, 0.5, -0.1])
     a_l, a_r = split_action(a, ops)
     np.testing.assert_allclose(merge_action(a_l, a_r, ops), a)
     # two different virtual commands for the waist become their mean
-    np.testing.assert_allclose(merge_action(jnp.array([1.0, 0.5]), jnp.array([0.0, 0.25]), ops), [0.5, 0.5, 0.25])
-    # omega is a pseudovector: x and z flip; the one-hot is appended and swaps
+    np.testing.assert_allclose(merge_action(jnp.array([1.0, 0.5, 0.1]), jnp.array([0.0, 0.25, 0.3]), ops),
+                               [0.5, 0.5, 0.25, 0.1, 0.3])
+    # omega (entries 5-7) is a pseudovector: x and z flip; the one-hot is appended and swaps
     s = jnp.arange(1.0, spec.obs_dim + 1)
-    np.testing.assert_allclose(mirror_obs(s, ops)[3:6], [-4.0, 5.0, -6.0])
-    np.testing.assert_allclose(swap_onehot(s, ops)[-2:], [8.0, 7.0])
+    np.testing.assert_allclose(mirror_obs(s, ops)[5:8], [-6.0, 7.0, -8.0])
+    np.testing.assert_allclose(swap_onehot(s, ops)[-2:], [12.0, 11.0])
 
 
 def test_asymmetric_mode_does_not_permute_extrinsic(tmp_path):
@@ -133,16 +105,16 @@ def test_known_inconsistency_is_a_warning(tmp_path):
 [[known_inconsistencies]]
 field = "task.total_obs"
 printed = 5
-used = 6
+used = 10
 note = "printed total does not add up"
 """
     p = tmp_path / "k.toml"
     p.write_text(src)
-    with pytest.warns(SpecWarning, match="task.total_obs: printed 5, using 6"):
+    with pytest.warns(SpecWarning, match="task.total_obs: printed 5, using 10"):
         spec = load_spec(p)
-    assert spec.obs_dim == 8
+    assert spec.obs_dim == 12
     p.write_text(src.replace("[[known_inconsistencies]]", "[[other]]"))
-    with pytest.raises(SpecError, match=r"task.total_obs: printed 5 but the blocks sum to 6 \(not listed"):
+    with pytest.raises(SpecError, match=r"task.total_obs: printed 5 but the blocks sum to 10 \(not listed"):
         load_spec(p)
 
 

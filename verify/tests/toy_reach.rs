@@ -140,45 +140,37 @@ fn names_entries() {
     assert_eq!(o.joint_name(2), "right_shoulder");
 }
 
+/// A central joint (L+R, the waist) beside two mirrored pairs: the spec pytest reads too.
+const CENTRAL: &str = include_str!("../../tests/data/central.toml");
+
 #[test]
 fn split_inverse_takes_the_mean_of_virtual_copies() {
-    // A central joint (L+R) between one mirrored pair.
-    let text = r#"
-[task]
-name = "t"
-mode = "symmetric"
-side_onehot = false
-[[joints]]
-name = "l"
-side = "L"
-flip = 1
-to = "r"
-[[joints]]
-name = "waist"
-side = "L+R"
-flip = -1
-to = "waist"
-[[joints]]
-name = "r"
-side = "R"
-flip = 1
-to = "l"
-[[obs]]
-name = "q"
-dim = 3
-kind = "intrinsic"
-joints = true
-"#;
-    let o = Operators::from_spec(&spec::parse(text, "t.toml").unwrap());
-    assert_eq!(o.left, [0, 1]);
-    assert_eq!(o.right, [2, 1]);
+    let o = Operators::from_spec(&spec::parse(CENTRAL, "central.toml").unwrap());
+    // joints: waist, l_hip, r_hip, l_knee, r_knee; A_l = (waist, l_hip, l_knee)
+    assert_eq!(o.left, [0, 1, 3]);
+    assert_eq!(o.right, [0, 2, 4]);
     let inv = o.m_split_inv();
-    assert_eq!(inv[(1, 1)], 0.5);
-    assert_eq!(inv[(1, 3)], 0.5);
-    assert_eq!(inv[(0, 0)], 1.0);
-    assert_eq!(inv[(2, 2)], 1.0);
+    let h = 3;
+    assert_eq!(inv[(0, 0)], 0.5);
+    assert_eq!(inv[(0, h)], 0.5);
+    assert_eq!(inv[(1, 1)], 1.0);
+    assert_eq!(inv[(2, h + 1)], 1.0);
+    assert_eq!(inv[(3, 2)], 1.0);
+    assert_eq!(inv[(4, h + 2)], 1.0);
+    assert_eq!(o.onehot, Some((10, 11)));
+    assert_eq!(o.obs_dim, 12);
+    let r = verify::static_checks(&o).unwrap();
+    assert!(r.passed(), "{r:#?}");
+    assert!(!r.check("onehot_swap").unwrap().detail.contains("skipped"));
+
+    // without the side one-hot its check is skipped
+    let text = CENTRAL.replace(
+        "mode = \"symmetric\"",
+        "mode = \"symmetric\"\nside_onehot = false",
+    );
+    let o = Operators::from_spec(&spec::parse(&text, "central.toml").unwrap());
     assert_eq!(o.onehot, None);
-    assert_eq!(o.obs_dim, 3);
+    assert_eq!(o.obs_dim, 10);
     let r = verify::static_checks(&o).unwrap();
     assert!(r.passed(), "{r:#?}");
     assert!(r.check("onehot_swap").unwrap().detail.contains("skipped"));
