@@ -8,7 +8,7 @@ from symrl.envs.registry import REGISTRY, UnknownEnvError, lazy, load, names, re
 # pay for importing jax, brax and MuJoCo.
 _EXPORTS = {
     "Env": "base", "EnvParamError": "base", "State": "base", "SymEnv": "base",
-    "MjxParams": "mirror", "MjxSymEnv": "mirror", "derive_actuator_table": "mirror",
+    "MjxParams": "mjx_env", "MjxSymEnv": "mjx_env", "derive_actuator_table": "mirror",
     "ToyReach": "toy", "ToyReachAsym": "toy", "ToyReachParams": "toy", "ToyState": "toy",
 }
 __all__ = sorted([*_EXPORTS, "REGISTRY", "UnknownEnvError", "lazy", "load", "names", "register"])

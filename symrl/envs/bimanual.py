@@ -69,7 +69,8 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from symrl.envs.mirror import MjxParams, MjxSymEnv, derive_actuator_table, quat_to_mat
+from symrl.envs.mirror import derive_actuator_table
+from symrl.envs.mjx_env import MjxParams, MjxSymEnv, quat_to_mat
 
 TASKS = ("bimanual-lift", "bimanual-handover", "bimanual-place")
 ARM_JOINTS = ("shoulder_yaw", "shoulder_pitch", "elbow", "wrist_pitch", "wrist_roll", "finger_a")
@@ -322,9 +323,6 @@ class BimanualEnv(MjxSymEnv):
     def __init__(self, params=None, **overrides):
         super().__init__(params, **overrides)
         mj = self.mj_model
-        jid = [mj.actuator_trnid[a, 0] for a in self._aid]
-        self._qadr = np.asarray(mj.jnt_qposadr[jid], np.int32)
-        self._vadr = np.asarray(mj.jnt_dofadr[jid], np.int32)
         lo, hi = mj.actuator_ctrlrange[self._aid].T
         self._mid, self._half = jnp.asarray((lo + hi) / 2), jnp.asarray((hi - lo) / 2)
         self._hands = np.array([mj.body(f"{s}_hand").id for s in ("left", "right")], np.int32)
@@ -358,7 +356,7 @@ class BimanualEnv(MjxSymEnv):
 
     def _intrinsic(self, data, info):
         gl, gr = self._grips(data)
-        return [data.qpos[self._qadr], data.qvel[self._vadr], gl, gr, info["prev_action"]]
+        return [data.qpos[self.actuator_qpos_adr], data.qvel[self.actuator_dof_adr], gl, gr, info["prev_action"]]
 
     def _free(self, data, name: str):
         """(pos [3], quat [4], world linear velocity [3], world angular velocity [3]) of a free body."""
@@ -369,7 +367,7 @@ class BimanualEnv(MjxSymEnv):
 
     def _closure(self, data):
         """(left, right) gripper closure in [0, 1] (0 = fully open)."""
-        q = data.qpos[self._qadr[self._fingers]]
+        q = data.qpos[self.actuator_qpos_adr[self._fingers]]
         c = (q - self._lo_f) / (self._hi_f - self._lo_f)
         return c[0], c[1]
 

@@ -47,7 +47,7 @@ import mujoco
 import numpy as np
 
 from symrl.envs import assets
-from symrl.envs.mirror import MjxParams, MjxSymEnv, quat_to_mat
+from symrl.envs.mjx_env import MjxParams, MjxSymEnv, quat_to_mat
 
 FEET = ("right_right_foot", "left_right_foot", "left_left_foot", "right_left_foot")
 FT_SENSORS = ("left_ankle_force", "left_ankle_torque", "right_ankle_force", "right_ankle_torque")
@@ -101,9 +101,6 @@ class HumanoidEnv(MjxSymEnv):
     def __init__(self, params=None, **overrides):
         super().__init__(params, **overrides)
         mj = self.mj_model
-        jid = [mj.actuator_trnid[a, 0] for a in self._aid]
-        self._qadr = np.asarray(mj.jnt_qposadr[jid], np.int32)
-        self._vadr = np.asarray(mj.jnt_dofadr[jid], np.int32)
         adr = {n: int(mj.sensor(n).adr[0]) for n in FT_SENSORS}
         self._ft_l = np.r_[adr["left_ankle_force"]:adr["left_ankle_force"] + 3,
                            adr["left_ankle_torque"]:adr["left_ankle_torque"] + 3].astype(np.int32)
@@ -116,8 +113,8 @@ class HumanoidEnv(MjxSymEnv):
     def _intrinsic(self, data, info):
         qpos, qvel = data.qpos, data.qvel
         rot = quat_to_mat(qpos[3:7])
-        return [qpos[2:3], rot.T @ qvel[0:3], qvel[3:6], qpos[3:7], qpos[self._qadr], qvel[self._vadr],
-                data.qfrc_actuator[self._vadr], data.sensordata[self._ft_l], data.sensordata[self._ft_r],
+        return [qpos[2:3], rot.T @ qvel[0:3], qvel[3:6], qpos[3:7], qpos[self.actuator_qpos_adr], qvel[self.actuator_dof_adr],
+                data.qfrc_actuator[self.actuator_dof_adr], data.sensordata[self._ft_l], data.sensordata[self._ft_r],
                 info["prev_action"]]
 
     def _healthy(self, data):

@@ -40,7 +40,7 @@ import mujoco
 import numpy as np
 
 from symrl.envs import assets
-from symrl.envs.mirror import MjxParams, MjxSymEnv, quat_to_mat
+from symrl.envs.mjx_env import MjxParams, MjxSymEnv, quat_to_mat
 
 LEGS = ("front_left", "front_right", "back_left", "back_right")
 TOES = tuple(f"toe_{leg}" for leg in LEGS)
@@ -91,19 +91,7 @@ class QuadrupedEnv(MjxSymEnv):
     def __init__(self, params=None, **overrides):
         super().__init__(params, **overrides)
         mj = self.mj_model
-        # actuator-space coordinates: row k = d(length of actuator k) / d(qpos), a constant for
-        # hinge and fixed-tendon transmissions (hinge qpos0 = 0, so lengths are G @ qpos)
-        g_pos, g_vel = np.zeros((self.action_size, mj.nq)), np.zeros((self.action_size, mj.nv))
-        for k, a in enumerate(self._aid):
-            obj = mj.actuator_trnid[a, 0]
-            if mj.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT:
-                terms = {int(obj): 1.0}
-            else:
-                adr = mj.tendon_adr[obj]
-                terms = {int(mj.wrap_objid[adr + i]): float(mj.wrap_prm[adr + i]) for i in range(mj.tendon_num[obj])}
-            for j, c in terms.items():
-                g_pos[k, mj.jnt_qposadr[j]] = c
-                g_vel[k, mj.jnt_dofadr[j]] = c
+        g_pos, g_vel = self.actuator_length_jacobian
         self._g_pos = jnp.asarray(g_pos, jnp.float32)
         self._g_vel = jnp.asarray(g_vel, jnp.float32)
         self._toes = np.array([mj.body(t).id for t in TOES], np.int32)
