@@ -1,4 +1,4 @@
-"""The Rust verifier's rollout checks and its nearest-operator QP against Python baselines (issue #5).
+"""The Rust verifier's rollout checks and its nearest-operator QP against Python baselines.
 
     PYTHONPATH=. python bench/verify_bench.py [--repeats 3] [--out bench/verify_cpu.md]
 

@@ -78,3 +78,19 @@ def test_every_page_is_linked_from_the_readme():
     linked = {(ROOT / lk.split("#")[0]).resolve() for lk in re.findall(r"\]\(([^)\s]+)\)", README.read_text())}
     unlinked = [p.name for p in PAGES if p.resolve() not in linked]
     assert not unlinked, f"README.md does not link {unlinked}"
+
+
+TRACKER_WORDS = re.compile(r"\bissue #\d+|\(#\d+\)|design card|issue note", re.I)
+
+
+@pytest.mark.parametrize("page", [*PAGES, README], ids=lambda p: p.name)
+def test_no_tracker_words(page):
+    """User text speaks of the tool, not of the tracker the project is planned in ("issue #5",
+    "the design card"): a reader of the docs has neither."""
+    hits = [m.group(0) for m in TRACKER_WORDS.finditer(page.read_text())]
+    assert not hits, f"{page.name} speaks of the tracker: {hits}"
+
+
+def test_help_has_no_tracker_words():
+    hits = [m.group(0) for m in TRACKER_WORDS.finditer(_gen_cli().render())]
+    assert not hits, f"symrl --help speaks of the tracker: {hits}"

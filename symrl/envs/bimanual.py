@@ -1,4 +1,4 @@
-"""Bimanual MuJoCo-MJX tasks: two mirrored arms over a table (GitHub issue #4, bimanual part).
+"""Bimanual MuJoCo-MJX tasks: two mirrored arms over a table.
 
 The robot is a pair of 5-hinge arms with a 1-DoF two-finger gripper each, mounted mirror-image
 about the y = 0 plane (shoulders at (0, +-0.22, 0.32); upper arm 0.28 m, forearm 0.25 m, hand

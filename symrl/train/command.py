@@ -34,7 +34,7 @@ def register(sub) -> None:
     p.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
     p.add_argument("--no-audit", action="store_true", help="skip the static symmetry audit")
     p.add_argument("--audit", action="store_true",
-                   help="also run the rollout symmetry audit (issue #5) first and refuse a failing one "
+                   help="also run the rollout symmetry audit (`symrl audit`) first and refuse a failing one "
                         "unless --no-audit")
     p.add_argument("--time-limit", type=float, metavar="SECONDS",
                    help="checkpoint and stop after this much wall time (exit 3); --resume continues")
