@@ -113,9 +113,9 @@ class HumanoidEnv(MjxSymEnv):
     def _intrinsic(self, data, info):
         qpos, qvel = data.qpos, data.qvel
         rot = quat_to_mat(qpos[3:7])
-        return [qpos[2:3], rot.T @ qvel[0:3], qvel[3:6], qpos[3:7], qpos[self.actuator_qpos_adr], qvel[self.actuator_dof_adr],
-                data.qfrc_actuator[self.actuator_dof_adr], data.sensordata[self._ft_l], data.sensordata[self._ft_r],
-                info["prev_action"]]
+        q, v = self.actuator_qpos_adr, self.actuator_dof_adr
+        return [qpos[2:3], rot.T @ qvel[0:3], qvel[3:6], qpos[3:7], qpos[q], qvel[v], data.qfrc_actuator[v],
+                data.sensordata[self._ft_l], data.sensordata[self._ft_r], info["prev_action"]]
 
     def _healthy(self, data):
         p, z = self.params, data.qpos[2]
