@@ -39,7 +39,8 @@ class Operators:
     half_sign: np.ndarray
     """[h] float32: M̂_a(a_l) = half_sign * a_l (maps A_l coordinates to A_r coordinates)."""
     merge_weight: np.ndarray
-    """[n] float32: 1 for an L or R joint, 1/2 for an L+R joint (the mean of its two copies)."""
+    """[n] float32: 1 / the joint's copies in the two halves: 1 for an L or R joint, 1/2 for an L+R joint
+    (the mean of its two copies)."""
     onehot: tuple[int, int] | None = None
     """Indices of the §2.5 side one-hot in the observation, if present."""
 
@@ -85,8 +86,10 @@ def build_operators(spec: Spec) -> Operators:
     act_sign = np.array([j.flip for j in spec.joints], np.float32)
     left = np.array([i for i, j in enumerate(spec.joints) if j.side in ("L", "L+R")], np.int32)
     right = act_perm[left]
-    central = np.array([j.side == "L+R" for j in spec.joints])
-    merge_weight = np.where(central, 0.5, 1.0).astype(np.float32)
+    # 1 / the joint's copies in (a_l, a_r): 1/2 for an L+R joint, 1 for an L or R joint of a valid spec. By copy
+    # count, not side label, so that M_split⁻¹ is M_split's left inverse (and the Rust reader's) for any spec.
+    copies = np.bincount(left, minlength=n) + np.bincount(right, minlength=n)
+    merge_weight = (1.0 / np.maximum(copies, 1)).astype(np.float32)
 
     offsets = np.cumsum([0] + [b.dim for b in spec.obs])
     perm, sign = [], []

@@ -2,13 +2,16 @@
 
 The Rust verifier parses the same file independently; tests check that both readers build the
 same operators. Every problem with the file raises `SpecError` with one line:
-``<file>: <field>: <problem>``.
+``<file>: <field>: <problem>``. Both readers bound the sizes before building anything from them: a
+regular file of at most `MAX_FILE_BYTES` of UTF-8 text, at most `MAX_JOINTS` joints and an
+observation of at most `MAX_OBS_DIM` entries (the one-hot included).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
+import stat
 import tomllib
 import warnings
 from pathlib import Path
@@ -21,6 +24,10 @@ _JOINT_FIELDS = {"name", "side", "flip", "to"}
 _OBS_FIELDS = {"name", "dim", "kind", "joints", "flip", "flip_period", "to"}
 _TASK_FIELDS = {"name", "description", "platform", "source", "mode", "side_onehot", "total_obs", "total_act"}
 _KNOWN_FIELDS = {"field", "printed", "used", "note"}
+# the bounds of the Rust reader (verify/src/spec.rs)
+MAX_FILE_BYTES = 4 << 20
+MAX_JOINTS = 1024
+MAX_OBS_DIM = 4096
 
 
 class SpecError(ValueError):
@@ -154,17 +161,54 @@ def load_spec(task_or_path: str | os.PathLike, *, warn: bool = True) -> Spec:
         SpecError: with one line ``<file>: <field>: <problem>``.
     """
     path = resolve_spec_path(task_or_path)
+    text = _read_text(path)
     try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SpecError(path, "file", "not found") from None
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise SpecError(path, "toml", " ".join(str(e).split())) from None
+    except RecursionError:
+        raise SpecError(path, "toml", "nested too deeply") from None
+    _check_integers(raw, str(path))
     spec = _parse(str(path), raw)
     if warn:
         for w in spec.warnings:
             warnings.warn(w, SpecWarning, stacklevel=2)
     return spec
+
+
+def _read_text(path: Path) -> str:
+    """The file's text: a regular file (a FIFO would block), at most `MAX_FILE_BYTES`, UTF-8."""
+    try:  # O_NONBLOCK: opening a FIFO would wait for a writer
+        with open(os.open(path, os.O_RDONLY | os.O_NONBLOCK), "rb") as f:
+            info = os.fstat(f.fileno())
+            if not stat.S_ISREG(info.st_mode):
+                raise SpecError(path, "file", "a directory" if stat.S_ISDIR(info.st_mode) else "not a regular file")
+            data = f.read(MAX_FILE_BYTES + 1)
+    except FileNotFoundError:
+        raise SpecError(path, "file", "not found") from None
+    except IsADirectoryError:  # open() of a directory fails before fstat
+        raise SpecError(path, "file", "a directory") from None
+    except OSError as e:
+        raise SpecError(path, "file", f"cannot read: {e.strerror or e}") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise SpecError(path, "file", f"more than the {MAX_FILE_BYTES} bytes a spec may have")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise SpecError(path, "file", f"not UTF-8 text (invalid byte at offset {e.start})") from None
+
+
+def _check_integers(raw: dict, file: str) -> None:
+    """TOML integers are 64-bit (tomllib reads any size; the Rust reader rejects the rest)."""
+    stack: list[tuple[str, Any]] = [("", raw)]
+    while stack:
+        where, v = stack.pop()
+        if isinstance(v, dict):
+            stack.extend((f"{where}.{k}" if where else k, x) for k, x in v.items())
+        elif isinstance(v, list):
+            stack.extend((f"{where}[{i}]", x) for i, x in enumerate(v))
+        elif isinstance(v, int) and not isinstance(v, bool) and not -2**63 <= v < 2**63:
+            raise SpecError(file, where, f"integer {v} does not fit 64 bits")
 
 
 def _get(raw: dict, key: str, typ, where: str, file: str, default=...):
@@ -234,6 +278,8 @@ def _parse(file: str, raw: dict) -> Spec:
     rows = _get(raw, "joints", list, "joints", file)
     if not rows:
         raise SpecError(file, "joints", "the joint list is empty")
+    if len(rows) > MAX_JOINTS:
+        raise SpecError(file, "joints", f"{len(rows)} rows, more than the {MAX_JOINTS} a spec may list")
     names = _index_rows(rows, "joints", "joint", _JOINT_FIELDS, file)
     joints, targeted = [], {}
     for i, r in enumerate(rows):
@@ -260,11 +306,15 @@ def _parse(file: str, raw: dict) -> Spec:
     if not brows:
         raise SpecError(file, "obs", "the observation list is empty (no [[obs]] rows)")
     bnames = _index_rows(brows, "obs", "block", _OBS_FIELDS, file)
-    dims = []
+    dims, total = [], 0
     for i, r in enumerate(brows):
         d = _get(r, "dim", int, f"obs[{i}].dim", file)
         if d < 1:
             raise SpecError(file, f"obs[{i}].dim", f"must be at least 1, got {d}")
+        total += d  # as printed, as the Rust reader counts; the one-hot's two entries count too
+        if total > MAX_OBS_DIM - 2:
+            raise SpecError(file, f"obs[{i}].dim", f"{d} brings the observation to {total} entries, more than the "
+                                                   f"{MAX_OBS_DIM - 2} a spec may have")
         if _get(r, "joints", bool, f"obs[{i}].joints", file, False) and d != len(joints):
             mismatch(f"obs.{r['name']}.dim", f"obs[{i}].dim", d, len(joints),
                      f"joint-indexed block has dim {d} but the joint list has {len(joints)} entries")

@@ -5,6 +5,10 @@
 //! (`task.mode`, `joints[3].to`, `obs[2].flip`, `known_inconsistencies[0]`, 0-based) and what is
 //! wrong. `[train]`, `[env]` and any other top-level table are ignored; unknown fields inside
 //! `[task]`, a `[[joints]]` row, an `[[obs]]` row or a `[[known_inconsistencies]]` row are errors.
+//!
+//! Sizes are bounded before anything is allocated from them: a file of at most [`MAX_FILE_BYTES`],
+//! UTF-8, at most [`MAX_JOINTS`] joints and an observation of at most [`MAX_OBS_DIM`] entries (the
+//! checks build dense `obs_dim × obs_dim` matrices). The Python reader applies the same bounds.
 
 use std::collections::HashMap;
 use std::fmt;
@@ -15,6 +19,13 @@ use toml::{Table, Value};
 use crate::error::{one_line, VerifyError};
 
 type Result<T> = std::result::Result<T, VerifyError>;
+
+/// The largest spec file read (bytes); the shipped ones are under 20 KiB.
+pub const MAX_FILE_BYTES: u64 = 4 << 20;
+/// The most joints (action entries) a spec may list; the shipped ones have at most 52.
+pub const MAX_JOINTS: usize = 1024;
+/// The largest observation (the blocks' dims plus the one-hot); the shipped ones have at most 462.
+pub const MAX_OBS_DIM: usize = 4096;
 
 /// `task.mode`: whether extrinsic blocks are permuted (eq. 8) or only flipped (eq. 9).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -146,18 +157,70 @@ pub struct Spec {
 }
 
 /// Reads and validates the spec at `path`; messages name the file as `path` is written.
+/// Only a regular file of at most [`MAX_FILE_BYTES`] is read (a FIFO or a device would block, a
+/// directory has no text).
 pub fn load(path: impl AsRef<Path>) -> Result<Spec> {
+    use std::io::Read;
+
     let path = path.as_ref();
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| VerifyError::Io {
+    let io = |msg: String| VerifyError::Io {
         file: file.clone(),
-        msg: one_line(&format!("cannot read: {e}")),
-    })?;
-    parse(&text, &file)
+        msg: one_line(&msg),
+    };
+    let meta = std::fs::metadata(path).map_err(|e| io(format!("cannot read: {e}")))?;
+    if !meta.is_file() {
+        let what = if meta.is_dir() {
+            "a directory"
+        } else {
+            "not a regular file"
+        };
+        return Err(io(format!("cannot read: {what}")));
+    }
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(io(format!(
+            "cannot read: {} bytes, more than the {MAX_FILE_BYTES} a spec may have",
+            meta.len()
+        )));
+    }
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(|e| io(format!("cannot read: {e}")))?;
+    parse_bytes(&bytes, &file)
+}
+
+/// Parses and validates a spec file's bytes: UTF-8 text of at most [`MAX_FILE_BYTES`].
+pub fn parse_bytes(bytes: &[u8], file: &str) -> Result<Spec> {
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(VerifyError::spec(
+            file,
+            "file",
+            format!("more than the {MAX_FILE_BYTES} bytes a spec may have"),
+        ));
+    }
+    match std::str::from_utf8(bytes) {
+        Ok(text) => parse(text, file),
+        Err(e) => Err(VerifyError::spec(
+            file,
+            "file",
+            format!(
+                "not UTF-8 text (invalid byte at offset {})",
+                e.valid_up_to()
+            ),
+        )),
+    }
 }
 
 /// Parses and validates spec text; `file` is only used in messages.
 pub fn parse(text: &str, file: &str) -> Result<Spec> {
+    if text.len() as u64 > MAX_FILE_BYTES {
+        return Err(VerifyError::spec(
+            file,
+            "file",
+            format!("more than the {MAX_FILE_BYTES} bytes a spec may have"),
+        ));
+    }
     let root: Table = toml::from_str(text).map_err(|e| toml_error(text, file, &e))?;
 
     let task_t = match root.get("task") {
@@ -174,6 +237,16 @@ pub fn parse(text: &str, file: &str) -> Result<Spec> {
     let task = parse_task(&Row::new(file, "task".into(), task_t))?;
 
     let joint_rows = rows(file, &root, "joints", true)?;
+    if joint_rows.len() > MAX_JOINTS {
+        return Err(VerifyError::spec(
+            file,
+            "joints",
+            format!(
+                "{} rows, more than the {MAX_JOINTS} a spec may list",
+                joint_rows.len()
+            ),
+        ));
+    }
     let joints = parse_joints(file, &joint_rows)?;
 
     let obs_rows = rows(file, &root, "obs", true)?;
@@ -499,13 +572,25 @@ fn parse_joints(file: &str, rows: &[&Table]) -> Result<Vec<Joint>> {
 type ObsParse = (Vec<ObsBlock>, Vec<Option<String>>, HashMap<String, usize>);
 
 fn parse_obs(file: &str, rows: &[&Table]) -> Result<ObsParse> {
-    let mut blocks = Vec::with_capacity(rows.len());
-    let mut to_names = Vec::with_capacity(rows.len());
+    let mut blocks = Vec::with_capacity(rows.len().min(MAX_OBS_DIM));
+    let mut to_names = Vec::with_capacity(rows.len().min(MAX_OBS_DIM));
+    let mut total = 0usize;
     for (i, t) in rows.iter().enumerate() {
         let row = Row::new(file, format!("obs[{i}]"), t);
         row.deny_unknown(&["name", "dim", "kind", "joints", "flip", "flip_period", "to"])?;
         let name = row.required("name", row.string("name")?)?;
         let dim = row.required("dim", row.count("dim", 1)?)?;
+        // The one-hot's two entries count too; the bound holds before anything is sized by `dim`.
+        total = total.saturating_add(dim);
+        if total > MAX_OBS_DIM - 2 {
+            return Err(row.err(
+                "dim",
+                format!(
+                    "{dim} brings the observation to {total} entries, more than the {} a spec may have",
+                    MAX_OBS_DIM - 2
+                ),
+            ));
+        }
         let kind = match row.required("kind", row.string("kind")?)?.as_str() {
             "intrinsic" => Kind::Intrinsic,
             "extrinsic" => Kind::Extrinsic,
@@ -681,23 +766,24 @@ fn resolve_dims(spec: &mut Spec, obs: &mut [ObsBlock]) -> Result<()> {
             }
             None => (block.dim, "dim"),
         };
-        if let Some((_, &dup)) = block
-            .flip
-            .iter()
-            .enumerate()
-            .find(|(k, i)| block.flip[..*k].contains(i))
-        {
-            return Err(VerifyError::spec(
-                &file,
-                format!("obs[{b}].flip"),
-                format!("index {dup} listed twice"),
-            ));
-        }
+        // Range first: then `limit` (at most MAX_OBS_DIM) bounds the duplicate check's table.
         if let Some(&bad) = block.flip.iter().find(|&&i| i >= limit) {
             return Err(VerifyError::spec(
                 &file,
                 format!("obs[{b}].flip"),
                 format!("index {bad} out of range for {what} {limit}"),
+            ));
+        }
+        let mut seen = vec![false; limit];
+        if let Some(&dup) = block
+            .flip
+            .iter()
+            .find(|&&i| std::mem::replace(&mut seen[i], true))
+        {
+            return Err(VerifyError::spec(
+                &file,
+                format!("obs[{b}].flip"),
+                format!("index {dup} listed twice"),
             ));
         }
     }

@@ -1,0 +1,206 @@
+"""Fuzzing the Python spec reader (hypothesis), and the two readers against each other.
+
+Whatever the bytes, `load_spec` returns a `Spec` or raises `SpecError` with one line naming the
+file; nothing else escapes. On TOML documents over the spec's vocabulary and on shipped specs with a
+number replaced, the Python and Rust readers accept the same files and build the same operators.
+
+Examples per property: ``SYMRL_FUZZ_CASES``, by default 1,000 (bytes), 300 (TOML: hypothesis draws these slowly),
+800 (valid-looking specs) and 200 (shipped specs, 4-20 KB each): 2,300 in all. The longer run:
+``SYMRL_FUZZ_CASES=50000 .venv/bin/python -m pytest -q tests/test_spec_fuzz.py``. The crashing inputs
+found are kept in verify/tests/fuzz_regressions/ (read here and by verify/tests/fuzz_spec.rs).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from symrl.symmetry import SpecError, load_spec, spec_files
+from symrl.symmetry.spec import MAX_OBS_DIM
+
+ROOT = Path(__file__).resolve().parents[1]
+REGRESSIONS = ROOT / "verify" / "tests" / "fuzz_regressions"
+_CASES = os.environ.get("SYMRL_FUZZ_CASES")
+
+
+def fuzz(default: int):
+    """hypothesis settings: `default` examples (or SYMRL_FUZZ_CASES), the same ones every run."""
+    return settings(max_examples=int(_CASES or default), deadline=None, derandomize=True, database=None,
+                    suppress_health_check=list(HealthCheck))
+
+
+_verify = pytest.importorskip("symrl._verify")
+_DIR = tempfile.mkdtemp(prefix="symrl-fuzz-")
+
+
+def _file(data: bytes) -> Path:
+    p = Path(_DIR) / "fuzz.toml"
+    p.write_bytes(data)
+    return p
+
+
+def _python(path: Path):
+    """The Python reader's spec, or the SpecError's message (anything else fails the test)."""
+    try:
+        return load_spec(path, warn=False)
+    except SpecError as e:
+        msg = str(e)
+        assert "\n" not in msg and msg.startswith(str(path)), msg
+        return msg
+
+
+def _rust(path: Path):
+    try:
+        return _verify.dense_operators(str(path))
+    except _verify.SpecError as e:
+        msg = str(e)
+        assert "\n" not in msg and msg.startswith(str(path)), msg
+        return msg
+
+
+def _agree(data: bytes) -> None:
+    path = _file(data)
+    py, rs = _python(path), _rust(path)
+    assert isinstance(py, str) == isinstance(rs, str), f"python: {py if isinstance(py, str) else 'accepted'}; " \
+                                                       f"rust: {rs if isinstance(rs, str) else 'accepted'}"
+    if not isinstance(py, str):
+        dense = py.operators().dense()
+        for k, m in dense.items():
+            np.testing.assert_array_equal(m, rs[k], err_msg=k)
+
+
+@fuzz(1000)
+@given(st.binary(max_size=512))
+def test_arbitrary_bytes_give_a_spec_or_one_line(data):
+    got = _python(_file(data))
+    if not isinstance(got, str):
+        assert got.obs_dim <= MAX_OBS_DIM
+
+
+# --- TOML over the spec's vocabulary -------------------------------------------------------------------
+
+WORDS = ["symmetric", "asymmetric", "L", "R", "L+R", "intrinsic", "extrinsic", "a", "b", "c", "q",
+         "obs.q.dim", "task.total_obs", "task.total_act", "", "é"]
+INTS = st.one_of(st.integers(-3, 8), st.sampled_from([2**63 - 1, -2**63, 10**12, 4094, 4095, 2**32]),
+                 st.integers(-2**63, 2**63 - 1))
+LEAF = st.one_of(INTS, st.sampled_from(WORDS), st.booleans(), st.sampled_from([math.nan, math.inf, 0.5, -1.0]))
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else ("inf" if v == math.inf else repr(v))
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return "{" + ", ".join(f'"{k}" = {_toml_value(x)}' for k, x in v.items()) + "}"
+
+
+VALUE = st.recursive(LEAF, lambda inner: st.one_of(st.lists(inner, max_size=5),
+                                                   st.dictionaries(st.sampled_from(WORDS[:6] + ["x"]), inner,
+                                                                   max_size=4)), max_leaves=12)
+
+
+def _row(keys):
+    return st.dictionaries(st.sampled_from(keys), st.one_of(LEAF, LEAF, LEAF, VALUE), max_size=7)
+
+
+@st.composite
+def documents(draw) -> str:
+    task = draw(_row(["name", "mode", "side_onehot", "total_obs", "total_act", "description", "x"]))
+    joints = draw(st.lists(_row(["name", "side", "flip", "to", "x"]), max_size=5))
+    obs = draw(st.lists(_row(["name", "dim", "kind", "joints", "flip", "flip_period", "to", "x"]), max_size=5))
+    known = draw(st.lists(_row(["field", "printed", "used", "note"]), max_size=2))
+    lines = ["[task]"] + [f'"{k}" = {_toml_value(v)}' for k, v in task.items()]
+    for name, rows in (("joints", joints), ("obs", obs), ("known_inconsistencies", known)):
+        for r in rows:
+            lines += [f"[[{name}]]"] + [f'"{k}" = {_toml_value(v)}' for k, v in r.items()]
+    return "\n".join(lines) + "\n"
+
+
+@fuzz(300)
+@given(documents())
+def test_arbitrary_toml_readers_agree(doc):
+    _agree(doc.encode())
+
+
+@st.composite
+def valid_looking(draw) -> str:
+    """Specs that get past the field checks often: n joints and a few blocks with random targets."""
+    n = draw(st.integers(1, 4))
+    names = [f"j{i}" for i in range(n)]
+    lines = ['[task]', 'name = "t"', f'mode = "{draw(st.sampled_from(["symmetric", "asymmetric"]))}"',
+             f"side_onehot = {_toml_value(draw(st.booleans()))}"]
+    for i in range(n):
+        lines += ["[[joints]]", f'name = "{names[i]}"', f'side = "{draw(st.sampled_from(["L", "R", "L+R"]))}"',
+                  f"flip = {draw(st.sampled_from([1, -1, 1, -1, 0]))}", f'to = "{draw(st.sampled_from(names))}"']
+    blocks = draw(st.integers(1, 4))
+    bnames = [f"b{i}" for i in range(blocks)]
+    for i in range(blocks):
+        lines += ["[[obs]]", f'name = "{bnames[i]}"', f'kind = "{draw(st.sampled_from(["intrinsic", "extrinsic"]))}"']
+        if draw(st.booleans()):
+            lines += ["joints = true", f"dim = {draw(st.sampled_from([n, n, n + 1]))}"]
+            continue
+        dim = draw(st.integers(1, 4))
+        lines.append(f"dim = {dim}")
+        if draw(st.booleans()):
+            lines.append(f"flip = {draw(st.lists(st.integers(0, dim), max_size=3))}")
+        if draw(st.booleans()):
+            lines.append(f"flip_period = {draw(st.integers(1, dim))}")
+        if draw(st.booleans()):
+            lines.append(f'to = "{draw(st.sampled_from(bnames))}"')
+    return "\n".join(lines) + "\n"
+
+
+@fuzz(800)
+@given(valid_looking())
+def test_valid_looking_specs_readers_agree(doc):
+    _agree(doc.encode())
+
+
+SHIPPED = [p.read_text() for p in spec_files()]
+NUMBER = re.compile(r"(?<![A-Za-z0-9_.])\d+")
+
+
+@fuzz(200)
+@given(st.integers(0, len(SHIPPED) - 1), st.integers(0, 10**6),
+       st.sampled_from(["0", "-1", "4095", "1000000000000", "9223372036854775807", "99999999999999999999", "nan",
+                        "3", "7"]))
+def test_shipped_specs_with_a_number_replaced_readers_agree(k, which, new):
+    text = SHIPPED[k]
+    spans = [m.span() for m in NUMBER.finditer(text)]
+    a, b = spans[which % len(spans)]
+    _agree((text[:a] + new + text[b:]).encode())
+
+
+def test_regression_files_give_one_line():
+    files = sorted(REGRESSIONS.iterdir())
+    assert len(files) >= 5
+    for p in files:
+        py, rs = _python(p), _rust(p)
+        assert isinstance(py, str) and isinstance(rs, str), p
+
+
+def test_special_files_give_one_line(tmp_path):
+    (tmp_path / "dir.toml").mkdir()
+    assert _python(tmp_path / "dir.toml").endswith(": file: a directory")
+    assert "a directory" in _rust(tmp_path / "dir.toml")
+    os.mkfifo(tmp_path / "fifo.toml")  # reading would block: both readers look before they read
+    assert _python(tmp_path / "fifo.toml").endswith(": file: not a regular file")
+    assert "not a regular file" in _rust(tmp_path / "fifo.toml")
+    deep = tmp_path / "deep.toml"
+    deep.write_text("x = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    assert _python(deep).endswith(": toml: nested too deeply")
+    assert isinstance(_rust(deep), str)
