@@ -15,7 +15,8 @@ def register(sub) -> None:
                     "reward normalised by PPO's, steps-to-threshold at 50/75/90/100% of PPO's highest reward, "
                     "mean ± std and bootstrap 95% CIs. A killed compare resumes where it stopped. `aug` is left "
                     "out on asymmetric tasks, as in the paper. Exit 3: stopped at --time-limit, Ctrl-C or SIGTERM "
-                    "(the report holds the curves so far).",
+                    "(the report holds the curves so far). Exit 4: a method diverged (non-finite loss, gradient or "
+                    "parameter): the report marks it, unranked; the other methods still train.",
     )
     p.add_argument("task", metavar="TASK")
     p.add_argument("--methods", default="ppo,aug,emlp,marl,sym,mirror",
@@ -57,6 +58,7 @@ def register(sub) -> None:
 def run(args) -> int:
     from symrl.cli import UsageError
     from symrl.envs import EnvParamError, names
+    from symrl.envs.registry import UnknownEnvError
     from symrl.train.command import METHOD_NAMES
     from symrl.train.config import ConfigError, cli_overrides, env_overrides
 
@@ -83,7 +85,7 @@ def run(args) -> int:
         result = run_compare(args.task, methods, seeds=args.seeds, seed=args.seed, out_dir=out_dir, overrides=overrides,
                              env=env, progress=not args.no_progress, command=_command(args, methods, out_dir),
                              time_limit=args.time_limit)
-    except (ConfigError, EnvParamError, CompareFolderError) as e:
+    except (ConfigError, EnvParamError, CompareFolderError, UnknownEnvError) as e:
         raise UsageError(f"symrl compare: {e}") from None
     except ValueError as e:  # e.g. no PPO episode finished within the budget: nothing to normalise by
         print(f"error: symrl compare: {e}", file=sys.stderr)
@@ -95,6 +97,11 @@ def run(args) -> int:
               "run more iterations", file=sys.stderr)
         if meta["complete"]:
             return 1
+    if meta.get("diverged"):
+        what = ", ".join(f"{m} at iteration {d['iteration']} (non-finite {d['quantity']})"
+                         for m, d in meta["diverged"].items())
+        print(f"error: symrl compare: diverged: {what}; marked in the report, not ranked", file=sys.stderr)
+        return 4
     if not meta["complete"]:
         done = ", ".join(f"{m} {meta['done'].get(m, 0)}/{meta['iterations']}" for m in meta["methods"])
         print(f"symrl compare: stopped before the end ({done}); the same command resumes", file=sys.stderr)

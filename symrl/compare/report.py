@@ -106,9 +106,12 @@ def _marked_cells(group: Sequence[Row], digits: int) -> list[list[tuple[str, int
     return [list(cells) for cells in zip(*ranked)]
 
 
-def footnote(rows: Sequence[Row], not_started: Sequence[str] = ()) -> str:
+def footnote(rows: Sequence[Row], not_started: Sequence[str] = (),
+             diverged: Mapping[str, Mapping] | None = None) -> str:
     """The table's footnote: how every number was computed (see :mod:`symrl.compare.metrics`);
-    `not_started`: methods of the comparison that have no logged iteration yet, so no row."""
+    `not_started`: methods of the comparison that have no logged iteration yet, so no row;
+    `diverged`: {method: {"iteration", "quantity", "seed"}} of the methods whose run diverged (no row,
+    not ranked)."""
     rows = list(rows)
     seeds = sorted({r.n_seeds for r in rows})
     level = rows[0].level if rows else CI_LEVEL
@@ -140,13 +143,17 @@ def footnote(rows: Sequence[Row], not_started: Sequence[str] = ()) -> str:
     if not_started:
         lines.append(f"Not started (no row yet): {', '.join(method_label(m) for m in not_started)}; "
                      "the same command trains them.")
+    if diverged:
+        what = "; ".join(f"{method_label(m)} at iteration {d['iteration']} (non-finite {d['quantity']}, "
+                         f"seed {d['seed']})" for m, d in diverged.items())
+        lines.append(f"Diverged (no row, not ranked): {what}; each run folder keeps its last finite checkpoint.")
     return "\n".join(lines)
 
 
 def markdown_table(rows: Iterable[Row], digits: int = DIGITS, with_footnote: bool = True,
-                   not_started: Sequence[str] = ()) -> str:
+                   not_started: Sequence[str] = (), diverged: Mapping[str, Mapping] | None = None) -> str:
     """Table 3 as Markdown: one line per (task, method), task name on the first line of its group;
-    `not_started` as in :func:`footnote`."""
+    `not_started` and `diverged` as in :func:`footnote`."""
     rows = list(rows)
     if not rows:
         raise ValueError("markdown_table: no rows")
@@ -157,7 +164,7 @@ def markdown_table(rows: Iterable[Row], digits: int = DIGITS, with_footnote: boo
             text = [f"**{t}**" if rk == 0 else f"*{t}*" if rk == 1 else t for t, rk in cells]
             out.append("| " + " | ".join([task if i == 0 else "", _row_label(r), *text]) + " |")
     if with_footnote:
-        out += ["", footnote(rows, not_started)]
+        out += ["", footnote(rows, not_started, diverged)]
     if any(r.evaluation is not None for r in rows):
         out += ["", evaluation_table(rows, digits)]
     return "\n".join(out) + "\n"
@@ -279,11 +286,12 @@ def sources_details(sources: Sequence[Mapping], out_dir: str | Path, *, pooled: 
 
 
 def write_markdown(rows: Iterable[Row], path: str | Path, digits: int = DIGITS,
-                   not_started: Sequence[str] = (), appendix: str = "") -> Path:
+                   not_started: Sequence[str] = (), appendix: str = "",
+                   diverged: Mapping[str, Mapping] | None = None) -> Path:
     """Write :func:`markdown_table` (with footnote) to ``path``, then `appendix` (a section such as
     :func:`run_details`) after a blank line where given."""
     path = Path(path)
-    text = markdown_table(rows, digits, not_started=not_started)
+    text = markdown_table(rows, digits, not_started=not_started, diverged=diverged)
     path.write_text(text + ("\n" + appendix if appendix else ""), encoding="utf-8")
     return path
 
@@ -593,17 +601,19 @@ def _length_label(lengths) -> str:
 
 def write_report(rows: Iterable[Row], curves_by_task: Mapping[str, Mapping[str, CurvesLike]] | None,
                  out_dir: str | Path, *, stem: str = "compare", not_started: Sequence[str] = (),
-                 appendix: str = "") -> dict[str, Path]:
+                 appendix: str = "", diverged: Mapping[str, Mapping] | None = None) -> dict[str, Path]:
     """All outputs into ``out_dir``: ``{stem}.md``, ``{stem}.csv``, ``{stem}_highest.png``,
     ``{stem}_steps.png``, where any row has an evaluation ``{stem}_evaluation.png`` and, given the
     curves, ``{stem}_curves.png``. Returns name -> path.
     `not_started`: methods of the comparison without a row yet, named in the Markdown footnote;
-    `appendix`: a section to end the Markdown with (as :func:`write_markdown`)."""
+    `appendix`: a section to end the Markdown with (as :func:`write_markdown`); `diverged`: the
+    methods whose run diverged, marked in the footnote (:func:`footnote`)."""
     rows = list(rows)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {
-        "markdown": write_markdown(rows, out / f"{stem}.md", not_started=not_started, appendix=appendix),
+        "markdown": write_markdown(rows, out / f"{stem}.md", not_started=not_started, appendix=appendix,
+                                   diverged=diverged),
         "csv": write_csv(rows, out / f"{stem}.csv"),
     }
     plot_highest_reward(rows, paths.setdefault("highest", out / f"{stem}_highest.png"))

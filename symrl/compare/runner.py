@@ -103,7 +103,7 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     from symrl.envs import load
     from symrl.train.checkpoint import CHECKPOINT
     from symrl.train.config import TrainConfig
-    from symrl.train.loop import SUMMARY_JSON, Stopped, cpu_description, run_training
+    from symrl.train.loop import SUMMARY_JSON, Diverged, Stopped, cpu_description, run_training
 
     stop_at = None if time_limit is None else time.monotonic() + time_limit
     env_overrides = dict(env or {})
@@ -114,7 +114,7 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     # a method that finished on an earlier call, before summary.json named its card, ran on the
     # card that call's compare.json names
     before = json.loads((out / COMPARE_JSON).read_text()) if (out / COMPARE_JSON).exists() else {}
-    throughput, cards, cpus, done, budget = {}, {}, {}, {}, None
+    throughput, cards, cpus, done, budget, diverged = {}, {}, {}, {}, None, {}
     here, host = str(jax.devices()[0].device_kind), cpu_description()
     configs = {m: TrainConfig.from_spec(env.spec, {**(overrides or {}), "method": m}) for m in methods}
     kept = _kept_methods(out, before, methods, task=task, seeds=seeds, seed=seed,
@@ -138,6 +138,11 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
             except Stopped as e:
                 done[m], cards[m], cpus[m] = e.iteration, here, host
                 break
+            except Diverged as e:  # reported as diverged, not ranked; the other methods still train
+                done[m], cards[m], cpus[m] = e.iteration, here, host
+                diverged[m] = {"iteration": e.iteration + 1, "quantity": e.quantity, "seed": e.seed}
+                print(f"symrl compare: {m}: {e}", file=sys.stderr)
+                continue
         summary = json.loads((run_dir / SUMMARY_JSON).read_text())
         throughput[m] = summary.get("env_steps_per_s")
         cards[m] = summary.get("device") or before.get("devices", {}).get(m) or before.get("device")
@@ -146,7 +151,8 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
         done[m] = budget
     commands = {m: command for m in methods}
     for m in kept:  # methods an earlier call trained into this folder, reported beside this call's
-        for into, key in ((throughput, "env_steps_per_s"), (cards, "devices"), (cpus, "cpus"), (done, "done")):
+        for into, key in ((throughput, "env_steps_per_s"), (cards, "devices"), (cpus, "cpus"), (done, "done"),
+                          (diverged, "diverged")):
             if m in (before.get(key) or {}):
                 into[m] = before[key][m]
         commands[m] = (before.get("commands") or {}).get(m, before.get("command"))
@@ -157,7 +163,7 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
         "overrides": dict(overrides or {}), "env": env_overrides, "command": command,
         "commands": {m: commands[m] for m in methods},
         "env_steps_per_s": throughput, "device": ", ".join(sorted({c for c in cards.values() if c})),
-        "devices": cards, "cpus": cpus,
+        "devices": cards, "cpus": cpus, "diverged": diverged,
         "versions": _versions(), "python": platform.python_version(),
     }
     return _report(out, meta)
@@ -402,6 +408,9 @@ def _report(out: Path, meta: dict) -> dict:
     """Write the report of the methods in `meta` that have logged iterations, and compare.json. The
     curves of the methods that finished `meta`'s budget are packed (`pack_metrics`) after reading."""
     curves, not_started = _started_curves(out, meta)
+    diverged = meta.get("diverged") or {}
+    curves = {m: c for m, c in curves.items() if m not in diverged}  # marked, not ranked
+    not_started = [m for m in not_started if m not in diverged]
     for m in meta["methods"]:
         if run_finished(out / m, meta["iterations"]):
             pack_metrics(out / m)
@@ -410,7 +419,7 @@ def _report(out: Path, meta: dict) -> dict:
         rows = summary_table(curves, meta["iterations"], task=meta["task"],
                              evaluations=_evaluations(out, meta, curves))
         files = write_report(rows, {meta["task"]: curves}, out, not_started=not_started,
-                             appendix=run_details(meta))
+                             appendix=run_details(meta), diverged=diverged)
     meta["files"] = {k: str(Path(v).name) for k, v in files.items()}
     (out / COMPARE_JSON).write_text(json.dumps(meta, indent=2) + "\n")
     return {"rows": rows, "files": files, "meta": meta}

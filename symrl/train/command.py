@@ -16,7 +16,9 @@ def register(sub) -> None:
         "train", help="train a policy (ppo, aug, emlp, marl, sym, mirror) on a task",
         description="Train METHOD on TASK with the task's [train] defaults. Runs the static symmetry audit "
                     "first and refuses a failing spec (exit 1) unless --no-audit. Exit 2 on bad input; exit 3 when "
-                    "stopped by --time-limit, Ctrl-C or SIGTERM (a checkpoint is written; --resume continues).",
+                    "stopped by --time-limit, Ctrl-C or SIGTERM (a checkpoint is written; --resume continues); exit 4 "
+                    "when it diverged (a non-finite loss, gradient or parameter: one line names the iteration and "
+                    "the quantity; the checkpoint of the last finite iteration is kept).",
     )
     p.add_argument("task", metavar="TASK", help="registered task name (tasks/<TASK>.toml)")
     p.add_argument("--method", required=True, choices=METHOD_NAMES)
@@ -85,7 +87,7 @@ def run(args) -> int:
     from symrl.cli import UsageError
     from symrl.envs import EnvParamError, UnknownEnvError, load, names
     from symrl.train.config import ConfigError, TrainConfig, cli_overrides, env_overrides
-    from symrl.train.loop import ResumeError, Stopped, run_training
+    from symrl.train.loop import Diverged, ResumeError, Stopped, run_training
 
     if args.task not in names():
         raise UsageError(f"symrl train: unknown task {args.task!r}; valid: {', '.join(names())}")
@@ -120,6 +122,9 @@ def run(args) -> int:
     except Stopped as e:
         print(f"symrl train: {e}", file=sys.stderr)
         return 3
+    except Diverged as e:
+        print(f"error: symrl train: {e}", file=sys.stderr)
+        return 4
     rets = ", ".join(f"{r:.2f}" for r in result.eval_return)
     print(f"{args.task} {args.method}: deterministic eval return per seed [{rets}]; run folder {out}")
     return 0

@@ -12,6 +12,7 @@ import os
 import platform
 import re
 import signal
+import sys
 import threading
 import time
 from pathlib import Path
@@ -49,6 +50,23 @@ class Stopped(Exception):
 
 
 @dataclasses.dataclass
+class Diverged(Exception):
+    """A non-finite loss, gradient norm or parameter after an iteration: the run stops without logging
+    or checkpointing that iteration; the checkpoint holds the last finite one (`iteration`)."""
+
+    def __init__(self, out_dir: Path, iteration: int, total: int, quantity: str, seed: int):
+        super().__init__(f"{out_dir}: diverged at iteration {iteration + 1}/{total}: non-finite {quantity} "
+                         f"(seed {seed}); the checkpoint of iteration {iteration} is kept")
+        self.out_dir, self.iteration, self.total, self.quantity, self.seed = out_dir, iteration, total, quantity, seed
+
+
+# what `_nonfinite` reads of an iteration's metrics, in the order it names them
+_WATCHED = ("policy_loss", "value_loss", "entropy", "bounds_loss", "extra_loss", "kl", "grad_norm")
+NAN_RESET_WARN = 0.01
+"""Warn (once per run) when the rollout's NaN guard resets more than this fraction of an iteration's env steps."""
+
+
+@dataclasses.dataclass
 class RunResult:
     out_dir: Path
     state: Any
@@ -81,6 +99,8 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     Raises:
         Stopped: the time limit passed, or SIGTERM or KeyboardInterrupt arrived, before the last
             iteration; the checkpoint of the last completed iteration has been written.
+        Diverged: an iteration gave a non-finite loss, gradient norm or parameter (any seed); the
+            checkpoint of the iteration before it has been written, the diverged one is not logged.
     """
     stop_at = None if time_limit is None else time.monotonic() + time_limit
     out = Path(out_dir)
@@ -122,6 +142,7 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
         bar = tqdm(total=total, initial=start, desc=f"{task} {config.method}", unit="it", dynamic_ncols=True)
     first_time = None
     done = start  # iterations completed and logged; `state` is their state
+    warned = False  # the NaN-reset warning, once per run
 
     def meta_at(iteration: int) -> dict:  # a checkpoint's meta, with the throughput tally so far
         return {**meta, "iteration": iteration, "timed": {"iterations": timed_n, "seconds": timed_s, "device": device}}
@@ -137,7 +158,16 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
             new_state, metrics = trainer.step_seeds(state)
             m = jax.device_get(metrics)
             dt = time.perf_counter() - t0
-            rows = [{k: float(v[i]) for k, v in dataclasses.asdict(m).items()} for i in range(seeds)]
+            rows = [{k: float(v[i]) for k, v in m.scalars().items()} for i in range(seeds)]
+            bad = _nonfinite(rows, new_state)
+            if bad is not None:
+                _stop(ckpt, state, meta_at(done), config, logger, Diverged(out, done, total, *bad))
+            resets = max(r.get("nan_resets", 0.0) for r in rows)
+            if not warned and resets > NAN_RESET_WARN * per_iter:
+                warned = True
+                print(f"warning: {out}: iteration {it + 1}: the NaN guard reset {resets:.0f} of {per_iter} env steps "
+                      f"(more than {NAN_RESET_WARN:.0%}); the env or the policy produces non-finite states",
+                      file=sys.stderr)
             logger.log(it + 1, (it + 1) * per_iter, rows)
             state, done = new_state, it + 1
             if first_time is None:
@@ -171,6 +201,26 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     }
     (out / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n")
     return RunResult(out, state, returns, summary)
+
+
+@jax.jit
+def _params_finite(params):
+    """[N] bool: every parameter of seed i is finite (`params` with a leading seed axis)."""
+    leaves = [jnp.isfinite(x).reshape(x.shape[0], -1).all(axis=1) for x in jax.tree_util.tree_leaves(params)]
+    return jnp.stack(leaves).all(axis=0)
+
+
+def _nonfinite(rows: list[dict[str, float]], state) -> tuple[str, int] | None:
+    """(quantity, seed) of the first non-finite loss term, gradient norm or parameter, or None. Reads
+    values only: what the trainer computes is unchanged."""
+    for k in _WATCHED:
+        for i, r in enumerate(rows):
+            if k in r and not np.isfinite(r[k]):
+                return ("gradient norm" if k == "grad_norm" else k), i
+    finite = np.asarray(jax.device_get(_params_finite(state.params))).reshape(-1)
+    if not finite.all():
+        return "parameters", int(np.argmin(finite))
+    return None
 
 
 def cpu_description() -> str:
@@ -218,7 +268,7 @@ def _save(ckpt: Path, state, meta: dict, config: TrainConfig) -> None:
         save_checkpoint(ckpt, state.replace(env=()), {**meta, "envs_saved": False})
 
 
-def _stop(ckpt: Path, state, meta: dict, config: TrainConfig, logger: RunLogger, error: Stopped):
+def _stop(ckpt: Path, state, meta: dict, config: TrainConfig, logger: RunLogger, error: Exception):
     _save(ckpt, state, meta, config)
     logger.close()
     raise error
