@@ -25,6 +25,25 @@ class EnvCarry:
 
 
 @struct.dataclass
+class StepResult:
+    """What one `env_step` of B envs produced (before the auto-reset replaced ended episodes).
+    Shapes are [B]; inside a `Transition` they gain the leading time axis, [T, B]."""
+
+    reward: jax.Array
+    """[B] (0 where non-finite)"""
+    terminal: jax.Array
+    """[B] bool: s' is absorbing (env termination, or a non-finite state)."""
+    done: jax.Array
+    """[B] bool: the episode ended (terminal or time limit); the env was reset."""
+    next_obs: jax.Array
+    """[B, obs_dim] observation reached, before any reset (zeros where non-finite)."""
+    nonfinite: jax.Array
+    """[B] bool: the env state became non-finite and was reset."""
+    episode_return: jax.Array
+    """[B] return of the episode that ended (0 where not done)."""
+
+
+@struct.dataclass
 class Transition:
     """One rollout, time-major: T = unroll_length, B = num_envs, D = the method's sample size."""
 
@@ -38,36 +57,8 @@ class Transition:
     """[T, B, D] policy mean."""
     log_std: jax.Array
     """[T, B, D] policy log-std."""
-    reward: jax.Array
-    """[T, B]"""
-    terminal: jax.Array
-    """[T, B] bool: s'_t is absorbing (env termination, or a non-finite state)."""
-    done: jax.Array
-    """[T, B] bool: the episode ended at t (terminal or time limit); the env was reset."""
-    next_obs: jax.Array
-    """[T, B, obs_dim] observation reached at t, before any reset (zeros where non-finite)."""
-    nonfinite: jax.Array
-    """[T, B] bool: the env state became non-finite at t and was reset."""
-    episode_return: jax.Array
-    """[T, B] return of the episode that ended at t (0 where not done)."""
-
-
-@struct.dataclass
-class StepResult:
-    """What one `env_step` of B envs produced (before the auto-reset replaced ended episodes)."""
-
-    reward: jax.Array
-    """[B] (0 where non-finite)"""
-    terminal: jax.Array
-    """[B] bool: absorbing (env termination or non-finite)."""
-    done: jax.Array
-    """[B] bool: the episode ended (terminal or time limit)."""
-    next_obs: jax.Array
-    """[B, obs_dim] observation reached, before the reset (zeros where non-finite)."""
-    nonfinite: jax.Array
-    """[B] bool"""
-    episode_return: jax.Array
-    """[B] return of the episode that ended (0 where not done)."""
+    step: StepResult
+    """What the envs did with it, each field [T, B, ...] (reward, terminal, done, next_obs, ...)."""
 
 
 @struct.dataclass
@@ -150,11 +141,8 @@ def rollout(env: Env, method: Method, params, obs_stats, carry: EnvCarry, key, u
             sample = dist.sample(k_act)
             action = jnp.clip(method.env_action(sample), -1.0, 1.0)
         carry, out = env_step(env, carry, action, k_reset, episode_length)
-        tr = Transition(
-            obs=obs, sample=sample, logp=method.log_prob(dist, sample), mean=dist.mean,
-            log_std=jnp.broadcast_to(dist.log_std, dist.mean.shape), reward=out.reward, terminal=out.terminal,
-            done=out.done, next_obs=out.next_obs, nonfinite=out.nonfinite, episode_return=out.episode_return,
-        )
+        tr = Transition(obs=obs, sample=sample, logp=method.log_prob(dist, sample), mean=dist.mean,
+                        log_std=jnp.broadcast_to(dist.log_std, dist.mean.shape), step=out)
         return carry, tr
 
     return jax.lax.scan(one_step, carry, jax.random.split(key, unroll_length))

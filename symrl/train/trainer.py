@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import jax
@@ -15,7 +16,7 @@ from symrl.methods.networks import (denormalize_value, init_obs_stats, init_valu
                                     update_value_stats)
 from symrl.train.config import TrainConfig
 from symrl.train.gae import compute_gae
-from symrl.train.ppo import make_optimizer, sgd_update
+from symrl.train.ppo import LossAux, make_optimizer, sgd_update
 from symrl.train.rollout import EnvCarry, evaluate, reset_envs, rollout
 from symrl.train.sharding import check_divisible, make_mesh, replicate, split
 
@@ -42,7 +43,9 @@ class TrainState:
 
 @struct.dataclass
 class Metrics:
-    """Per-iteration scalars (per seed)."""
+    """Per-iteration scalars (per seed). The loss diagnostics are the minibatch average of
+    `LossAux`, nested under `loss` and also readable as ``metrics.policy_loss`` etc.; `scalars`
+    flattens them into the logged columns."""
 
     episode_return: jax.Array
     """Mean over envs of the return of each env's last completed episode (NaN before any)."""
@@ -50,14 +53,8 @@ class Metrics:
     """Episodes completed during this iteration."""
     reward: jax.Array
     """Mean per-step reward in this iteration's rollout."""
-    policy_loss: jax.Array
-    value_loss: jax.Array
-    entropy: jax.Array
-    bounds_loss: jax.Array
-    extra_loss: jax.Array
-    """`mirror`'s weighted mirror loss (0 for the other methods)."""
-    kl: jax.Array
-    clip_frac: jax.Array
+    loss: LossAux
+    """The loss terms and diagnostics (`symrl.train.ppo.LossAux`), averaged over all minibatches."""
     grad_norm: jax.Array
     learning_rate: jax.Array
     """Learning rate after this iteration's adaptation."""
@@ -65,6 +62,26 @@ class Metrics:
     """Mean critic value (unnormalised) over the rollout."""
     nan_resets: jax.Array
     """Envs reset because their state became non-finite in this iteration."""
+
+    def __getattr__(self, name):  # metrics.policy_loss, ... : the fields of `loss`
+        if name in _LOSS_FIELDS:
+            return getattr(self.loss, name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def scalars(self) -> dict[str, Any]:
+        """{column: value}: the logged columns (metrics.csv, TensorBoard), `loss`'s fields inlined
+        after ``reward``, in the order of the declarations."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if dataclasses.is_dataclass(v):
+                out.update({g.name: getattr(v, g.name) for g in dataclasses.fields(v)})
+            else:
+                out[f.name] = v
+        return out
+
+
+_LOSS_FIELDS = frozenset(f.name for f in dataclasses.fields(LossAux))
 
 
 class Trainer:
@@ -129,8 +146,8 @@ class Trainer:
         env, tr = split(env, self.mesh), split(tr, self.mesh, axis=1)
 
         with jax.named_scope("gae"):
-            values, next_values = self._value(state, tr.obs), self._value(state, tr.next_obs)
-            adv, returns = compute_gae(tr.reward, values, next_values, tr.terminal, tr.done, cfg.gamma,
+            values, next_values = self._value(state, tr.obs), self._value(state, tr.step.next_obs)
+            adv, returns = compute_gae(tr.step.reward, values, next_values, tr.step.terminal, tr.step.done, cfg.gamma,
                                        cfg.gae_lambda)
             if cfg.normalize_advantage:
                 adv = (adv - adv.mean()) / (adv.std() + 1e-8)
@@ -156,12 +173,10 @@ class Trainer:
         new_state = TrainState(params=params, opt_state=opt_state, obs_stats=obs_stats, value_stats=value_stats,
                                env=env, key=key, iteration=state.iteration + 1)
         metrics = Metrics(
-            episode_return=jnp.nanmean(env.last_return), episodes=jnp.sum(tr.done),
-            reward=jnp.mean(tr.reward), policy_loss=aux.policy_loss, value_loss=aux.value_loss,
-            entropy=aux.entropy, bounds_loss=aux.bounds_loss, extra_loss=aux.extra_loss, kl=aux.kl,
-            clip_frac=aux.clip_frac, grad_norm=gnorm,
+            episode_return=jnp.nanmean(env.last_return), episodes=jnp.sum(tr.step.done),
+            reward=jnp.mean(tr.step.reward), loss=aux, grad_norm=gnorm,
             learning_rate=opt_state.hyperparams["learning_rate"], value_mean=jnp.mean(values),
-            nan_resets=jnp.sum(tr.nonfinite),
+            nan_resets=jnp.sum(tr.step.nonfinite),
         )
         return new_state, metrics
 
