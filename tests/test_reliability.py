@@ -79,3 +79,26 @@ def test_diverged_message_names_iteration_and_quantity(tmp_path):
     assert str(e) == (f"{tmp_path}: diverged at iteration 5/10: non-finite gradient norm (seed 0); "
                       "the checkpoint of iteration 4 is kept")
     assert json.dumps({"quantity": e.quantity})
+
+
+@pytest.mark.parametrize("key,value", [("gamma", math.nan), ("gamma", 2.0), ("gamma", 0.0), ("clip", -1.0),
+                                       ("desired_kl", -1.0), ("checkpoint_envs_mib", -1.0), ("max_grad_norm", math.nan),
+                                       ("obs_clip", math.inf), ("gae_lambda", 1.5)])
+def test_config_ranges(key, value):
+    from symrl.train.config import ConfigError, TrainConfig
+
+    with pytest.raises(ConfigError, match=f"^{key}: must be"):
+        TrainConfig(**{key: value})
+
+
+@pytest.mark.parametrize("argv,words", [
+    (["--seed", str(2**64)], "--seed must be in"), (["--time-limit", "nan"], "--time-limit must be"),
+    (["--out", "/proc/x"], "cannot create the run folder"), (["--set", "method=bogus"], "given by --method too"),
+    (["--set", "gamma=nan"], "gamma: must be finite"), (["--env", "episode_length=0"], "'episode_length' must be at"),
+    (["--env", "dt=nan"], "'dt' must be finite")])
+def test_bad_train_flags_get_one_line_and_exit_2(argv, words, capsys):
+    from symrl.cli import main
+
+    status = main(["train", "toy-reach", "--method", "ppo", "--no-audit", *argv])
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "warp" not in ln]
+    assert status == 2 and len(err) == 1 and words in err[0], err

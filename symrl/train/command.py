@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -93,6 +94,10 @@ def run(args) -> int:
         raise UsageError(f"symrl train: unknown task {args.task!r}; valid: {', '.join(names())}")
     if args.seeds < 1:
         raise UsageError(f"symrl train: --seeds must be at least 1, got {args.seeds}")
+    if not 0 <= args.seed <= 2**31 - args.seeds:  # PRNGKey(seed + i) for i < seeds
+        raise UsageError(f"symrl train: --seed must be in [0, {2**31 - args.seeds}], got {args.seed}")
+    if args.time_limit is not None and not (math.isfinite(args.time_limit) and args.time_limit > 0):
+        raise UsageError(f"symrl train: --time-limit must be a positive number of seconds, got {args.time_limit}")
     try:
         overrides = cli_overrides(args.set, method=args.method, iterations=args.iterations, num_envs=args.num_envs,
                                   devices=args.devices)
@@ -100,12 +105,23 @@ def run(args) -> int:
         config = TrainConfig.from_spec(env.spec, overrides)
     except (ConfigError, EnvParamError, UnknownEnvError) as e:
         raise UsageError(f"symrl train: {e}") from None
+    from symrl.train.loop import env_params
+
+    for k, v in (env_params(env) or {}).items():  # the env's own checks cover types; these, values
+        if isinstance(v, float) and not math.isfinite(v):
+            raise UsageError(f"symrl train: env parameter {k!r} must be finite, got {v}")
+        if k == "episode_length" and v < 1:
+            raise UsageError(f"symrl train: env parameter 'episode_length' must be at least 1, got {v}")
 
     out = Path(args.out or Path("runs") / f"{args.task}-{args.method}")
     from symrl.train.checkpoint import CHECKPOINT
 
     if not args.resume and (out / CHECKPOINT).exists():
         raise UsageError(f"symrl train: {out} already holds a run; pass --resume or another --out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:  # a file of that name, /proc/..., no permission
+        raise UsageError(f"symrl train: --out {out}: cannot create the run folder ({e.strerror or e})") from None
     if not args.no_audit:
         status = _audit(args.task)
         if status is not None:

@@ -8,6 +8,7 @@ rl_games' PPO as used by the paper (IsaacGym humanoid configs).
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 import typing
 from typing import Any, Mapping
@@ -15,6 +16,15 @@ from typing import Any, Mapping
 
 class ConfigError(ValueError):
     """A bad training parameter; the message is one line naming it."""
+
+
+# (field, low, high, low excluded): the range of each float field beyond being finite
+_RANGES = (("gamma", 0.0, 1.0, True), ("gae_lambda", 0.0, 1.0, False), ("clip", 0.0, math.inf, True),
+           ("desired_kl", 0.0, math.inf, False), ("max_grad_norm", 0.0, math.inf, True),
+           ("obs_clip", 0.0, math.inf, True), ("bounds_soft", 0.0, math.inf, True),
+           ("entropy_coef", 0.0, math.inf, False), ("value_coef", 0.0, math.inf, False),
+           ("bounds_coef", 0.0, math.inf, False), ("mirror_coef", 0.0, math.inf, False),
+           ("checkpoint_envs_mib", 0.0, math.inf, False))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,6 +131,13 @@ class TrainConfig:
         if not 0.0 < self.lr_min <= self.learning_rate <= self.lr_max:
             raise ConfigError(f"learning_rate: need 0 < lr_min <= learning_rate <= lr_max, got "
                               f"{self.lr_min}, {self.learning_rate}, {self.lr_max}")
+        for name, v in dataclasses.asdict(self).items():  # every float field: finite, in its range
+            if isinstance(v, float) and not math.isfinite(v):
+                raise ConfigError(f"{name}: must be finite, got {v}")
+        for name, lo, hi, lo_open in _RANGES:
+            v = getattr(self, name)
+            if (v <= lo if lo_open else v < lo) or v > hi:
+                raise ConfigError(f"{name}: must be in {'(' if lo_open else '['}{lo}, {hi}], got {v}")
         if self.fuse_mirror not in ("auto", "on", "off"):
             raise ConfigError(f"fuse_mirror: expected auto, on or off, got {self.fuse_mirror!r}")
         from symrl.methods.networks import ACTIVATIONS
@@ -191,10 +208,16 @@ def cli_overrides(sets, **flags) -> dict[str, Any]:
     name a field directly (``iterations=args.iterations``), those left unset (None) skipped.
 
     Raises:
-        ConfigError: a bad ``--set`` item (see `parse_set`).
+        ConfigError: a bad ``--set`` item (see `parse_set`), or one that a flag also sets.
     """
     overrides = dict(parse_set(s) for s in sets)
-    overrides.update({k: v for k, v in flags.items() if v is not None})
+    for k, v in flags.items():
+        if v is None:
+            continue
+        if k in overrides:  # e.g. --set method=x beside --method y: neither silently wins
+            flag = "--" + k.replace("_", "-")
+            raise ConfigError(f"--set {k}: given by {flag} too ({flag} {v}); pass one of them")
+        overrides[k] = v
     return overrides
 
 
