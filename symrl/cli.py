@@ -1,13 +1,15 @@
 """The `symrl` command line.
 
 Each sub-command lives beside the code it drives (``symrl/<area>/command.py``) and exposes
-``register(subparsers)``, which adds its parser and sets ``func(args) -> exit status``.
+``register(subparsers)``, which adds its parser and sets ``func(args) -> exit status``; ``func``
+prints its report to ``args.stdout`` (see `main`).
 Exit status: 0 success, 1 a check failed, 2 bad input (one line on stderr, no traceback).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import sys
@@ -58,12 +60,19 @@ def compile_cache() -> str | None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one sub-command. Its function prints its results to ``args.stdout``; under ``--json``
+    that is the only thing on stdout: everything else printed meanwhile goes to stderr (e.g.
+    ``mujoco.mjx``'s "Failed to import warp" lines at import), so the output pipes into a JSON
+    reader."""
     from symrl.symmetry import SpecError
 
     try:
         args = build_parser().parse_args(argv)
         compile_cache()
-        return int(args.func(args) or 0)
+        args.stdout = sys.stdout
+        json_only = getattr(args, "json", False)
+        with contextlib.redirect_stdout(sys.stderr) if json_only else contextlib.nullcontext():
+            return int(args.func(args) or 0)
     except (UsageError, SpecError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -36,7 +36,7 @@ def run(args) -> int:
     if not args.static:
         return _rollout(args, targets, audits)
     if args.json:
-        print(audits_to_json(audits))
+        print(audits_to_json(audits), file=args.stdout)
     else:
         print("\n\n".join(a.render() for a in audits))
         failed = [a.spec.name for a in audits if not a.passed]
@@ -78,7 +78,10 @@ def _rollout(args, targets, audits) -> int:
                 dst.write_text(r.fixed_toml)
                 written.append(str(dst))
     if args.json:
-        print(json.dumps([{"static": a.to_dict(), "rollout": r.to_dict()} for a, r in results], indent=2))
+        print(json.dumps([{"static": a.to_dict(), "rollout": r.to_dict()} for a, r in results], indent=2),
+              file=args.stdout)
+        for w in written:
+            print(f"wrote {w}", file=sys.stderr)
     else:
         for a, r in results:
             print(a.render())

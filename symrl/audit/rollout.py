@@ -25,13 +25,19 @@ operator) and runs the initial-state check with that operator; it fails when no 
 the extrinsic blocks is a symmetry of the task (the eq. 9 case). Informational rows (``info``)
 are reported with their outcome and do not count towards `RolloutAudit.passed`.
 
-The nearest signed permutation (``nearest_operator``) fitted to the pairs (obs(s), obs(g·s)) and
-(obs(s'), obs(g·s')) gives the corrected operator; `fixed_toml` writes it back into the spec text.
+The paired checks tolerate rare outliers (`OUTLIER_RATE`, docs/spec.md): each failing row names
+every failing entry, by block; tolerated excesses are reported as outliers with their samples.
+
+The nearest signed permutation (``nearest_operator``) fitted to the pairs (obs(s), obs(g·s)) of
+the walkers' states after each step gives the corrected operator; `fixed_toml` writes it back
+into the spec text. Only physical pairs enter the fit: a state stepped with the spec's own M_a
+agrees with that M_a, so such pairs would pull the fit towards the spec being audited.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import re
 from pathlib import Path
@@ -48,6 +54,10 @@ TOLERANCES = {
     "net": {"policy_invariance": (1e-3, 1e-4), "critic_invariance": (1e-4, 1e-4), "ratio_invariance": (1e-4, 1e-4)},
 }
 ALPHA = 0.01
+OUTLIER_RATE = 0.01
+"""ε of the paired checks' outlier rule (Rust's `OutlierRule`, docs/spec.md): a check fails when a
+one-sided binomial test at level `ALPHA` rejects "at most 1% of states are over tolerance", so a
+rare contact event at a high sample count is reported as an outlier, not as a failure."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,6 +75,28 @@ class RolloutRow:
     rtol: float = 0.0
     info: bool = False
     """Informational: reported with its outcome, not counted in `RolloutAudit.passed`."""
+    over: int = 0
+    """Paired checks: samples with an entry over tolerance."""
+    allowed: int = 0
+    """Paired checks: the most samples over tolerance the outlier rule tolerates."""
+    failing: tuple = ()
+    """Paired checks: every failing entry, worst first: (name, max excess, samples over)."""
+    failing_blocks: tuple = ()
+    """`failing` grouped by block, blocks worst first: (block, in-block indices, block dim)."""
+    outliers: tuple = ()
+    """Paired checks: tolerated excesses (not failing entries): (sample, entry name, excess)."""
+
+    @property
+    def failing_summary(self) -> str:
+        """The failing entries by block, e.g. ``w_loc[0,2]; tau[15,16,18,19] (4 of 21)``."""
+        def one(b, ks, dim):
+            if dim == 1:
+                return b
+            if len(ks) == dim:
+                return f"{b} (all {dim})"
+            return f"{b}[{','.join(map(str, ks))}]" + (f" ({len(ks)} of {dim})" if dim > 3 else "")
+
+        return "; ".join(one(*g) for g in self.failing_blocks)
 
 
 @dataclasses.dataclass
@@ -83,29 +115,47 @@ class RolloutAudit:
         return all(r.passed or r.info for r in self.rows)
 
     def to_dict(self) -> dict:
-        rows = [dataclasses.asdict(r) for r in self.rows]
-        for r in rows:
+        rows = []
+        for row in self.rows:
+            r = dataclasses.asdict(row)
             r["worst"] = [list(w) for w in r["worst"]]
+            r["failing"] = [dict(entry=n, excess=e, samples=k) for n, e, k in row.failing]
+            r["failing_blocks"] = [dict(block=b, entries=list(ks), dim=dim) for b, ks, dim in row.failing_blocks]
+            r["failing_summary"] = row.failing_summary
+            r["outliers"] = [dict(sample=i, entry=n, excess=e) for i, n, e in row.outliers]
+            rows.append(r)
         return {"spec": self.spec.path, "task": self.spec.name, "mode": self.spec.mode, "passed": self.passed,
                 "samples": self.samples, "checks": rows, "changed": self.changed, "qp": self.qp,
                 "fixed_toml": self.fixed_toml, "notes": self.notes}
 
     def render(self) -> str:
         head = f"{self.spec.name} rollout audit ({self.samples} samples): {'PASS' if self.passed else 'FAIL'}"
-        table = [("check", "max", "mean", "p99", "tolerance", "", "worst entries")]
+        table = [("check", "max", "mean", "p99", "tolerance", "over/allowed", "", "failing entries")]
         for r in self.rows:
             tol = f"{r.tolerance:.2g}" + (f"+{r.rtol:.2g}|b|" if r.rtol else "")
             if r.p_value is not None:
                 tol = f"p>={ALPHA} (p={r.p_value:.3g})"
-            worst = "" if r.passed else (", ".join(f"{n}: {v:.3g}" for n, v in r.worst[:5]) or r.detail)
+            if r.passed:
+                named = ""
+            elif r.failing_blocks:  # a paired check: every failing entry
+                named = r.failing_summary
+            else:  # the two-sample test ranks entries (top 5); spec_vs_kinematics lists every row
+                shown = r.worst[:5] if r.p_value is not None else r.worst
+                named = ", ".join(f"{n}: {v:.3g}" for n, v in shown) or r.detail
+            if r.outliers:
+                shown = ", ".join(f"sample {i} {n} {e:.3g}" for i, n, e in r.outliers[:3])
+                more = f" (+{len(r.outliers) - 3} more)" if len(r.outliers) > 3 else ""
+                named = "; ".join(x for x in (named, f"outliers: {shown}{more}") if x)
             status = (f"info: {'pass' if r.passed else 'fail'}" if r.info else "PASS" if r.passed else "FAIL")
-            table.append((r.name, f"{r.max:.3g}", f"{r.mean:.3g}", f"{r.p99:.3g}", tol, status, worst))
-        widths = [max(len(t[i]) for t in table) for i in range(6)]
-        lines = [head] + [("  " + "  ".join(t[i].ljust(widths[i]) for i in range(6)) + "  " + t[6]).rstrip()
+            over = f"{r.over}/{r.allowed}" if r.allowed else ""  # paired checks (allowed >= 1 from 8 samples)
+            table.append((r.name, f"{r.max:.3g}", f"{r.mean:.3g}", f"{r.p99:.3g}", tol, over, status, named))
+        widths = [max(len(t[i]) for t in table) for i in range(7)]
+        lines = [head] + [("  " + "  ".join(t[i].ljust(widths[i]) for i in range(7)) + "  " + t[7]).rstrip()
                           for t in table]
         if self.changed:
             lines.append("  nearest symmetric operator differs from the spec:")
-            lines += [f"    {c['kind']} {c['name']}: {c['field']} {c['old']!r} -> {c['new']!r}" for c in self.changed]
+            lines += [f"    {'block' if c['kind'] == 'obs' else 'joint'} {c['name']}: {c['field']} {c['old']!r} -> "
+                      f"{c['new']!r}" for c in self.changed]
         lines += [f"  note: {n}" for n in self.notes]
         return "\n".join(lines)
 
@@ -116,10 +166,23 @@ def _native():
     return native()
 
 
-def _row(c, rtol=0.0) -> RolloutRow:
-    return RolloutRow(c.name, float(c.residual), float(c.tolerance), bool(c.passed), float(c.max), float(c.mean),
-                      float(c.p99), tuple((str(n), float(v)) for n, v in c.worst), c.detail,
-                      None if c.p_value is None else float(c.p_value), rtol)
+def _row(c, rtol=0.0, names=None, blocks=None) -> RolloutRow:
+    """A row from a Rust check; `names`, `blocks`: per checked entry its name and (block, in-block
+    index, block dim), for the paired checks' failing entries and outliers."""
+    row = RolloutRow(c.name, float(c.residual), float(c.tolerance), bool(c.passed), float(c.max), float(c.mean),
+                     float(c.p99), tuple((str(n), float(v)) for n, v in c.worst), c.detail,
+                     None if c.p_value is None else float(c.p_value), rtol)
+    if names is None:
+        return row
+    groups = {}
+    for j, _, _ in c.failing:  # worst first: blocks in the order of their worst entry
+        b, k, dim = blocks[j]
+        groups.setdefault((b, dim), []).append(k)
+    return dataclasses.replace(
+        row, over=int(c.over), allowed=int(c.allowed),
+        failing=tuple((names[j], float(e), int(k)) for j, e, k in c.failing),
+        failing_blocks=tuple((b, tuple(sorted(ks)), dim) for (b, dim), ks in groups.items()),
+        outliers=tuple((int(i), names[j], float(e)) for i, j, e in c.outliers))
 
 
 def _fail(name, detail) -> RolloutRow:
@@ -136,35 +199,46 @@ MJX_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 def sample_pairs(env, ops, n: int, seed: int = 0, steps: int = 8):
     """Rollouts of a uniform random policy: states x (after `steps` steps from reset), g·x, one
-    step of both with a and M_a a, and 2n initial observations. Returns numpy arrays.
+    step of both with a and M_a a, and 2n initial observations; ``fit_obs``/``fit_mobs``: the
+    observations of the states after steps 1..`steps` and of their physical mirrors (`steps`·n
+    pairs, for the operator fit). Returns numpy arrays.
 
     One program with one copy of each env function (XLA compile time dominates on CPU): a single
     reset of 3n envs (n walkers, 2n initial samples), then a scan whose body mirrors the walkers
     and steps (x, g·x) with (a, M_a a) in one batch; the last iteration is the sample. MJX envs
     are batched with `lax.map` (under vmap, bimanual-place at n = 256 compiled and then hung in
     the CPU runtime in our one try: no progress, threads in futex waits) and compiled without
-    XLA's CPU fusion emitters (`MJX_COMPILER_OPTIONS`)."""
+    XLA's CPU fusion emitters (`MJX_COMPILER_OPTIONS`). M_a is an argument of the program, not a
+    constant, so every spec audited against one env shares it (`_sampler`)."""
     import jax
     import jax.numpy as jnp
 
-    from symrl.symmetry import mirror_act
+    k_reset, k_act = jax.random.split(jax.random.PRNGKey(seed))
+    out = _sampler(env, n, steps)(k_reset, k_act, jnp.asarray(ops.act_perm), jnp.asarray(ops.act_sign))
+    return {k: np.asarray(v, np.float64) for k, v in out.items()}
+
+
+@functools.lru_cache(maxsize=8)
+def _sampler(env, n: int, steps: int):
+    """`sample_pairs`' jitted program for one env (traced once per process)."""
+    import jax
+    import jax.numpy as jnp
 
     mjx = getattr(env, "backend", "jax") == "mjx"
 
     def batch(f, *xs):
         return jax.lax.map(lambda x: f(*x), xs) if mjx else jax.vmap(f)(*xs)
 
-    k_reset, k_act = jax.random.split(jax.random.PRNGKey(seed))
     act_dim = env.action_size
 
-    def run(k_reset, k_act):
+    def run(k_reset, k_act, act_perm, act_sign):
         start = batch(env.reset, jax.random.split(k_reset, 3 * n))
         state = jax.tree_util.tree_map(lambda x: x[:n], start)
         acts = jax.random.uniform(k_act, (steps + 1, n, act_dim), minval=-1.0, maxval=1.0)
 
         def body(s, a):
             m = batch(env.mirror_state, s)
-            ma = mirror_act(a, ops)
+            ma = a[..., act_perm] * act_sign
             pair = jax.tree_util.tree_map(lambda x, y: jnp.concatenate([x, y]), s, m)
             nb = batch(env.step, pair, jnp.concatenate([a, ma]))
             out = dict(obs=s.obs, mobs=m.obs, act=a, mact=ma, rew=nb.reward[:n], mrew=nb.reward[n:],
@@ -172,10 +246,33 @@ def sample_pairs(env, ops, n: int, seed: int = 0, steps: int = 8):
             return jax.tree_util.tree_map(lambda x: x[:n], nb), out
 
         _, out = jax.lax.scan(body, state, acts)
-        return {**{k: v[-1] for k, v in out.items()}, "init": start.obs[n:]}
+        # the operator fit's pairs: every walker state after >= 1 step and its physical mirror,
+        # never a state stepped with the audited spec's M_a (those agree with the spec, wrong or not)
+        fit = {f"fit_{k}": out[k][1:].reshape(-1, out[k].shape[-1]) for k in ("obs", "mobs")}
+        return {**{k: v[-1] for k, v in out.items()}, "init": start.obs[n:], **fit}
 
-    out = jax.jit(run, compiler_options=MJX_COMPILER_OPTIONS if mjx else None)(k_reset, k_act)
-    return {k: np.asarray(v, np.float64) for k, v in out.items()}
+    return jax.jit(run, compiler_options=MJX_COMPILER_OPTIONS if mjx else None)
+
+
+def _registered_env(name: str):
+    """The registered env `name`, built once per process and text of its spec file (so planted
+    copies of one task, audited one after another, share the env and its sampling program).
+
+    Raises:
+        UnknownEnvError: `name` is not registered. ValueError: the env refuses its spec.
+    """
+    from symrl.envs import load, names
+
+    if name not in names():
+        return load(name)  # raises, listing the valid names
+    return _env_of_spec_text(name, Path(load_spec(name, warn=False).path).read_text())
+
+
+@functools.lru_cache(maxsize=4)
+def _env_of_spec_text(name: str, spec_text: str):  # the text is the cache key: an edited spec rebuilds
+    from symrl.envs import load
+
+    return load(name)
 
 
 # The `sym` network's arguments that a task's [train] table or a checkpoint's config may set.
@@ -318,11 +415,23 @@ def qp_groups(spec: Spec, v) -> list[list[int]]:
 
 def spec_changes(spec: Spec, perm, sign) -> tuple[list[dict], list[str]]:
     """The spec rows (joint `to`/`flip`, block `to`/`flip`) that operator (perm, sign) implies,
-    where they differ from the spec. Returns (changes, notes on what is not expressible)."""
+    where they differ from the spec. Returns (changes, notes): a note says, in spec terms, what the
+    data say where no row of the spec can express it, and what to edit."""
     ops = spec.operators()
     ent = _entries(spec)
     perm, sign = np.asarray(perm), np.asarray(sign)
-    changes, notes, joint_rows = [], [], {}
+
+    def entry(i):  # an entry in spec terms: `tau[3] (left_knee)`, `w_loc[2]`
+        b, k = ent[i]
+        if b < 0:
+            return f"onehot[{k}]"
+        blk = spec.obs[b]
+        return f"{blk.name}[{k}]" + (f" ({spec.joints[k].name})" if blk.joints else "")
+
+    def maps(idx):
+        return ", ".join(f"{entry(i)} -> {'-' if sign[i] < 0 else ''}{entry(perm[i])}" for i in idx)
+
+    changes, notes, readings = [], [], {}
     for bi, b in enumerate(spec.obs):
         sl = spec.block_slice(b.name)
         idx = np.arange(sl.start, sl.stop)
@@ -332,27 +441,46 @@ def spec_changes(spec: Spec, perm, sign) -> tuple[list[dict], list[str]]:
             for k, i in enumerate(idx):
                 tb, tk = ent[perm[i]]
                 if tb != bi:
-                    notes.append(f"obs {b.name}[{k}] maps outside its block ({ent[perm[i]]}): not expressible")
+                    notes.append(f"block {b.name}: the data map {maps([i])}; a joint-indexed block maps within "
+                                 f"itself, so no spec row expresses this: check where the env writes {b.name}")
                     continue
-                joint_rows.setdefault(k, set()).add((tk, int(sign[i])))
+                readings.setdefault(k, {}).setdefault((tk, int(sign[i])), []).append(b.name)
             continue
         targets = {ent[perm[i]][0] for i in idx}
         offsets = [ent[perm[i]][1] for i in idx]
-        if len(targets) != 1 or offsets != list(range(b.dim)) or b.flip_period is not None:
-            notes.append(f"obs block {b.name}: the fitted map is not a block `to` with `flip`: not expressible")
+        if len(targets) != 1 or offsets != list(range(b.dim)):
+            notes.append(f"block {b.name}: the data map {maps(idx)}; a block row maps entry k to entry k of one "
+                         f"block (`to`, `flip`): split {b.name} into blocks that do")
             continue
         tb = targets.pop()
         flip = [k for k, i in enumerate(idx) if sign[i] < 0]
+        if b.flip_period is not None:
+            p = b.flip_period
+            if any((sign[i] < 0) != (sign[idx[k % p]] < 0) for k, i in enumerate(idx)):
+                notes.append(f"block {b.name}: the data flip entries {flip}, which do not repeat with "
+                             f"flip_period = {p}: edit `flip_period` and `flip` to {flip} (no period)")
+                continue
+            flip = [k for k in flip if k < p]
         if tb != b.to:
             changes.append(dict(kind="obs", name=b.name, field="to", old=spec.obs[b.to].name, new=spec.obs[tb].name))
         if tuple(flip) != tuple(b.flip):
             changes.append(dict(kind="obs", name=b.name, field="flip", old=list(b.flip), new=flip))
-    for k, rows in sorted(joint_rows.items()):
+    for k, by in sorted(readings.items()):
         j = spec.joints[k]
-        if len(rows) > 1:
-            notes.append(f"joint {j.name}: the joint-indexed blocks disagree ({sorted(rows)}): not expressible")
+        if len(by) > 1:
+            ranked = sorted(by.items(), key=lambda r: -len(r[1]))
+            said = "; ".join(f"{', '.join(bs)}: to = {spec.joints[tk].name!r}, flip = {s}" for (tk, s), bs in ranked)
+            edit = ""
+            if len(ranked[0][1]) > len(ranked[1][1]):
+                (tk, s), _ = ranked[0]
+                edits = ([f'to "{spec.joints[j.to].name}" -> "{spec.joints[tk].name}"'] if tk != j.to else []) + \
+                        ([f"flip {j.flip} -> {s}"] if s != j.flip else [])
+                edit = (f"; most blocks ask for joint {j.name}: {', '.join(edits)}" if edits
+                        else f"; most blocks agree with the spec's row of {j.name}")
+            notes.append(f"joint {j.name}: the joint-indexed blocks disagree ({said}); one joint row sets them all, "
+                         f"so no spec edit fits every block{edit}; check how the env fills the others")
             continue
-        tk, s = rows.pop()
+        (tk, s), = by
         if tk != j.to:
             changes.append(dict(kind="joint", name=j.name, field="to", old=spec.joints[j.to].name,
                                 new=spec.joints[tk].name))
@@ -455,8 +583,6 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
         SpecError: the spec cannot be read. UnknownEnvError: no env is registered under its name.
         ValueError: `policy` is not a `sym` checkpoint of this task (see `load_policy`).
     """
-    from symrl.envs import load
-
     v = _native()
     spec = load_spec(task_or_path, warn=False)
     ops = spec.operators()
@@ -467,7 +593,7 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
     names = list(v.obs_names(spec.path))
     audit = RolloutAudit(spec, [], samples)
     try:
-        env = load(spec.name) if env is None else env
+        env = _registered_env(spec.name) if env is None else env
     except ValueError as e:
         if "kinematics" not in str(e):
             raise
@@ -498,25 +624,29 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
             if b.kind == "extrinsic":
                 keep[spec.block_slice(b.name)] = False
     kn = [n for n, k in zip(names, keep) if k]
+    kb = [(spec.obs[b].name, k, spec.obs[b].dim) if b >= 0 else ("onehot", k, 2)
+          for (b, k), kept in zip(_entries(spec), keep) if kept]
 
-    def paired(name, a, b, entry_names=None, mask=None, info=None):
-        """`info`: the reason the check is informational (not counted), or None."""
+    def paired(name, a, b, entry_names, mask=None, info=None, blocks=None):
+        """`info`: the reason the check is informational (not counted), or None; `blocks`: per
+        entry (block, index, dim) (default: each entry a block of its own)."""
         a, b = np.atleast_2d(a), np.atleast_2d(b)
         if a.shape[0] != b.shape[0]:
             a, b = a.reshape(samples, -1), b.reshape(samples, -1)
         if mask is not None:
             a, b = a[:, mask], b[:, mask]
         at, rt = tol.get(name) or TOLERANCES["net"][name]
-        row = _row(v.paired_check(name, a, b, at, entry_names=entry_names, rtol=rt), rt)
+        c = v.paired_check(name, a, b, at, entry_names=entry_names, rtol=rt, max_rate=OUTLIER_RATE, alpha=ALPHA)
+        row = _row(c, rt, entry_names, blocks or [(n, 0, 1) for n in entry_names])
         audit.rows.append(dataclasses.replace(row, info=True, detail=f"informational: {info}") if info else row)
 
-    paired("obs_symmetry", d["mobs"], ms(d["obs"]), kn, keep)
+    paired("obs_symmetry", d["mobs"], ms(d["obs"]), kn, keep, blocks=kb)
     # eq. 9 claims the mirror of the intrinsic state only: an asymmetric task's reward may tell
     # the hands apart (bimanual-place rewards the right hand's reach), so it is reported, not judged
     paired("reward_symmetry", d["mrew"].reshape(-1, 1), d["rew"].reshape(-1, 1), ["reward"],
            info=("asymmetric (eq. 9) task: its reward need not be mirror-invariant"
                  if spec.mode == "asymmetric" else None))
-    paired("dynamics_symmetry", d["mobs1"], ms(d["obs1"]), kn, keep)
+    paired("dynamics_symmetry", d["mobs1"], ms(d["obs1"]), kn, keep, blocks=kb)
     half = len(d["init"]) // 2
     init_ops = ops
     audit.rows.append(_row(v.two_sample_check("initial_symmetry", d["init"][:half][:, keep],
@@ -528,9 +658,9 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
     paired("ratio_invariance", pt["mratio"], pt["ratio"], ["ratio"])
 
     if qp:
-        # y ≈ M x, with the one-hot put in M_s's convention (the env always emits (1, 0))
-        x = np.concatenate([d["obs"], d["obs1"]])
-        y = np.concatenate([d["mobs"], d["mobs1"]])
+        # y ≈ M x on physical pairs only (see `sample_pairs`), with the one-hot put in M_s's
+        # convention (the env always emits (1, 0))
+        x, y = d["fit_obs"], d["fit_mobs"].copy()
         if ops.onehot is not None:
             i, j = ops.onehot
             y[:, [i, j]] = x[:, [j, i]]

@@ -212,7 +212,9 @@ fn check_operators(
 }
 
 /// A check on sampled data: the `Check` fields plus `max`, `mean`, `p99`, `worst`
-/// (list of `(entry name, value)`, worst first), `samples`, `p_value` (two-sample test, else None).
+/// (list of `(entry name, value)`, worst first), `samples`, `p_value` (two-sample test, else None),
+/// and for the paired check `over`, `allowed`, `failing` (list of `(entry index, max excess,
+/// samples over)`, worst first) and `outliers` (list of `(sample, entry index, excess)`).
 #[pyclass(name = "RolloutCheck", module = "symrl._verify", frozen)]
 struct PyRolloutCheck {
     inner: RolloutCheck,
@@ -264,6 +266,22 @@ impl PyRolloutCheck {
     fn p_value(&self) -> Option<f64> {
         self.inner.p_value
     }
+    #[getter]
+    fn over(&self) -> usize {
+        self.inner.over
+    }
+    #[getter]
+    fn allowed(&self) -> usize {
+        self.inner.allowed
+    }
+    #[getter]
+    fn failing(&self) -> Vec<(usize, f64, usize)> {
+        self.inner.failing.clone()
+    }
+    #[getter]
+    fn outliers(&self) -> Vec<(usize, usize, f64)> {
+        self.inner.outliers.clone()
+    }
     /// The plain `Check` (name, residual, tolerance, passed, detail).
     #[getter]
     fn check(&self) -> PyCheck {
@@ -271,7 +289,7 @@ impl PyRolloutCheck {
     }
 
     /// `{"name", "residual", "tolerance", "passed", "detail", "max", "mean", "p99", "worst",
-    /// "samples", "p_value"}`.
+    /// "samples", "p_value", "over", "allowed", "failing", "outliers"}`.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let c = &self.inner.check;
         let d = PyDict::new(py);
@@ -286,6 +304,10 @@ impl PyRolloutCheck {
         d.set_item("worst", self.inner.worst.clone())?;
         d.set_item("samples", self.inner.samples)?;
         d.set_item("p_value", self.inner.p_value)?;
+        d.set_item("over", self.inner.over)?;
+        d.set_item("allowed", self.inner.allowed)?;
+        d.set_item("failing", self.inner.failing.clone())?;
+        d.set_item("outliers", self.inner.outliers.clone())?;
         Ok(d)
     }
 
@@ -349,9 +371,11 @@ fn rows_any_order<'a>(a: &'a Samples<'_>) -> (Cow<'a, [f64]>, usize, crate::roll
 }
 
 /// Residual statistics of paired samples `a`, `b` (`[N, d]` float64): passes when
-/// `|a − b| ≤ tol + rtol·|b|` everywhere; `entry_names`: None or `d` names.
+/// `|a − b| ≤ tol + rtol·|b|` on every sample but the few that `OutlierRule { max_rate, alpha }`
+/// tolerates (none with the default `max_rate = 0`); `entry_names`: None or `d` names.
 #[pyfunction]
-#[pyo3(signature = (name, a, b, tol, entry_names=None, rtol=0.0))]
+#[pyo3(signature = (name, a, b, tol, entry_names=None, rtol=0.0, max_rate=0.0, alpha=0.01))]
+#[allow(clippy::too_many_arguments)]
 fn paired_check(
     name: &str,
     a: Samples<'_>,
@@ -359,6 +383,8 @@ fn paired_check(
     tol: f64,
     entry_names: Option<Vec<String>>,
     rtol: f64,
+    max_rate: f64,
+    alpha: f64,
 ) -> PyResult<PyRolloutCheck> {
     let ((a_s, d, la), (b_s, db, lb)) = (rows_any_order(&a), rows_any_order(&b));
     if d != db {
@@ -367,7 +393,8 @@ fn paired_check(
         )));
     }
     let names = entry_names.unwrap_or_default();
-    crate::rollout::paired_check_layout(name, &a_s, &b_s, d, tol, rtol, &names, [la, lb])
+    let rule = crate::rollout::OutlierRule { max_rate, alpha };
+    crate::rollout::paired_check_layout(name, &a_s, &b_s, d, tol, rtol, &names, [la, lb], rule)
         .map(|inner| PyRolloutCheck { inner })
         .map_err(to_py_err_rollout)
 }

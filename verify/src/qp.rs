@@ -7,13 +7,16 @@
 //! (the convex hull of signed permutations). The objective is
 //!
 //! ```text
-//! (1/N) Σ_i ‖M x_i − y_i‖² + λ ‖M − M_spec‖_F²
-//!   = tr(M C Mᵀ) − 2 tr(M Bᵀ) + (1/N) Σ_i ‖y_i‖² + λ ‖M − M_spec‖_F²,
+//! (1/N) Σ_i ‖M x_i − y_i‖² + Σ_a λ_a ‖M_a − M_spec,a‖²
+//!   = tr(M C Mᵀ) − 2 tr(M Bᵀ) + (1/N) Σ_i ‖y_i‖² + Σ_a λ_a ‖M_a − M_spec,a‖²,
 //! C = (1/N) Σ_i x_i x_iᵀ,  B = (1/N) Σ_i y_i x_iᵀ     (restricted to G),
 //! ```
 //!
-//! so the QP's Hessian in `vec(M)` (row-major) is `2 (I_g ⊗ C + λ I)`; the data enter only
-//! through `C` and `B`. The relaxed `M` is rounded by a maximum-weight assignment (Hungarian)
+//! with row `a`'s weight `λ_a = λ · max(E[y_a²], 10⁻³ · mean_G E[y²])`: the pull towards the spec
+//! is relative to the row's own spread, so that a wrong sign on an entry that moves little (a hip
+//! angle of 0.03 rad) is corrected as readily as one on a large entry (with one λ for all rows, the
+//! spec won there). The QP's Hessian in `vec(M)` (row-major) is `2 (I_g ⊗ C + diag(λ_a) ⊗ I_g)`;
+//! the data enter only through `C`, `B` and `E[y_a²]`. The relaxed `M` is rounded by a maximum-weight assignment (Hungarian)
 //! on `|M|`, the sign taken from `M` at the chosen entries.
 //!
 //! Complexity per group: `2g²` variables, `2g − 1` equalities, `2g²` sign constraints and about
@@ -62,7 +65,8 @@ pub struct NearestOperator {
 /// Options of [`nearest_operator_with`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct QpOptions {
-    /// Weight λ of `‖M − M_spec‖_F²` (pulls ties towards the spec).
+    /// Weight λ of `‖M − M_spec‖_F²` (pulls ties towards the spec), relative to each row's
+    /// `E[y_a²]` (see the module doc).
     pub lambda: f64,
     /// Clarabel's iteration limit.
     pub max_iter: u32,
@@ -322,23 +326,44 @@ fn solve_group(
             }
         }
     }
+    // Row a's pull towards the spec, λ_a = λ · max(E[y_a²], 1e-3 · scale) with scale the group's
+    // mean E[y²]: relative to the row's own data, so that an entry of small spread (a joint that
+    // moves little) is fitted as readily as a large one. The data are divided by `scale` (a common
+    // factor: y ≈ M x is unchanged) so that the solver sees O(1) values whatever the units.
+    let mut ysq = vec![0.0; g];
+    for i in 0..n {
+        for (a, v) in ysq.iter_mut().enumerate() {
+            *v += y[i * d + group[a]].powi(2);
+        }
+    }
     let inv_n = 1.0 / n as f64;
-    c.iter_mut().chain(bm.iter_mut()).for_each(|v| *v *= inv_n);
-    yy *= inv_n;
+    let scale = match ysq.iter().sum::<f64>() * inv_n / g as f64 {
+        m if m > 0.0 && m.is_finite() => m,
+        _ => 1.0,
+    };
+    let inv = inv_n / scale;
+    c.iter_mut().chain(bm.iter_mut()).for_each(|v| *v *= inv);
+    yy *= inv;
+    let lam: Vec<f64> = ysq
+        .iter()
+        .map(|v| opts.lambda * (v * inv).max(1e-3))
+        .collect();
     let mut s = vec![0.0; gg];
     for (a, &j) in group.iter().enumerate() {
         s[a * g + local(spec_perm[j])] = spec_sign[j];
     }
-    let lam = opts.lambda;
 
-    // Hessian in z = [vec P⁺; vec P⁻] (upper triangle): [[H, −H], [−H, H]], H = 2(I ⊗ C + λI).
-    let h = |b: usize, cc: usize| 2.0 * c[b * g + cc] + if b == cc { 2.0 * lam } else { 0.0 };
+    // Hessian in z = [vec P⁺; vec P⁻] (upper triangle): [[H, −H], [−H, H]],
+    // H = 2(I ⊗ C + diag(λ_a) ⊗ I).
+    let h = |a: usize, b: usize, cc: usize| {
+        2.0 * c[b * g + cc] + if b == cc { 2.0 * lam[a] } else { 0.0 }
+    };
     let mut pt = Triplets::default();
     for a in 0..g {
         for b in 0..g {
             for cc in 0..g {
                 let (u, v) = (a * g + b, a * g + cc);
-                let hv = h(b, cc);
+                let hv = h(a, b, cc);
                 if hv == 0.0 {
                     continue;
                 }
@@ -351,8 +376,10 @@ fn solve_group(
         }
     }
     let p = pt.into_csc(2 * gg, 2 * gg);
-    // Linear term: l = −2 vec(B) − 2λ vec(M_spec) on P⁺, −l on P⁻.
-    let l: Vec<f64> = (0..gg).map(|k| -2.0 * bm[k] - 2.0 * lam * s[k]).collect();
+    // Linear term: l = −2 vec(B) − 2λ_a vec(M_spec) on P⁺, −l on P⁻.
+    let l: Vec<f64> = (0..gg)
+        .map(|k| -2.0 * bm[k] - 2.0 * lam[k / g] * s[k])
+        .collect();
     let q: Vec<f64> = l.iter().copied().chain(l.iter().map(|v| -v)).collect();
 
     // Equalities: row sums (g) and column sums but the last (g − 1, implied) of P⁺ + P⁻ are 1;
@@ -396,7 +423,7 @@ fn solve_group(
     }
     Ok(GroupSolution {
         m,
-        objective: solver.solution.obj_val + yy + lam * g as f64,
+        objective: (solver.solution.obj_val + yy + lam.iter().sum::<f64>()) * scale,
         status,
     })
 }

@@ -30,6 +30,70 @@ pub struct RolloutCheck {
     pub samples: usize,
     /// The permutation p-value ([`two_sample_check`] only).
     pub p_value: Option<f64>,
+    /// [`paired_check`]: samples with an entry over tolerance.
+    pub over: usize,
+    /// [`paired_check`]: the most samples over tolerance the check tolerates ([`OutlierRule`]).
+    pub allowed: usize,
+    /// [`paired_check`]: every failing entry, worst first: `(entry index, max e, samples over)`.
+    /// An entry fails when it is over tolerance on more than `allowed` samples; when the check
+    /// fails with no such entry (its excess spread over many entries), every entry over
+    /// tolerance on some sample fails.
+    pub failing: Vec<(usize, f64, usize)>,
+    /// [`paired_check`]: the tolerated excesses, by sample: `(sample, entry index, e)` for each
+    /// entry over tolerance that is not failing.
+    pub outliers: Vec<(usize, usize, f64)>,
+}
+
+/// How many samples over tolerance [`paired_check_layout`] tolerates: rare outliers (a contact
+/// that opens in one of a pair of float32 simulations and not in the other) must not turn a
+/// verdict with the sample count. The check fails when a one-sided binomial test rejects "at most
+/// a fraction `max_rate` of states is over tolerance" at level `alpha`: with `k` of `N` samples
+/// over, it fails when `k > allowed(N)`, the smallest `m` with `P(X > m) ≤ alpha`,
+/// `X ~ Binomial(N, max_rate)`. A spec whose true outlier rate is at most `max_rate` fails with
+/// probability at most `alpha`, at every `N`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutlierRule {
+    /// ε, in [0, 1): the largest tolerated fraction of states over tolerance (0: none).
+    pub max_rate: f64,
+    /// The test's level, in (0, 1).
+    pub alpha: f64,
+}
+
+impl OutlierRule {
+    /// No sample over tolerance is tolerated.
+    pub const STRICT: OutlierRule = OutlierRule {
+        max_rate: 0.0,
+        alpha: 0.01,
+    };
+
+    /// The most samples over tolerance of `n` that pass.
+    pub fn allowed(&self, n: usize) -> usize {
+        if self.max_rate <= 0.0 {
+            return 0;
+        }
+        // log pmf of Binomial(n, ε), summed upwards until the upper tail is at most alpha
+        let (eps, nf) = (self.max_rate, n as f64);
+        let ratio = (eps / (1.0 - eps)).ln();
+        let mut lp = nf * (1.0 - eps).ln();
+        let mut cdf = lp.exp();
+        let mut m = 0;
+        while m < n && 1.0 - cdf > self.alpha {
+            lp += ((nf - m as f64) / (m as f64 + 1.0)).ln() + ratio;
+            cdf += lp.exp();
+            m += 1;
+        }
+        m
+    }
+
+    fn validate(&self) -> Result<(), VerifyError> {
+        if !(0.0..1.0).contains(&self.max_rate) || !(self.alpha > 0.0 && self.alpha < 1.0) {
+            return Err(VerifyError::Input(format!(
+                "outlier rule: max_rate must lie in [0, 1) and alpha in (0, 1), got {} and {}",
+                self.max_rate, self.alpha
+            )));
+        }
+        Ok(())
+    }
 }
 
 impl RolloutCheck {
@@ -120,7 +184,9 @@ fn fmt_worst(worst: &[(String, f64)]) -> String {
 /// every `e ≤ atol`, i.e. `|a − b| ≤ atol + rtol·|b|`: residual = max e, tolerance = `atol`.
 /// `max`/`mean`/`p99` summarise the per-sample max of `e` over entries; `worst` ranks entries by
 /// their max of `e` over samples and the detail names the top [`WORST_NAMED`], e.g.
-/// `q[3] (left_knee): 4.1e-1`. `entry_names` is empty (entries named `[j]`) or has `d` names.
+/// `q[3] (left_knee): 4.1e-1`; `failing` lists every failing entry. `entry_names` is empty
+/// (entries named `[j]`) or has `d` names. No sample over tolerance is tolerated
+/// ([`OutlierRule::STRICT`]; [`paired_check_layout`] takes another rule).
 pub fn paired_check(
     name: &str,
     a: &[f64],
@@ -139,6 +205,7 @@ pub fn paired_check(
         rtol,
         entry_names,
         [Layout::RowMajor; 2],
+        OutlierRule::STRICT,
     )
 }
 
@@ -263,7 +330,8 @@ fn max_errors(
 }
 
 /// [`paired_check`] on samples stored in the orders `layouts` (of `a`, `b`): numpy's C and
-/// Fortran arrays read in place.
+/// Fortran arrays read in place, with the outlier rule `rule`: the check passes when at most
+/// `rule.allowed(N)` samples are over tolerance (residual = max e, as for the strict check).
 #[allow(clippy::too_many_arguments)]
 pub fn paired_check_layout(
     name: &str,
@@ -274,7 +342,9 @@ pub fn paired_check_layout(
     rtol: f64,
     entry_names: &[String],
     layouts: [Layout; 2],
+    rule: OutlierRule,
 ) -> Result<RolloutCheck, VerifyError> {
+    rule.validate()?;
     let n = rows("a", a, d)?;
     if b.len() != a.len() {
         return Err(VerifyError::Input(format!(
@@ -306,17 +376,57 @@ pub fn paired_check_layout(
     } else {
         rank(&per_entry, entry_names)
     };
-    let passed = residual <= atol;
+    let over_samples: Vec<usize> = (0..n).filter(|&i| per_sample[i] > atol).collect();
+    let allowed = rule.allowed(n);
+    let passed = over_samples.len() <= allowed;
+    let (failing, outliers) = over_entries(
+        a,
+        b,
+        n,
+        d,
+        atol,
+        rtol,
+        layouts,
+        &over_samples,
+        allowed,
+        passed,
+    );
     let tol_text = if rtol > 0.0 {
         format!("|a-b| <= {atol:e} + {rtol:e}·|b|")
     } else {
         format!("|a-b| <= {atol:e}")
     };
-    let detail = format!(
-        "{n} samples × {d} entries, {tol_text}; per-sample max: mean {mean:.3e}, p99 {p99:.3e}, \
-         max {max:.3e}; worst: {}",
+    let named = |v: &[(usize, f64, usize)]| {
+        v.iter()
+            .map(|&(j, e, k)| {
+                format!(
+                    "{} ({k} samples): {}",
+                    entry_name(entry_names, j),
+                    fmt_val(e)
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let mut detail = format!(
+        "{n} samples × {d} entries, {tol_text}; {} samples over tolerance, {allowed} tolerated \
+         (rate {}, alpha {}); per-sample max: mean {mean:.3e}, p99 {p99:.3e}, max {max:.3e}; \
+         worst: {}",
+        over_samples.len(),
+        rule.max_rate,
+        rule.alpha,
         fmt_worst(&worst)
     );
+    if !failing.is_empty() {
+        detail += &format!("; failing: {}", named(&failing));
+    }
+    if !outliers.is_empty() {
+        let o: Vec<String> = outliers
+            .iter()
+            .map(|&(i, j, e)| format!("sample {i} {}: {}", entry_name(entry_names, j), fmt_val(e)))
+            .collect();
+        detail += &format!("; outliers: {}", o.join(", "));
+    }
     Ok(RolloutCheck {
         check: Check {
             name: name.to_owned(),
@@ -331,7 +441,58 @@ pub fn paired_check_layout(
         worst,
         samples: n,
         p_value: None,
+        over: over_samples.len(),
+        allowed,
+        failing,
+        outliers,
     })
+}
+
+/// The failing entries and the outliers of [`paired_check_layout`] (see [`RolloutCheck`]), from
+/// the samples over tolerance `over` (a second pass over those samples only).
+#[allow(clippy::too_many_arguments)]
+fn over_entries(
+    a: &[f64],
+    b: &[f64],
+    n: usize,
+    d: usize,
+    atol: f64,
+    rtol: f64,
+    layouts: [Layout; 2],
+    over: &[usize],
+    allowed: usize,
+    passed: bool,
+) -> (Vec<(usize, f64, usize)>, Vec<(usize, usize, f64)>) {
+    let at = |x: &[f64], l: Layout, i: usize, j: usize| match l {
+        Layout::RowMajor => x[i * d + j],
+        Layout::ColMajor => x[j * n + i],
+    };
+    let mut count = vec![0usize; d];
+    let mut worst = vec![f64::NEG_INFINITY; d];
+    let mut hits = Vec::new();
+    for &i in over {
+        for j in 0..d {
+            let (x, y) = (at(a, layouts[0], i, j), at(b, layouts[1], i, j));
+            let e = (x - y).abs() - rtol * y.abs();
+            let e = if e.is_nan() { f64::INFINITY } else { e };
+            if e > atol {
+                count[j] += 1;
+                worst[j] = worst[j].max(e);
+                hits.push((i, j, e));
+            }
+        }
+    }
+    let mut fails: Vec<bool> = count.iter().map(|&k| k > allowed).collect();
+    if !passed && !fails.contains(&true) {
+        fails = count.iter().map(|&k| k > 0).collect();
+    }
+    let mut failing: Vec<(usize, f64, usize)> = (0..d)
+        .filter(|&j| fails[j])
+        .map(|j| (j, worst[j], count[j]))
+        .collect();
+    failing.sort_by(|x, y| y.1.total_cmp(&x.1).then(x.0.cmp(&y.0)));
+    let outliers = hits.into_iter().filter(|&(_, j, _)| !fails[j]).collect();
+    (failing, outliers)
 }
 
 /// splitmix64: a small deterministic generator for the permutation test.
@@ -568,5 +729,9 @@ pub fn two_sample_check(
         worst,
         samples: t,
         p_value: Some(p),
+        over: 0,
+        allowed: 0,
+        failing: Vec::new(),
+        outliers: Vec::new(),
     })
 }

@@ -317,3 +317,27 @@ fn a_group_over_max_group_is_split_by_offset_and_still_recovers_the_spec_rows() 
     assert_eq!(r.perm, tp);
     assert_eq!(r.sign, ts);
 }
+
+/// A mirror pair that moves little next to large entries of its group (a hip angle of ~0.03 rad
+/// beside joint speeds of ~1): the spec's wrong sign on the small pair is corrected. The pull
+/// towards the spec is relative to each row's E[y²]; with one λ = 1e-3 for all rows (before issue
+/// #47) the data's gain, 4·0.03² ≈ 0.004, did not beat the pull, 2λ(2² − 1 − 1) = 0.004.
+#[test]
+fn a_wrong_sign_on_an_entry_of_small_spread_is_corrected() {
+    let (sp, mut ss, groups) = spec();
+    let mut rng = SplitMix64::new(3);
+    let (n, d) = (256, 12);
+    let mut x = gaussian(&mut rng, n, d);
+    for i in 0..n {
+        x[i * d] *= 0.03; // A[0] and its partner B[0]
+        x[i * d + 3] *= 0.03;
+    }
+    let y = apply(&x, d, &sp, &ss, 0.0, &mut rng);
+    ss[0] = -1.0; // the spec's error: A[0] ↔ B[0] with F = -1
+    ss[3] = -1.0;
+    let r = nearest_operator(&x, &y, d, &sp, &ss, &groups, 1e-3).unwrap();
+    assert_eq!(r.perm, sp);
+    assert_eq!((r.sign[0], r.sign[3]), (1.0, 1.0));
+    assert_eq!(r.changed.iter().map(|c| c.0).collect::<Vec<_>>(), [0, 3]);
+    assert_eq!(r.residual_fit, 0.0);
+}

@@ -1,6 +1,6 @@
 //! Rollout audit: paired residual statistics and the two-sample test (issue #5).
 
-use verify::rollout::{paired_check, two_sample_check, SplitMix64, WORST_NAMED};
+use verify::rollout::{paired_check, two_sample_check, OutlierRule, SplitMix64, WORST_NAMED};
 use verify::VerifyError;
 
 fn names(d: usize) -> Vec<String> {
@@ -189,7 +189,128 @@ fn every_memory_order_gives_the_row_major_result() {
             Layout::ColMajor => c.to_vec(),
         };
         let (x, y) = (pick(la, &a, &ac), pick(lb, &b, &bc));
-        let other = paired_check_layout("obs", &x, &y, d, 1e-3, 1e-3, &names(d), [la, lb]).unwrap();
+        let other = paired_check_layout(
+            "obs",
+            &x,
+            &y,
+            d,
+            1e-3,
+            1e-3,
+            &names(d),
+            [la, lb],
+            OutlierRule::STRICT,
+        )
+        .unwrap();
         assert_eq!(row, other, "{la:?} / {lb:?}");
+        // the tolerant rule's second pass reads both orders too
+        let rule = OutlierRule {
+            max_rate: 0.05,
+            alpha: 0.01,
+        };
+        let tolerant = |x: &[f64], y: &[f64], l| {
+            paired_check_layout("obs", x, y, d, 1e-3, 1e-3, &names(d), l, rule).unwrap()
+        };
+        let (r, o) = (
+            tolerant(&a, &b, [Layout::RowMajor; 2]),
+            tolerant(&x, &y, [la, lb]),
+        );
+        assert_eq!(r, o, "{la:?} / {lb:?}");
+        assert!(r.passed() && r.over == 2 && r.failing.is_empty());
+        assert_eq!(
+            r.outliers.iter().map(|o| (o.0, o.1)).collect::<Vec<_>>(),
+            [(3, 69), (129, 1)]
+        );
     }
+}
+
+/// The tolerated count against scipy's `binom.ppf(0.99, n, 0.01)` (the smallest m with
+/// P(X ≤ m) ≥ 0.99): 1, 2, 3, 7, 31, 1074 for n = 8, 16, 64, 256, 2000, 100000.
+#[test]
+fn outlier_rule_allows_the_binomial_quantile() {
+    let rule = OutlierRule {
+        max_rate: 0.01,
+        alpha: 0.01,
+    };
+    for (n, m) in [
+        (8, 1),
+        (16, 2),
+        (64, 3),
+        (256, 7),
+        (2000, 31),
+        (100_000, 1074),
+    ] {
+        assert_eq!(rule.allowed(n), m, "n = {n}");
+    }
+    assert_eq!(OutlierRule::STRICT.allowed(2000), 0);
+    assert_eq!(rule.allowed(0), 0);
+}
+
+/// 100 samples × 3 entries: entry 0 over tolerance on every sample, entry 2 on sample 41 only.
+#[test]
+fn failing_entries_and_outliers() {
+    let (n, d) = (100, 3);
+    let rule = OutlierRule {
+        max_rate: 0.01,
+        alpha: 0.01,
+    };
+    let a = vec![0.0; n * d];
+    let mut b = vec![0.0; n * d];
+    b[41 * d + 2] = 0.9;
+    let check = |b: &[f64], rule| {
+        verify::rollout::paired_check_layout(
+            "dyn",
+            &a,
+            b,
+            d,
+            0.1,
+            0.0,
+            &names(d),
+            [verify::rollout::Layout::RowMajor; 2],
+            rule,
+        )
+        .unwrap()
+    };
+    // the outlier alone: tolerated (allowed(100) = 4), reported with its sample
+    let c = check(&b, rule);
+    assert!(c.passed() && c.over == 1 && c.allowed == 4 && c.failing.is_empty());
+    assert_eq!(c.outliers.len(), 1);
+    assert_eq!((c.outliers[0].0, c.outliers[0].1), (41, 2));
+    assert!((c.outliers[0].2 - 0.9).abs() < 1e-12);
+    assert!(
+        c.check
+            .detail
+            .contains("outliers: sample 41 q[2] (joint2): 0.900"),
+        "{}",
+        c.check.detail
+    );
+    // the strict rule fails on it, naming the entry
+    let s = check(&b, OutlierRule::STRICT);
+    assert!(!s.passed() && s.outliers.is_empty());
+    assert_eq!(s.failing.len(), 1);
+    assert_eq!((s.failing[0].0, s.failing[0].2), (2, 1));
+    // a systematic error on entry 0 fails; entry 2 stays an outlier
+    for i in 0..n {
+        b[i * d] = 0.3 + 0.001 * i as f64;
+    }
+    let c = check(&b, rule);
+    assert!(!c.passed() && c.over == n);
+    assert_eq!(c.failing.len(), 1);
+    assert_eq!((c.failing[0].0, c.failing[0].2), (0, n));
+    assert!((c.failing[0].1 - 0.399).abs() < 1e-12);
+    assert_eq!(
+        c.outliers.iter().map(|o| (o.0, o.1)).collect::<Vec<_>>(),
+        [(41, 2)]
+    );
+    // an excess spread thinly over many entries: each over on few samples, all of them failing
+    let mut b = vec![0.0; n * d];
+    for i in 0..12 {
+        b[i * d + i % 3] = 0.5;
+    }
+    let c = check(&b, rule);
+    assert!(!c.passed() && c.over == 12);
+    assert_eq!(
+        c.failing.iter().map(|f| (f.0, f.2)).collect::<Vec<_>>(),
+        [(0, 4), (1, 4), (2, 4)]
+    );
+    assert!(c.outliers.is_empty());
 }
