@@ -215,23 +215,41 @@ _SENSOR_SIGN = {
 }
 
 
+# subtree sensors: a world-frame vector of a body's subtree (object type body)
+_SUBTREE_SIGN = {
+    int(mujoco.mjtSensor.mjSENS_SUBTREECOM): POLAR, int(mujoco.mjtSensor.mjSENS_SUBTREELINVEL): POLAR,
+    int(mujoco.mjtSensor.mjSENS_SUBTREEANGMOM): PSEUDO,
+}
+
+
 def derive_sensor_map(model: mujoco.MjModel, tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
     """(perm, sign) over ``sensordata``: each site sensor maps to the same-type sensor on the
-    mirrored site, in that site's (mirrored) frame. Supports force, torque, gyro, velocimeter,
-    accelerometer."""
+    mirrored site, in that site's (mirrored) frame (force, torque, gyro, velocimeter,
+    accelerometer); each subtree sensor (centre of mass, its velocity, angular momentum; world
+    frame) to the same-type sensor of the mirrored body."""
     data = _default_kinematics(model)
     sensor_sites = sorted({int(model.sensor_objid[s]) for s in range(model.nsensor)
                            if model.sensor_objtype[s] == mujoco.mjtObj.mjOBJ_SITE})
     site_partner = _frame_partners(data.site_xpos, data.site_xmat,
                                    [model.site(i).name for i in range(model.nsite)], "site", tol, sensor_sites)
+    body_partner = derive_body_partners(model, tol) if any(
+        int(t) in _SUBTREE_SIGN for t in model.sensor_type) else None
     by_key = {(int(model.sensor_type[s]), int(model.sensor_objid[s])): s for s in range(model.nsensor)}
     perm = np.arange(model.nsensordata)
     sign = np.ones(model.nsensordata)
     for s in range(model.nsensor):
-        typ = int(model.sensor_type[s])
+        typ, obj = int(model.sensor_type[s]), int(model.sensor_objid[s])
+        if typ in _SUBTREE_SIGN and int(model.sensor_objtype[s]) in (int(mujoco.mjtObj.mjOBJ_BODY),
+                                                                     int(mujoco.mjtObj.mjOBJ_XBODY)):
+            p = by_key.get((typ, int(body_partner[obj])))
+            if p is None:
+                raise ValueError(f"sensor {model.sensor(s).name!r}: no sensor of its type on the mirrored body")
+            a, b = model.sensor_adr[s], model.sensor_adr[p]
+            perm[a:a + 3], sign[a:a + 3] = np.arange(b, b + 3), _SUBTREE_SIGN[typ]
+            continue
         if typ not in _SENSOR_SIGN or model.sensor_objtype[s] != mujoco.mjtObj.mjOBJ_SITE:
             raise ValueError(f"sensor {model.sensor(s).name!r}: type {typ} has no mirror rule here")
-        p = by_key.get((typ, int(site_partner[model.sensor_objid[s]])))
+        p = by_key.get((typ, int(site_partner[obj])))
         if p is None:
             raise ValueError(f"sensor {model.sensor(s).name!r}: no sensor of its type on the mirrored site")
         a, b = model.sensor_adr[s], model.sensor_adr[p]

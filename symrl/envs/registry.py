@@ -32,6 +32,28 @@ def lazy(module: str, attr: str) -> Callable[..., "SymEnv"]:
     return factory
 
 
+def optional(module: str, attr: str, package: str) -> Callable[..., "SymEnv"]:
+    """`lazy`, for a task that needs a package symrl does not install (an interop wrapper): without
+    it, building the env says which package to install."""
+    inner = lazy(module, attr)
+
+    def factory(**overrides) -> "SymEnv":
+        try:
+            return inner(**overrides)
+        except ModuleNotFoundError as e:
+            if e.name and e.name.split(".")[0] in (package, f"mujoco_{package}"):
+                raise MissingPackageError(f"{attr} needs the {package!r} package: pip install {package}") from None
+            raise
+
+    factory.__qualname__ = f"optional({module}.{attr})"
+    return factory
+
+
+class MissingPackageError(UnknownEnvError):
+    """A registered task whose wrapper needs a package that is not installed (one line naming it):
+    the commands treat it as a task they cannot build, as an unknown one."""
+
+
 REGISTRY: dict[str, Callable[..., "SymEnv"]] = {
     "toy-reach": lazy("symrl.envs.toy", "ToyReach"),
     "toy-reach-asym": lazy("symrl.envs.toy", "ToyReachAsym"),
@@ -42,6 +64,8 @@ REGISTRY: dict[str, Callable[..., "SymEnv"]] = {
     "bimanual-lift": lazy("symrl.envs.bimanual", "BimanualLift"),
     "bimanual-handover": lazy("symrl.envs.bimanual", "BimanualHandover"),
     "bimanual-place": lazy("symrl.envs.bimanual", "BimanualPlace"),
+    # MuJoCo Playground's HumanoidRun under a symrl spec (symrl.interop.playground; needs `playground`)
+    "playground-humanoid-run": optional("symrl.interop.playground", "PlaygroundHumanoidRun", "playground"),
 }
 
 
