@@ -15,6 +15,7 @@ On 2 cores with an empty cache the suite takes 13 min this way against 19 min in
 import os
 
 import jax
+import pytest
 
 from symrl.cli import cache_dir
 
@@ -24,3 +25,18 @@ if _CACHE:
     jax.config.update("jax_compilation_cache_dir", _CACHE)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+# The fast tier, ``pytest -m "not slow"``: every test but the learning and end-to-end ones. These files are
+# slow as a whole (each compiles trainers, MJX tasks or CLI runs: tens of seconds to minutes per file on
+# 2 cores); a single slow test elsewhere carries ``@pytest.mark.slow``. The full suite stays CI's.
+SLOW_FILES = frozenset({
+    "test_audit_cli.py", "test_audit_fix.py", "test_audit_rollout.py", "test_bimanual.py", "test_compare_runner.py",
+    "test_mjx_envs.py", "test_notebooks.py", "test_sharding.py", "test_train.py", "test_xla_cpu.py",
+})
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.name in SLOW_FILES:
+            item.add_marker(pytest.mark.slow)
