@@ -119,6 +119,21 @@ def test_sym_env_action_merges_central_joints(ops):
     np.testing.assert_allclose(a, expected / counts, **TOL)
 
 
+@pytest.mark.parametrize("name", METHODS)
+def test_symmetry_error_is_zero_exactly_for_the_equivariant_methods(name, ops):
+    """The logged ‖μ(M_s s) − M_a μ(s)‖: rounding for sym, marl, emlp; O(1) for a random ppo-like actor."""
+    m, params, stats, obs = _setup(name, ops)
+    mu = m.action_mean(params, stats, obs)
+    want = np.mean(np.linalg.norm(np.asarray(m.action_mean(params, stats, mirror_obs(obs, ops)))
+                                  - np.asarray(mirror_act(mu, ops)), axis=-1))
+    err = float(m.symmetry_error(params, stats, obs))
+    np.testing.assert_allclose(err, want, rtol=1e-5, atol=1e-7)
+    if name in ("sym", "marl", "emlp"):
+        assert err < 1e-5
+    else:
+        assert err > 1e-2
+
+
 @pytest.mark.parametrize("name", ["sym", "marl", "emlp"])
 @pytest.mark.parametrize("fitted", [False, True])
 def test_critic_invariance(name, fitted, ops):

@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from symrl.envs.base import reward_terms
 from symrl.symmetry import load_spec, mirror_act, mirror_obs, swap_onehot
 
 TASKS = {
@@ -55,7 +56,9 @@ def _program(env):
             nxt = jax.vmap(env.step)(pair, jnp.stack([a, mirror_act(a, ops)]))
             out = {"obs": x.obs, "mirror_obs": gx.obs, "reward": nxt.reward, "done": nxt.done,
                    "next_min_body_z": jnp.min(nxt.pipeline_state.xpos[0, 1:, 2]),
-                   "speed": jnp.max(jnp.abs(nxt.pipeline_state.qvel[0]))}
+                   "speed": jnp.max(jnp.abs(nxt.pipeline_state.qvel[0])),
+                   "term_sum": sum(reward_terms(nxt.metrics).values()),
+                   "terms": jnp.int32(len(reward_terms(nxt.metrics)))}
             return jax.tree.map(lambda u: u[0], nxt), out
 
         return jax.lax.scan(one, state, actions)[1]
@@ -106,6 +109,15 @@ def test_reward_invariant_under_mirror(task):
         r = out["reward"]
         np.testing.assert_allclose(r[:, 1], r[:, 0], atol=1e-3, rtol=1e-4)
         np.testing.assert_array_equal(out["done"][:, 1], out["done"][:, 0])
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_reward_is_the_sum_of_its_named_terms(task):
+    """metrics["reward/<term>"] add up to the reward (in another order: to rounding), diverged steps included."""
+    _, zero, rand, spun = rollouts(task)
+    for out in (zero, rand, spun):
+        assert (out["terms"] >= 3).all()
+        np.testing.assert_allclose(out["term_sum"], out["reward"], atol=1e-5, rtol=1e-6)
 
 
 @pytest.mark.parametrize("task", TASKS)

@@ -338,6 +338,8 @@ def test_cli_trains_resumes_and_writes_the_run_folder(capsys, tmp_path):
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     assert (other / "metrics.csv").read_bytes() == (out / "metrics.csv").read_bytes()
+    # the policy's distance from equivariance is logged for every method
+    assert all(row["symmetry_error"] > 0 for row in read_metrics(out / "metrics.csv"))  # ppo: not equivariant
     # a second run into the same folder must say --resume
     status, _, err = _cli(capsys, "train", TASK, "--method", "ppo", "--iterations", "2", *common)
     assert status == 2 and "--resume" in err

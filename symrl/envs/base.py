@@ -9,6 +9,10 @@ no time limit and no auto-reset inside; the trainer (or brax's wrappers) adds bo
 On top of brax's interface a `SymEnv` knows its spec (``tasks/<spec_name>.toml``) and can mirror
 its own simulator state (`mirror_state`), which the tests use to check the spec against the
 physics: ``obs(mirror_state(x)) == M_s(obs(x))`` and ``reward`` invariance.
+
+Rewards are sums of named terms (MuJoCo Playground's convention): an env computes each term
+already weighted by its scale (a field of its params), `sum_reward_terms` adds them in one place,
+and ``State.metrics`` carries each as ``reward/<term>``, which the trainer logs per iteration.
 """
 
 from __future__ import annotations
@@ -20,7 +24,11 @@ from typing import Any, ClassVar
 
 from brax.envs.base import Env, State
 
-__all__ = ["Env", "EnvParamError", "State", "SymEnv", "params_from_dict"]
+__all__ = ["REWARD_PREFIX", "Env", "EnvParamError", "State", "SymEnv", "params_from_dict", "reward_terms",
+           "sum_reward_terms"]
+
+REWARD_PREFIX = "reward/"
+"""``State.metrics`` keys of the reward terms: ``reward/<term>``."""
 
 
 class EnvParamError(ValueError):
@@ -50,6 +58,21 @@ def params_from_dict(cls, values: dict[str, Any], where: str):
             v = type(default)(v)
         out[k] = v
     return cls(**out)
+
+
+def sum_reward_terms(terms: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """(reward, metrics) from the weighted reward terms: reward = the terms added in their order,
+    metrics = each term as ``reward/<term>``. A term is its weight times its value, the weight
+    being a field of the env's params (e.g. ``ctrl = -ctrl_cost * |a|^2``)."""
+    values = list(terms.values())
+    reward = functools.reduce(lambda a, b: a + b, values[1:], values[0])
+    return reward, {REWARD_PREFIX + k: v for k, v in terms.items()}
+
+
+def reward_terms(metrics: dict[str, Any]) -> dict[str, Any]:
+    """{term: value} of the ``reward/<term>`` entries of ``State.metrics`` (empty for an env
+    without named terms)."""
+    return {k[len(REWARD_PREFIX):]: v for k, v in metrics.items() if k.startswith(REWARD_PREFIX)}
 
 
 class SymEnv(Env, abc.ABC):

@@ -424,7 +424,7 @@ class BimanualLift(BimanualEnv):
         pos, quat, v, w = self._free(data, "bar")
         return [pos, quat, v, w, *self._grasp_points(pos, quat)]
 
-    def _reward(self, data0, data, info0, info, action):
+    def _reward_terms(self, data0, data, info0, info, action):
         gl, gr = self._grips(data)
         pos, quat, _, _ = self._free(data, "bar")
         pl, pr = self._grasp_points(pos, quat)
@@ -441,7 +441,7 @@ class BimanualLift(BimanualEnv):
             "tilt": -(axis_z ** 2),
             "action": -0.01 * jnp.sum(action ** 2),
         }
-        return sum(m.values()), (pos[2] < -0.05).astype(jnp.float32), m
+        return m, (pos[2] < -0.05).astype(jnp.float32), {}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -483,7 +483,7 @@ class BimanualHandover(BimanualEnv):
     def _extrinsic(self, data, info):
         return [*self._free(data, "object"), info["goal"]]
 
-    def _reward(self, data0, data, info0, info, action):
+    def _reward_terms(self, data0, data, info0, info, action):
         gl, gr = self._grips(data)
         pos = self._free(data, "object")[0]
         d_goal = jnp.linalg.norm(pos - info["goal"])
@@ -495,7 +495,7 @@ class BimanualHandover(BimanualEnv):
             "success": 5.0 * (d_goal < self.params.success_radius).astype(jnp.float32),
             "action": -0.01 * jnp.sum(action ** 2),
         }
-        return sum(m.values()), (pos[2] < -0.05).astype(jnp.float32), m
+        return m, (pos[2] < -0.05).astype(jnp.float32), {}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -540,7 +540,7 @@ class BimanualPlace(BimanualEnv):
     def _extrinsic(self, data, info):
         return [*self._free(data, "block"), *self._free(data, "cup")]
 
-    def _reward(self, data0, data, info0, info, action):
+    def _reward_terms(self, data0, data, info0, info, action):
         _, gr = self._grips(data)
         bpos = self._free(data, "block")[0]
         cpos, cquat, _, _ = self._free(data, "cup")
@@ -558,7 +558,7 @@ class BimanualPlace(BimanualEnv):
             "action": -0.01 * jnp.sum(action ** 2),
         }
         done = ((bpos[2] < -0.05) | (up < 0.5)).astype(jnp.float32)
-        return sum(m.values()), done, m
+        return m, done, {}
 
 
 ENVS = {"bimanual-lift": BimanualLift, "bimanual-handover": BimanualHandover, "bimanual-place": BimanualPlace}

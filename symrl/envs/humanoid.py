@@ -138,15 +138,14 @@ class HumanoidRun(HumanoidEnv):
         heading = jnp.arctan2(rot[1, 0], rot[0, 0])  # angle of the torso's forward axis from +x
         return self._intrinsic(data, info) + [heading[None], rot[2, 2:3], rot[0, 0:1]]
 
-    def _reward(self, data0, data, info0, info, action):
+    def _reward_terms(self, data0, data, info0, info, action):
         p = self.params
         vel = (data.subtree_com[self._torso] - data0.subtree_com[self._torso]) / self.dt
         healthy = self._healthy(data)
-        forward = p.forward_weight * vel[0]
-        ctrl = p.ctrl_cost * jnp.sum(jnp.square(action))
-        reward = forward + p.alive_bonus - ctrl
-        metrics = {"forward_reward": forward, "ctrl_cost": ctrl, "x_velocity": vel[0], "torso_height": data.qpos[2]}
-        return reward, 1.0 - healthy.astype(jnp.float32), metrics
+        terms = {"forward": p.forward_weight * vel[0], "alive": jnp.float32(p.alive_bonus),
+                 "ctrl": -(p.ctrl_cost * jnp.sum(jnp.square(action)))}
+        metrics = {"x_velocity": vel[0], "torso_height": data.qpos[2]}
+        return terms, 1.0 - healthy.astype(jnp.float32), metrics
 
 
 @dataclasses.dataclass(frozen=True)
@@ -210,7 +209,7 @@ class HumanoidBackflip(HumanoidEnv):
         pitch_max = jnp.maximum(info["pitch_max"], pitch)
         return {**info, "pitch": pitch, "pitch_max": pitch_max, "phase": self._phase(pitch_max)}
 
-    def _reward(self, data0, data, info0, info, action):
+    def _reward_terms(self, data0, data, info0, info, action):
         p = self.params
         phase = info["phase"]
         z = data.qpos[2]
@@ -218,11 +217,14 @@ class HumanoidBackflip(HumanoidEnv):
         flying = (phase >= 1) & (phase <= 3)
         landed = phase == 4
         entered = landed & (info0["phase"] < 4)
-        reward = (p.rotation_weight * (info["pitch_max"] - info0["pitch_max"])
-                  + p.height_weight * jnp.where(flying, jnp.maximum(z - p.stand_height, 0.0), 0.0)
-                  + p.complete_bonus * entered
-                  + p.landing_weight * jnp.where(landed, rot[2, 2], 0.0)
-                  + p.alive_bonus - p.ctrl_cost * jnp.sum(jnp.square(action)))
+        terms = {
+            "rotation": p.rotation_weight * (info["pitch_max"] - info0["pitch_max"]),
+            "height": p.height_weight * jnp.where(flying, jnp.maximum(z - p.stand_height, 0.0), 0.0),
+            "complete": p.complete_bonus * entered,
+            "landing": p.landing_weight * jnp.where(landed, rot[2, 2], 0.0),
+            "alive": jnp.float32(p.alive_bonus),
+            "ctrl": -(p.ctrl_cost * jnp.sum(jnp.square(action))),
+        }
         done = ~self._healthy(data)
         metrics = {"pitch_max": info["pitch_max"], "phase": phase.astype(jnp.float32), "torso_height": z}
-        return reward, done.astype(jnp.float32), metrics
+        return terms, done.astype(jnp.float32), metrics

@@ -2,7 +2,8 @@
 
 As MuJoCo Playground's ``mjx_env.py`` is to its robots, this is to ``symrl/envs/<family>.py``: a
 robot family's module builds its model (`MjxSymEnv.build_model`), says what it observes
-(`_obs_parts`) and how it is rewarded (`_reward`); the base does the rest: parameters from the
+(`_obs_parts`) and how it is rewarded (`_reward_terms`: named, weighted terms, which the base
+adds up and reports as ``metrics["reward/<term>"]``); the base does the rest: parameters from the
 spec's ``[env]`` (`MjxParams`), the model upload, the initial pose on the floor, reset noise,
 action -> ctrl, the divergence guard, symmetric domain randomisation and pushes, and the state
 mirror (`symrl.envs.mirror.DataMirror`, derived from the model's kinematics). Each new robot
@@ -25,7 +26,7 @@ import numpy as np
 from brax.envs.base import PipelineEnv, State
 from mujoco import mjx
 
-from symrl.envs.base import SymEnv, params_from_dict
+from symrl.envs.base import REWARD_PREFIX, SymEnv, params_from_dict, sum_reward_terms
 from symrl.envs.mirror import DataMirror, joint_table_mismatches, partner_classes
 
 
@@ -131,7 +132,7 @@ class MjxSymEnv(SymEnv, PipelineEnv):
     ``pipeline_state`` is an ``mjx.Data`` (no brax ``System``: brax's MJX pipeline would add
     body transforms and contact reformatting to every step). Actions follow the spec's joint
     table order; each row names an actuator. Subclasses define `build_model`, `_obs_parts`,
-    `_reward`, and optionally `_reset_task` and `_mirror_info`.
+    `_reward_terms` (or `_reward`), and optionally `_reset_task` and `_mirror_info`.
     """
 
     params_cls: type = MjxParams
@@ -208,9 +209,18 @@ class MjxSymEnv(SymEnv, PipelineEnv):
     def _obs_parts(self, data, info) -> list:
         raise NotImplementedError
 
-    def _reward(self, data0, data, info0, info, action) -> tuple[jax.Array, jax.Array, dict]:
-        """(reward, done, metrics) of the transition (data0, info0) -> (data, info) under ``action``."""
+    def _reward_terms(self, data0, data, info0, info, action) -> tuple[dict, jax.Array, dict]:
+        """(terms, done, metrics) of the transition (data0, info0) -> (data, info) under ``action``:
+        ``terms`` {name: weighted term} in the order they are added (see `sum_reward_terms`),
+        ``metrics`` any other diagnostics."""
         raise NotImplementedError
+
+    def _reward(self, data0, data, info0, info, action) -> tuple[jax.Array, jax.Array, dict]:
+        """(reward, done, metrics): the sum of `_reward_terms`, each term also in ``metrics`` as
+        ``reward/<term>``. A task may override this instead, with a reward of no named terms."""
+        terms, done, metrics = self._reward_terms(data0, data, info0, info, action)
+        reward, term_metrics = sum_reward_terms(terms)
+        return reward, done, {**metrics, **term_metrics}
 
     def _reset_task(self, rng, data, info):
         return data, info
@@ -296,6 +306,7 @@ class MjxSymEnv(SymEnv, PipelineEnv):
         diverged = ~(jnp.all(jnp.isfinite(obs)) & (jnp.max(jnp.abs(data.qvel)) <= self.params.max_speed))
         done = jnp.maximum(done, diverged.astype(jnp.float32))
         reward = jnp.where(diverged, 0.0, reward)
+        metrics = {k: jnp.where(diverged, 0.0, v) if k.startswith(REWARD_PREFIX) else v for k, v in metrics.items()}
         # keep metric keys added by wrappers (brax's training wrappers put 'reward' there): a scan carry
         metrics = {**state.metrics, **metrics}
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)

@@ -148,7 +148,7 @@ class QuadrupedLocomotion(QuadrupedEnv):
     def _obs_parts(self, data, info):
         return self._intrinsic(data, info) + [info["command"][0:2], info["command"][2:3]]
 
-    def _reward(self, data0, data, info0, info, action):
+    def _reward_terms(self, data0, data, info0, info, action):
         p = self.params
         rot, v, w, g = self._base(data)
         cmd = info["command"]
@@ -158,8 +158,9 @@ class QuadrupedLocomotion(QuadrupedEnv):
                 + p.orientation_cost * jnp.sum(jnp.square(g[:2]))
                 + p.action_rate_cost * jnp.sum(jnp.square(action - info0["prev_action"])))
         done = (data.qpos[2] < p.min_height) | (rot[2, 2] < 0.0)
-        metrics = {"tracking_lin_vel": lin, "tracking_ang_vel": ang, "vx": v[0], "vy": v[1], "yaw_rate": w[2]}
-        return lin + ang - cost, done.astype(jnp.float32), metrics
+        metrics = {"vx": v[0], "vy": v[1], "yaw_rate": w[2]}
+        # the four costs stay one term: adding them one by one would change the float sum (and the curves)
+        return {"tracking_lin_vel": lin, "tracking_ang_vel": ang, "cost": -cost}, done.astype(jnp.float32), metrics
 
 
 @dataclasses.dataclass(frozen=True)
@@ -195,7 +196,7 @@ class QuadrupedHandstand(QuadrupedEnv):
     def _obs_parts(self, data, info):
         return self._intrinsic(data, info)
 
-    def _reward(self, data0, data, info0, info, action):
+    def _reward_terms(self, data0, data, info0, info, action):
         p = self.params
         rot, v, w, _ = self._base(data)
         pitch = p.pitch_weight * (1.0 - rot[2, 0]) / 2.0
@@ -205,5 +206,6 @@ class QuadrupedHandstand(QuadrupedEnv):
         cost = (p.sway_cost * (jnp.sum(jnp.square(w)) + jnp.sum(jnp.square(v[:2])))
                 + p.action_rate_cost * jnp.sum(jnp.square(action - info0["prev_action"])))
         done = data.qpos[2] < p.min_height
-        metrics = {"pitch": pitch, "hind_clearance": jnp.mean(hind), "torso_height": data.qpos[2]}
-        return pitch + feet + p.alive_bonus - cost, done.astype(jnp.float32), metrics
+        metrics = {"hind_clearance": jnp.mean(hind), "torso_height": data.qpos[2]}
+        terms = {"pitch": pitch, "feet": feet, "alive": jnp.float32(p.alive_bonus), "cost": -cost}
+        return terms, done.astype(jnp.float32), metrics

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from symrl.methods.networks import Gaussian, normalize_obs
-from symrl.symmetry import Operators, mirror_obs
+from symrl.symmetry import Operators, mirror_act, mirror_obs
 
 Params = Any
 
@@ -123,6 +123,21 @@ class Method(abc.ABC):
     def extra_loss(self, params: Params, obs_stats, batch: Batch):
         """A term added to the loss of every minibatch (only `mirror` has one). -> scalar."""
         return jnp.zeros((), jnp.float32)
+
+    def action_mean(self, params: Params, obs_stats, obs):
+        """μ(s): the policy's mean physical action, `env_action` of the sample's mean (before the
+        clip to [-1, 1]). [..., obs_dim] -> [..., n]."""
+        return self.env_action(self.policy(params, obs_stats, obs).mean)
+
+    def symmetry_error(self, params: Params, obs_stats, obs):
+        """mean over `obs` of ‖μ(M_s s) − M_a μ(s)‖₂, how far the policy mean is from equivariance.
+
+        Logged for every method, as rsl_rl logs its mirror loss when it does not train on it: zero
+        up to float rounding for `sym`, `marl` and `emlp` (equivariant by construction), whatever
+        `ppo`, `aug` and `mirror` learnt. [..., obs_dim] -> scalar."""
+        err = (self.action_mean(params, obs_stats, mirror_obs(obs, self.ops))
+               - mirror_act(self.action_mean(params, obs_stats, obs), self.ops))
+        return jnp.mean(jnp.linalg.norm(err, axis=-1))
 
     # --- helpers ---------------------------------------------------------------------------------
 

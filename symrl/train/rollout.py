@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from symrl.envs.base import Env, State
+from symrl.envs.base import Env, State, reward_terms
 from symrl.methods.base import Method
 
 
@@ -41,6 +41,9 @@ class StepResult:
     """[B] bool: the env state became non-finite and was reset."""
     episode_return: jax.Array
     """[B] return of the episode that ended (0 where not done)."""
+    reward_terms: dict[str, jax.Array]
+    """{term: [B]} the env's named reward terms (``State.metrics["reward/<term>"]``; 0 where non-finite;
+    empty for an env without them), whose sum is `reward`."""
 
 
 @struct.dataclass
@@ -125,8 +128,9 @@ def env_step(env: Env, carry: EnvCarry, action, key, episode_length: int):
         state=state, t=jnp.where(done, 0, t), ep_return=jnp.where(done, 0.0, ep_return),
         last_return=jnp.where(done, ep_return, carry.last_return),
     )
+    terms = {k: jnp.where(nonfinite, 0.0, v) for k, v in reward_terms(nxt.metrics).items()}
     return carry, StepResult(reward=reward, terminal=terminal, done=done, next_obs=next_obs, nonfinite=nonfinite,
-                             episode_return=jnp.where(done, ep_return, 0.0))
+                             episode_return=jnp.where(done, ep_return, 0.0), reward_terms=terms)
 
 
 def rollout(env: Env, method: Method, params, obs_stats, carry: EnvCarry, key, unroll_length: int,

@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from symrl.envs.base import Env
+from symrl.envs.base import REWARD_PREFIX, Env
 from symrl.methods import Method, make_method
 from symrl.methods.base import Batch
 from symrl.methods.networks import (denormalize_value, init_obs_stats, init_value_stats, update_obs_stats,
@@ -62,6 +62,12 @@ class Metrics:
     """Mean critic value (unnormalised) over the rollout."""
     nan_resets: jax.Array
     """Envs reset because their state became non-finite in this iteration."""
+    reward_terms: dict[str, jax.Array]
+    """{term: mean per-step value in this iteration's rollout} of the env's named reward terms,
+    logged as ``reward/<term>`` (empty for an env without them); they add up to `reward`."""
+    symmetry_error: jax.Array
+    """Mean ‖μ(M_s s) − M_a μ(s)‖₂ over the rollout's last observation of each env, for the policy that
+    collected it (`Method.symmetry_error`): ~0 for sym, marl and emlp, learnt for the others."""
 
     def __getattr__(self, name):  # metrics.policy_loss, ... : the fields of `loss`
         if name in _LOSS_FIELDS:
@@ -69,13 +75,15 @@ class Metrics:
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def scalars(self) -> dict[str, Any]:
-        """{column: value}: the logged columns (metrics.csv, TensorBoard), `loss`'s fields inlined
-        after ``reward``, in the order of the declarations."""
+        """{column: value}: the logged columns (metrics.csv, TensorBoard) in the order of the
+        declarations, `loss`'s fields inlined after ``reward``, the reward terms as ``reward/<term>``."""
         out = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             if dataclasses.is_dataclass(v):
                 out.update({g.name: getattr(v, g.name) for g in dataclasses.fields(v)})
+            elif f.name == "reward_terms":
+                out.update({REWARD_PREFIX + k: x for k, x in v.items()})
             else:
                 out[f.name] = v
         return out
@@ -172,11 +180,17 @@ class Trainer:
 
         new_state = TrainState(params=params, opt_state=opt_state, obs_stats=obs_stats, value_stats=value_stats,
                                env=env, key=key, iteration=state.iteration + 1)
+        # on the last step's [B] states (1/T of the rollout's cost); the barrier keeps XLA from fusing it with (or
+        # sharing subexpressions of) the critic's pass over the same observations: the old columns keep their bits
+        with jax.named_scope("symmetry_error"):
+            inputs = jax.lax.optimization_barrier((state.params, state.obs_stats, tr.obs[-1]))
+            sym_error = method.symmetry_error(*inputs)
         metrics = Metrics(
             episode_return=jnp.nanmean(env.last_return), episodes=jnp.sum(tr.step.done),
             reward=jnp.mean(tr.step.reward), loss=aux, grad_norm=gnorm,
             learning_rate=opt_state.hyperparams["learning_rate"], value_mean=jnp.mean(values),
             nan_resets=jnp.sum(tr.step.nonfinite),
+            reward_terms={k: jnp.mean(v) for k, v in tr.step.reward_terms.items()}, symmetry_error=sym_error,
         )
         return new_state, metrics
 
