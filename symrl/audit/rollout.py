@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from symrl.symmetry import Spec, load_spec
+from symrl.symmetry import Spec, SpecError, load_spec
 
 # (atol, rtol) per check. Float32 simulation: the toy's mirror is exact, MJX steps are not
 # (1 solver iteration: a mirrored step diverges ~1e-2 relative), so MJX tasks use looser ones.
@@ -265,7 +265,11 @@ def _registered_env(name: str):
 
     if name not in names():
         return load(name)  # raises, listing the valid names
-    return _env_of_spec_text(name, Path(load_spec(name, warn=False).path).read_text())
+    try:
+        text = Path(load_spec(name, warn=False).path).read_text()
+    except SpecError:  # a task registered with a spec file of its own (`spec_path`): built each time
+        return load(name)
+    return _env_of_spec_text(name, text)
 
 
 @functools.lru_cache(maxsize=4)

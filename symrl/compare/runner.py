@@ -92,11 +92,12 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
 
     Returns a dict with the table rows, the written files and the metadata (also written to
     compare.json): the command of this call and, per method, the one that trained it (``commands``:
-    a method an earlier call added keeps its own), each method's throughput and card (``devices``; a method stopped half-way: the
-    card of this call; ``device`` lists them all), the host CPU each method ran on (``cpus``,
-    `symrl.train.loop.cpu_description`; a method stopped half-way: this call's host), the package
-    versions. CPU runs repeat bit for bit only on the same instruction set, so on CPU a folder whose
-    ``cpus`` name another host gets a one-line warning on stderr before anything trains.
+    a method an earlier call added keeps its own), each method's throughput and card (``devices``; a
+    method stopped half-way: the card of this call; ``device`` lists them all), the host CPU each
+    method ran on (``cpus``, `symrl.train.loop.cpu_description`; a method stopped half-way: this
+    call's host), the package versions. CPU runs repeat bit for bit only on the same instruction
+    set, so on CPU a folder whose ``cpus`` name another host gets a one-line warning on stderr before
+    anything trains.
     """
     import jax
 

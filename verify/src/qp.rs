@@ -16,8 +16,8 @@
 //! is relative to the row's own spread, so that a wrong sign on an entry that moves little (a hip
 //! angle of 0.03 rad) is corrected as readily as one on a large entry (with one λ for all rows, the
 //! spec won there). The QP's Hessian in `vec(M)` (row-major) is `2 (I_g ⊗ C + diag(λ_a) ⊗ I_g)`;
-//! the data enter only through `C`, `B` and `E[y_a²]`. The relaxed `M` is rounded by a maximum-weight assignment (Hungarian)
-//! on `|M|`, the sign taken from `M` at the chosen entries.
+//! the data enter only through `C`, `B` and `E[y_a²]`. The relaxed `M` is rounded by a
+//! maximum-weight assignment (Hungarian) on `|M|`, the sign taken from `M` at the chosen entries.
 //!
 //! Complexity per group: `2g²` variables, `2g − 1` equalities, `2g²` sign constraints and about
 //! `2g³` Hessian nonzeros (dense `g × g` blocks per row of `M`); forming `C`, `B` costs
