@@ -28,7 +28,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from symrl import __version__
+
     parser = _Parser(prog="symrl", description="Morphological-symmetry-aware deep RL.")
+    parser.add_argument("--version", action="version", version=f"symrl {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name in COMMANDS:
         try:

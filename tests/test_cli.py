@@ -27,3 +27,15 @@ def test_compile_cache_folder(tmp_path, env, used):
     assert got == used.format(tmp=tmp_path) and jax_dir == got
     if got != "None":
         assert os.path.isdir(got)
+
+
+def test_version_is_the_crate_version(capsys):
+    from symrl.cli import main
+
+    import tomllib
+    from pathlib import Path
+
+    cargo = tomllib.loads((Path(__file__).resolve().parents[1] / "verify" / "Cargo.toml").read_text())
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out.strip() == f"symrl {cargo['package']['version']}"
