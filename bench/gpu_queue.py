@@ -81,7 +81,9 @@ class Entry:
         return f"{self.budget_folder}/{group_name(self.seeds)}"
 
     def done(self, root: Path = ROOT) -> bool:
-        return all(_finished(root / self.folder / m, self.iterations) for m in self.methods)
+        from symrl.compare.runner import run_finished
+
+        return all(run_finished(root / self.folder / m, self.iterations) for m in self.methods)
 
     def describe(self) -> str:
         return f"#{self.index} {self.task} {self.iterations} it., seeds {_span(self.seeds)}: {', '.join(self.methods)}"
@@ -93,11 +95,6 @@ def group_name(seeds) -> str:
 
 def _span(seeds) -> str:
     return f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else str(seeds[0])
-
-
-def _finished(run_dir: Path, iterations: int) -> bool:
-    p = run_dir / "summary.json"
-    return p.exists() and json.loads(p.read_text()).get("iterations") == iterations
 
 
 def load_queue(path: Path = QUEUE) -> list[Entry | Bench]:
@@ -176,8 +173,10 @@ def run(entry, out: Path) -> int:
     print(f"gpu queue: running {entry.describe()}", flush=True)
     if isinstance(entry, Bench):
         return run_bench(entry, out)
+    from symrl.compare.runner import run_finished
+
     for m in entry.methods:
-        if _finished(ROOT / entry.folder / m, entry.iterations):
+        if run_finished(ROOT / entry.folder / m, entry.iterations):
             continue
         cmd = [sys.executable, "-m", "symrl.cli", "compare", entry.task, "--methods", m,
                "--seeds", str(len(entry.seeds)), "--seed", str(entry.seeds[0]),
