@@ -13,9 +13,17 @@ On 2 cores with an empty cache the suite takes 13 min this way against 19 min in
 """
 
 import os
+from pathlib import Path
 
 import jax
 import pytest
+
+# The paper's robot models (tests/test_paper_robots.py ...): MuJoCo Menagerie's text files and
+# IsaacGymEnvs' humanoid, in the folder ``shared/`` beside the repository unless set already.
+_SHARED = Path(__file__).resolve().parents[2] / "shared"
+for _var, _dir in (("MENAGERIE_ROOT", _SHARED / "menagerie"), ("SYMRL_ISAACGYMENVS", _SHARED / "isaacgymenvs")):
+    if _var not in os.environ and _dir.is_dir():
+        os.environ[_var] = str(_dir)
 
 from symrl.cli import cache_dir
 
@@ -32,7 +40,8 @@ if _CACHE:
 # 2 cores); a single slow test elsewhere carries ``@pytest.mark.slow``. The full suite stays CI's.
 SLOW_FILES = frozenset({
     "test_audit_cli.py", "test_audit_fix.py", "test_audit_rollout.py", "test_bimanual.py", "test_compare_runner.py",
-    "test_mjx_envs.py", "test_notebooks.py", "test_sharding.py", "test_train.py", "test_xla_cpu.py",
+    "test_mjx_envs.py", "test_notebooks.py", "test_paper_robots.py", "test_sharding.py", "test_train.py",
+    "test_xla_cpu.py",
 })
 
 

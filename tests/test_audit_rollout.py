@@ -153,3 +153,19 @@ def test_wide_blocks_split_by_offset_and_a_wrong_to_is_still_found(tmp_path):
     assert not notes
     assert {(c["name"], c["field"], c["new"]) for c in changes} == {
         ("a_l", "to", "b_r"), ("b_r", "to", "a_l"), ("a_r", "to", "b_l"), ("b_l", "to", "a_r")}
+
+
+def test_env_flag_samples_another_task_and_a_size_mismatch_is_one_failing_row(tmp_path, capsys):
+    """`--env TASK`: a transcription (a spec whose name is no registered task) audited on a
+    runnable task's env; a spec of another observation size gets one failing row, not a traceback."""
+    p = tmp_path / "transcribed.toml"
+    p.write_text(GOOD.replace('name = "toy-reach"', 'name = "toy-reach-as-printed"', 1))
+    assert main(["audit", str(p), "--env", "toy-reach", "--samples", str(N)]) == 0
+    assert "toy-reach-as-printed rollout audit (64 samples): PASS" in capsys.readouterr().out
+    p.write_text(p.read_text().replace("total_obs = 16", "total_obs = 17", 1)
+                 + '\n[[obs]]\nname = "extra"\ndim = 1\nkind = "intrinsic"\n')
+    a = rollout_audit(str(p), N, env="toy-reach")
+    assert [(r.name, r.passed) for r in a.rows] == [("spec_vs_env_size", False)]
+    assert a.rows[0].detail == "the spec has 19 observation and 4 action entries, the env 18 and 4"
+    assert main(["audit", str(p), "--env", "no-such-task"]) == 2
+    assert "--env no-such-task: not a registered task; valid: " in capsys.readouterr().err

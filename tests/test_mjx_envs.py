@@ -30,6 +30,7 @@ from symrl.symmetry import load_spec, mirror_act, mirror_obs, swap_onehot
 TASKS = {
     "humanoid-run": ("symrl.envs.humanoid", "HumanoidRun"),
     "humanoid-backflip": ("symrl.envs.humanoid", "HumanoidBackflip"),
+    "cg-humanoid-run": ("symrl.envs.humanoid", "CgHumanoidRun"),
     "quadruped-locomotion": ("symrl.envs.quadruped", "QuadrupedLocomotion"),
     "quadruped-handstand": ("symrl.envs.quadruped", "QuadrupedHandstand"),
 }
@@ -39,8 +40,15 @@ FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive
 
 
 def make_env(task, **kw):
+    """The task's env; skipped where its model files are not at hand (the paper's robots come from
+    $MENAGERIE_ROOT / $SYMRL_ISAACGYMENVS, which tests/conftest.py points at ../shared)."""
     module, cls = TASKS[task]
-    return getattr(importlib.import_module(module), cls)(**kw)
+    try:
+        return getattr(importlib.import_module(module), cls)(**kw)
+    except FileNotFoundError as e:
+        if not any(v in str(e) for v in ("SYMRL_ISAACGYMENVS", "MENAGERIE_ROOT", "menagerie")):
+            raise
+        pytest.skip(f"{task}: model files not found ({e})")
 
 
 def _program(env):
@@ -169,6 +177,24 @@ def test_derived_humanoid_table_differs_from_printed_table9_only_in_the_shoulder
               if (derived[j.name].flip, derived[j.name].partner) != (j.flip, paper.joints[j.to].name)}
     assert differ == {"left_shoulder1", "left_shoulder2", "right_shoulder1", "right_shoulder2"}
     assert all(derived[n].flip == -1 for n in differ)
+
+
+def test_cg_humanoid_kinematics_give_printed_table9_row_for_row():
+    """nv_humanoid.xml's mirrored left axes make the derived table Table 9 exactly (dm_control's
+    humanoid differs in the shoulders, above); the runnable spec is that table."""
+    from pathlib import Path
+
+    from symrl.envs.mirror import derive_actuator_table
+
+    printed = load_spec(Path(__file__).parents[1] / "tasks" / "paper" / "cg-humanoid-locomotion.toml", warn=False)
+    derived = derive_actuator_table(make_env("cg-humanoid-run").mj_model)
+    assert len(derived) == len(printed.joints) == 21
+    for j in printed.joints:
+        assert (derived[j.name].flip, derived[j.name].partner, derived[j.name].side) == (
+            j.flip, printed.joints[j.to].name, j.side), j.name
+    runnable = load_spec("cg-humanoid-run", warn=False)
+    assert [(j.name, j.flip, j.to, j.side) for j in runnable.joints] == [
+        (j.name, j.flip, j.to, j.side) for j in printed.joints]
 
 
 def test_derived_quadruped_table_has_table29_pattern():

@@ -18,6 +18,9 @@ def register(sub) -> None:
     p.add_argument("--samples", type=int, default=256, metavar="N", help="rollout audit: sampled states (default 256)")
     p.add_argument("--policy", metavar="CKPT", help="rollout audit: a `sym` checkpoint instead of random parameters")
     p.add_argument("--seed", type=int, default=0, help="rollout audit: PRNG seed (default 0)")
+    p.add_argument("--env", metavar="TASK",
+                   help="rollout audit: sample this registered task instead of the one each spec names "
+                        "(e.g. a paper transcription against the runnable task)")
     p.add_argument("--fix", action="store_true",
                    help="write the nearest symmetric operator as <name>.fixed.toml beside a failing spec")
     p.add_argument("--json", action="store_true", help="print the reports as JSON instead of tables")
@@ -56,6 +59,8 @@ def _rollout(args, targets, audits) -> int:
 
     if args.samples < 8:
         raise UsageError(f"symrl audit: --samples must be at least 8, got {args.samples}")
+    if args.env and args.env not in names():
+        raise UsageError(f"symrl audit: --env {args.env}: not a registered task; valid: {', '.join(names())}")
     if args.policy and not Path(args.policy).is_file():
         raise UsageError(f"symrl audit: --policy {args.policy}: no such file")
     targets = [t for t, a in zip(targets, audits) if a.spec.name in names()] if args.all else targets
@@ -63,7 +68,7 @@ def _rollout(args, targets, audits) -> int:
     results = []
     for t, a in zip(targets, audits):
         try:
-            r = rollout_audit(t, samples=args.samples, policy=args.policy, seed=args.seed)
+            r = rollout_audit(t, samples=args.samples, policy=args.policy, seed=args.seed, env=args.env)
         except UnknownEnvError as e:
             raise UsageError(f"symrl audit: {e}") from None
         except ValueError as e:  # a checkpoint that does not fit the task

@@ -580,8 +580,10 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
                   qp: bool = True, env=None) -> RolloutAudit:
     """Run the rollout audit of one spec (see the module docstring).
 
-    `env`: the environment to sample (default: the registered task of the spec's name), e.g. an
-    env class of your own, audited against a spec file that is not in tasks/.
+    `env`: the environment to sample (default: the registered task of the spec's name): an env
+    of your own, or a registered task's name, to audit a spec file that is not that task's own
+    (a paper transcription against the runnable task). An env whose observation or action size
+    is not the spec's gets a failing ``spec_vs_env_size`` row (and the kinematics row) only.
 
     Raises:
         SpecError: the spec cannot be read. UnknownEnvError: no env is registered under its name.
@@ -597,7 +599,8 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
     names = list(v.obs_names(spec.path))
     audit = RolloutAudit(spec, [], samples)
     try:
-        env = _registered_env(spec.name) if env is None else env
+        if env is None or isinstance(env, str):
+            env = _registered_env(env or spec.name)
     except ValueError as e:
         if "kinematics" not in str(e):
             raise
@@ -612,6 +615,10 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
             if model is None:
                 audit.rows.append(_fail("spec_vs_kinematics", "the env refused the spec's joint table"))
             return audit
+    if (env.observation_size, env.action_size) != (ops.obs_dim, ops.act_dim):
+        audit.rows.append(_fail("spec_vs_env_size", f"the spec has {ops.obs_dim} observation and {ops.act_dim} action "
+                                f"entries, the env {env.observation_size} and {env.action_size}"))
+        return audit
     tol = TOLERANCES["mjx" if mjx else "toy"]
     d = sample_pairs(env, ops, samples, seed, steps if steps is not None else (4 if mjx else 8))
 

@@ -110,3 +110,64 @@ def set_solver(spec: mujoco.MjSpec, iterations: int, ls_iterations: int, timeste
         spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
     if timestep is not None:
         spec.option.timestep = timestep
+
+
+# --- the paper's robots: MuJoCo Menagerie and IsaacGymEnvs' humanoid ------------------------------
+
+ISAACGYMENVS_ENV = "SYMRL_ISAACGYMENVS"
+ISAACGYMENVS_URL = "https://github.com/isaac-sim/IsaacGymEnvs/blob/main/assets/mjcf/nv_humanoid.xml"
+
+
+def menagerie_spec(name: str, entry: str = "scene") -> mujoco.MjSpec:
+    """A fresh MjSpec of MuJoCo Menagerie's robot ``name`` (its ``entry``: "scene" or the robot's
+    own file), through the ``mujoco-menagerie`` package: it downloads the model once, or reads the
+    folder ``$MENAGERIE_ROOT`` points at (offline, e.g. a copy holding only the text files).
+
+    Mesh geoms, meshes and file textures (and the materials that use them) are removed, so that
+    the full model and a mesh-free copy give the same MJX model: every body of the robots used
+    here has an explicit inertial, so masses do not change; contact geoms are primitives the
+    task adds or keeps.
+    """
+    import mujoco_menagerie
+
+    spec = mujoco_menagerie.get(name).spec(entry)
+    strip_meshes(spec)
+    return spec
+
+
+def strip_meshes(spec: mujoco.MjSpec) -> None:
+    """Delete every mesh geom and mesh, and every file texture with the materials that use it."""
+    for g in list(spec.geoms):
+        if g.meshname:
+            spec.delete(g)
+    for m in list(spec.meshes):
+        spec.delete(m)
+    gone = {t.name for t in spec.textures if t.file}
+    for t in list(spec.textures):
+        if t.name in gone:
+            spec.delete(t)
+    for m in list(spec.materials):
+        if any(t in gone for t in m.textures if t):
+            for g in spec.geoms:
+                if g.material == m.name:
+                    g.material = ""
+            spec.delete(m)
+
+
+def isaacgymenvs_humanoid_spec() -> mujoco.MjSpec:
+    """A fresh MjSpec of IsaacGymEnvs' ``nv_humanoid.xml`` (the paper's CG humanoid) from the folder
+    ``$SYMRL_ISAACGYMENVS`` names. The file uses the materials ``self`` and ``grid`` without
+    defining them (dm_control's common/materials.xml does); they are added here, in memory."""
+    env = os.environ.get(ISAACGYMENVS_ENV)
+    if not env:
+        raise FileNotFoundError(f"the CG humanoid needs IsaacGymEnvs' nv_humanoid.xml: set {ISAACGYMENVS_ENV} to "
+                                f"the folder holding it (download: {ISAACGYMENVS_URL})")
+    path = Path(env).expanduser() / "nv_humanoid.xml"
+    if not path.is_file():
+        raise FileNotFoundError(f"{ISAACGYMENVS_ENV}={env}: no nv_humanoid.xml there (download: {ISAACGYMENVS_URL})")
+    spec = mujoco.MjSpec.from_file(str(path))
+    have = {m.name for m in spec.materials}
+    for name, rgba in (("self", (0.7, 0.5, 0.3, 1.0)), ("grid", (0.2, 0.3, 0.4, 1.0))):
+        if name not in have:
+            spec.add_material(name=name, rgba=rgba)
+    return spec

@@ -1,10 +1,15 @@
-"""CG humanoid tasks on dm_control's ``suite/humanoid.xml`` (paper §7.2, Tables 9-13).
+"""CG humanoid tasks (paper §7.2, Tables 9-13) on two models of one family: IsaacGymEnvs'
+``nv_humanoid.xml``, the paper's own CG humanoid (``cg-humanoid-*``, read from
+``$SYMRL_ISAACGYMENVS``), and dm_control's ``suite/humanoid.xml``, from which it is derived
+(``humanoid-*``). Both have the same bodies, geoms, joints, actuators and sensors; they differ in
+the left shoulder axes (mirrored in nv_humanoid only, so Table 9 holds there as printed), gears,
+ranges, joint springs and friction (``../shared/isaacgymenvs/README.md`` lists it all).
 
 The model's 21 actuated hinges are exactly Table 9's joints; the action is in Table 9's order
 and is a normalised torque: τ = τ_max · a with τ_max the motor's gear (ctrlrange [-1, 1]), as eq.
-(10). The joint table in ``tasks/humanoid-*.toml`` is the one derived from the model's
-kinematics (`symrl.envs.mirror.derive_actuator_table`); it differs from the printed Table 9 in
-the shoulders (see the spec files).
+(10). The joint table in ``tasks/*humanoid-*.toml`` is the one derived from the model's
+kinematics (`symrl.envs.mirror.derive_actuator_table`); on dm_control's model it differs from the
+printed Table 9 in the shoulders (see the spec files).
 
 Observation (Tables 10-12 adapted; the spec's blocks in this order):
 ``h`` torso height (1) | ``v_loc`` torso linear velocity in the torso frame (3) | ``w_loc`` torso
@@ -31,8 +36,8 @@ What was pruned for MJX speed (and why):
 * Sensors: only the four ankle force/torque sensors are kept (touch, accelerometer, velocimeter,
   gyro and subtree sensors are dropped; the torso velocities come from qvel).
 * Solver: Newton, 1 iteration, 4 line-search iterations; Euler without implicit damping (joint
-  damping here is 0.2-5, explicit is stable at dt = 5 ms). Control at 1/(3 × 5 ms) ≈ 67 Hz
-  (the paper's 60 Hz, rounded to whole physics steps).
+  damping here is 0.1-5, explicit is stable at dt = 5-5.55 ms). Control: dm_control's model at
+  1/(3 × 5 ms) ≈ 67 Hz, nv_humanoid at its own 5.55 ms × 3 = 60 Hz, the paper's rate.
 """
 
 from __future__ import annotations
@@ -53,11 +58,17 @@ FEET = ("right_right_foot", "left_right_foot", "left_left_foot", "right_left_foo
 FT_SENSORS = ("left_ankle_force", "left_ankle_torque", "right_ankle_force", "right_ankle_torque")
 
 
+MODELS = {"dm_control": lambda: assets.suite_spec("humanoid"), "isaacgymenvs": assets.isaacgymenvs_humanoid_spec}
+"""Where each humanoid model comes from: dm_control's suite/humanoid.xml, or IsaacGymEnvs'
+nv_humanoid.xml (the paper's CG humanoid; same bodies, geoms, joints, actuators and sensors)."""
+
+
 @functools.lru_cache(maxsize=8)
 def make_model(contacts: str = "feet", solver_iterations: int = 1, ls_iterations: int = 4,
-               timestep: float = 0.005) -> mujoco.MjModel:
-    """dm_control's humanoid with pruned contacts and sensors (see the module docstring)."""
-    spec = assets.suite_spec("humanoid")
+               timestep: float = 0.005, source: str = "dm_control") -> mujoco.MjModel:
+    """The humanoid of ``source`` (a key of `MODELS`) with pruned contacts and sensors (see the
+    module docstring)."""
+    spec = MODELS[source]()
     assets.keep_sensors(spec, FT_SENSORS)
     if contacts == "feet":
         geoms = FEET
@@ -75,6 +86,9 @@ class HumanoidParams(MjxParams):
     """Humanoid parameters (spec ``[env]`` and keyword overrides)."""
 
     n_frames: int = 3
+    model: str = "dm_control"
+    """Which humanoid (a key of `MODELS`): "dm_control" (suite/humanoid.xml) or "isaacgymenvs"
+    (nv_humanoid.xml, the paper's CG humanoid: the cg-humanoid-* specs)."""
     forward_weight: float = 1.25
     """Reward per m/s of centre-of-mass velocity along +x (run)."""
     alive_bonus: float = 5.0
@@ -96,7 +110,10 @@ class HumanoidEnv(MjxSymEnv):
 
     @classmethod
     def build_model(cls, params) -> mujoco.MjModel:
-        return make_model(params.contacts, params.solver_iterations, params.ls_iterations, params.timestep)
+        if params.model not in MODELS:
+            raise ValueError(f"humanoid: env.model must be one of {sorted(MODELS)}, got {params.model!r}")
+        return make_model(params.contacts, params.solver_iterations, params.ls_iterations, params.timestep,
+                          params.model)
 
     def __init__(self, params=None, **overrides):
         super().__init__(params, **overrides)
@@ -228,3 +245,16 @@ class HumanoidBackflip(HumanoidEnv):
         done = ~self._healthy(data)
         metrics = {"pitch_max": info["pitch_max"], "phase": phase.astype(jnp.float32), "torso_height": z}
         return terms, done.astype(jnp.float32), metrics
+
+
+class CgHumanoidRun(HumanoidRun):
+    """``cg-humanoid-run``: `HumanoidRun` on the paper's CG humanoid (IsaacGymEnvs' nv_humanoid.xml,
+    spec ``[env] model = "isaacgymenvs"``; its joint table is Table 9 as printed)."""
+
+    spec_name = "cg-humanoid-run"
+
+
+class CgHumanoidBackflip(HumanoidBackflip):
+    """``cg-humanoid-backflip``: `HumanoidBackflip` on the paper's CG humanoid (nv_humanoid.xml)."""
+
+    spec_name = "cg-humanoid-backflip"

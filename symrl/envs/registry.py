@@ -59,6 +59,8 @@ REGISTRY: dict[str, Callable[..., "SymEnv"]] = {
     "toy-reach-asym": lazy("symrl.envs.toy", "ToyReachAsym"),
     "humanoid-run": lazy("symrl.envs.humanoid", "HumanoidRun"),
     "humanoid-backflip": lazy("symrl.envs.humanoid", "HumanoidBackflip"),
+    "cg-humanoid-run": lazy("symrl.envs.humanoid", "CgHumanoidRun"),
+    "cg-humanoid-backflip": lazy("symrl.envs.humanoid", "CgHumanoidBackflip"),
     "quadruped-locomotion": lazy("symrl.envs.quadruped", "QuadrupedLocomotion"),
     "quadruped-handstand": lazy("symrl.envs.quadruped", "QuadrupedHandstand"),
     "bimanual-lift": lazy("symrl.envs.bimanual", "BimanualLift"),
