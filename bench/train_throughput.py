@@ -30,7 +30,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
 
 
 def bench_ours(task: str, method: str, num_envs: int, unroll: int, iterations: int, seeds: int) -> dict:

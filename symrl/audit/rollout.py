@@ -561,7 +561,7 @@ def kinematics_check(spec: Spec, model) -> RolloutRow:
     from symrl.envs.mirror import derive_actuator_table
 
     derived = derive_actuator_table(model)
-    worst, lines = [], []
+    worst = []
     for j in spec.joints:
         d = derived.get(j.name)
         if d is None:
@@ -659,7 +659,6 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
                  if spec.mode == "asymmetric" else None))
     paired("dynamics_symmetry", d["mobs1"], ms(d["obs1"]), kn, keep, blocks=kb)
     half = len(d["init"]) // 2
-    init_ops = ops
     audit.rows.append(_row(v.two_sample_check("initial_symmetry", d["init"][:half][:, keep],
                                               ms(d["init"][half:])[:, keep], alpha=ALPHA, seed=seed,
                                               entry_names=kn)))

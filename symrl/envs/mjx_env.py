@@ -126,7 +126,44 @@ def register_flax_serialization(tree) -> None:
     visit(tree)
 
 
-class MjxSymEnv(SymEnv, PipelineEnv):
+class MjxSpecEnv(SymEnv):
+    """What every MJX task shares, here and in `symrl.interop.playground`: a MuJoCo model bound to
+    the task's spec (`_bind_model`) and brax's size properties read from the spec."""
+
+    def _bind_model(self, mj: mujoco.MjModel) -> None:
+        """Check the spec's joint table against ``mj``'s kinematics and set ``mj_model``, ``ops``
+        (the spec's operators), ``mirror_tables`` (`DataMirror`) and ``_aid`` (the actuator id of
+        each joint-table row).
+
+        Raises:
+            ValueError: naming the spec file, for a joint table the kinematics contradict.
+        """
+        bad = joint_table_mismatches(self.spec, mj)
+        if bad:
+            raise ValueError(f"{self.spec.path}: joint table does not match the model's kinematics: " + "; ".join(bad))
+        self.mj_model = mj
+        self.ops = self.spec.operators()
+        self.mirror_tables = DataMirror.build(mj)
+        self._aid = np.array([mj.actuator(j.name).id for j in self.spec.joints], np.int32)
+
+    @property
+    def observation_size(self) -> int:
+        return self.spec.obs_dim
+
+    @property
+    def action_size(self) -> int:
+        return self.spec.act_dim
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def episode_length(self) -> int:
+        return self.params.episode_length
+
+
+class MjxSymEnv(MjxSpecEnv, PipelineEnv):
     """A symmetric task on an edited dm_control model, stepped with raw MJX.
 
     ``pipeline_state`` is an ``mjx.Data`` (no brax ``System``: brax's MJX pipeline would add
@@ -144,14 +181,8 @@ class MjxSymEnv(SymEnv, PipelineEnv):
             params = params_from_dict(self.params_cls, table, self.spec_name)
         self.params = params
         mj = self.build_model(params)
-        self.mj_model = mj
         PipelineEnv.__init__(self, mjx.put_model(mj, impl="jax"), backend="mjx", n_frames=params.n_frames)
-        bad = joint_table_mismatches(self.spec, mj)
-        if bad:
-            raise ValueError(f"{self.spec.path}: joint table does not match the model's kinematics: " + "; ".join(bad))
-        self.ops = self.spec.operators()
-        self.mirror_tables = DataMirror.build(mj)
-        self._aid = np.array([mj.actuator(j.name).id for j in self.spec.joints], np.int32)
+        self._bind_model(mj)
         # the initial pose: qpos0 with the robot lowered onto the floor (see `_init_qpos`)
         qpos0 = self._init_qpos(mj)
         d = mujoco.MjData(mj)
@@ -248,22 +279,6 @@ class MjxSymEnv(SymEnv, PipelineEnv):
         return q
 
     # --- brax Env ---------------------------------------------------------------------------------
-
-    @property
-    def observation_size(self) -> int:
-        return self.spec.obs_dim
-
-    @property
-    def action_size(self) -> int:
-        return self.spec.act_dim
-
-    @property
-    def backend(self) -> str:
-        return "mjx"
-
-    @property
-    def episode_length(self) -> int:
-        return self.params.episode_length
 
     def pipeline_init(self, q, qd, act=None, ctrl=None):
         d = self._data0.replace(qpos=q, qvel=qd)

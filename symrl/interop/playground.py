@@ -38,9 +38,9 @@ from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
-from symrl.envs.base import State, SymEnv
+from symrl.envs.base import State
+from symrl.envs.mjx_env import MjxSpecEnv
 
 METRIC_PREFIX = "playground/"
 
@@ -55,7 +55,7 @@ class PlaygroundParams:
     """MJX implementation passed to Playground (``jax`` runs everywhere; ``warp`` needs a GPU)."""
 
 
-class PlaygroundTask(SymEnv):
+class PlaygroundTask(MjxSpecEnv):
     """A Playground env (`playground_name`) under the spec `spec_name` (see the module docstring)."""
 
     playground_name: ClassVar[str]
@@ -65,7 +65,6 @@ class PlaygroundTask(SymEnv):
         from mujoco_playground import registry
 
         from symrl.envs.base import params_from_dict
-        from symrl.envs.mirror import DataMirror, joint_table_mismatches
         from symrl.envs.mjx_env import register_flax_serialization
 
         self.params = params_from_dict(PlaygroundParams, {**self.spec.env, **overrides}, self.spec_name)
@@ -73,13 +72,7 @@ class PlaygroundTask(SymEnv):
         mj = self.playground.mj_model
         # checkpoints hold the envs mid-episode: their mjx.Data must serialise
         register_flax_serialization(jax.eval_shape(self.playground.reset, jax.random.PRNGKey(0)).data)
-        self.mj_model = mj
-        bad = joint_table_mismatches(self.spec, mj)
-        if bad:
-            raise ValueError(f"{self.spec.path}: joint table does not match the model's kinematics: " + "; ".join(bad))
-        self.ops = self.spec.operators()
-        self.mirror_tables = DataMirror.build(mj)
-        self._aid = np.array([mj.actuator(j.name).id for j in self.spec.joints], np.int32)
+        self._bind_model(mj)
         if sorted(self._aid.tolist()) != list(range(mj.nu)):
             raise ValueError(f"{self.spec.path}: the joint table must name each of the model's {mj.nu} actuators once")
         extra = 2 if self.spec.side_onehot else 0
@@ -89,22 +82,6 @@ class PlaygroundTask(SymEnv):
                              + (" + the one-hot 2" if extra else ""))
 
     # --- brax's Env interface ----------------------------------------------------------------------
-
-    @property
-    def observation_size(self) -> int:
-        return self.spec.obs_dim
-
-    @property
-    def action_size(self) -> int:
-        return self.spec.act_dim
-
-    @property
-    def backend(self) -> str:
-        return "mjx"
-
-    @property
-    def episode_length(self) -> int:
-        return self.params.episode_length
 
     @property
     def dt(self) -> float:
