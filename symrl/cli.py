@@ -15,7 +15,8 @@ import os
 import sys
 
 # sub-command modules, in the order `symrl --help` lists them
-COMMANDS = ("symrl.audit.command", "symrl.train.command", "symrl.compare.command", "symrl.envs.command")
+COMMANDS = ("symrl.audit.command", "symrl.train.command", "symrl.compare.command", "symrl.policy.command",
+            "symrl.envs.command")
 
 
 class UsageError(Exception):

@@ -33,6 +33,8 @@ TASKS = {
     "cg-humanoid-run": ("symrl.envs.humanoid", "CgHumanoidRun"),
     "quadruped-locomotion": ("symrl.envs.quadruped", "QuadrupedLocomotion"),
     "quadruped-handstand": ("symrl.envs.quadruped", "QuadrupedHandstand"),
+    "a1-locomotion": ("symrl.envs.a1", "A1Locomotion"),
+    "a1-handstand": ("symrl.envs.a1", "A1Handstand"),
 }
 T = 100
 # Compile for speed of compilation: these programs run 100 steps once or twice.

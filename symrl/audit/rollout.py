@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import re
 from pathlib import Path
 
@@ -280,14 +279,6 @@ def _env_of_spec_text(name: str, spec_text: str):  # the text is the cache key: 
 
 
 # The `sym` network's arguments that a task's [train] table or a checkpoint's config may set.
-NET_KEYS = ("actor_hidden", "critic_hidden", "activation", "init_log_std", "obs_clip", "fuse_mirror")
-
-
-def net_kwargs(config: dict) -> dict:
-    """`make_method`'s network arguments from a [train] table or a checkpoint's saved config."""
-    return {k: tuple(config[k]) if isinstance(config[k], list) else config[k] for k in NET_KEYS if k in config}
-
-
 def policy_terms(ops, obs, act, params=None, obs_stats=None, seed: int = 0, noise: float = 1e-2,
                  net: dict | None = None):
     """log π, V and the ratio against a perturbed copy, at (s, a) and (M_s s, M_a a), for a `sym`
@@ -334,45 +325,18 @@ def policy_terms(ops, obs, act, params=None, obs_stats=None, seed: int = 0, nois
 
 def load_policy(path, spec: Spec):
     """(params, obs_stats, net) of seed 0 of a `symrl train` checkpoint of the `sym` method on
-    `spec`'s task; `net`: the network arguments of the run's saved config.
+    `spec`'s task (`symrl.policy.load`); `net`: the network arguments of the run's saved config.
 
     Raises:
         ValueError: one line naming the file: not a checkpoint, another task or method, or
             parameters whose shapes do not fit the task's network.
     """
-    import jax
-    from flax import serialization
+    from symrl.policy import load, net_kwargs
 
-    from symrl.methods import make_method
-    from symrl.methods.networks import init_obs_stats
-
-    try:
-        payload = serialization.msgpack_restore(Path(path).read_bytes())
-        meta = json.loads(payload.get("meta", "{}"))
-        st = payload["state"]
-        st["params"], st["obs_stats"]
-    except Exception as e:  # noqa: BLE001 - any unreadable file is the same bad input
-        raise ValueError(f"{path}: not a symrl checkpoint ({type(e).__name__}: {' '.join(str(e).split())})") from None
-    if meta.get("task", spec.name) != spec.name:
-        raise ValueError(f"{path}: a checkpoint of task {meta['task']!r}, not {spec.name!r}")
-    if meta.get("method", "sym") != "sym":
-        raise ValueError(f"{path}: a {meta.get('method')!r} checkpoint; the audit needs a 'sym' one")
-    net = net_kwargs({**spec.train, **meta.get("config", {})})
-    ops = spec.operators()
-    method = make_method("sym", ops, **net)
-    p_t, s_t = jax.jit(method.init)(jax.random.PRNGKey(0)), init_obs_stats(ops.obs_dim)
-
-    def first(template, sd, what):
-        got = serialization.from_state_dict(template, sd)
-        out = jax.tree_util.tree_map(
-            lambda t, x: np.asarray(x)[0] if np.ndim(x) == np.ndim(t) + 1 else np.asarray(x), template, got)
-        for t, x in zip(jax.tree_util.tree_leaves(template), jax.tree_util.tree_leaves(out)):
-            if np.shape(t) != np.shape(x):
-                raise ValueError(f"{path}: {what} leaf of shape {np.shape(x)} where the {spec.name} network "
-                                 f"has {np.shape(t)}")
-        return out
-
-    return first(p_t, st["params"], "params"), first(s_t, st["obs_stats"], "obs_stats"), net
+    pi = load(path, spec=spec)
+    if pi.method_name != "sym":
+        raise ValueError(f"{path}: a {pi.method_name!r} checkpoint; the audit needs a 'sym' one")
+    return pi.params, pi.obs_stats, net_kwargs({**spec.train, **pi.run["config"]})
 
 
 # --- the operator fit and the corrected spec ---------------------------------------------------
@@ -593,6 +557,8 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
     spec = load_spec(task_or_path, warn=False)
     ops = spec.operators()
     params = stats = None
+    from symrl.policy import net_kwargs
+
     net = net_kwargs(spec.train)
     if policy is not None:  # before sampling: a bad checkpoint fails fast
         params, stats, net = load_policy(policy, spec)

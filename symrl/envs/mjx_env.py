@@ -146,6 +146,27 @@ class MjxSpecEnv(SymEnv):
         self.mirror_tables = DataMirror.build(mj)
         self._aid = np.array([mj.actuator(j.name).id for j in self.spec.joints], np.int32)
 
+    def render_frames(self, frames: dict, width: int = 480, height: int = 360) -> list:
+        """RGB images [height, width, 3] uint8 of recorded states (``frames``: ``qpos`` [T, nq] and
+        ``mocap_pos`` / ``mocap_quat``, `symrl.policy.evaluate`), with MuJoCo's renderer and a
+        camera tracking the root body from the side. Headless machines need an OpenGL backend:
+        ``MUJOCO_GL=egl`` (NVIDIA / Mesa EGL) or ``osmesa``, set before mujoco is imported."""
+        mj = self.mj_model
+        d = mujoco.MjData(mj)
+        cam = mujoco.MjvCamera()
+        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        cam.trackbodyid = 1 if mj.nbody > 1 else 0
+        cam.distance, cam.azimuth, cam.elevation = 3.0 * max(float(mj.stat.extent), 0.3), 90.0, -15.0
+        out = []
+        with mujoco.Renderer(mj, height, width) as r:
+            for t in range(len(frames["qpos"])):
+                d.qpos[:] = frames["qpos"][t]
+                d.mocap_pos[:], d.mocap_quat[:] = frames["mocap_pos"][t], frames["mocap_quat"][t]
+                mujoco.mj_forward(mj, d)
+                r.update_scene(d, camera=cam)
+                out.append(r.render().copy())
+        return out
+
     @property
     def observation_size(self) -> int:
         return self.spec.obs_dim

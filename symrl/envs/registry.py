@@ -63,6 +63,8 @@ REGISTRY: dict[str, Callable[..., "SymEnv"]] = {
     "cg-humanoid-backflip": lazy("symrl.envs.humanoid", "CgHumanoidBackflip"),
     "quadruped-locomotion": lazy("symrl.envs.quadruped", "QuadrupedLocomotion"),
     "quadruped-handstand": lazy("symrl.envs.quadruped", "QuadrupedHandstand"),
+    "a1-locomotion": lazy("symrl.envs.a1", "A1Locomotion"),
+    "a1-handstand": lazy("symrl.envs.a1", "A1Handstand"),
     "bimanual-lift": lazy("symrl.envs.bimanual", "BimanualLift"),
     "bimanual-handover": lazy("symrl.envs.bimanual", "BimanualHandover"),
     "bimanual-place": lazy("symrl.envs.bimanual", "BimanualPlace"),

@@ -156,6 +156,50 @@ class ToyReach(SymEnv):
         m = ToyState(q=-x.q[swap], qdot=-x.qdot[swap], target_l=_reflect(x.target_r), target_r=_reflect(x.target_l))
         return state.replace(pipeline_state=m, obs=self._obs(m))
 
+    @property
+    def dt(self) -> float:
+        """Control period [s]."""
+        return self.params.dt
+
+    def render_frames(self, states: ToyState, width: int = 480, height: int = 320) -> list:
+        """RGB images [height, width, 3] uint8 of recorded states (a ToyState with a leading time
+        axis, `symrl.policy.evaluate`): the links in grey (left arm blue-grey), the targets as
+        rings (left green, right red), seen from above with +x up and +y to the left."""
+        import numpy as np
+
+        p = self.params
+        reach = p.link1 + p.link2
+        # one scale for both axes: the arms' whole reach (x in [-reach, reach], y in [-(d + reach), d + reach])
+        scale = min(width / (2.1 * (p.base_offset + reach)), height / (2.1 * reach))  # pixels per metre
+        yy, xx = np.mgrid[0:height, 0:width]
+        wx = ((height - 1) / 2 - yy) / scale  # image row -> world x (up)
+        wy = ((width - 1) / 2 - xx) / scale  # image column -> world y (left)
+        half = 1.0 / scale * min(width, height) / 2
+        thick = 0.02 * half
+
+        def seg_dist(a, b):
+            ab, ap = b - a, np.stack([wx - a[0], wy - a[1]], -1)
+            t = np.clip((ap @ ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+            return np.linalg.norm(ap - t[..., None] * ab, axis=-1)
+
+        frames = []
+        for t in range(np.shape(states.q)[0]):
+            x = jax.tree_util.tree_map(lambda v: jnp.asarray(v[t]), states)
+            img = np.full((height, width, 3), 255, np.uint8)
+            q = np.asarray(x.q)
+            tips = self.fingertips(x)
+            for side, (target, colour) in enumerate(((x.target_l, (40, 160, 60)), (x.target_r, (200, 50, 50)))):
+                base = np.array([0.0, p.base_offset if side == 0 else -p.base_offset])
+                shoulder = q[2 * side]  # absolute, counter-clockwise from +x, for both arms
+                elbow = base + p.link1 * np.array([np.cos(shoulder), np.sin(shoulder)])
+                tip = np.asarray(tips[side])
+                arm = (90, 100, 140) if side == 0 else (110, 110, 110)
+                img[(seg_dist(base, elbow) < thick) | (seg_dist(elbow, tip) < thick)] = arm
+                ring = np.abs(np.hypot(wx - float(target[0]), wy - float(target[1])) - p.success_radius) < thick / 2
+                img[ring] = colour
+            frames.append(img)
+        return frames
+
     # --- kinematics, observation, reward ----------------------------------------------------------
 
     def fingertips(self, x: ToyState):

@@ -17,6 +17,8 @@ import numpy as np
 from flax import serialization
 
 CHECKPOINT = "checkpoint.msgpack"
+BEST = "best.msgpack"
+"""Beside the last checkpoint: each seed's policy at its best deterministic evaluation (`save_best`)."""
 
 
 def save_checkpoint(path: str | os.PathLike, state, meta: dict[str, Any] | None = None) -> Path:
@@ -59,3 +61,37 @@ def load_checkpoint(path: str | os.PathLike, template):
                              f"(another method, task, config or --seeds?)")
     state = jax.tree_util.tree_map(lambda a, b: np.asarray(b, dtype=np.asarray(a).dtype), template, state)
     return state, json.loads(payload["meta"])
+
+
+def save_best(path: str | os.PathLike, state, returns, iteration: int, meta: dict[str, Any]) -> bool:
+    """Keep, per seed, the policy (``params``, ``obs_stats``) of its best evaluation return so far
+    in `path`: seeds whose `returns` beat the file's (or every seed, for a new file) take
+    `state`'s, the others keep theirs. The meta records ``best_returns`` and ``best_iterations``
+    per seed. Returns whether the file changed. `symrl.policy.load(run, checkpoint="best")` reads it.
+    """
+    path = Path(path)
+    new = serialization.to_state_dict(jax.device_get({"params": state.params, "obs_stats": state.obs_stats}))
+    returns = [float(r) for r in returns]
+    if path.exists():
+        payload = serialization.msgpack_restore(path.read_bytes())
+        old_meta = json.loads(payload["meta"])
+        best, at = old_meta["best_returns"], old_meta["best_iterations"]
+        better = np.array([np.isfinite(r) and (not np.isfinite(b) or r > b) for r, b in zip(returns, best)])
+        if not better.any():
+            return False
+
+        def pick(n, o):
+            b = better.reshape((-1,) + (1,) * (np.ndim(n) - 1))
+            return np.where(b, n, o)
+
+        new = jax.tree_util.tree_map(pick, new, payload["state"])
+        returns = [r if u else b for r, b, u in zip(returns, best, better)]
+        iterations = [iteration if u else a for a, u in zip(at, better)]
+    else:
+        iterations = [iteration] * len(returns)
+    data = serialization.msgpack_serialize({"state": new, "meta": json.dumps(
+        {**meta, "iteration": iteration, "best_returns": returns, "best_iterations": iterations})})
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+    return True

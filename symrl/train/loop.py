@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from symrl.train.checkpoint import CHECKPOINT, load_checkpoint, read_meta, save_checkpoint
+from symrl.train.checkpoint import BEST, CHECKPOINT, load_checkpoint, read_meta, save_best, save_checkpoint
 from symrl.train.config import TrainConfig
 from symrl.train.logging import RunLogger, plot_rewards
 from symrl.train.trainer import Trainer, make_train
@@ -89,7 +89,8 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     Writes to `out_dir`: config.json, metrics.csv (one row per iteration and seed; a compare packs a
     finished run's into metrics.csv.gz, which a resume unpacks),
     eval.jsonl, tb/ (TensorBoard), checkpoint.msgpack (every `checkpoint_every` iterations and at
-    the end), reward.png and summary.json. summary.json's ``env_steps_per_s`` is over every segment of a
+    the end), best.msgpack (each seed's policy at its best evaluation: `save_best`), reward.png and
+    summary.json. summary.json's ``env_steps_per_s`` is over every segment of a
     run that stopped and resumed on the same kind of device (``timed_iterations`` of them; each segment's
     first iteration, which compiles, is left out and its time is ``first_iteration_s``).
 
@@ -175,7 +176,8 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
             else:
                 timed_n, timed_s = timed_n + 1, timed_s + dt
             if config.eval_every and (it + 1) % config.eval_every == 0 and it + 1 < total:
-                _evaluate(trainer, state, eval_key, logger, it + 1, per_iter)
+                returns = _evaluate(trainer, state, eval_key, logger, it + 1, per_iter)
+                save_best(out / BEST, state, returns, it + 1, meta)
             if config.checkpoint_every and (it + 1) % config.checkpoint_every == 0 and it + 1 < total:
                 _save(ckpt, state, meta_at(it + 1), config)
             if bar is not None:
@@ -192,6 +194,7 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
             bar.close()
     _save(ckpt, state, meta_at(total), config)
     returns = _evaluate(trainer, state, eval_key, logger, total, per_iter)
+    save_best(out / BEST, state, returns, total, meta)
     logger.close()
     plot_rewards(out, title=f"{task}: {config.method}, {seeds} seed(s)")
     summary = {

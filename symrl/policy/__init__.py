@@ -1,0 +1,164 @@
+"""A trained policy out of a run folder: `load` gives a `Policy`, a pure function of raw observations.
+
+    import symrl.policy
+    pi = symrl.policy.load("runs/toy-reach-sym")        # seed 0 of the run's last checkpoint
+    action = pi(obs)                                     # deterministic: the mean action, in [-1, 1]
+    action = pi.sample(obs, jax.random.PRNGKey(0))       # stochastic, as the trainer samples
+
+As brax's ``make_inference_fn`` does, the returned function holds everything between the env's
+observation and the env's action: the observation normaliser (clip included), the method's mirror
+structure (for ``sym`` and ``marl`` the base policy on s and on M_s s, merged by the joint table;
+for ``emlp`` its equivariant layers) and the final clip to the actuators' [-1, 1] range. It is
+the trainer's own computation (`symrl.train.rollout`): on the same observations it returns the
+same actions, bit for bit on CPU.
+
+`Policy.sample` and ``__call__`` are jittable and vmap over leading batch axes; `Policy.params`
+and `Policy.obs_stats` are plain pytrees, so a policy can be closed over or passed as an argument.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+CHECKPOINTS = {"last": "checkpoint.msgpack", "best": "best.msgpack"}
+"""Which checkpoint of a run folder `load` reads: the last iteration's, or the best evaluation's."""
+
+
+class PolicyError(ValueError):
+    """A run folder or checkpoint that cannot give a policy: one line naming the file and why."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Policy:
+    """One seed's trained policy (see the module docstring)."""
+
+    method: Any
+    """The `symrl.methods.Method` that trained it (networks, mirror structure)."""
+    params: Any
+    obs_stats: Any
+    spec: Any
+    """The task's `symrl.symmetry.Spec`: observation blocks, joint table, operators."""
+    run: dict
+    """The run's config.json: task, method, seeds, seed, [train] config and [env] parameters."""
+    seed_index: int
+    checkpoint: Path
+    iteration: int
+
+    @property
+    def task(self) -> str:
+        return self.run["task"]
+
+    @property
+    def method_name(self) -> str:
+        return self.method.name
+
+    def __call__(self, obs):
+        """The deterministic action: the policy mean through the method's `env_action`, clipped to
+        [-1, 1] (the trainer's evaluation). [..., obs_dim] -> [..., act_dim]."""
+        dist = self.method.policy(self.params, self.obs_stats, obs)
+        return jnp.clip(self.method.env_action(dist.mean), -1.0, 1.0)
+
+    def sample(self, obs, key):
+        """An action drawn as the trainer draws it during rollouts. [..., obs_dim] -> [..., act_dim]."""
+        dist = self.method.policy(self.params, self.obs_stats, obs)
+        return jnp.clip(self.method.env_action(dist.sample(key)), -1.0, 1.0)
+
+    def make_env(self, **overrides):
+        """The run's environment: its task with the [env] parameters it trained with (``overrides``
+        on top)."""
+        from symrl.envs import load as load_env
+
+        saved = dict(self.run.get("env") or {})
+        return load_env(self.task, **{**{k: tuple(v) if isinstance(v, list) else v for k, v in saved.items()},
+                                      **overrides})
+
+
+def _checkpoint_path(path: Path, which: str) -> Path:
+    if path.is_dir():
+        if which not in CHECKPOINTS:
+            raise PolicyError(f"checkpoint must be one of {sorted(CHECKPOINTS)}, got {which!r}")
+        ckpt = path / CHECKPOINTS[which]
+        if not ckpt.is_file():
+            raise PolicyError(f"{path}: no {CHECKPOINTS[which]} (not a finished symrl run folder?)")
+        return ckpt
+    if path.is_file():
+        return path
+    raise PolicyError(f"{path}: no such run folder or checkpoint")
+
+
+def load(path, seed: int = 0, checkpoint: str = "last", spec=None) -> Policy:
+    """The policy of seed index `seed` in a run folder (``symrl train``'s ``--out``) or checkpoint file.
+
+    `checkpoint`: "last" (``checkpoint.msgpack``) or "best" (``best.msgpack``: each seed's parameters
+    at its best deterministic evaluation). `spec`: the task's spec (default: the registered
+    ``tasks/<task>.toml`` of the run's task).
+
+    Raises:
+        PolicyError: one line naming the file: no run there, not a symrl checkpoint, another task
+            than `spec`'s, a seed the run does not have, or parameters whose shapes do not fit the
+            task's network.
+    """
+    from flax import serialization
+
+    from symrl.methods import make_method
+    from symrl.methods.networks import init_obs_stats
+    from symrl.symmetry import load_spec
+
+    ckpt = _checkpoint_path(Path(path), checkpoint)
+    try:
+        payload = serialization.msgpack_restore(ckpt.read_bytes())
+        run = json.loads(payload.get("meta", "{}"))
+        state = payload["state"]
+        raw_params, raw_stats = state["params"], state["obs_stats"]
+        run["task"], run["method"], run["config"]
+    except Exception as e:  # noqa: BLE001 - any unreadable file is the same bad input
+        raise PolicyError(f"{ckpt}: not a symrl checkpoint ({type(e).__name__}: {' '.join(str(e).split())})") from None
+    if spec is None:
+        spec = load_spec(run["task"], warn=False)
+    elif run["task"] != spec.name:
+        raise PolicyError(f"{ckpt}: a checkpoint of task {run['task']!r}, not {spec.name!r}")
+    seeds = int(run.get("seeds", 1))
+    if not 0 <= seed < seeds:
+        raise PolicyError(f"{ckpt}: seed index {seed} out of range: the run has {seeds} seed(s)")
+    config = run["config"]
+    ops = spec.operators()
+    method = make_method(run["method"], ops, **net_kwargs(config), mirror_coef=config.get("mirror_coef", 0.1))
+
+    def one(template, sd, what):
+        got = serialization.from_state_dict(template, sd)
+        out = jax.tree_util.tree_map(lambda t, x: jnp.asarray(np.asarray(x)[seed]), template, got)
+        for t, x in zip(jax.tree_util.tree_leaves(template), jax.tree_util.tree_leaves(out)):
+            if np.shape(t) != np.shape(x):
+                raise PolicyError(f"{ckpt}: {what} leaf of shape {np.shape(x)} where the {spec.name} "
+                                  f"{run['method']} network has {np.shape(t)}")
+        return out
+
+    try:
+        params = one(jax.eval_shape(method.init, jax.random.PRNGKey(0)), raw_params, "params")
+        stats = one(init_obs_stats(ops.obs_dim), raw_stats, "obs_stats")
+    except (ValueError, KeyError, IndexError) as e:
+        if isinstance(e, PolicyError):
+            raise
+        raise PolicyError(f"{ckpt}: parameters do not fit the {spec.name} {run['method']} network "
+                          f"({type(e).__name__}: {' '.join(str(e).split())})") from None
+    iteration = run["best_iterations"][seed] if "best_iterations" in run else run.get("iteration", 0)
+    return Policy(method, params, stats, spec, run, seed, ckpt, int(iteration))
+
+
+NET_KEYS = ("actor_hidden", "critic_hidden", "activation", "init_log_std", "obs_clip", "fuse_mirror")
+"""The [train] keys that shape a method's networks (what `make_method` takes besides the operators)."""
+
+
+def net_kwargs(config: dict) -> dict:
+    """`make_method`'s network arguments from a [train] table or a run's saved config."""
+    return {k: tuple(config[k]) if isinstance(config[k], list) else config[k] for k in NET_KEYS if k in config}
+
+
+__all__ = ["CHECKPOINTS", "NET_KEYS", "Policy", "PolicyError", "load", "net_kwargs"]
