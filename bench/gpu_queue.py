@@ -10,15 +10,15 @@ its methods with `symrl compare` (one call a method, seeds vmapped) and after ea
 writes ``<task>-gpu<envs>-<iterations>.seeds<a>-<b>.tar.gz`` (the seed group's folder without
 checkpoints or TensorBoard logs) into DIR, so whatever finished comes back even if the command is
 cut short. A bench entry writes DIR/bench/: bench/profile_iteration.py's and
-bench/train_throughput.py's tables, and the card they ran on. A training entry is done when its
-folder holds every method finished at the entry's iterations, a bench entry when its tables are in
-bench/ with the entry's commands; committing what `unpack` wrote marks it so.
+bench/train_throughput.py's tables, and the card they ran on; a sim entry bench/sim_throughput.py's.
+A training entry is done when its folder holds every method finished at the entry's iterations, a
+bench or sim entry when its tables are in bench/ with the entry's commands; committing what `unpack`
+wrote marks it so.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import subprocess
 import sys
@@ -63,6 +63,31 @@ class Bench:
 
 
 @dataclass(frozen=True)
+class Sim:
+    """A sim-only entry: env-steps/s of `tasks` at `num_envs` under random actions
+    (bench/sim_throughput.py), the ceiling each task's training throughput is measured against."""
+
+    index: int
+    tasks: tuple[str, ...]
+    num_envs: int
+    name: str
+
+    def commands(self) -> dict[str, str]:
+        f = f"bench/sim_gpu_{self.name}_{self.num_envs}.md"
+        return {f: f"python bench/sim_throughput.py --tasks {','.join(self.tasks)} --num-envs {self.num_envs} "
+                   f"--steps 32 --repeats 3 --out {f}"}
+
+    done = Bench.done
+
+    def describe(self) -> str:
+        return f"#{self.index} sim-only at {self.num_envs} envs: {', '.join(self.tasks)}"
+
+    @property
+    def folder(self) -> str:
+        return "bench"
+
+
+@dataclass(frozen=True)
 class Entry:
     index: int
     task: str
@@ -97,7 +122,7 @@ def _span(seeds) -> str:
     return f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else str(seeds[0])
 
 
-def load_queue(path: Path = QUEUE) -> list[Entry | Bench]:
+def load_queue(path: Path = QUEUE) -> list[Entry | Bench | Sim]:
     """The entries of `path`; one line naming the entry and field on a malformed one (ValueError)."""
     from symrl.symmetry import load_spec
     from symrl.train.command import METHOD_NAMES
@@ -107,12 +132,21 @@ def load_queue(path: Path = QUEUE) -> list[Entry | Bench]:
     for i, raw in enumerate(data.get("run", []), start=1):
         where = f"{path.name}: run #{i}"
         kind = raw.get("kind", "train")
-        fields = {"train": {"task", "iterations", "seeds", "methods"}, "bench": {"task", "methods", "profile"}}
+        fields = {"train": {"task", "iterations", "seeds", "methods"}, "bench": {"task", "methods", "profile"},
+                  "sim": {"tasks", "num_envs", "name"}}
         if kind not in fields:
-            raise ValueError(f"{where}: kind must be 'train' or 'bench', got {kind!r}")
+            raise ValueError(f"{where}: kind must be 'train', 'bench' or 'sim', got {kind!r}")
         unknown = set(raw) - fields[kind] - {"kind"}
         if unknown:
             raise ValueError(f"{where}: unknown field {sorted(unknown)[0]!r}")
+        if kind == "sim":
+            tasks = tuple(raw.get("tasks", ()))
+            if not tasks or "name" not in raw:
+                raise ValueError(f"{where}: a sim entry needs tasks and a name")
+            for t in tasks:
+                load_spec(t, warn=False)
+            entries.append(Sim(i, tasks, int(raw.get("num_envs", 4096)), str(raw["name"])))
+            continue
         if kind == "bench":
             named = list(raw.get("methods", ())) + list(raw.get("profile", ()))
             bad = [m for m in named if m.split(":")[0] not in METHOD_NAMES]
@@ -146,16 +180,17 @@ def archive_name(entry: Entry) -> str:
 
 
 def pack(entry: Entry, out: Path, root: Path = ROOT) -> Path:
-    """The entry's seed-group folder, without checkpoints and TensorBoard logs, as one archive in `out`."""
+    """The entry's seed-group folder, without checkpoints (last and best) and TensorBoard logs, as one
+    archive in `out`."""
     path = out / archive_name(entry)
-    skip = {"checkpoint.msgpack", "tb"}
+    skip = {"checkpoint.msgpack", "best.msgpack", "tb"}
     with tarfile.open(path, "w:gz") as tar:
         tar.add(root / entry.folder, arcname=entry.folder,
                 filter=lambda info: None if Path(info.name).name in skip else info)
     return path
 
 
-def run_bench(entry: Bench, out: Path) -> int:
+def run_bench(entry: Bench | Sim, out: Path) -> int:
     """Each of the entry's commands, writing under ``out/bench/`` (a failure does not stop the next)."""
     (out / "bench").mkdir(parents=True, exist_ok=True)
     rc = 0
@@ -171,7 +206,7 @@ def run(entry, out: Path) -> int:
     packing the folder after each method."""
     out.mkdir(parents=True, exist_ok=True)
     print(f"gpu queue: running {entry.describe()}", flush=True)
-    if isinstance(entry, Bench):
+    if isinstance(entry, (Bench, Sim)):
         return run_bench(entry, out)
     from symrl.compare.runner import run_finished
 

@@ -16,8 +16,14 @@ spec.loader.exec_module(gpu_queue)
 
 
 def test_the_shipped_queue_parses_and_each_group_trains_ppo_first():
-    bench, *entries = gpu_queue.load_queue()
+    bench, sim, *entries = gpu_queue.load_queue()
     assert isinstance(bench, gpu_queue.Bench) and bench.task == "humanoid-run"
+    assert isinstance(sim, gpu_queue.Sim) and sim.tasks[0] == "humanoid-run" and sim.num_envs == 4096
+    assert sim.commands() == {"bench/sim_gpu_paper-robots_4096.md": (
+        "python bench/sim_throughput.py --tasks " + ",".join(sim.tasks)
+        + " --num-envs 4096 --steps 32 --repeats 3 --out bench/sim_gpu_paper-robots_4096.md")}
+    # a robot's training entries come after the sim entry that measures it
+    assert all(e.index > sim.index for e in entries if e.task.split("-")[0] in ("cg", "op3", "a1"))
     assert entries[0].task == "humanoid-run" and entries[0].methods == ("ppo",)
     assert entries[0].folder == "results/humanoid-run-gpu4096-1000/seeds0-1"
     # every task and budget covers seeds 0-4 for each of its methods, each seed once
@@ -26,7 +32,11 @@ def test_the_shipped_queue_parses_and_each_group_trains_ppo_first():
         for m in e.methods:
             cover.setdefault((e.task, e.iterations, m), []).extend(e.seeds)
     assert all(sorted(s) == [0, 1, 2, 3, 4] for s in cover.values()), cover
-    assert {t for t, _, _ in cover} == {"humanoid-run", "quadruped-locomotion", "humanoid-backflip"}
+    assert {t for t, _, _ in cover} == {"humanoid-run", "quadruped-locomotion", "humanoid-backflip",
+                                         "cg-humanoid-run", "a1-locomotion", "op3-locomotion"}
+    paper = {(t, it, m) for t, it, m in cover if t.split("-")[0] in ("cg", "op3", "a1")}
+    assert paper == {(t, it, m) for t, it in (("cg-humanoid-run", 1000), ("a1-locomotion", 1000),
+                                              ("op3-locomotion", 1500)) for m in ("ppo", "sym", "marl")}
 
 
 def _finish(root: Path, folder: str, method: str, iterations: int) -> None:
@@ -37,8 +47,8 @@ def _finish(root: Path, folder: str, method: str, iterations: int) -> None:
 
 
 def test_next_entry_follows_the_finished_runs_and_pack_unpack_round_trip(tmp_path):
-    bench, *entries = gpu_queue.load_queue()
-    assert gpu_queue.next_entry([bench, *entries], tmp_path) is bench
+    bench, sim, *entries = gpu_queue.load_queue()
+    assert gpu_queue.next_entry([bench, sim, *entries], tmp_path) is bench
     (tmp_path / "bench").mkdir()
     for f, command in bench.commands().items():  # a table of another command leaves the entry open
         (tmp_path / f).write_text(f"Command: `{command.replace('ppo,sym', 'ppo')}`\n")
@@ -46,7 +56,10 @@ def test_next_entry_follows_the_finished_runs_and_pack_unpack_round_trip(tmp_pat
     for f, command in bench.commands().items():
         (tmp_path / f).write_text(f"Command: `{command}`\n\n| table |\n")
     assert bench.done(tmp_path)
-    assert gpu_queue.next_entry(entries, tmp_path) is entries[0]
+    assert gpu_queue.next_entry([bench, sim, *entries], tmp_path) is sim
+    for f, command in sim.commands().items():
+        (tmp_path / f).write_text(f"Command: `{command}`\n")
+    assert gpu_queue.next_entry([bench, sim, *entries], tmp_path) is entries[0]
     _finish(tmp_path, entries[0].folder, "ppo", 999)  # another budget: not this entry's run
     assert gpu_queue.next_entry(entries, tmp_path) is entries[0]
     (tmp_path / entries[0].folder / "ppo").rename(tmp_path / "old")

@@ -33,6 +33,8 @@ TASKS = {
     "cg-humanoid-run": ("symrl.envs.humanoid", "CgHumanoidRun"),
     "quadruped-locomotion": ("symrl.envs.quadruped", "QuadrupedLocomotion"),
     "quadruped-handstand": ("symrl.envs.quadruped", "QuadrupedHandstand"),
+    "op3-locomotion": ("symrl.envs.op3", "Op3Locomotion"),
+    "op3-pickup-box": ("symrl.envs.op3", "Op3PickupBox"),
     "a1-locomotion": ("symrl.envs.a1", "A1Locomotion"),
     "a1-handstand": ("symrl.envs.a1", "A1Handstand"),
 }

@@ -25,7 +25,7 @@ RISE = 1.25
 def _env(task):
     try:
         return envs.load(task)
-    except FileNotFoundError as e:
+    except envs.registry.ModelFilesError as e:
         pytest.skip(f"{task}: model files not found ({e})")
 
 

@@ -102,7 +102,7 @@ def load_spec() -> mujoco.MjSpec:
         return assets.menagerie_spec("unitree_a1", "scene")
     except MenagerieError as e:
         raise FileNotFoundError(f"unitree_a1/scene.xml: not found ({e}); set MENAGERIE_ROOT to a MuJoCo "
-                                "Menagerie checkout (tests/conftest.py uses ../shared/menagerie)") from e
+                                "Menagerie folder (or let mujoco-menagerie download it)") from e
 
 
 def _name_feet(spec: mujoco.MjSpec) -> None:

@@ -54,6 +54,11 @@ class MissingPackageError(UnknownEnvError):
     the commands treat it as a task they cannot build, as an unknown one."""
 
 
+class ModelFilesError(UnknownEnvError):
+    """A registered task whose model files are not at hand (the paper's robots: ``$MENAGERIE_ROOT``
+    or a download, ``$SYMRL_ISAACGYMENVS``): one line saying what to set, treated as above."""
+
+
 REGISTRY: dict[str, Callable[..., "SymEnv"]] = {
     "toy-reach": lazy("symrl.envs.toy", "ToyReach"),
     "toy-reach-asym": lazy("symrl.envs.toy", "ToyReachAsym"),
@@ -63,6 +68,8 @@ REGISTRY: dict[str, Callable[..., "SymEnv"]] = {
     "cg-humanoid-backflip": lazy("symrl.envs.humanoid", "CgHumanoidBackflip"),
     "quadruped-locomotion": lazy("symrl.envs.quadruped", "QuadrupedLocomotion"),
     "quadruped-handstand": lazy("symrl.envs.quadruped", "QuadrupedHandstand"),
+    "op3-locomotion": lazy("symrl.envs.op3", "Op3Locomotion"),
+    "op3-pickup-box": lazy("symrl.envs.op3", "Op3PickupBox"),
     "a1-locomotion": lazy("symrl.envs.a1", "A1Locomotion"),
     "a1-handstand": lazy("symrl.envs.a1", "A1Handstand"),
     "bimanual-lift": lazy("symrl.envs.bimanual", "BimanualLift"),
@@ -89,10 +96,15 @@ def load(name: str, **env_overrides) -> "SymEnv":
 
     Raises:
         UnknownEnvError: `name` is not registered (the message lists the valid names).
+        MissingPackageError, ModelFilesError (both UnknownEnvErrors): the task's package or model
+            files are not at hand.
         symrl.envs.base.EnvParamError: an unknown or mistyped override.
     """
     try:
         factory = REGISTRY[name]
     except KeyError:
         raise UnknownEnvError(f"unknown environment {name!r}; valid: {', '.join(names())}") from None
-    return factory(**env_overrides)
+    try:
+        return factory(**env_overrides)
+    except FileNotFoundError as e:
+        raise ModelFilesError(f"{name}: {e}") from None

@@ -22,7 +22,8 @@ def register(sub) -> None:
     _common(p)
     p.add_argument("--episodes", type=int, default=16, metavar="N", help="episodes, run in parallel (default 16)")
     p.add_argument("--seed", type=int, default=0, help="PRNG seed of the resets (default 0)")
-    p.add_argument("--video", metavar="FILE", help="write the first episode as FILE (.gif, or .mp4 with imageio-ffmpeg)")
+    p.add_argument("--video", metavar="FILE",
+                   help="write the first episode as FILE (.gif, or .mp4 with imageio-ffmpeg)")
     p.add_argument("--size", default="480x360", metavar="WxH", help="video frame size (default 480x360)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=run_eval)
@@ -40,12 +41,14 @@ def register(sub) -> None:
 
 
 def _load(args, prog):
+    """(policy, its task's env with the run's [env] parameters), or one line on bad input."""
     from symrl.cli import UsageError
     from symrl.envs import UnknownEnvError
     from symrl.policy import PolicyError, load
 
     try:
-        return load(args.run, seed=args.policy_seed, checkpoint=args.checkpoint)
+        pi = load(args.run, seed=args.policy_seed, checkpoint=args.checkpoint)
+        return pi, pi.make_env()
     except (PolicyError, UnknownEnvError) as e:
         raise UsageError(f"symrl {prog}: {e}") from None
 
@@ -66,8 +69,7 @@ def run_eval(args) -> int:
         os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; read when mujoco is imported
     from symrl.policy.evaluate import episodes, write_video
 
-    pi = _load(args, "eval")
-    env = pi.make_env()
+    pi, env = _load(args, "eval")
     ep = episodes(pi, env, args.episodes, seed=args.seed)
     result = {"run": str(args.run), "task": pi.task, "method": pi.method_name, "seed_index": pi.seed_index,
               "checkpoint": str(pi.checkpoint), "iteration": pi.iteration, **ep.summary()}
@@ -95,9 +97,9 @@ def run_export(args) -> int:
     from symrl.cli import UsageError
     from symrl.policy.export import ExportError, check, export_onnx
 
-    pi = _load(args, "export")
+    pi, env = _load(args, "export")
     try:
-        onnx_path, side = export_onnx(pi, args.onnx)
+        onnx_path, side = export_onnx(pi, args.onnx, env)
         print(f"wrote {onnx_path} and {side}", file=args.stdout)
         if not args.check:
             return 0
