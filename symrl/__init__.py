@@ -42,3 +42,48 @@ def _avoid_xla_cpu_deadlock() -> None:
 
 
 _avoid_xla_cpu_deadlock()
+
+
+class _QuietWarpImport:
+    """``mujoco.mjx`` imports its optional warp backend at import time and prints "Failed to import
+    warp: ..." and "Failed to import mujoco_warp: ..." where warp is not installed (every machine
+    symrl runs on: it steps MJX's jax implementation). This finder, consulted once when
+    ``mujoco.mjx.warp`` is first imported (by brax or mjx, whichever comes first), drops those two
+    lines and prints anything else the import prints. ``SYMRL_SHOW_WARP=1`` keeps them."""
+
+    NAME = "mujoco.mjx.warp"
+
+    def find_spec(self, name, path=None, target=None):
+        import sys
+
+        if name != self.NAME:
+            return None
+        sys.meta_path.remove(self)
+        from importlib.util import find_spec
+
+        spec = find_spec(name)
+        if spec is None or spec.loader is None or not hasattr(spec.loader, "exec_module"):
+            return spec
+        run = spec.loader.exec_module
+
+        def exec_module(module):
+            import contextlib
+            import io
+
+            buf = io.StringIO()
+            with contextlib.redirect_stdout(buf):
+                run(module)
+            kept = [line for line in buf.getvalue().splitlines()
+                    if not line.startswith(("Failed to import warp:", "Failed to import mujoco_warp:"))]
+            if kept:
+                print("\n".join(kept))
+
+        spec.loader.exec_module = exec_module
+        return spec
+
+
+if _os.environ.get("SYMRL_SHOW_WARP", "") in ("", "0"):
+    import sys as _sys
+
+    if "mujoco.mjx.warp" not in _sys.modules:
+        _sys.meta_path.insert(0, _QuietWarpImport())

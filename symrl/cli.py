@@ -65,9 +65,8 @@ def compile_cache() -> str | None:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one sub-command. Its function prints its results to ``args.stdout``; under ``--json``
-    that is the only thing on stdout: everything else printed meanwhile goes to stderr (e.g.
-    ``mujoco.mjx``'s "Failed to import warp" lines at import), so the output pipes into a JSON
-    reader."""
+    that is the only thing on stdout: everything else printed meanwhile goes to stderr (e.g. a
+    library's prints at import), so the output pipes into a JSON reader."""
     from symrl.symmetry import SpecError
 
     try:

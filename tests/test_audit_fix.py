@@ -19,7 +19,7 @@ import pytest
 pytest.importorskip("symrl._verify", reason="native module not built")
 
 from planted import ERROR_CLASSES, one_fix, plant  # noqa: E402
-from symrl.audit.rollout import OUTLIER_RATE, fixed_toml, rollout_audit  # noqa: E402
+from symrl.audit.rollout import OUTLIER_RATE, fixed_toml, rollout_audit, spec_changes  # noqa: E402
 from symrl.envs.registry import REGISTRY  # noqa: E402
 from symrl.symmetry import load_spec  # noqa: E402
 
@@ -44,10 +44,7 @@ def _ops_equal(a, b):
     return all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("obs_perm", "obs_sign", "act_perm", "act_sign"))
 
 
-# op3-locomotion's five-step history: three swapped joint rows give a fix whose joint table targets
-# one row twice (joints[5].to), so the fixed spec does not load
-_KNOWN = {"op3-locomotion": pytest.mark.xfail(strict=True, reason="--fix writes a joint table with a duplicate "
-                                                                   "target for 3 swapped OP3 rows")}
+_KNOWN = {}  # task -> pytest mark, for a robot whose one fix is known not to repair a case
 
 
 @pytest.mark.parametrize("t,task", [pytest.param(t, task, id=task, marks=_KNOWN.get(task, ()))
@@ -69,6 +66,50 @@ def test_one_fix_repairs_planted_errors(t, task, tmp_path):
         assert _ops_equal(fixed_spec, good)
         if c == 0:
             assert fixed.passed, fixed.render()
+
+
+def test_a_block_that_cannot_tell_joint_rows_apart_does_not_break_the_joint_table(tmp_path):
+    """op3-locomotion, three swapped pairs (plant seed 41): ``qtilde_prev_t4`` holds the reset's
+    stance on every fitted state, so its QP rounds a swapped pair to rows the other nine blocks
+    contradict; each joint's row was then changed on its own where the blocks agreed and noted
+    where they did not, and the fixed spec targeted right_hip_pitch twice. Synthetic, no simulator:
+    toy-reach with its two joint pairs swapped (planted "swap"), pairs y = M_true x whose qdot
+    block is one mirror-symmetric stance on every sample, and a fitted operator whose qdot reading
+    is the truth for the shoulders and maps each elbow to itself with F = +1 (which fits that
+    stance as well as the truth does). With the pairs the truth is recovered; without them the
+    blocks disagree on the elbows, which the notes say, and no joint row is changed."""
+    import symrl._verify as v
+
+    from symrl.audit.rollout import qp_groups
+
+    good = load_spec("toy-reach", warn=False)
+    path = tmp_path / "toy-reach-swap.toml"
+    path.write_text(fixed_toml(Path(good.path).read_text(), plant(good, "swap", 1, 0)))
+    spec, truth = load_spec(str(path), warn=False), good.operators()
+    assert spec.joints[0].to == 3  # left_shoulder <-> right_elbow
+    q = spec.block_slice("qdot").start
+    x = np.random.default_rng(0).normal(size=(200, spec.obs_dim))
+    x[:, q:q + 4] = [0.3, 0.5, -0.3, -0.5]  # the stance, its own mirror
+    y = x[:, truth.obs_perm] * truth.obs_sign
+    perm, sign = truth.obs_perm.copy(), truth.obs_sign.copy()
+    perm[[q + 1, q + 3]], sign[[q + 1, q + 3]] = [q + 1, q + 3], 1.0
+
+    def fixed(changes):
+        out = tmp_path / "fixed.toml"
+        out.write_text(fixed_toml(path.read_text(), changes))
+        return load_spec(str(out), warn=False)  # raises SpecError on a row targeted twice
+
+    changes, notes = spec_changes(spec, perm, sign, x, y)
+    assert not notes and fixed(changes).joints == good.joints, (changes, notes)
+    changes, notes = spec_changes(spec, perm, sign)
+    assert not [c for c in changes if c["kind"] == "joint"] and fixed(changes).joints == spec.joints
+    assert [n.split(":")[0] for n in notes] == ["joint left_elbow", "joint right_elbow", "joint table"], notes
+    assert "'right_shoulder' would be the target of both left_shoulder and left_elbow" in notes[-1]
+    # the QP's own rounding of the constant block, whatever it is, gives the truth too
+    res = v.nearest_operator(x, y, np.asarray(spec.operators().obs_perm, np.int64),
+                             np.asarray(spec.operators().obs_sign, np.float64), qp_groups(spec, v))
+    changes, notes = spec_changes(spec, res["perm"], res["sign"], x, y)
+    assert not notes and fixed(changes).joints == good.joints, (changes, notes)
 
 
 def test_failing_row_names_a_small_angular_velocity_error(tmp_path):
@@ -118,24 +159,25 @@ def test_verdict_does_not_turn_with_the_sample_count(tmp_path):
     assert OUTLIER_RATE == 0.01
 
 
-def test_json_stdout_is_only_json():
-    """`--json` in a fresh process (mujoco.mjx is imported there: without `warp` installed it prints
-    "Failed to import warp" on stdout): stdout parses as JSON, the rest went to stderr. Every
-    command with `--json` is run here."""
-    from symrl.cli import build_parser
+def test_json_stdout_is_only_json(tmp_path):
+    """`--json` in a fresh process: stdout parses as JSON, anything else printed meanwhile goes to
+    stderr. Every command with `--json` is run here."""
+    from symrl.cli import build_parser, main
 
     sub = next(a for a in build_parser()._actions if a.dest == "command")
     with_json = {name for name, p in sub.choices.items() if any("--json" in a.option_strings for a in p._actions)}
-    assert with_json == {"audit"}, f"add a case for {with_json - {'audit'}} here"
+    assert with_json == {"audit", "eval"}, f"add a case for {with_json - {'audit', 'eval'}} here"
 
     def run(*argv):
         r = subprocess.run([sys.executable, "-m", "symrl.cli", *argv, "--json"], capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
         return json.loads(r.stdout), r.stderr
 
-    report, err = run("audit", "toy-reach", "--samples", "8")
+    report, _ = run("audit", "toy-reach", "--samples", "8")
     assert report[0]["static"]["task"] == "toy-reach" and report[0]["rollout"]["samples"] == 8
-    if importlib.util.find_spec("warp") is None:
-        assert "Failed to import warp" in err  # printed, on stderr
+    assert main(["train", "toy-reach", "--method", "ppo", "--iterations", "1", "--num-envs", "16", "--no-progress",
+                 "--no-audit", "--out", str(tmp_path / "run")]) == 0
+    result, _ = run("eval", str(tmp_path / "run"), "--episodes", "2")
+    assert result["task"] == "toy-reach" and result["episodes"] == 2 and len(result["returns"]) == 2
     report, _ = run("audit", "toy-reach", "--static")
     assert report[0]["task"] == "toy-reach" and report[0]["passed"]

@@ -39,3 +39,18 @@ def test_version_is_the_crate_version(capsys):
     with pytest.raises(SystemExit) as e:
         main(["--version"])
     assert e.value.code == 0 and capsys.readouterr().out.strip() == f"symrl {cargo['package']['version']}"
+
+
+def test_mjx_import_prints_no_warp_lines():
+    """Importing brax or mujoco.mjx through symrl drops mujoco.mjx's "Failed to import warp" lines
+    (symrl runs MJX's jax implementation); SYMRL_SHOW_WARP=1 keeps them."""
+    import importlib.util
+
+    code = "import symrl.methods, mujoco.mjx"
+    env = {k: v for k, v in os.environ.items() if k != "SYMRL_SHOW_WARP"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    assert "Failed to import" not in out.stdout + out.stderr
+    if importlib.util.find_spec("warp") is None:  # without warp, mjx does print them
+        shown = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                               env={**env, "SYMRL_SHOW_WARP": "1"})
+        assert "Failed to import warp" in shown.stdout

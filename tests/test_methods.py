@@ -348,3 +348,57 @@ def test_fused_and_split_mirror_evaluation_agree(name, ops):
     x, y = (mm.on_both(lambda v: v * 1.0, stats, obs) for mm in (on, off))
     np.testing.assert_allclose(x[1], y[1], **TOL)
     assert not np.allclose(x[0], x[1])
+
+
+# --- values pinned against references written out by hand (not against the code's own operators) ---
+
+# toy-reach's M_s and M_a as literal arrays, from tasks/toy-reach.toml read by eye: q and qdot swap the
+# arms with every sign flipped (F_joint = -1), the targets and fingertips swap with y flipped, the
+# one-hot swaps; obs layout q(4) qdot(4) target_l target_r tip_l tip_r (2 each) one-hot (2)
+TOY_OBS_PERM = [2, 3, 0, 1, 6, 7, 4, 5, 10, 11, 8, 9, 14, 15, 12, 13, 17, 16]
+TOY_OBS_SIGN = [-1, -1, -1, -1, -1, -1, -1, -1, 1, -1, 1, -1, 1, -1, 1, -1, 1, 1]
+TOY_ACT_PERM = [2, 3, 0, 1]
+TOY_ACT_SIGN = [-1, -1, -1, -1]
+
+
+def test_toy_reach_operators_equal_the_literal_arrays():
+    ops = load_spec("toy-reach", warn=False).operators()
+    x = np.random.default_rng(0).normal(size=(5, 18)).astype(np.float32)
+    a = np.random.default_rng(1).normal(size=(5, 4)).astype(np.float32)
+    np.testing.assert_array_equal(np.asarray(mirror_obs(jnp.asarray(x), ops)),
+                                  x[:, TOY_OBS_PERM] * np.array(TOY_OBS_SIGN, np.float32))
+    np.testing.assert_array_equal(np.asarray(mirror_act(jnp.asarray(a), ops)),
+                                  a[:, TOY_ACT_PERM] * np.array(TOY_ACT_SIGN, np.float32))
+
+
+def _np_mlp(p, x):
+    """The MLP forward pass in numpy: ELU hidden layers, linear output (flax Dense: x @ kernel + bias)."""
+    layers = sorted(p, key=lambda k: int(k.split("_")[1]))
+    for i, name in enumerate(layers):
+        x = x @ np.asarray(p[name]["kernel"]) + np.asarray(p[name]["bias"])
+        if i < len(layers) - 1:
+            x = np.where(x > 0, x, np.expm1(np.minimum(x, 0)))
+    return x
+
+
+@pytest.mark.parametrize("name", ["sym", "marl"])
+def test_symmetric_critic_is_the_mean_of_the_two_evaluations(name):
+    """V_sym(s) = (V(n(s)) + V(n(M_s s))) / 2 with n the normaliser, computed in numpy from the
+    critic's parameters and the literal M_s (a sum instead of the mean would double it)."""
+    ops = load_spec("toy-reach", warn=False).operators()
+    m = make_method(name, ops, actor_hidden=(16,), critic_hidden=(16, 8))
+    params = m.init(jax.random.PRNGKey(3))
+    rng = np.random.default_rng(4)
+    stats = init_obs_stats(18)
+    mean, std = rng.normal(size=18).astype(np.float32), rng.uniform(0.5, 2.0, 18).astype(np.float32)
+    mean = (mean + mean[TOY_OBS_PERM] * np.array(TOY_OBS_SIGN)) / 2  # a symmetric normaliser, as trained
+    std = (std + std[TOY_OBS_PERM]) / 2
+    stats = stats.replace(mean=jnp.asarray(mean, jnp.float32), std=jnp.asarray(std, jnp.float32))
+    x = rng.normal(size=(32, 18)).astype(np.float32)
+    mx = x[:, TOY_OBS_PERM] * np.array(TOY_OBS_SIGN, np.float32)
+
+    def v(obs):
+        return _np_mlp(params["critic"], np.clip((obs - mean) / std, -m.obs_clip, m.obs_clip))[..., 0]
+
+    np.testing.assert_allclose(np.asarray(m.value(params, stats, jnp.asarray(x))), (v(x) + v(mx)) / 2,
+                               rtol=1e-5, atol=1e-5)

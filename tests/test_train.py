@@ -478,3 +478,32 @@ def test_reward_plot_leaves_the_callers_matplotlib_backend_alone(tmp_path):
         assert matplotlib.get_backend() == "svg"
     finally:
         matplotlib.use(before)
+
+
+def test_progress_fn_gets_the_seed_means_and_wandb_logs_offline(tmp_path, monkeypatch, capsys):
+    """run_training's progress_fn: per iteration the seeds' mean of each metrics.csv column at that
+    iteration's env steps, then the evaluation; `symrl train --wandb` writes an offline W&B run."""
+    calls = []
+    cfg = config(method="ppo", iterations=2, num_envs=16)
+    run_training(cfg, env(), tmp_path / "run", seeds=2, progress=False, progress_fn=lambda s, m: calls.append((s, m)))
+    rows = read_metrics(tmp_path / "run" / "metrics.csv")
+    per_iter = 16 * cfg.unroll_length
+    assert [s for s, _ in calls] == [per_iter, 2 * per_iter, 2 * per_iter]
+    for it, (steps, m) in enumerate(calls[:2], start=1):
+        mine = [r for r in rows if r["iteration"] == it]
+        assert m["iteration"] == it and len(mine) == 2
+        np.testing.assert_allclose(m["policy_loss"], np.mean([r["policy_loss"] for r in mine]), rtol=1e-6)
+    assert set(calls[2][1]) == {"iteration", "eval/return", "eval/length"} and calls[2][1]["eval/length"] == 50.0
+
+    pytest.importorskip("wandb")
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    out = tmp_path / "wb"
+    assert main(["train", TASK, "--method", "ppo", "--iterations", "2", "--num-envs", "16", "--out", str(out),
+                 "--no-progress", "--no-audit", "--wandb", "symrl-test"]) == 0
+    logs = list((out / "wandb").glob("offline-run-*/run-*.wandb"))
+    assert len(logs) == 1 and logs[0].stat().st_size > 0
+    monkeypatch.setitem(sys.modules, "wandb", None)  # not installed: one line, exit 2
+    capsys.readouterr()
+    assert main(["train", TASK, "--method", "ppo", "--out", str(tmp_path / "x"), "--wandb", "p"]) == 2
+    assert "--wandb needs the wandb package: pip install wandb" in capsys.readouterr().err

@@ -381,10 +381,17 @@ def qp_groups(spec: Spec, v) -> list[list[int]]:
     return sorted(out)
 
 
-def spec_changes(spec: Spec, perm, sign) -> tuple[list[dict], list[str]]:
+def spec_changes(spec: Spec, perm, sign, x=None, y=None, tol=TOLERANCES["mjx"]["obs_symmetry"]
+                 ) -> tuple[list[dict], list[str]]:
     """The spec rows (joint `to`/`flip`, block `to`/`flip`) that operator (perm, sign) implies,
     where they differ from the spec. Returns (changes, notes): a note says, in spec terms, what the
-    data say where no row of the spec can express it, and what to edit."""
+    data say where no row of the spec can express it, and what to edit.
+
+    `x`, `y`: the fitted pairs (y ≈ M x, samples by rows), so that a joint-indexed block whose data
+    do not tell two joint rows apart (a history slice that still holds the reset's value) does not
+    count as disagreeing with the blocks that do (see `_joint_rows`); `tol`: the (atol, rtol) within
+    which a row fits an entry. Without them every joint-indexed block's rounded reading counts.
+    The joint rows are proposed as one table: changed only where the result is a valid joint table."""
     ops = spec.operators()
     ent = _entries(spec)
     perm, sign = np.asarray(perm), np.asarray(sign)
@@ -403,16 +410,16 @@ def spec_changes(spec: Spec, perm, sign) -> tuple[list[dict], list[str]]:
     for bi, b in enumerate(spec.obs):
         sl = spec.block_slice(b.name)
         idx = np.arange(sl.start, sl.stop)
-        if np.array_equal(perm[idx], ops.obs_perm[idx]) and np.array_equal(sign[idx], ops.obs_sign[idx]):
-            continue
-        if b.joints:
+        if b.joints:  # every joint-indexed block reads the joint rows, one that agrees with the spec too
             for k, i in enumerate(idx):
                 tb, tk = ent[perm[i]]
                 if tb != bi:
                     notes.append(f"block {b.name}: the data map {maps([i])}; a joint-indexed block maps within "
                                  f"itself, so no spec row expresses this: check where the env writes {b.name}")
                     continue
-                readings.setdefault(k, {}).setdefault((tk, int(sign[i])), []).append(b.name)
+                readings.setdefault(k, {}).setdefault((tk, int(sign[i])), []).append(bi)
+            continue
+        if np.array_equal(perm[idx], ops.obs_perm[idx]) and np.array_equal(sign[idx], ops.obs_sign[idx]):
             continue
         targets = {ent[perm[i]][0] for i in idx}
         offsets = [ent[perm[i]][1] for i in idx]
@@ -433,28 +440,106 @@ def spec_changes(spec: Spec, perm, sign) -> tuple[list[dict], list[str]]:
             changes.append(dict(kind="obs", name=b.name, field="to", old=spec.obs[b.to].name, new=spec.obs[tb].name))
         if tuple(flip) != tuple(b.flip):
             changes.append(dict(kind="obs", name=b.name, field="flip", old=list(b.flip), new=flip))
+    joint_changes, joint_notes = _joint_rows(spec, readings, x, y, tol)
+    return changes + joint_changes, notes + joint_notes
+
+
+def _joint_rows(spec: Spec, readings: dict, x=None, y=None, tol=TOLERANCES["mjx"]["obs_symmetry"]
+                ) -> tuple[list[dict], list[str]]:
+    """The joint rows that the joint-indexed blocks' readings imply: (changes, notes).
+
+    `readings`: per joint index, {(to, flip): [indices of the blocks whose fitted operator reads
+    that row]}. Each block's QP is solved on its own, and a block whose data do not tell two rows
+    apart still rounds to one of them (towards the spec, or by a tie): OP3's ``qtilde_prev_t4``
+    holds the reset's stance on every fitted state, so its reading of a swapped pair is arbitrary.
+    With the pairs `x`, `y`, a row fits a block's entry when at most `OUTLIER_RATE` of the samples
+    miss it by more than atol + rtol·|y|; a joint's row is the one that fits every joint-indexed
+    block (the spec's own row where it does; else the one most blocks read). Where no row fits
+    every block (without data: where the blocks read different rows) the blocks disagree: a note
+    names the readings and the joint keeps its row. The rows found are changed only as a whole
+    and only where the table they make is valid (`_joint_table_problem`); one row edited on its
+    own can leave two rows with one target, a file the reader refuses."""
+    atol, rtol = tol
+    jblocks = [bi for bi, b in enumerate(spec.obs) if b.joints]
+
+    def fits(bi, k, row):
+        if bi in readings[k].get(row, ()):
+            return True
+        if x is None:
+            return False
+        o = spec.block_slice(spec.obs[bi].name).start
+        want = y[:, o + k]
+        over = np.abs(row[1] * x[:, o + row[0]] - want) > atol + rtol * np.abs(want)
+        return over.mean() <= OUTLIER_RATE
+
+    rows = [(j.to, j.flip) for j in spec.joints]
+    found, notes = {}, []
     for k, by in sorted(readings.items()):
         j = spec.joints[k]
-        if len(by) > 1:
-            ranked = sorted(by.items(), key=lambda r: -len(r[1]))
-            said = "; ".join(f"{', '.join(bs)}: to = {spec.joints[tk].name!r}, flip = {s}" for (tk, s), bs in ranked)
-            edit = ""
-            if len(ranked[0][1]) > len(ranked[1][1]):
-                (tk, s), _ = ranked[0]
-                edits = ([f'to "{spec.joints[j.to].name}" -> "{spec.joints[tk].name}"'] if tk != j.to else []) + \
-                        ([f"flip {j.flip} -> {s}"] if s != j.flip else [])
-                edit = (f"; most blocks ask for joint {j.name}: {', '.join(edits)}" if edits
-                        else f"; most blocks agree with the spec's row of {j.name}")
-            notes.append(f"joint {j.name}: the joint-indexed blocks disagree ({said}); one joint row sets them all, "
-                         f"so no spec edit fits every block{edit}; check how the env fills the others")
+        blocks = jblocks if x is not None else sorted({bi for bs in by.values() for bi in bs})
+        ranked = sorted(by.items(), key=lambda r: -len(r[1]))
+        fit_all = [r for r in dict.fromkeys([rows[k]] + [r for r, _ in ranked]) if all(fits(b, k, r) for b in blocks)]
+        if rows[k] in fit_all:
             continue
-        (tk, s), = by
+        if len(fit_all) == 1 or (fit_all and len(by.get(fit_all[0], ())) > len(by.get(fit_all[1], ()))):
+            found[k] = fit_all[0]
+            continue
+        said = "; ".join(f"{', '.join(spec.obs[b].name for b in bs)}: to = {spec.joints[tk].name!r}, flip = {s}"
+                         for (tk, s), bs in ranked)
+        if fit_all:
+            notes.append(f"joint {j.name}: the joint-indexed blocks' data fit several rows equally well ({said}); "
+                         f"no edit is proposed for {j.name}")
+            continue
+        edit = ""
+        if len(ranked) == 1 or len(ranked[0][1]) > len(ranked[1][1]):
+            (tk, s), _ = ranked[0]
+            edits = ([f'to "{spec.joints[j.to].name}" -> "{spec.joints[tk].name}"'] if tk != j.to else []) + \
+                    ([f"flip {j.flip} -> {s}"] if s != j.flip else [])
+            edit = (f"; most blocks ask for joint {j.name}: {', '.join(edits)}" if edits
+                    else f"; most blocks agree with the spec's row of {j.name}")
+        notes.append(f"joint {j.name}: the joint-indexed blocks disagree ({said}); one joint row sets them all, "
+                     f"so no spec edit fits every block{edit}; check how the env fills the others")
+    if not found:
+        return [], notes
+    table = [found.get(k, r) for k, r in enumerate(rows)]
+    problem = _joint_table_problem(spec, table)
+    if problem:
+        asked = ", ".join(f"{spec.joints[k].name} to {spec.joints[tk].name!r} flip {s}"
+                          for k, (tk, s) in sorted(found.items()))
+        why = "with the rows the blocks disagree on unchanged, " if notes else ""
+        notes.append(f"joint table: the rows the data ask for ({asked}) do not make a valid table ({why}{problem}); "
+                     f"no joint row is changed")
+        return [], notes
+    changes = []
+    for k, (tk, s) in sorted(found.items()):
+        j = spec.joints[k]
         if tk != j.to:
             changes.append(dict(kind="joint", name=j.name, field="to", old=spec.joints[j.to].name,
                                 new=spec.joints[tk].name))
         if s != j.flip:
             changes.append(dict(kind="joint", name=j.name, field="flip", old=j.flip, new=s))
     return changes, notes
+
+
+def _joint_table_problem(spec: Spec, table: list) -> str | None:
+    """Why the joint rows `table` (per joint, (to index, flip)) are not a valid joint table, or
+    None: as the spec reader and the static audit require, every joint is the target of one row,
+    `to` is mutual, partners flip alike and sides pair L with R (an L+R joint maps to itself)."""
+    names = [j.name for j in spec.joints]
+    by = {}
+    for k, (tk, _) in enumerate(table):
+        if tk in by:
+            return f"{names[tk]!r} would be the target of both {names[by[tk]]} and {names[k]}"
+        by[tk] = k
+    for k, (tk, s) in enumerate(table):
+        if table[tk][0] != k:
+            return f"{names[k]} would map to {names[tk]}, which maps to {names[table[tk][0]]}"
+        if table[tk][1] != s:
+            return f"{names[k]} would flip {s}, its partner {names[tk]} {table[tk][1]}"
+        side, other = spec.joints[k].side, spec.joints[tk].side
+        if {"L": "R", "R": "L", "L+R": "L+R"}[side] != other or (side == "L+R" and tk != k):
+            return f"{names[k]} (side {side}) would map to {names[tk]} (side {other})"
+    return None
 
 
 def fixed_toml(text: str, changes: list[dict]) -> str:
@@ -644,7 +729,7 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
         res = v.nearest_operator(x, y, np.asarray(ops.obs_perm, np.int64), np.asarray(ops.obs_sign, np.float64), groups)
         audit.qp = {k: (res[k] if isinstance(res[k], (str, float, int)) else None) for k in
                     ("status", "objective", "residual_spec", "residual_fit", "rounding_gap")}
-        changes, notes = spec_changes(spec, res["perm"], res["sign"])
+        changes, notes = spec_changes(spec, res["perm"], res["sign"], x, y, tol["obs_symmetry"])
         audit.qp["perm"] = [int(p) for p in res["perm"]]
         audit.qp["sign"] = [float(s) for s in res["sign"]]
         audit.notes += notes

@@ -42,7 +42,29 @@ def register(sub) -> None:
     p.add_argument("--time-limit", type=float, metavar="SECONDS",
                    help="checkpoint and stop after this much wall time (exit 3); --resume continues")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--wandb", metavar="PROJECT",
+                   help="also log every iteration to Weights & Biases project PROJECT (needs wandb; "
+                        "WANDB_MODE=offline keeps the run local)")
     p.set_defaults(func=run)
+
+
+def _wandb(project: str, out: Path, args):
+    """(progress_fn, finish) logging to a Weights & Biases run named after the run folder in
+    `project`, its files under ``<out>/wandb``; its config is the task, method and seeds (the run
+    folder's config.json holds the rest)."""
+    from symrl.cli import UsageError
+
+    try:
+        import wandb
+    except ModuleNotFoundError:
+        raise UsageError("symrl train: --wandb needs the wandb package: pip install wandb") from None
+    run = wandb.init(project=project, name=out.name, dir=str(out), reinit=True,
+                     config={"task": args.task, "method": args.method, "seeds": args.seeds, "seed": args.seed})
+
+    def progress_fn(env_steps: int, metrics: dict) -> None:
+        run.log(metrics, step=int(env_steps))
+
+    return progress_fn, run.finish
 
 
 def _audit(task: str) -> int | None:
@@ -130,9 +152,11 @@ def run(args) -> int:
             status = _rollout_audit(args.task)
             if status is not None:
                 return status
+    progress_fn, finish = _wandb(args.wandb, out, args) if args.wandb else (None, None)
     try:
         result = run_training(config, env, out, seeds=args.seeds, seed=args.seed, resume=args.resume,
-                              progress=not args.no_progress, task=args.task, time_limit=args.time_limit)
+                              progress=not args.no_progress, task=args.task, time_limit=args.time_limit,
+                              progress_fn=progress_fn)
     except (ResumeError, ConfigError) as e:  # ConfigError: e.g. num_envs does not divide over --devices
         raise UsageError(f"symrl train: {e}") from None
     except Stopped as e:
@@ -141,6 +165,9 @@ def run(args) -> int:
     except Diverged as e:
         print(f"error: symrl train: {e}", file=sys.stderr)
         return 4
+    finally:
+        if finish is not None:
+            finish()
     rets = ", ".join(f"{r:.2f}" for r in result.eval_return)
     print(f"{args.task} {args.method}: deterministic eval return per seed [{rets}]; run folder {out}")
     return 0

@@ -36,11 +36,17 @@ class RunLogger:
     One metrics file, not a JSONL copy beside it: a comparison's committed curves are these files,
     and the copy doubled them."""
 
-    def __init__(self, out_dir: str | Path, tensorboard: bool = True, resume_from: int | None = None):
+    def __init__(self, out_dir: str | Path, tensorboard: bool = True, resume_from: int | None = None,
+                 progress_fn=None):
         """`resume_from`: the checkpoint's iteration; rows logged after it (by a run killed between
         its last checkpoint and its death) are dropped, so the resumed run's rows replace them.
         None: a new run, which replaces the metrics (and TensorBoard logs) of any earlier one in
-        `out_dir` (e.g. a compare's method restarted without its checkpoint) rather than appending."""
+        `out_dir` (e.g. a compare's method restarted without its checkpoint) rather than appending.
+
+        `progress_fn(env_steps, metrics)`: called after every logged iteration with each scalar's
+        mean over the seeds (NaN ones left out; also ``iteration``), and after every evaluation with
+        ``eval/return`` and ``eval/length`` (brax's ``progress_fn`` convention: steps per seed)."""
+        self.progress_fn = progress_fn
         self.out = Path(out_dir)
         self.out.mkdir(parents=True, exist_ok=True)
         if resume_from is None:
@@ -82,8 +88,20 @@ class RunLogger:
                     if k not in _INT_COLUMNS and v is not None:
                         self._tb.add_scalar(f"seed{seed}/{k}", v, env_steps)
         self._csv.flush()
+        self._progress(env_steps, iteration, rows)
+
+    def _progress(self, env_steps: int, iteration: int, rows: list[dict[str, Any]]) -> None:
+        if self.progress_fn is None:
+            return
+        out = {"iteration": iteration}
+        for k in rows[0]:
+            v = [float(r[k]) for r in rows if r.get(k) is not None and math.isfinite(float(r[k]))]
+            if v:
+                out[k] = float(np.mean(v))
+        self.progress_fn(env_steps, out)
 
     def log_eval(self, iteration: int, env_steps: int, returns: list[float], lengths: list[float]) -> None:
+        self._progress(env_steps, iteration, [{"eval/return": r, "eval/length": n} for r, n in zip(returns, lengths)])
         for seed, (r, n) in enumerate(zip(returns, lengths)):
             rec = {"iteration": iteration, "env_steps": env_steps, "seed": seed, "eval_return": _clean(r),
                    "eval_length": _clean(n)}

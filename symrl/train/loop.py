@@ -83,7 +83,7 @@ def seed_keys(seed: int, seeds: int):
 
 def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 1, seed: int = 0, resume: bool = False,
                  progress: bool = True, trainer: Trainer | None = None, task: str | None = None,
-                 time_limit: float | None = None) -> RunResult:
+                 time_limit: float | None = None, progress_fn=None) -> RunResult:
     """Train `config.method` on `env` for `config.iterations` iterations, N = `seeds` seeds vmapped.
 
     Writes to `out_dir`: config.json, metrics.csv (one row per iteration and seed; a compare packs a
@@ -96,6 +96,9 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
 
     `time_limit`: seconds of wall time after which the run checkpoints and stops (for job limits:
     rerun with ``resume=True`` to continue).
+
+    `progress_fn(env_steps, metrics)`: called after every iteration and evaluation with the seeds'
+    mean of each logged scalar (`RunLogger`), e.g. to log to an experiment tracker (`--wandb`).
 
     Raises:
         Stopped: the time limit passed, or SIGTERM or KeyboardInterrupt arrived, before the last
@@ -132,7 +135,7 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
             timed_n, timed_s = saved["timed"]["iterations"], saved["timed"]["seconds"]
     (out / CONFIG_JSON).write_text(json.dumps(meta, indent=2) + "\n")
 
-    logger = RunLogger(out, resume_from=start if resume else None)
+    logger = RunLogger(out, resume_from=start if resume else None, progress_fn=progress_fn)
     eval_key = jax.random.PRNGKey(seed + 1_000_003)  # the same evaluation episodes at every evaluation
     total = config.iterations
     per_iter = trainer.env_steps_per_iteration
