@@ -1,10 +1,11 @@
-"""The paper's own robots learn: a short CPU training of each of their locomotion tasks raises the
-episode return (ppo, 64 envs x 32 steps an iteration, the task's other [train] defaults).
+"""The paper's own robots learn: a short CPU training of each of their locomotion tasks (the ones
+the GPU queue trains at the paper's budget) raises the episode return (ppo, 64 envs, the task's
+other [train] defaults).
 
-Reference (`symrl train cg-humanoid-run --method ppo --num-envs 64 --iterations 40`, 2-core CPU):
-the mean return of iterations 0-2 is about 92, of 9-11 about 158, of 37-39 about 219 (falling
-early earns the alive bonus for fewer steps; staying up longer and moving forward earns more). The
-test asks for a rise of 25% over 12 iterations, less than half of what that run shows.
+Reference (bench/learn_cpu_paper-robots.md, 30 iterations, 2-core CPU): the mean return of
+iterations 1-3 and of iterations 10-12 is 92 and 158 on cg-humanoid-run, 34 and 48 on
+op3-locomotion, 9.5 and 15 on a1-locomotion (falling early earns the alive bonus for fewer steps;
+staying up longer and moving earns more). The test asks for a rise of 25% over 12 iterations.
 
 Each task compiles one trainer (about 1.5 min on 2 cores); tasks whose model files are not at hand
 (tests/conftest.py points $MENAGERIE_ROOT and $SYMRL_ISAACGYMENVS at ../shared) are skipped.
@@ -29,11 +30,10 @@ def _env(task):
         pytest.skip(f"{task}: model files not found ({e})")
 
 
-@pytest.mark.parametrize("task", ["cg-humanoid-run"])
+@pytest.mark.parametrize("task", ["cg-humanoid-run", "op3-locomotion", "a1-locomotion"])
 def test_a_short_ppo_run_raises_the_return(task):
     env = _env(task)
-    cfg = TrainConfig.from_spec(env.spec, {"method": "ppo", "num_envs": 64, "unroll_length": 32,
-                                           "iterations": ITERATIONS})
+    cfg = TrainConfig.from_spec(env.spec, {"method": "ppo", "num_envs": 64, "iterations": ITERATIONS})
     tr = make_train(cfg, env)
     state = tr.init(jax.random.PRNGKey(0))
     returns = []

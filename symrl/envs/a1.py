@@ -76,6 +76,8 @@ import numpy as np
 from mujoco import mjx
 
 from symrl.envs import assets
+from symrl.envs.legged import (COMMAND_MIRROR, HandstandWeights, VelocityCommand, handstand_terms, sample_command,
+                               tracking_terms)
 from symrl.envs.mirror import S, partner_classes
 from symrl.envs.mjx_env import MjxParams, MjxSymEnv, quat_to_mat
 
@@ -474,22 +476,10 @@ class A1Env(MjxSymEnv):
 
 
 @dataclasses.dataclass(frozen=True)
-class LocomotionParams(A1Params):
-    """Locomotion parameters: command ranges and reward weights (legged_gym's defaults)."""
+class LocomotionParams(A1Params, VelocityCommand):
+    """Locomotion parameters: command ranges and reward weights (`symrl.envs.legged.VelocityCommand`)."""
 
     episode_length: int = 1000
-    vx_max: float = 1.0
-    """Commanded forward speed ~ U[-vx_max, vx_max] [m/s]."""
-    vy_max: float = 0.5
-    """Commanded lateral speed ~ U[-vy_max, vy_max] [m/s] (symmetric: the mirror flips it)."""
-    yaw_max: float = 1.0
-    """Commanded yaw rate ~ U[-yaw_max, yaw_max] [rad/s] (symmetric: the mirror flips it)."""
-    tracking_sigma: float = 0.25
-    lin_vel_weight: float = 1.0
-    ang_vel_weight: float = 0.5
-    lin_vel_z_cost: float = 2.0
-    ang_vel_xy_cost: float = 0.05
-    orientation_cost: float = 1.0
 
 
 class A1Locomotion(A1Env):
@@ -506,44 +496,27 @@ class A1Locomotion(A1Env):
     params_cls = LocomotionParams
 
     def _reset_task(self, rng, data, info):
-        p = self.params
-        lim = jnp.array([p.vx_max, p.vy_max, p.yaw_max])
-        return data, {**info, "command": jax.random.uniform(rng, (3,), minval=-lim, maxval=lim)}
+        return data, {**info, "command": sample_command(self.params, rng)}
 
     def _mirror_info(self, info):
-        return {**super()._mirror_info(info), "command": info["command"] * jnp.array([1.0, -1.0, -1.0])}
+        return {**super()._mirror_info(info), "command": info["command"] * jnp.array(COMMAND_MIRROR)}
 
     def _obs_parts(self, data, info):
         return self._intrinsic(data, info) + [info["command"][0:2], info["command"][2:3]]
 
     def _reward_terms(self, data0, data, info0, info, action):
-        p = self.params
         rot, v, w, g = self._base(data)
-        cmd = info["command"]
-        lin = p.lin_vel_weight * jnp.exp(-jnp.sum(jnp.square(cmd[:2] - v[:2])) / p.tracking_sigma)
-        ang = p.ang_vel_weight * jnp.exp(-jnp.square(cmd[2] - w[2]) / p.tracking_sigma)
-        cost = (p.lin_vel_z_cost * v[2] ** 2 + p.ang_vel_xy_cost * jnp.sum(jnp.square(w[:2]))
-                + p.orientation_cost * jnp.sum(jnp.square(g[:2]))
-                + p.action_rate_cost * jnp.sum(jnp.square(action - info0["prev_action"])))
+        terms = tracking_terms(self.params, v, w, g, info["command"], action, info0["prev_action"])
         done = self._fallen(data) | (rot[2, 2] < 0.0)
         metrics = {"vx": v[0], "vy": v[1], "yaw_rate": w[2], "trunk_height": data.xpos[self._trunk, 2]}
-        return {"tracking_lin_vel": lin, "tracking_ang_vel": ang, "cost": -cost}, done.astype(jnp.float32), metrics
+        return terms, done.astype(jnp.float32), metrics
 
 
 @dataclasses.dataclass(frozen=True)
-class HandstandParams(A1Params):
-    """Handstand parameters (reward weights)."""
+class HandstandParams(A1Params, HandstandWeights):
+    """Handstand parameters: reward weights (`symrl.envs.legged.HandstandWeights`)."""
 
     episode_length: int = 500
-    pitch_weight: float = 1.0
-    """Reward for the trunk's forward axis pointing down: pitch_weight · (1 - x_b,z) / 2 ∈ [0, 1]."""
-    feet_weight: float = 1.0
-    """Reward for the hind feet's clearance: feet_weight · mean(clip((z - r) / feet_height, 0, 1))."""
-    feet_height: float = 0.3
-    """Clearance [m] at which a hind foot earns the full feet reward."""
-    sway_cost: float = 0.05
-    """Weight of |w|² + |v_xy|² (base frame)."""
-    alive_bonus: float = 0.2
 
 
 class A1Handstand(A1Env):
@@ -564,14 +537,9 @@ class A1Handstand(A1Env):
         return self._intrinsic(data, info)
 
     def _reward_terms(self, data0, data, info0, info, action):
-        p = self.params
         rot, v, w, _ = self._base(data)
-        pitch = p.pitch_weight * (1.0 - rot[2, 0]) / 2.0
         hind = self._feet(data)[2:, 2] - self._foot_radius
-        feet = p.feet_weight * jnp.mean(jnp.clip(hind / p.feet_height, 0.0, 1.0))
-        cost = (p.sway_cost * (jnp.sum(jnp.square(w)) + jnp.sum(jnp.square(v[:2])))
-                + p.action_rate_cost * jnp.sum(jnp.square(action - info0["prev_action"])))
+        terms = handstand_terms(self.params, rot, v, w, hind, action, info0["prev_action"])
         done = self._fallen(data)
         metrics = {"hind_clearance": jnp.mean(hind), "trunk_height": data.xpos[self._trunk, 2]}
-        terms = {"pitch": pitch, "feet": feet, "alive": jnp.float32(p.alive_bonus), "cost": -cost}
         return terms, done.astype(jnp.float32), metrics

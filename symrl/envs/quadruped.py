@@ -34,12 +34,13 @@ from __future__ import annotations
 import dataclasses
 import functools
 
-import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
 
 from symrl.envs import assets
+from symrl.envs.legged import (COMMAND_MIRROR, HandstandWeights, VelocityCommand, handstand_terms, sample_command,
+                               tracking_terms)
 from symrl.envs.mjx_env import MjxParams, MjxSymEnv, quat_to_mat
 
 LEGS = ("front_left", "front_right", "back_left", "back_right")
@@ -106,22 +107,10 @@ class QuadrupedEnv(MjxSymEnv):
 
 
 @dataclasses.dataclass(frozen=True)
-class LocomotionParams(QuadrupedParams):
-    """Locomotion parameters: command ranges and reward weights (legged_gym's defaults)."""
+class LocomotionParams(QuadrupedParams, VelocityCommand):
+    """Locomotion parameters: command ranges and reward weights (`symrl.envs.legged.VelocityCommand`)."""
 
     episode_length: int = 1000
-    vx_max: float = 1.0
-    """Commanded forward speed ~ U[-vx_max, vx_max] [m/s]."""
-    vy_max: float = 0.5
-    """Commanded lateral speed ~ U[-vy_max, vy_max] (symmetric: the mirror flips it)."""
-    yaw_max: float = 1.0
-    """Commanded yaw rate ~ U[-yaw_max, yaw_max] [rad/s] (symmetric: the mirror flips it)."""
-    tracking_sigma: float = 0.25
-    lin_vel_weight: float = 1.0
-    ang_vel_weight: float = 0.5
-    lin_vel_z_cost: float = 2.0
-    ang_vel_xy_cost: float = 0.05
-    orientation_cost: float = 1.0
 
 
 class QuadrupedLocomotion(QuadrupedEnv):
@@ -138,12 +127,10 @@ class QuadrupedLocomotion(QuadrupedEnv):
     params_cls = LocomotionParams
 
     def _reset_task(self, rng, data, info):
-        p = self.params
-        lim = jnp.array([p.vx_max, p.vy_max, p.yaw_max])
-        return data, {**info, "command": jax.random.uniform(rng, (3,), minval=-lim, maxval=lim)}
+        return data, {**info, "command": sample_command(self.params, rng)}
 
     def _mirror_info(self, info):
-        return {**info, "command": info["command"] * jnp.array([1.0, -1.0, -1.0])}
+        return {**info, "command": info["command"] * jnp.array(COMMAND_MIRROR)}
 
     def _obs_parts(self, data, info):
         return self._intrinsic(data, info) + [info["command"][0:2], info["command"][2:3]]
@@ -151,32 +138,17 @@ class QuadrupedLocomotion(QuadrupedEnv):
     def _reward_terms(self, data0, data, info0, info, action):
         p = self.params
         rot, v, w, g = self._base(data)
-        cmd = info["command"]
-        lin = p.lin_vel_weight * jnp.exp(-jnp.sum(jnp.square(cmd[:2] - v[:2])) / p.tracking_sigma)
-        ang = p.ang_vel_weight * jnp.exp(-jnp.square(cmd[2] - w[2]) / p.tracking_sigma)
-        cost = (p.lin_vel_z_cost * v[2] ** 2 + p.ang_vel_xy_cost * jnp.sum(jnp.square(w[:2]))
-                + p.orientation_cost * jnp.sum(jnp.square(g[:2]))
-                + p.action_rate_cost * jnp.sum(jnp.square(action - info0["prev_action"])))
+        terms = tracking_terms(p, v, w, g, info["command"], action, info0["prev_action"])
         done = (data.qpos[2] < p.min_height) | (rot[2, 2] < 0.0)
         metrics = {"vx": v[0], "vy": v[1], "yaw_rate": w[2]}
-        # the four costs stay one term: adding them one by one would change the float sum (and the curves)
-        return {"tracking_lin_vel": lin, "tracking_ang_vel": ang, "cost": -cost}, done.astype(jnp.float32), metrics
+        return terms, done.astype(jnp.float32), metrics
 
 
 @dataclasses.dataclass(frozen=True)
-class HandstandParams(QuadrupedParams):
-    """Handstand parameters (reward weights)."""
+class HandstandParams(QuadrupedParams, HandstandWeights):
+    """Handstand parameters: reward weights (`symrl.envs.legged.HandstandWeights`)."""
 
     episode_length: int = 500
-    pitch_weight: float = 1.0
-    """Reward for the body axis pointing down: pitch_weight · (1 - x_body,z) / 2 ∈ [0, 1]."""
-    feet_weight: float = 1.0
-    """Reward for the hind toes' clearance: feet_weight · mean(clip((z - r) / feet_height, 0, 1))."""
-    feet_height: float = 0.3
-    """Clearance [m] at which a hind toe earns the full feet reward."""
-    sway_cost: float = 0.05
-    """Weight of |w|² + |v_xy|² (base frame)."""
-    alive_bonus: float = 0.2
 
 
 class QuadrupedHandstand(QuadrupedEnv):
@@ -199,13 +171,9 @@ class QuadrupedHandstand(QuadrupedEnv):
     def _reward_terms(self, data0, data, info0, info, action):
         p = self.params
         rot, v, w, _ = self._base(data)
-        pitch = p.pitch_weight * (1.0 - rot[2, 0]) / 2.0
         radius = float(self.mj_model.geom_size[self.mj_model.geom("toe_back_left").id, 0])
         hind = data.xpos[self._toes[2:], 2] - radius
-        feet = p.feet_weight * jnp.mean(jnp.clip(hind / p.feet_height, 0.0, 1.0))
-        cost = (p.sway_cost * (jnp.sum(jnp.square(w)) + jnp.sum(jnp.square(v[:2])))
-                + p.action_rate_cost * jnp.sum(jnp.square(action - info0["prev_action"])))
+        terms = handstand_terms(p, rot, v, w, hind, action, info0["prev_action"])
         done = data.qpos[2] < p.min_height
         metrics = {"hind_clearance": jnp.mean(hind), "torso_height": data.qpos[2]}
-        terms = {"pitch": pitch, "feet": feet, "alive": jnp.float32(p.alive_bonus), "cost": -cost}
         return terms, done.astype(jnp.float32), metrics
