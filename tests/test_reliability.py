@@ -102,3 +102,32 @@ def test_bad_train_flags_get_one_line_and_exit_2(argv, words, capsys):
     status = main(["train", "toy-reach", "--method", "ppo", "--no-audit", *argv])
     err = [ln for ln in capsys.readouterr().err.splitlines() if "warp" not in ln]
     assert status == 2 and len(err) == 1 and words in err[0], err
+
+
+def test_a_damaged_checkpoint_is_one_line_and_resume_refuses_it(tmp_path, capsys):
+    """The checksum save_checkpoint writes catches changed bytes that still parse (which resumed
+    silently before); unparseable files, empty ones and a folder in its place are one line too, and
+    `train --resume` exits 2 naming the file."""
+    from symrl.cli import main
+    from symrl.train.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
+
+    path = save_checkpoint(tmp_path / "c.msgpack", {"w": np.arange(4096, dtype=np.float32)}, {"iteration": 3})
+    assert read_checkpoint(path)["meta"] == {"iteration": 3}
+    good = path.read_bytes()
+    i = good.index(np.float32(2000).tobytes())  # inside the array: the file still parses
+    for damaged, words in ((good[:i] + b"\x00\x00\x80\x7f" + good[i + 4:], "checksum mismatch"),
+                           (good[: len(good) // 2], "not a symrl checkpoint, or a damaged one"),
+                           (b"", "not a symrl checkpoint, or a damaged one")):
+        path.write_bytes(damaged)
+        with pytest.raises(CheckpointError, match=words):
+            read_checkpoint(path)
+    run = tmp_path / "run"
+    (run / "checkpoint.msgpack").mkdir(parents=True)  # a folder where the file should be
+    with pytest.raises(CheckpointError, match="not a symrl checkpoint"):
+        read_checkpoint(run / "checkpoint.msgpack")
+    (run / "checkpoint.msgpack").rmdir()
+    (run / "checkpoint.msgpack").write_bytes(good[:i] + b"\x00\x00\x80\x7f" + good[i + 4:])
+    capsys.readouterr()
+    assert main(["train", "toy-reach", "--method", "ppo", "--out", str(run), "--resume", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "--resume:" in err and "checksum mismatch" in err, err

@@ -19,7 +19,6 @@ and `Policy.obs_stats` are plain pytrees, so a policy can be closed over or pass
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 from typing import Any
 
@@ -110,16 +109,18 @@ def load(path, seed: int = 0, checkpoint: str = "last", spec=None) -> Policy:
     from symrl.methods import make_method
     from symrl.methods.networks import init_obs_stats
     from symrl.symmetry import load_spec
+    from symrl.train.checkpoint import CheckpointError, read_checkpoint
 
     ckpt = _checkpoint_path(Path(path), checkpoint)
     try:
-        payload = serialization.msgpack_restore(ckpt.read_bytes())
-        run = json.loads(payload.get("meta", "{}"))
-        state = payload["state"]
+        payload = read_checkpoint(ckpt)
+        run, state = payload["meta"], payload["state"]
         raw_params, raw_stats = state["params"], state["obs_stats"]
         run["task"], run["method"], run["config"]
-    except Exception as e:  # noqa: BLE001 - any unreadable file is the same bad input
-        raise PolicyError(f"{ckpt}: not a symrl checkpoint ({type(e).__name__}: {' '.join(str(e).split())})") from None
+    except CheckpointError as e:
+        raise PolicyError(str(e)) from None
+    except (KeyError, TypeError) as e:
+        raise PolicyError(f"{ckpt}: not a symrl checkpoint (no {e} in it)") from None
     if spec is None:
         spec = load_spec(run["task"], warn=False)
     elif run["task"] != spec.name:

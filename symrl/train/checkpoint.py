@@ -7,6 +7,7 @@ envs mid-episode, so that a resumed run continues exactly where the interrupted 
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -16,6 +17,11 @@ import jax
 import numpy as np
 from flax import serialization
 
+class CheckpointError(ValueError):
+    """A checkpoint file that cannot be read back as written: not msgpack, truncated, a folder, or
+    bytes changed since it was written (its checksum differs). One line naming the file."""
+
+
 CHECKPOINT = "checkpoint.msgpack"
 BEST = "best.msgpack"
 """Beside the last checkpoint: each seed's policy at its best deterministic evaluation (`save_best`)."""
@@ -23,12 +29,21 @@ BEST = "best.msgpack"
 
 def save_checkpoint(path: str | os.PathLike, state, meta: dict[str, Any] | None = None) -> Path:
     """Write `state` (any pytree of arrays) and JSON-able `meta` to `path`, atomically: the bytes
-    go to a temporary file in the same folder, which then replaces `path` (os.replace)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    go to a temporary file in the same folder, which then replaces `path` (os.replace). The file
+    holds the SHA-256 of the serialised state and meta, which `read_checkpoint` verifies."""
     host = jax.device_get(state)
-    payload = {"state": serialization.to_state_dict(host), "meta": json.dumps(meta or {})}
-    data = serialization.msgpack_serialize(payload)
+    return _write(Path(path), serialization.to_state_dict(host), meta or {})
+
+
+def _digest(state_dict, meta_json: str) -> str:
+    return hashlib.sha256(serialization.msgpack_serialize(state_dict) + meta_json.encode()).hexdigest()
+
+
+def _write(path: Path, state_dict, meta: dict[str, Any]) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta_json = json.dumps(meta)
+    data = serialization.msgpack_serialize({"state": state_dict, "meta": meta_json,
+                                            "sha256": _digest(state_dict, meta_json)})
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     with open(tmp, "wb") as f:
         f.write(data)
@@ -38,9 +53,32 @@ def save_checkpoint(path: str | os.PathLike, state, meta: dict[str, Any] | None 
     return path
 
 
+def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
+    """The payload of a checkpoint file: ``state`` (a state dict of numpy arrays) and ``meta`` (a
+    dict), after checking its checksum (files written before checksums were kept are read as they are).
+
+    Raises:
+        FileNotFoundError: no such file.
+        CheckpointError: one line naming the file: unreadable, not a symrl checkpoint, or changed.
+    """
+    path = Path(path)
+    try:
+        payload = serialization.msgpack_restore(path.read_bytes())
+        state, meta_json = payload["state"], payload["meta"]
+        meta = json.loads(meta_json)
+    except FileNotFoundError:
+        raise
+    except Exception as e:  # noqa: BLE001 - msgpack, OSError (a folder), KeyError, JSON: all the same bad file
+        raise CheckpointError(f"{path}: not a symrl checkpoint, or a damaged one ({type(e).__name__}: "
+                              f"{' '.join(str(e).split())[:200]})") from None
+    if "sha256" in payload and payload["sha256"] != _digest(state, meta_json):
+        raise CheckpointError(f"{path}: the checkpoint's bytes changed since it was written (checksum mismatch)")
+    return {"state": state, "meta": meta}
+
+
 def read_meta(path: str | os.PathLike) -> dict[str, Any]:
     """The JSON metadata saved with a checkpoint (task, method, seeds, config, iteration)."""
-    return json.loads(serialization.msgpack_restore(Path(path).read_bytes())["meta"])
+    return read_checkpoint(path)["meta"]
 
 
 def load_checkpoint(path: str | os.PathLike, template):
@@ -50,9 +88,10 @@ def load_checkpoint(path: str | os.PathLike, template):
         (state, meta)
 
     Raises:
-        FileNotFoundError, ValueError (structure or shape mismatch, e.g. another method or --seeds).
+        FileNotFoundError, CheckpointError (unreadable or changed), ValueError (structure or shape
+        mismatch, e.g. another method or --seeds).
     """
-    payload = serialization.msgpack_restore(Path(path).read_bytes())
+    payload = read_checkpoint(path)
     state = serialization.from_state_dict(template, payload["state"])
     ref, got = jax.tree_util.tree_leaves(template), jax.tree_util.tree_leaves(state)
     for a, b in zip(ref, got):
@@ -60,7 +99,7 @@ def load_checkpoint(path: str | os.PathLike, template):
             raise ValueError(f"{path}: checkpoint leaf of shape {np.shape(b)} where {np.shape(a)} is expected "
                              f"(another method, task, config or --seeds?)")
     state = jax.tree_util.tree_map(lambda a, b: np.asarray(b, dtype=np.asarray(a).dtype), template, state)
-    return state, json.loads(payload["meta"])
+    return state, payload["meta"]
 
 
 def save_best(path: str | os.PathLike, state, returns, iteration: int, meta: dict[str, Any]) -> bool:
@@ -73,8 +112,8 @@ def save_best(path: str | os.PathLike, state, returns, iteration: int, meta: dic
     new = serialization.to_state_dict(jax.device_get({"params": state.params, "obs_stats": state.obs_stats}))
     returns = [float(r) for r in returns]
     if path.exists():
-        payload = serialization.msgpack_restore(path.read_bytes())
-        old_meta = json.loads(payload["meta"])
+        payload = read_checkpoint(path)
+        old_meta = payload["meta"]
         best, at = old_meta["best_returns"], old_meta["best_iterations"]
         better = np.array([np.isfinite(r) and (not np.isfinite(b) or r > b) for r, b in zip(returns, best)])
         if not better.any():
@@ -89,9 +128,5 @@ def save_best(path: str | os.PathLike, state, returns, iteration: int, meta: dic
         iterations = [iteration if u else a for a, u in zip(at, better)]
     else:
         iterations = [iteration] * len(returns)
-    data = serialization.msgpack_serialize({"state": new, "meta": json.dumps(
-        {**meta, "iteration": iteration, "best_returns": returns, "best_iterations": iterations})})
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+    _write(path, new, {**meta, "iteration": iteration, "best_returns": returns, "best_iterations": iterations})
     return True

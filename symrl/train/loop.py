@@ -22,7 +22,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from symrl.train.checkpoint import BEST, CHECKPOINT, load_checkpoint, read_meta, save_best, save_checkpoint
+from symrl.train.checkpoint import (BEST, CHECKPOINT, CheckpointError, load_checkpoint, read_meta, save_best,
+                                    save_checkpoint)
 from symrl.train.config import TrainConfig
 from symrl.train.logging import RunLogger, plot_rewards
 from symrl.train.trainer import Trainer, make_train
@@ -122,13 +123,16 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     if resume:
         if not ckpt.exists():
             raise ResumeError(f"--resume: no checkpoint at {ckpt}")
-        saved = read_meta(ckpt)
-        check_same_run(saved, meta, ckpt)
-        if saved.get("envs_saved", True):
-            state, _ = load_checkpoint(ckpt, state)
-        else:  # the envs start new episodes from their initial reset
-            restored, _ = load_checkpoint(ckpt, state.replace(env=()))
-            state = restored.replace(env=state.env)
+        try:
+            saved = read_meta(ckpt)
+            check_same_run(saved, meta, ckpt)
+            if saved.get("envs_saved", True):
+                state, _ = load_checkpoint(ckpt, state)
+            else:  # the envs start new episodes from their initial reset
+                restored, _ = load_checkpoint(ckpt, state.replace(env=()))
+                state = restored.replace(env=state.env)
+        except CheckpointError as e:
+            raise ResumeError(f"--resume: {e}") from None
         state = jax.tree_util.tree_map(jnp.asarray, state)
         start = int(np.asarray(state.iteration).reshape(-1)[0])
         if saved.get("timed", {}).get("device") == device:  # the throughput tally goes on across resumes
