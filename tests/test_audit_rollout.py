@@ -1,4 +1,4 @@
-"""The rollout audit (issue #5) on toy-reach: broken specs are caught, named and fixed."""
+"""The rollout audit on toy-reach: broken specs are caught, named and fixed."""
 
 import re
 

@@ -1,4 +1,4 @@
-"""The rollout audit (issue #5): check a spec's operators against the simulator.
+"""The rollout audit: check a spec's operators against the simulator.
 
 Sampling: N states from rollouts of a random (uniform) policy; for each state x its physical
 mirror g·x (the env's ``mirror_state``: toy-reach's own, the MJX tasks' kinematics-derived
