@@ -202,8 +202,9 @@ def train_cases() -> list[Case]:
     return [
         Case("spec", "spec obs size differs from the env (train)", tr + SHORT + ["--out", "r"], env=env,
              setup=_tasks(tip6)),
+        # a spec of another size than the env is a failing audit row (exit 1), named in one line
         Case("spec", "spec obs size differs from the env (rollout audit)", SYMRL + ["audit", "toy-reach"], env=env,
-             setup=_tasks(tip6), timeout=180),
+             setup=_tasks(tip6), timeout=180, expect=1, check=lambda out, err: "spec_vs_env_size" in out),
         Case("spec", "[env] dt = nan", tr + SHORT + ["--out", "r"], env=env,
              setup=_tasks(_toy(("dt = 0.05", "dt = nan")))),
         Case("spec", "[env] episode_length = 0", tr + SHORT + ["--out", "r"], env=env,

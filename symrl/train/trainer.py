@@ -14,6 +14,7 @@ from symrl.methods import Method, make_method
 from symrl.methods.base import Batch
 from symrl.methods.networks import (denormalize_value, init_obs_stats, init_value_stats, update_obs_stats,
                                     update_value_stats)
+from symrl.symmetry import SpecError
 from symrl.train.config import TrainConfig
 from symrl.train.gae import compute_gae
 from symrl.train.ppo import LossAux, make_optimizer, sgd_update
@@ -209,12 +210,15 @@ def make_train(config: TrainConfig, env: Env, spec=None) -> Trainer:
 
     Returns:
         a `Trainer`: call it as ``train(key)`` for the pure, fully-jitted run.
+
+    Raises:
+        SpecError: the spec's observation or action size is not the env's (one line naming the file).
     """
     spec = env.spec if spec is None else spec
     ops = spec.operators()
     if env.observation_size != ops.obs_dim or env.action_size != ops.act_dim:
-        raise ValueError(f"{spec.path}: spec has obs {ops.obs_dim} / act {ops.act_dim}, env has "
-                         f"{env.observation_size} / {env.action_size}")
+        raise SpecError(spec.path, "obs", f"the spec has {ops.obs_dim} observation and {ops.act_dim} action entries, "
+                                          f"the env {env.observation_size} and {env.action_size}")
     method = make_method(config.method, ops, actor_hidden=config.actor_hidden, critic_hidden=config.critic_hidden,
                          activation=config.activation, init_log_std=config.init_log_std, obs_clip=config.obs_clip,
                          mirror_coef=config.mirror_coef, fuse_mirror=config.fuse_mirror)
