@@ -59,7 +59,7 @@ def export_onnx(policy, path, env=None) -> tuple[Path, Path]:
         raise ExportError("ONNX export needs jax2onnx and onnxruntime: pip install 'symrl[export]'") from None
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    obs_dim = policy.spec.operators().obs_dim
+    obs_dim = policy.method.ops.obs_dim
 
     def fn(obs):
         return policy(obs)
@@ -111,10 +111,8 @@ def sidecar(policy, env) -> dict:
         "output": {"name": "action", "shape": ["B", spec.act_dim], "dtype": "float32", "range": [-1.0, 1.0],
                    "entries": action_entries(policy, env)},
         "control": {"dt_s": float(env.dt), "rate_hz": 1.0 / float(env.dt)},
-        "mirror": {"obs_perm": np.asarray(spec.operators().obs_perm).tolist(),
-                   "obs_sign": np.asarray(spec.operators().obs_sign).tolist(),
-                   "act_perm": np.asarray(spec.operators().act_perm).tolist(),
-                   "act_sign": np.asarray(spec.operators().act_sign).tolist(),
+        "mirror": {**{k: np.asarray(getattr(policy.method.ops, k)).tolist()
+                      for k in ("obs_perm", "obs_sign", "act_perm", "act_sign")},
                    "equivariant": policy.method_name in EQUIVARIANT},
     }
 
@@ -156,7 +154,7 @@ def check(path, policy, n: int = 1000, seed: int = 0, equivariant: bool | None =
         raise ExportError("the export check needs onnxruntime: pip install 'symrl[export]'") from None
     from symrl.symmetry import mirror_act, mirror_obs
 
-    ops = policy.spec.operators()
+    ops = policy.method.ops
     stats = policy.obs_stats
     z = jax.random.normal(jax.random.PRNGKey(seed), (n, ops.obs_dim))
     obs = np.array(stats.mean + jnp.maximum(stats.std, 1e-3) * z, np.float32)
