@@ -5,7 +5,14 @@ With the reflection S = diag(1, -1, 1):
 - pseudovectors (angular velocities, torques, hinge axes) map to -S w: x and z flip;
 - a rotation R maps to S R S; a unit quaternion (w, x, y, z) to (w, -x, y, -z);
 - a hinge joint with world axis u and anchor p maps onto the joint whose anchor is S p and
-  whose axis is -S u (same angle, F = +1) or S u (opposite angle, F = -1).
+  whose axis is -S u (same angle, F = +1) or S u (opposite angle, F = -1); a slide joint's axis
+  is polar: its partner's axis is S u (F = +1) or -S u (F = -1).
+
+A body's partner sits at the mirrored position with the mirrored frame S R S, or with that frame
+turned by a half-turn about one of its own axes (`body_frame_turns`): a left hand built as its own
+model (MuJoCo Menagerie's Shadow Hands) mirrors the right hand's geometry while its body frames
+keep right-handed axes chosen another way. Free bodies pair with the free body at their mirror
+image (a body mapping to itself, or two balls swapping).
 
 Joint tables are **derived from the model's kinematics** in its default pose (``qpos0``), never
 typed in: ``derive_hinge_table`` matches every hinge's mirrored anchor and axis against all
@@ -82,29 +89,32 @@ def _match(points: np.ndarray, target: np.ndarray, tol: float) -> np.ndarray:
 
 
 def derive_hinge_table(model: mujoco.MjModel, tol: float = 1e-6) -> dict[str, MirrorRow]:
-    """Partner and sign of every hinge joint, from anchors and axes in the default pose.
+    """Partner and sign of every hinge and slide joint, from anchors and axes in the default pose.
 
-    Raises ValueError naming the joint if a hinge has no mirror image (the model is not
+    Raises ValueError naming the joint if a joint has no mirror image (the model is not
     left-right symmetric about y = 0).
     """
     data = _default_kinematics(model)
-    hinges = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
-    anchors = data.xanchor[hinges]
-    axes = data.xaxis[hinges] / np.linalg.norm(data.xaxis[hinges], axis=1, keepdims=True)
+    kinds = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    joints = [j for j in range(model.njnt) if int(model.jnt_type[j]) in kinds]
+    anchors = data.xanchor[joints]
+    axes = data.xaxis[joints] / np.linalg.norm(data.xaxis[joints], axis=1, keepdims=True)
+    types = model.jnt_type[joints]
     rows = {}
-    for k, j in enumerate(hinges):
+    for k, j in enumerate(joints):
         name = model.joint(j).name
-        m_anchor, m_axis = S @ anchors[k], -S @ axes[k]
+        pseudo = -1.0 if types[k] == mujoco.mjtJoint.mjJNT_HINGE else 1.0
+        m_anchor, m_axis = S @ anchors[k], pseudo * (S @ axes[k])
         found = []
         for c in _match(anchors, m_anchor, tol):
             dot = float(axes[c] @ m_axis)
-            if abs(abs(dot) - 1.0) < tol:
+            if types[c] == types[k] and abs(abs(dot) - 1.0) < tol:
                 found.append((c, 1 if dot > 0 else -1))
         if len(found) != 1:
-            raise ValueError(f"joint {name!r}: {len(found)} hinges at its mirrored anchor "
+            raise ValueError(f"joint {name!r}: {len(found)} joints of its type at its mirrored anchor "
                              f"{m_anchor.round(4)} with axis ±{m_axis.round(4)} (need exactly one)")
         c, flip = found[0]
-        partner = model.joint(hinges[c]).name
+        partner = model.joint(joints[c]).name
         rows[name] = MirrorRow(name, partner, flip, "L+R" if partner == name else side_of(anchors[k][1], tol))
     return rows
 
@@ -202,10 +212,44 @@ def _frame_partners(pos: np.ndarray, mat: np.ndarray, names: list[str], what: st
     return perm
 
 
+def _half_turn(m: np.ndarray, atol: float = 1e-5) -> bool:
+    """Whether a rotation matrix is the identity or a half-turn about one of the frame's axes."""
+    return any(np.allclose(m, np.diag(d), atol=atol) for d in ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)))
+
+
 def derive_body_partners(model: mujoco.MjModel, tol: float = 1e-6) -> np.ndarray:
-    """[nbody] partner body of each body (by frame position and orientation in the default pose)."""
+    """[nbody] partner body of each body: the body at its mirrored position in the default pose,
+    child of its parent's partner, whose frame is the mirrored frame S R S or that turned by a
+    half-turn about one of its axes (`body_frame_turns`); among several, the one with the exact
+    mirrored frame. Bodies are visited parents first (MuJoCo's body order)."""
     data = _default_kinematics(model)
-    return _frame_partners(data.xpos, data.xmat, [model.body(i).name for i in range(model.nbody)], "body", tol)
+    mat = data.xmat.reshape(-1, 3, 3)
+    perm = np.arange(model.nbody)
+    for b in range(1, model.nbody):
+        parent = perm[model.body_parentid[b]]
+        target = S @ mat[b] @ S
+        cand = [c for c in _match(data.xpos, S @ data.xpos[b], tol) if model.body_parentid[c] == parent]
+        exact = [c for c in cand if np.allclose(mat[c], target, atol=1e-5)]
+        turned = [c for c in cand if _half_turn(target.T @ mat[c])]
+        found = exact if exact else turned
+        if len(found) != 1:
+            raise ValueError(f"body {model.body(b).name!r}: {len(found)} bodies at its mirror image (need exactly one)")
+        perm[b] = found[0]
+    return perm
+
+
+def body_frame_turns(model: mujoco.MjModel, perm: np.ndarray, inertial: bool = False) -> np.ndarray:
+    """[nbody, 3, 3] T_b with R_b = S R_P(b) S T_b for the body frames (``inertial``: the inertial
+    frames) in the default pose, P the partners (`derive_body_partners`): the identity for a
+    mirrored frame, a half-turn for one turned (identity or diagonal ±1 entries). Rigid bodies
+    keep the relation in every pose, so the mirrored frame of b is S R_P(b) S T_b."""
+    data = _default_kinematics(model)
+    mat = (data.ximat if inertial else data.xmat).reshape(-1, 3, 3)
+    out = np.stack([(S @ mat[perm[b]] @ S).T @ mat[b] for b in range(model.nbody)])
+    bad = [model.body(b).name for b in range(model.nbody) if not _half_turn(out[b])]
+    if bad and not inertial:
+        raise ValueError(f"bodies {bad}: frames are not mirror images up to a half-turn")
+    return np.round(out) if not bad else out
 
 
 _SENSOR_SIGN = {
@@ -278,26 +322,41 @@ class DataMirror:
     body_perm: np.ndarray
     sensor_perm: np.ndarray
     sensor_sign: np.ndarray
+    body_turn: np.ndarray | None = None
+    """[nbody, 3, 3] `body_frame_turns` of the body frames; None when every frame mirrors exactly."""
+    inertia_turn: np.ndarray | None = None
+    """The same for the inertial frames (``ximat``)."""
 
     @classmethod
     def build(cls, model: mujoco.MjModel) -> "DataMirror":
         hinge = derive_hinge_table(model)
         actuator = derive_actuator_table(model) if model.nu else {}
+        body_perm = derive_body_partners(model)
+        free_of = {int(model.jnt_bodyid[j]): j for j in range(model.njnt)
+                   if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE}
+        turn, iturn = body_frame_turns(model, body_perm), body_frame_turns(model, body_perm, inertial=True)
         qpos_perm, qpos_sign = np.arange(model.nq), np.ones(model.nq)
         dof_perm, dof_sign = np.arange(model.nv), np.ones(model.nv)
         for j in range(model.njnt):
             qa, da = model.jnt_qposadr[j], model.jnt_dofadr[j]
             typ = model.jnt_type[j]
             if typ == mujoco.mjtJoint.mjJNT_FREE:
-                if model.jnt_bodyid[j] != 1 and model.body_parentid[model.jnt_bodyid[j]] != 0:
+                b = int(model.jnt_bodyid[j])
+                if model.body_parentid[b] != 0:
                     raise ValueError("only a free joint on a root body is supported")
+                p = free_of.get(int(body_perm[b]))
+                if p is None or not np.allclose(turn[b], np.eye(3)):
+                    raise ValueError(f"free body {model.body(b).name!r}: its mirror image is not a free body "
+                                     f"with the mirrored frame")
+                pa, pd = model.jnt_qposadr[p], model.jnt_dofadr[p]
+                qpos_perm[qa:qa + 7], dof_perm[da:da + 6] = np.arange(pa, pa + 7), np.arange(pd, pd + 6)
                 qpos_sign[qa:qa + 7] = np.concatenate([POLAR, QUAT])
                 dof_sign[da:da + 6] = np.concatenate([POLAR, PSEUDO])
-            elif typ == mujoco.mjtJoint.mjJNT_HINGE:
+            elif typ == mujoco.mjtJoint.mjJNT_HINGE or typ == mujoco.mjtJoint.mjJNT_SLIDE:
                 r = hinge[model.joint(j).name]
                 p = model.joint(r.partner).id
                 if model.qpos0[qa] != 0 or model.qpos0[model.jnt_qposadr[p]] != 0:
-                    raise ValueError(f"joint {r.name!r}: mirroring assumes qpos0 = 0 for hinges")
+                    raise ValueError(f"joint {r.name!r}: mirroring assumes qpos0 = 0 for hinges and slides")
                 qpos_perm[qa], qpos_sign[qa] = model.jnt_qposadr[p], r.flip
                 dof_perm[da], dof_sign[da] = model.jnt_dofadr[p], r.flip
             else:
@@ -314,8 +373,10 @@ class DataMirror:
         sensor_perm, sensor_sign = derive_sensor_map(model)
         f32 = lambda x: np.asarray(x, np.float32)  # noqa: E731
         i32 = lambda x: np.asarray(x, np.int32)  # noqa: E731
+        eye = np.eye(3)
+        turns = [None if np.allclose(t, eye, atol=1e-6) else f32(t) for t in (turn, iturn)]
         return cls(i32(qpos_perm), f32(qpos_sign), i32(dof_perm), f32(dof_sign), i32(ctrl_perm), f32(ctrl_sign),
-                   i32(act_perm), f32(act_sign), i32(derive_body_partners(model)), i32(sensor_perm), f32(sensor_sign))
+                   i32(act_perm), f32(act_sign), i32(body_perm), i32(sensor_perm), f32(sensor_sign), *turns)
 
     def __call__(self, d):
         """Mirror an ``mjx.Data`` (jit-able)."""
@@ -331,7 +392,14 @@ class DataMirror:
         six = jnp.asarray(np.concatenate([POLAR, PSEUDO]), jnp.float32)
         # S R S = R * outer(s, s) elementwise, s = (1, -1, 1); rotations are [nbody, 3, 3] in MJX
         smat = np.outer(POLAR, POLAR).astype(np.float32)
-        mat = lambda x: body(x, 2) * smat  # noqa: E731
+
+        def mat(x, turn):
+            m = body(x, 2) * smat
+            return m if turn is None else m @ turn
+
+        xquat = body(d.xquat) * quat
+        if self.body_turn is not None:  # the quaternion of S R S T: (S R S)'s times T's
+            xquat = _quat_mul(xquat, jnp.asarray(_mat_to_quat(self.body_turn)))
         return d.replace(
             qpos=d.qpos[..., self.qpos_perm] * self.qpos_sign,
             qvel=dof(d.qvel), qacc=dof(d.qacc), qacc_warmstart=dof(d.qacc_warmstart),
@@ -342,9 +410,29 @@ class DataMirror:
             # xfrc_applied rows are (world force, world torque) on each body.
             xfrc_applied=body(d.xfrc_applied) * six,
             xpos=body(d.xpos) * polar, xipos=body(d.xipos) * polar, subtree_com=body(d.subtree_com) * polar,
-            xquat=body(d.xquat) * quat, xmat=mat(d.xmat), ximat=mat(d.ximat),
+            xquat=xquat, xmat=mat(d.xmat, self.body_turn), ximat=mat(d.ximat, self.inertia_turn),
+            # cvel rows are (angular, linear) velocity about the root's subtree centre of mass, world axes
+            cvel=body(d.cvel) * jnp.asarray(np.concatenate([PSEUDO, POLAR]), jnp.float32),
             sensordata=d.sensordata[..., self.sensor_perm] * self.sensor_sign,
         )
+
+
+def _mat_to_quat(m: np.ndarray) -> np.ndarray:
+    """[n, 3, 3] rotations -> [n, 4] unit quaternions (w, x, y, z)."""
+    out = np.zeros((len(m), 4))
+    for i, r in enumerate(m):
+        mujoco.mju_mat2Quat(out[i], np.asarray(r, np.float64).reshape(-1))
+    return out.astype(np.float32)
+
+
+def _quat_mul(a, b):
+    """Hamilton product of quaternions (w, x, y, z), broadcasting over leading axes."""
+    import jax.numpy as jnp
+
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return jnp.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                      aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], axis=-1)
 
 
 # --- symmetric domain randomisation --------------------------------------------------------------

@@ -72,6 +72,10 @@ REGISTRY: dict[str, Callable[..., "SymEnv"]] = {
     "op3-pickup-box": lazy("symrl.envs.op3", "Op3PickupBox"),
     "a1-locomotion": lazy("symrl.envs.a1", "A1Locomotion"),
     "a1-handstand": lazy("symrl.envs.a1", "A1Handstand"),
+    "bidex-lift-underarm": lazy("symrl.envs.bidex", "LiftUnderarm"),
+    "bidex-two-catch-underarm": lazy("symrl.envs.bidex", "TwoCatchUnderarm"),
+    "bidex-catch-underarm": lazy("symrl.envs.bidex", "CatchUnderarm"),
+    # the paper's upper-body robot (HIRO) has no public model: the bimanual tasks are its stand-in
     "bimanual-lift": lazy("symrl.envs.bimanual", "BimanualLift"),
     "bimanual-handover": lazy("symrl.envs.bimanual", "BimanualHandover"),
     "bimanual-place": lazy("symrl.envs.bimanual", "BimanualPlace"),

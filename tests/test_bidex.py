@@ -1,0 +1,120 @@
+"""Bi-DexHands on MuJoCo Menagerie's Shadow Hands: the joint table derived from the two separate
+hand models against Table 23 as printed, the specs against the derivation, the half-turned body
+frames of the left hand, the quaternion and rotation-distance helpers against references, and the
+scene's physics at rest. (Mirror equivariance of observations and rewards: tests/test_mjx_envs.py.)
+
+CPU MuJoCo only (no MJX compile), so this file is fast."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from symrl.symmetry import load_spec
+
+TASKS = {"bidex-lift-underarm": "LiftUnderarm", "bidex-two-catch-underarm": "TwoCatchUnderarm",
+         "bidex-catch-underarm": "CatchUnderarm"}
+
+
+@pytest.fixture(scope="module")
+def bidex():
+    from symrl.envs import bidex
+
+    try:
+        bidex.hands_scene(bidex.BidexParams())
+    except FileNotFoundError as e:
+        pytest.skip(f"Shadow Hand model files not found ({e})")
+    return bidex
+
+
+def model(bidex, task):
+    cls = getattr(bidex, TASKS[task])
+    return bidex._build(cls, cls.params_cls())
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_derived_joint_table_agrees_with_table_23_as_printed(bidex, task):
+    """Row by row (the print's order and the spec's are Table 23's), the derived partner, sign and
+    side equal the print's: every hand joint F = +1 with its namesake on the other hand, the base
+    F = (+, -, +, -, +, -)."""
+    from symrl.envs.mirror import derive_actuator_table
+
+    table = derive_actuator_table(model(bidex, task))
+    printed = load_spec(f"tasks/paper/{task}.toml", warn=False).joints
+    names = bidex.action_names()
+    assert len(printed) == len(names) == 52
+    index = {n: i for i, n in enumerate(names)}
+    for i, (name, row) in enumerate(zip(names, printed)):
+        r = table[name]
+        assert (index[r.partner], r.flip, r.side) == (row.to, row.flip, row.side), (i, name, row.name)
+    # the literal pattern, independently of the print
+    flips = [table[n].flip for n in names]
+    assert flips[:40] == [1] * 40 and flips[40:] == [1, -1, 1, -1, 1, -1] * 2
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_spec_rows_and_hand_blocks_are_the_derived_ones(bidex, task):
+    m = model(bidex, task)
+    text = open(f"tasks/{task}.toml").read()
+    assert bidex.joint_table_toml(m) in text
+    assert bidex.hand_blocks_toml(m) in text
+
+
+def test_left_hand_frames_are_half_turned_mirror_frames(bidex):
+    """Menagerie's left hand mirrors the right one's geometry (every body at the mirrored position),
+    but its body frames are the mirrored frames turned by a half-turn for 20 of its 26 bodies; the
+    bases, built here as exact mirror images, are not turned."""
+    from symrl.envs.mirror import S, body_frame_turns, derive_body_partners
+
+    m = model(bidex, "bidex-lift-underarm")
+    perm = derive_body_partners(m)
+    turn = body_frame_turns(m, perm)
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    left = [b for b in range(m.nbody) if m.body(b).name.startswith("lh_")]
+    assert len(left) == 26
+    for b in left:
+        p = perm[b]
+        assert m.body(p).name == "rh_" + m.body(b).name[3:]
+        np.testing.assert_allclose(d.xpos[b], S @ d.xpos[p], atol=1e-9)
+        np.testing.assert_allclose(d.xmat[b].reshape(3, 3), S @ d.xmat[p].reshape(3, 3) @ S @ turn[b], atol=1e-9)
+    turned = [m.body(b).name for b in left if not np.allclose(turn[b], np.eye(3))]
+    assert len(turned) == 20 and "lh_base" not in turned and "lh_forearm" not in turned
+
+
+def test_mat_to_quat_matches_mujoco(bidex):
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        m = np.zeros(9)
+        mujoco.mju_quat2Mat(m, q)
+        want = q * np.sign(q[0])
+        np.testing.assert_allclose(np.asarray(bidex._mat_to_quat(m.reshape(3, 3))), want, atol=2e-6)
+
+
+def test_rotation_distance_and_random_rotation(bidex):
+    """2 asin |vec(q conj g)| is the angle between the rotations (here: q a rotation by 0.7 rad
+    about a unit axis, g the identity); the random rotation is R_x(pi u0) R_y(pi u1) with
+    |angles| <= pi."""
+    import jax
+
+    axis = np.array([1.0, 2.0, 2.0]) / 3.0
+    q = np.concatenate([[np.cos(0.35)], np.sin(0.35) * axis])
+    assert abs(float(bidex._rot_dist(q, np.array([1.0, 0, 0, 0]))) - 0.7) < 1e-5
+    r = np.asarray(bidex._random_rotation(jax.random.PRNGKey(3)))
+    assert abs(np.linalg.norm(r) - 1) < 1e-6 and r[3] != 0  # x then y: a z component appears
+
+
+def test_scene_at_rest_holds_the_pot_and_the_hands(bidex):
+    """Zero action for one second: the pot stays on the table, the hands (gravity compensated,
+    their bases damped) stay within 2 cm of their default pose."""
+    m = model(bidex, "bidex-lift-underarm")
+    d = mujoco.MjData(m)
+    lo, hi = m.actuator_ctrlrange.T
+    base = [m.joint(f"{s}_base_{k}").qposadr[0] for s in ("lh", "rh") for k in ("x", "y", "z")]
+    pot = m.joint("pot").qposadr[0]
+    for _ in range(60 * 4):
+        d.ctrl[:] = (lo + hi) / 2
+        mujoco.mj_step(m, d)
+    assert abs(d.qpos[pot + 2] - (bidex.TABLE_Z + bidex.POT_HALF[2])) < 0.01
+    assert np.abs(d.qpos[base]).max() < 0.02
