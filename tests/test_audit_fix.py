@@ -26,7 +26,7 @@ from symrl.symmetry import load_spec  # noqa: E402
 # one task per robot model (env module); a robot added later must add its task here
 ROBOT_TASKS = {"symrl.envs.humanoid": "humanoid-run", "symrl.envs.quadruped": "quadruped-locomotion",
                "symrl.envs.bimanual": "bimanual-lift", "symrl.envs.a1": "a1-locomotion",
-               "symrl.envs.op3": "op3-locomotion"}
+               "symrl.envs.op3": "op3-locomotion", "symrl.envs.bidex": "bidex-lift-underarm"}
 N = 64
 # audit seed 1: at seed 0 the shipped quadruped-locomotion spec fails initial_symmetry at 64 samples
 # (p = 1/201, the smallest p of 200 permutations; it passes at seeds 1-3 and at 256 samples): the

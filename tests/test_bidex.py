@@ -118,3 +118,19 @@ def test_scene_at_rest_holds_the_pot_and_the_hands(bidex):
         mujoco.mj_step(m, d)
     assert abs(d.qpos[pot + 2] - (bidex.TABLE_Z + bidex.POT_HALF[2])) < 0.01
     assert np.abs(d.qpos[base]).max() < 0.02
+
+
+def test_lift_reset_is_its_own_mirror_image(bidex):
+    """Bi-DexHands' lift resets deterministically, to a mirror-symmetric scene: obs = M_s obs (with
+    the one-hot swapped back). The base env's "lower the root onto the floor" once raised the left
+    hand (qpos[2] is its z slide) by 5 cm; the rollout audit's initial_symmetry found it."""
+    import jax
+    import jax.numpy as jnp
+
+    from symrl.symmetry import mirror_obs, swap_onehot
+
+    env = bidex.LiftUnderarm()
+    obs = jax.jit(env.reset)(jax.random.PRNGKey(0)).obs
+    np.testing.assert_allclose(np.asarray(swap_onehot(mirror_obs(obs, env.ops), env.ops)), np.asarray(obs),
+                               atol=1e-6)
+    assert float(jnp.abs(obs).max()) > 0.1

@@ -37,6 +37,8 @@ TASKS = {
     "op3-pickup-box": ("symrl.envs.op3", "Op3PickupBox"),
     "a1-locomotion": ("symrl.envs.a1", "A1Locomotion"),
     "a1-handstand": ("symrl.envs.a1", "A1Handstand"),
+    "bidex-lift-underarm": ("symrl.envs.bidex", "LiftUnderarm"),
+    "bidex-two-catch-underarm": ("symrl.envs.bidex", "TwoCatchUnderarm"),
 }
 T = 100
 # Compile for speed of compilation: these programs run 100 steps once or twice.

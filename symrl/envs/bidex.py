@@ -310,6 +310,13 @@ class BidexEnv(MjxSymEnv):
         self._force_adr = np.array([[mj.sensor_adr[mj.sensor(f"{s}_{t}_{k}").id] + np.arange(3)
                                      for t in TIPS for k in ("force", "torque")] for s in SIDES]).reshape(2, -1)
 
+    @staticmethod
+    def _init_qpos(mj: mujoco.MjModel) -> np.ndarray:
+        """The model's qpos0: hands in their default pose, objects where the model puts them
+        (`MjxSymEnv._init_qpos` would lower qpos[2], here the left hand's z slide, and put the
+        hands off each other's mirror image)."""
+        return mj.qpos0.copy()
+
     def _ctrl(self, a):
         """Normalised action (spec joint order) -> targets and motor commands (actuator order):
         the middle of each ctrlrange plus a times half its width (eq. 13; the base motors' range

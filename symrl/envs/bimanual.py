@@ -1,4 +1,7 @@
-"""Bimanual MuJoCo-MJX tasks: two mirrored arms over a table.
+"""Bimanual MuJoCo-MJX tasks: two mirrored arms over a table, symrl's stand-in for the paper's
+upper-body humanoid HIRO (KAWADA Robotics, two 1-DoF grippers; §3.2, Tables 19-22), which has no
+public model. The paper's five-fingered bimanual tasks run on its own robots in
+`symrl.envs.bidex` (Bi-DexHands on MuJoCo Menagerie's Shadow Hands).
 
 The robot is a pair of 5-hinge arms with a 1-DoF two-finger gripper each, mounted mirror-image
 about the y = 0 plane (shoulders at (0, +-0.22, 0.32); upper arm 0.28 m, forearm 0.25 m, hand
