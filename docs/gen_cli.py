@@ -31,7 +31,8 @@ hand (`tests/test_docs.py` fails when this page and the `--help` output disagree
 ```
 
 Exit status, for every command: 0 success, 1 a check failed, 2 bad input (one line on stderr
-naming the file, field or flag), 3 `train` or `compare` stopped by `--time-limit`, Ctrl-C or SIGTERM after
+naming the file, field or flag; for `train` and `compare` also a run folder another process is
+writing, the line naming its PID), 3 `train` or `compare` stopped by `--time-limit`, Ctrl-C or SIGTERM after
 writing a checkpoint (the same `compare` command, or `train` with `--resume`, continues).
 
 The Python functions behind the commands, which the notebooks call directly: `symrl audit` runs

@@ -1,8 +1,9 @@
 """Issue #51's user probe: bad inputs to `symrl audit` / `symrl train`, each run as a user would (a
 fresh process), classified as handled cleanly or not.
 
-Clean means: the expected exit status (2 for bad input, 4 for a diverged run, 0 where the input is
-fine and the readers must agree) and, for a non-zero status, exactly one line on stderr (the
+Clean means: the expected exit status (2 for bad input, 3 for a run stopped by SIGTERM, 4 for a
+diverged run, 0 where the input is fine and the readers must agree) and, for a non-zero status,
+exactly one line on stderr (the
 "Failed to import warp" lines that mujoco.mjx prints at import are not counted), no traceback,
 no Rust panic, within the case's time limit.
 
@@ -45,6 +46,8 @@ class Case:
     """callable(workdir) run before the case (writes the files it needs)."""
     check: object = None
     """callable(stdout, stderr) -> bool: an extra condition for a clean result."""
+    teardown: object = None
+    """callable() run after the case, whatever its result (stops what setup started)."""
 
 
 @dataclasses.dataclass
@@ -63,7 +66,12 @@ def stderr_lines(err: str) -> list[str]:
 
 def run_case(case: Case, work: Path) -> Outcome:
     if case.setup is not None:
-        case.setup(work)
+        try:
+            case.setup(work)
+        except Exception as e:  # noqa: BLE001 - a case that could not be set up is not clean
+            if case.teardown is not None:
+                case.teardown()
+            return Outcome(case, None, [], 0.0, False, f"setup failed: {e}")
     env = {**os.environ, **(case.env or {})}
     t0 = time.monotonic()
     try:
@@ -71,12 +79,15 @@ def run_case(case: Case, work: Path) -> Outcome:
                            stdin=subprocess.DEVNULL)
     except subprocess.TimeoutExpired:
         return Outcome(case, None, [], time.monotonic() - t0, False, f"hangs (> {case.timeout:.0f} s)")
+    finally:
+        if case.teardown is not None:
+            case.teardown()
     dt = time.monotonic() - t0
     lines = stderr_lines(p.stderr)
     why = ""
     if p.returncode != case.expect:
         why = f"exit {p.returncode}, expected {case.expect}"
-    elif case.expect in (2, 4) and len(lines) != 1:
+    elif case.expect in (2, 3, 4) and len(lines) != 1:
         why = f"{len(lines)} stderr lines"
     elif any("Traceback" in ln or "panicked" in ln for ln in lines):
         why = "traceback"
@@ -309,8 +320,94 @@ def diverge_cases() -> list[Case]:
     return [Case("diverge", "learning rate that blows up", tr + blow + ["--out", "r"], expect=4, timeout=180)]
 
 
+# --- one writer per run folder; SIGTERM ------------------------------------------------------------
+
+SIGTERM_AT = [sys.executable, str(ROOT / "tests" / "_sigterm_at.py")]  # `symrl ...` sending itself SIGTERM
+
+
+class _Writer:
+    """A `symrl train` into ``<work>/r`` started by a case's setup, past its first iteration when the
+    case runs; stopped (SIGTERM) by the teardown."""
+
+    def __init__(self):
+        self.proc = None
+
+    def setup(self, work: Path):
+        tr = SHORT[2:] + ["--iterations", "100000", "--out", "r"]
+        self.proc = subprocess.Popen(SYMRL + ["train", "toy-reach", "--method", "ppo", *tr], cwd=work,
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        csv, end = work / "r" / "metrics.csv", time.monotonic() + 300
+        while not (csv.exists() and len(csv.read_text().splitlines()) >= 2):  # header and iteration 1
+            if self.proc.poll() is not None or time.monotonic() > end:
+                raise RuntimeError("the first writer did not start training")
+            time.sleep(0.2)
+
+    def teardown(self):
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            self.proc.wait(timeout=120)
+
+    def named(self, out: str, err: str) -> bool:
+        return f"PID {self.proc.pid}" in err
+
+
+def _killed_run(work: Path):
+    """``<work>/r``: a run SIGKILLed just after its final checkpoint: its lock file is left behind."""
+    p = subprocess.run(SIGTERM_AT + ["--kill", "final checkpoint", "train", "toy-reach", "--method", "ppo", *SHORT,
+                                     "--out", "r"], cwd=work, capture_output=True, timeout=300)
+    if p.returncode != -9 or not (work / "r" / ".symrl.lock").exists():
+        raise RuntimeError(f"the killed run: exit {p.returncode}")
+
+
+def _dead_pid_lock(work: Path):
+    (work / "r").mkdir()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    (work / "r" / ".symrl.lock").write_text(dead.stdout)
+
+
+class _Checkpointed:
+    """check: the run folder's checkpoint loads and is at `iteration`; summary.json exists or not."""
+
+    def __init__(self, iteration: int, summary: bool = False):
+        self.iteration, self.summary, self.work = iteration, summary, None
+
+    def setup(self, work: Path):
+        self.work = work
+
+    def check(self, out: str, err: str) -> bool:
+        from symrl.train.checkpoint import read_checkpoint
+
+        run = self.work / "r"
+        return (read_checkpoint(run / "checkpoint.msgpack")["meta"]["iteration"] == self.iteration
+                and (run / "summary.json").exists() is self.summary)
+
+
+def writer_cases() -> list[Case]:
+    tr = SYMRL + ["train", "toy-reach", "--method", "ppo", *SHORT]
+    out = []
+    for name, extra in (("another seed", ["--seed", "7"]), ("--resume", ["--resume"])):
+        w = _Writer()
+        out.append(Case("writer", f"second writer into a run folder ({name})", tr + ["--out", "r", *extra],
+                        setup=w.setup, teardown=w.teardown, check=w.named, timeout=180))
+    out.append(Case("writer", "stale lock: a dead PID in the lock file", tr + ["--out", "r"], expect=0,
+                    setup=_dead_pid_lock, timeout=180,
+                    check=lambda o, e: "taking over a stale lock left by PID" in e))
+    out.append(Case("writer", "stale lock: --resume after a SIGKILLed train", tr + ["--out", "r", "--resume"],
+                    expect=0, setup=_killed_run, timeout=300,
+                    check=lambda o, e: "taking over a stale lock left by PID" in e))
+    # SIGTERM sent at a chosen point of a 2-iteration run
+    for point, iteration in (("last iteration", 2), ("final checkpoint", 2), ("final evaluation", 2), ("plot", 2),
+                             ("summary.json", 2), ("iteration 1", 1)):
+        c = _Checkpointed(iteration, summary=point == "summary.json")
+        out.append(Case("sigterm", f"SIGTERM after {point}", SIGTERM_AT + [point, *tr[1:], "--out", "r"], expect=3,
+                        setup=c.setup, check=c.check, timeout=180))
+    return out
+
+
 GROUPS = {"spec": lambda root: spec_cases() + train_cases(), "flag": lambda root: flag_cases(),
-          "checkpoint": checkpoint_cases, "diverge": lambda root: diverge_cases()}
+          "checkpoint": checkpoint_cases, "diverge": lambda root: diverge_cases(),
+          "writer": lambda root: [c for c in writer_cases() if c.group == "writer"],
+          "sigterm": lambda root: [c for c in writer_cases() if c.group == "sigterm"]}
 
 
 def main(argv: list[str]) -> int:

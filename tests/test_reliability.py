@@ -1,11 +1,20 @@
-"""Issue #51: a diverged run stops (exit 4) and compare marks it; bad input gets one line and exit 2;
-checkpoints are verified; one writer per run folder."""
+"""Reliability: a diverged run stops (exit 4) and compare marks it; bad input gets one line and exit 2;
+checkpoints are verified; one writer per run folder; files replaced whole; SIGTERM at any point
+after the first iteration is exit 3 with a checkpoint; a resumed run compiles its step once."""
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -131,3 +140,272 @@ def test_a_damaged_checkpoint_is_one_line_and_resume_refuses_it(tmp_path, capsys
     assert main(["train", "toy-reach", "--method", "ppo", "--out", str(run), "--resume", "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "--resume:" in err and "checksum mismatch" in err, err
+
+
+# --- one writer per run folder -------------------------------------------------------------------
+
+# a process that takes the folder's lock, says so, and holds it until its stdin closes
+HOLDER = textwrap.dedent("""
+    import sys
+    from symrl.train.runfolder import run_lock
+    with run_lock(sys.argv[1]):
+        print("held", flush=True)
+        sys.stdin.read()
+""")
+
+
+def _holder(folder: Path) -> subprocess.Popen:
+    p = subprocess.Popen([sys.executable, "-c", HOLDER, str(folder)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                         text=True)
+    assert p.stdout.readline() == "held\n"
+    return p
+
+
+def test_a_second_writer_is_refused_naming_the_holder_pid(tmp_path, capsys):
+    from symrl.train.runfolder import LOCK, FolderLocked, run_lock
+
+    holder = _holder(tmp_path)
+    try:
+        assert (tmp_path / LOCK).read_text().strip() == str(holder.pid)
+        with pytest.raises(FolderLocked, match=f"being written by another symrl process \\(PID {holder.pid}\\)"):
+            with run_lock(tmp_path):
+                pass
+        assert (tmp_path / LOCK).read_text().strip() == str(holder.pid)  # the refused one changed nothing
+    finally:
+        holder.communicate("")
+    assert holder.returncode == 0 and not (tmp_path / LOCK).exists()  # released: the file goes
+    with run_lock(tmp_path):  # free again, and nothing stale to take over
+        assert (tmp_path / LOCK).read_text().strip() == str(os.getpid())
+        with run_lock(tmp_path):  # nested holds in one process share the lock
+            pass
+        assert (tmp_path / LOCK).exists()
+    assert not (tmp_path / LOCK).exists()
+    assert "stale" not in capsys.readouterr().err
+
+
+def test_a_stale_lock_of_a_killed_process_is_taken_over(tmp_path, capsys):
+    from symrl.train.runfolder import LOCK, run_lock
+
+    holder = _holder(tmp_path)
+    holder.kill()  # SIGKILL: no release, the file keeps its PID, the kernel drops the flock
+    holder.communicate()
+    assert (tmp_path / LOCK).read_text().strip() == str(holder.pid)
+    with run_lock(tmp_path):
+        assert (tmp_path / LOCK).read_text().strip() == str(os.getpid())
+    err = capsys.readouterr().err
+    assert f"taking over a stale lock left by PID {holder.pid}" in err
+    # a lock file written by hand with a PID no process has
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    (tmp_path / LOCK).write_text(dead.stdout)
+    with run_lock(tmp_path):
+        pass
+    assert f"taking over a stale lock left by PID {dead.stdout.strip()}" in capsys.readouterr().err
+
+
+def _symrl(*argv: str, **kw) -> subprocess.Popen:
+    return subprocess.Popen([str(Path(sys.executable).with_name("symrl")), *argv], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def _err_lines(err: str) -> list[str]:
+    return [ln for ln in err.splitlines() if ln.strip() and "warp" not in ln]
+
+
+def _wait_for(cond, seconds: float, proc: subprocess.Popen):
+    end = time.monotonic() + seconds
+    while not cond():
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < end, "timed out"
+        time.sleep(0.2)
+
+
+@pytest.mark.slow
+def test_two_trains_into_one_folder_the_second_is_refused(tmp_path):
+    """Two real `symrl train` processes with the same --out: while the first trains, a second with
+    another seed, and a --resume, each exit 2 with one line naming the first's PID and write
+    nothing; SIGTERM then stops the first (exit 3) with its checkpoint."""
+    from symrl.train.checkpoint import CHECKPOINT, read_meta
+    from symrl.train.logging import read_metrics
+
+    out = tmp_path / "run"
+    first = _symrl("train", "toy-reach", "--method", "ppo", *SHORT[2:], "--iterations", "100000", "--out", str(out))
+    try:
+        _wait_for(lambda: len(read_metrics(out / "metrics.csv")) >= 1, 300, first)  # past its first iteration
+        for extra in (["--seed", "7"], ["--resume"]):
+            second = _symrl("train", "toy-reach", "--method", "ppo", *SHORT, "--out", str(out), *extra)
+            _, err = second.communicate(timeout=300)
+            lines = _err_lines(err)
+            assert second.returncode == 2 and len(lines) == 1, err
+            assert f"being written by another symrl process (PID {first.pid})" in lines[0], lines
+        assert json.loads((out / "config.json").read_text())["seed"] == 0
+    finally:
+        first.send_signal(signal.SIGTERM)
+        _, err = first.communicate(timeout=300)
+    assert first.returncode == 3, err
+    assert "stopped at iteration" in err and read_meta(out / CHECKPOINT)["iteration"] >= 1
+    assert {r["seed"] for r in read_metrics(out / "metrics.csv")} == {0}
+
+
+def test_a_train_into_a_folder_with_a_stale_lock_takes_it_over(tmp_path, capsys):
+    from symrl.cli import main
+    from symrl.train.runfolder import LOCK
+
+    out = tmp_path / "run"
+    out.mkdir()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    (out / LOCK).write_text(dead.stdout)
+    status = main(["train", "toy-reach", "--method", "ppo", *SHORT, "--iterations", "1", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 0, err
+    assert f"taking over a stale lock left by PID {dead.stdout.strip()}" in err
+    assert not (out / LOCK).exists() and (out / "summary.json").exists()
+
+
+# --- files replaced whole ------------------------------------------------------------------------
+
+def test_write_atomic_keeps_the_old_file_when_the_write_fails(tmp_path, monkeypatch):
+    from symrl.train import runfolder
+
+    path = runfolder.write_json(tmp_path / "summary.json", {"a": 1})
+    assert json.loads(path.read_text()) == {"a": 1}
+
+    def fail(*a):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(runfolder.os, "fsync", fail)
+    with pytest.raises(OSError, match="No space"):
+        runfolder.write_json(path, {"a": 2})
+    assert json.loads(path.read_text()) == {"a": 1}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.json"]  # no temporary file left
+
+
+def test_run_and_compare_json_files_are_written_whole(tmp_path, monkeypatch):
+    """config.json, summary.json, checkpoints, the metrics a resume truncates, compare.json: each
+    goes through `write_atomic` (fsync, os.replace)."""
+    from symrl.compare.runner import _report
+    from symrl.envs import load
+    from symrl.train import runfolder
+    from symrl.train.config import TrainConfig
+    from symrl.train.loop import run_training
+
+    replaced = []
+    real = runfolder.os.replace
+    monkeypatch.setattr(runfolder.os, "replace", lambda src, dst: (replaced.append(Path(dst).name), real(src, dst)))
+    env = load("toy-reach")
+    cfg = TrainConfig.from_spec(env.spec, {"method": "ppo", "iterations": 1, "num_envs": 16, "unroll_length": 8})
+    run_training(cfg, env, tmp_path / "run", progress=False)
+    assert {"config.json", "summary.json", "checkpoint.msgpack", "best.msgpack"} <= set(replaced)
+    replaced.clear()
+    run_training(cfg.replace(iterations=2), env, tmp_path / "run", progress=False, resume=True)
+    assert {"config.json", "summary.json", "metrics.csv", "eval.jsonl"} <= set(replaced)
+    replaced.clear()
+    _report(tmp_path, {"task": "toy-reach", "methods": ["ppo"], "seeds": 1, "iterations": 2})
+    assert replaced == ["compare.json"]
+    assert not [p for p in tmp_path.rglob("*") if ".tmp" in p.name]
+
+
+def test_a_resume_drops_a_row_cut_short_by_a_kill(tmp_path):
+    from symrl.train.logging import RunLogger, read_metrics
+
+    log = RunLogger(tmp_path, tensorboard=False)
+    for it in (1, 2, 3):
+        log.log(it, it * 10, [{"episode_return": 1.0}])
+    log.close()
+    with open(tmp_path / "metrics.csv", "a") as f:
+        f.write("1")  # the start of iteration 11's row
+    RunLogger(tmp_path, tensorboard=False, resume_from=2).close()
+    assert [r["iteration"] for r in read_metrics(tmp_path / "metrics.csv")] == [1, 2]
+
+
+# --- SIGTERM at any point after the first iteration ----------------------------------------------
+
+SIGTERM_AT = str(Path(__file__).with_name("_sigterm_at.py"))  # `symrl ...` that sends itself SIGTERM at a point
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("point,iteration", [("iteration 1", 1), ("last iteration", 3), ("final checkpoint", 3),
+                                             ("final evaluation", 3), ("plot", 3), ("summary.json", 3)])
+def test_sigterm_at_any_point_after_the_first_iteration_is_exit_3_with_a_checkpoint(tmp_path, point, iteration):
+    """A real process sent SIGTERM mid-run, after its last iteration, while it writes its final
+    checkpoint, evaluates, plots or after summary.json: exit 3, one line, and a checkpoint that
+    loads, at the last completed iteration; a resume then finishes with each iteration and the final
+    evaluation logged once."""
+    from symrl.train.checkpoint import CHECKPOINT, read_checkpoint
+    from symrl.train.logging import read_jsonl, read_metrics
+
+    out = tmp_path / "run"
+    argv = ["train", "toy-reach", "--method", "ppo", *SHORT, "--out", str(out)]
+    p = subprocess.run([sys.executable, SIGTERM_AT, point, *argv], capture_output=True, text=True, timeout=600)
+    lines = _err_lines(p.stderr)
+    assert p.returncode == 3 and len(lines) == 1, p.stderr
+    assert read_checkpoint(out / CHECKPOINT)["meta"]["iteration"] == iteration
+    assert (out / "summary.json").exists() is (point == "summary.json")
+    if point in ("iteration 1", "final evaluation"):
+        p = subprocess.run([str(Path(sys.executable).with_name("symrl")), *argv, "--resume"], capture_output=True,
+                           text=True, timeout=600)
+        assert p.returncode == 0, p.stderr
+        rows = read_metrics(out / "metrics.csv")
+        assert [r["iteration"] for r in rows] == [1, 2, 3]
+        assert [r["iteration"] for r in read_jsonl(out / "eval.jsonl")] == [3]
+        assert json.loads((out / "summary.json").read_text())["iterations"] == 3
+
+
+# --- a resumed run compiles its step once ---------------------------------------------------------
+
+def test_a_resumed_run_compiles_its_step_once(tmp_path):
+    """The restored state is placed as a fresh one is (committed, with the init's sharding): the
+    step compiles for it once, not again on the second resumed iteration for the step's own output
+    (which summary.json's env_steps_per_s used to time)."""
+    from symrl.envs import load
+    from symrl.train.checkpoint import load_checkpoint
+    from symrl.train.config import TrainConfig
+    from symrl.train.loop import placed_like, run_training, seed_keys
+    from symrl.train.trainer import make_train
+
+    env = load("toy-reach")
+    cfg = TrainConfig.from_spec(env.spec, {"method": "sym", "iterations": 2, "num_envs": 16, "unroll_length": 8})
+    run_training(cfg, env, tmp_path, progress=False)
+    tr = make_train(cfg.replace(iterations=5), env)
+    summary = run_training(cfg.replace(iterations=5), env, tmp_path, progress=False, resume=True, trainer=tr).summary
+    assert tr.step_seeds._cache_size() == 1
+    assert summary["step_recompiles"] == 0 and summary["timed_iterations"] == 1 + 2
+    fresh = tr.init_seeds(seed_keys(0, 1))
+    restored, _ = load_checkpoint(tmp_path / "checkpoint.msgpack", fresh)
+    for a, b in zip(jax.tree_util.tree_leaves(placed_like(restored, fresh)), jax.tree_util.tree_leaves(fresh)):
+        assert a.committed and a.sharding == b.sharding and a.dtype == b.dtype
+
+
+# --- compare: its folder's lock, SIGTERM while it writes its report --------------------------------
+
+def test_a_compare_into_a_folder_being_written_is_refused(tmp_path, capsys):
+    from symrl.cli import main
+
+    holder = _holder(tmp_path)
+    try:
+        status = main(["compare", "toy-reach", "--methods", "ppo", "--seeds", "1", "--out", str(tmp_path),
+                       "--no-progress"])
+        err = _err_lines(capsys.readouterr().err)
+        assert status == 2 and len(err) == 1 and f"(PID {holder.pid})" in err[0], err
+        assert main(["compare", "toy-reach", "--report-only", "--out", str(tmp_path)]) == 2
+    finally:
+        holder.communicate("")
+    assert not (tmp_path / "compare.json").exists() and not (tmp_path / "ppo").exists()
+
+
+def test_sigterm_while_compare_writes_its_report_still_writes_it_and_says_stopped(tmp_path, monkeypatch):
+    from symrl.compare import runner
+
+    real = runner.write_report
+
+    def report_then_sigterm(*a, **k):
+        os.kill(os.getpid(), signal.SIGTERM)  # the handler sets a flag: the report is still written whole
+        return real(*a, **k)
+
+    monkeypatch.setattr(runner, "write_report", report_then_sigterm)
+    before = signal.getsignal(signal.SIGTERM)
+    small = {"iterations": 2, "num_envs": 16, "unroll_length": 16, "num_minibatches": 2, "num_epochs": 1}
+    res = runner.run_compare("toy-reach", ["ppo"], seeds=1, out_dir=tmp_path, overrides=small,
+                             env={"episode_length": 16}, progress=False)
+    assert res["stopped"] == "SIGTERM" and res["meta"]["complete"]
+    assert json.loads((tmp_path / "compare.json").read_text())["files"]["markdown"] == "compare.md"
+    assert signal.getsignal(signal.SIGTERM) is before

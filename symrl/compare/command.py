@@ -14,8 +14,9 @@ def register(sub) -> None:
         description="Train each method (seeds vmapped) on TASK, then compute the paper's metrics (§3.4): highest "
                     "reward normalised by PPO's, steps-to-threshold at 50/75/90/100% of PPO's highest reward, "
                     "mean ± std and bootstrap 95% CIs. A killed compare resumes where it stopped. `aug` is left "
-                    "out on asymmetric tasks, as in the paper. Exit 3: stopped at --time-limit, Ctrl-C or SIGTERM "
-                    "(the report holds the curves so far). Exit 4: a method diverged (non-finite loss, gradient or "
+                    "out on asymmetric tasks, as in the paper. Exit 2: bad input, or another process is writing --out "
+                    "(one line names its PID). Exit 3: stopped at --time-limit, Ctrl-C or SIGTERM (the report "
+                    "holds the curves so far). Exit 4: a method diverged (non-finite loss, gradient or "
                     "parameter): the report marks it, unranked; the other methods still train.",
     )
     p.add_argument("task", metavar="TASK")
@@ -77,6 +78,7 @@ def run(args) -> int:
     except ConfigError as e:
         raise UsageError(f"symrl compare: {e}") from None
     from symrl.compare.runner import CompareFolderError, run_compare
+    from symrl.train.runfolder import FolderLocked
 
     out_dir = Path(args.out or Path("results") / args.task)
     if args.report_only:
@@ -85,7 +87,7 @@ def run(args) -> int:
         result = run_compare(args.task, methods, seeds=args.seeds, seed=args.seed, out_dir=out_dir, overrides=overrides,
                              env=env, progress=not args.no_progress, command=_command(args, methods, out_dir),
                              time_limit=args.time_limit)
-    except (ConfigError, EnvParamError, CompareFolderError, UnknownEnvError) as e:
+    except (ConfigError, EnvParamError, CompareFolderError, UnknownEnvError, FolderLocked) as e:
         raise UsageError(f"symrl compare: {e}") from None
     except ValueError as e:  # e.g. no PPO episode finished within the budget: nothing to normalise by
         print(f"error: symrl compare: {e}", file=sys.stderr)
@@ -105,6 +107,10 @@ def run(args) -> int:
     if not meta["complete"]:
         done = ", ".join(f"{m} {meta['done'].get(m, 0)}/{meta['iterations']}" for m in meta["methods"])
         print(f"symrl compare: stopped before the end ({done}); the same command resumes", file=sys.stderr)
+        return 3
+    if result.get("stopped"):
+        print(f"symrl compare: {result['stopped']} after the last method finished; the report is complete",
+              file=sys.stderr)
         return 3
     return 0
 
@@ -132,9 +138,11 @@ def _report_only(task: str, out_dir: Path) -> int:
     from symrl.cli import UsageError
     from symrl.compare.runner import CompareFolderError, rewrite_report
 
+    from symrl.train.runfolder import FolderLocked
+
     try:
         result = rewrite_report(out_dir, task)
-    except CompareFolderError as e:
+    except (CompareFolderError, FolderLocked) as e:
         raise UsageError(f"symrl compare: --report-only: {e}") from None
     except ValueError as e:  # e.g. PPO's curves give no scale to normalise by
         print(f"error: symrl compare: {e}", file=sys.stderr)
@@ -150,9 +158,11 @@ def run_summary(args) -> int:
     from symrl.cli import UsageError
     from symrl.compare.runner import CompareFolderError, pool, summarise
 
+    from symrl.train.runfolder import FolderLocked
+
     try:
         result = (pool if args.pool else summarise)(args.folders, args.out)
-    except CompareFolderError as e:
+    except (CompareFolderError, FolderLocked) as e:
         raise UsageError(f"symrl summary: {e}") from None
     _print_written(result)
     return 0

@@ -10,6 +10,7 @@ plot function returns its figure (for notebooks) and writes it when given a path
 from __future__ import annotations
 
 import csv
+import io
 import itertools
 import os
 from collections.abc import Iterable, Mapping, Sequence
@@ -21,6 +22,7 @@ from symrl.compare.metrics import (
     BASELINE, BOOTSTRAP_SEED, CI_LEVEL, N_RESAMPLES, CurvesLike, Normaliser, Row, as_curves, bootstrap_mean_ci,
     method_order,
 )
+from symrl.train.runfolder import write_atomic
 
 METHOD_LABELS = {"ppo": "PPO", "aug": "Aug", "emlp": "EMLP", "marl": "MARL", "sym": "Sym", "mirror": "Mirror"}
 """Display names; ``sym`` is the paper's method (its "Ours")."""
@@ -292,8 +294,7 @@ def write_markdown(rows: Iterable[Row], path: str | Path, digits: int = DIGITS,
     :func:`run_details`) after a blank line where given."""
     path = Path(path)
     text = markdown_table(rows, digits, not_started=not_started, diverged=diverged)
-    path.write_text(text + ("\n" + appendix if appendix else ""), encoding="utf-8")
-    return path
+    return write_atomic(path, text + ("\n" + appendix if appendix else ""))
 
 
 def csv_header(thresholds: Sequence[float]) -> list[str]:
@@ -320,26 +321,25 @@ def write_csv(rows: Iterable[Row], path: str | Path, digits: int = DIGITS) -> Pa
         raise ValueError("write_csv: no rows")
     path = Path(path)
     num = lambda x: repr(float(x))  # noqa: E731 - round-trips exactly; 'nan' for NaN
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(csv_header(_thresholds(rows)))
-        for r in rows:
-            stats = [r.highest, *r.steps]
-            line = [r.task, method_label(r.method), *(_cell(s.mean, s.std, digits) for s in stats), r.n_seeds]
-            for s in stats:
+    w = csv.writer(text := io.StringIO(newline=""))
+    w.writerow(csv_header(_thresholds(rows)))
+    for r in rows:
+        stats = [r.highest, *r.steps]
+        line = [r.task, method_label(r.method), *(_cell(s.mean, s.std, digits) for s in stats), r.n_seeds]
+        for s in stats:
+            line += [num(s.mean), num(s.std), num(s.ci_low), num(s.ci_high)]
+        n = r.normaliser
+        line += [num(r.raw_highest.mean), num(r.raw_highest.std), num(n.ref), num(n.baseline_highest), r.budget,
+                 r.budget if r.trained is None else r.trained]
+        e = r.evaluation
+        if e is None:
+            line += [""] * (1 + 4 * len(EVALUATION_STATS))
+        else:
+            line.append(e.iteration)
+            for s in (e.returns, e.lengths, e.per_step):
                 line += [num(s.mean), num(s.std), num(s.ci_low), num(s.ci_high)]
-            n = r.normaliser
-            line += [num(r.raw_highest.mean), num(r.raw_highest.std), num(n.ref), num(n.baseline_highest), r.budget,
-                     r.budget if r.trained is None else r.trained]
-            e = r.evaluation
-            if e is None:
-                line += [""] * (1 + 4 * len(EVALUATION_STATS))
-            else:
-                line.append(e.iteration)
-                for s in (e.returns, e.lengths, e.per_step):
-                    line += [num(s.mean), num(s.std), num(s.ci_low), num(s.ci_high)]
-            w.writerow(line)
-    return path
+        w.writerow(line)
+    return write_atomic(path, text.getvalue())
 
 
 # ---------------------------------------------------------------------------------------------

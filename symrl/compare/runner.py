@@ -19,6 +19,7 @@ import numpy as np
 from symrl.compare.metrics import Curves, Evaluation, summary_table
 from symrl.compare.report import method_hosts, run_details, sources_details, write_report
 from symrl.train.logging import EVAL_JSONL, metrics_file, pack_metrics, read_jsonl, read_metrics
+from symrl.train.runfolder import run_lock, write_json
 
 COMPARE_JSON = "compare.json"
 # what `summarise` and `pool` write beside their tables; a pooled one names the folders it pooled
@@ -85,10 +86,16 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
 
     `env`: overrides of the task's ``[env]`` parameters (e.g. a shorter ``episode_length``).
 
+    The call holds `out_dir`'s writer lock (`symrl.train.runfolder.run_lock`) throughout, and each
+    method's run holds its folder's. SIGTERM stops the running method with a checkpoint (or, between
+    methods, starts no other), then the report is written; the result's ``stopped`` is then
+    ``"SIGTERM"`` (else None).
+
     Raises:
         CompareFolderError: `out_dir` holds a method trained with other seeds or settings (only
             `iterations` and the logging settings may change: more iterations continue the runs),
             or one trained past `iterations`.
+        FolderLocked: another process is writing `out_dir` or one of its run folders.
 
     Returns a dict with the table rows, the written files and the metadata (also written to
     compare.json): the command of this call and, per method, the one that trained it (``commands``:
@@ -99,6 +106,16 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     set, so on CPU a folder whose ``cpus`` name another host gets a one-line warning on stderr before
     anything trains.
     """
+    from symrl.train.loop import stop_on_sigterm
+
+    out = Path(out_dir)
+    with run_lock(out), stop_on_sigterm() as sigterm:
+        return _run_compare(task, methods, seeds=seeds, out=out, overrides=overrides, env=env, seed=seed,
+                            progress=progress, command=command, time_limit=time_limit, sigterm=sigterm)
+
+
+def _run_compare(task: str, methods: Sequence[str], *, seeds: int, out: Path, overrides, env, seed: int,
+                 progress: bool, command, time_limit, sigterm) -> dict:
     import jax
 
     from symrl.envs import load
@@ -109,8 +126,6 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     stop_at = None if time_limit is None else time.monotonic() + time_limit
     env_overrides = dict(env or {})
     env = load(task, **env_overrides)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     methods = methods_for(env.spec, methods)
     # a method that finished on an earlier call, before summary.json named its card, ran on the
     # card that call's compare.json names
@@ -131,6 +146,8 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     for m, config in configs.items():
         budget = config.iterations
         run_dir = out / m
+        if sigterm.is_set():  # between two methods: the next one does not start
+            break
         if not run_finished(run_dir, config.iterations):
             left = None if stop_at is None else max(0.0, stop_at - time.monotonic())
             try:
@@ -158,6 +175,7 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
                 into[m] = before[key][m]
         commands[m] = (before.get("commands") or {}).get(m, before.get("command"))
     methods = kept + methods
+    stopped = "SIGTERM" if sigterm.is_set() else None
     meta = {
         "task": task, "methods": methods, "seeds": seeds, "seed": seed, "iterations": budget,
         "complete": all(done.get(m) == budget for m in methods), "done": done,
@@ -167,7 +185,10 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
         "devices": cards, "cpus": cpus, "diverged": diverged,
         "versions": _versions(), "python": platform.python_version(),
     }
-    return _report(out, meta)
+    result = _report(out, meta)
+    # SIGTERM while the report was written (or after the last method): the report is whole, the call stopped
+    result["stopped"] = "SIGTERM" if sigterm.is_set() else stopped
+    return result
 
 
 def _kept_methods(out: Path, before: dict, methods: Sequence[str], *, task: str, seeds: int, seed: int,
@@ -225,10 +246,13 @@ def rewrite_report(out_dir: str | Path, task: str | None = None) -> dict:
     Raises:
         CompareFolderError: `out_dir` holds no compare.json, or one of another task than `task`.
     """
-    meta = _read_meta(Path(out_dir))
-    if task is not None and meta.get("task") != task:
-        raise CompareFolderError(f"{Path(out_dir) / COMPARE_JSON} holds task {meta.get('task')!r}, not {task!r}")
-    return _report(Path(out_dir), meta)
+    out = Path(out_dir)
+    _read_meta(out)  # no comparison there: say so before the lock creates the folder
+    with run_lock(out):
+        meta = _read_meta(out)
+        if task is not None and meta.get("task") != task:
+            raise CompareFolderError(f"{out / COMPARE_JSON} holds task {meta.get('task')!r}, not {task!r}")
+        return _report(out, meta)
 
 
 def summarise(folders: Sequence[str | Path], out_dir: str | Path) -> dict:
@@ -303,10 +327,10 @@ def _inputs(folders: Sequence[str | Path], out: Path) -> list[Path]:
 def _write_summary(out: Path, rows, curves, meta: dict) -> dict[str, Path]:
     """`summarise`'s and `pool`'s outputs: the report (``summary.*``) and `meta` with the files' names
     in ``summary.json``."""
-    files = write_report(rows, curves, out, stem="summary",
-                         appendix=sources_details(meta["folders"], out, pooled=meta.get("pooled", False)))
-    (out / REPORT_JSON).write_text(json.dumps({**meta, "files": {k: Path(v).name for k, v in files.items()}},
-                                              indent=2) + "\n")
+    with run_lock(out):
+        files = write_report(rows, curves, out, stem="summary",
+                             appendix=sources_details(meta["folders"], out, pooled=meta.get("pooled", False)))
+        write_json(out / REPORT_JSON, {**meta, "files": {k: Path(v).name for k, v in files.items()}})
     return files
 
 
@@ -422,7 +446,7 @@ def _report(out: Path, meta: dict) -> dict:
         files = write_report(rows, {meta["task"]: curves}, out, not_started=not_started,
                              appendix=run_details(meta), diverged=diverged)
     meta["files"] = {k: str(Path(v).name) for k, v in files.items()}
-    (out / COMPARE_JSON).write_text(json.dumps(meta, indent=2) + "\n")
+    write_json(out / COMPARE_JSON, meta)
     return {"rows": rows, "files": files, "meta": meta}
 
 

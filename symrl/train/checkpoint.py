@@ -17,6 +17,9 @@ import jax
 import numpy as np
 from flax import serialization
 
+from symrl.train.runfolder import write_atomic
+
+
 class CheckpointError(ValueError):
     """A checkpoint file that cannot be read back as written: not msgpack, truncated, a folder, or
     bytes changed since it was written (its checksum differs). One line naming the file."""
@@ -29,7 +32,7 @@ BEST = "best.msgpack"
 
 def save_checkpoint(path: str | os.PathLike, state, meta: dict[str, Any] | None = None) -> Path:
     """Write `state` (any pytree of arrays) and JSON-able `meta` to `path`, atomically: the bytes
-    go to a temporary file in the same folder, which then replaces `path` (os.replace). The file
+    go to a temporary file in the same folder, which then replaces `path` (`write_atomic`). The file
     holds the SHA-256 of the serialised state and meta, which `read_checkpoint` verifies."""
     host = jax.device_get(state)
     return _write(Path(path), serialization.to_state_dict(host), meta or {})
@@ -40,17 +43,10 @@ def _digest(state_dict, meta_json: str) -> str:
 
 
 def _write(path: Path, state_dict, meta: dict[str, Any]) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
     meta_json = json.dumps(meta)
     data = serialization.msgpack_serialize({"state": state_dict, "meta": meta_json,
                                             "sha256": _digest(state_dict, meta_json)})
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    return path
+    return write_atomic(path, data)
 
 
 def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:

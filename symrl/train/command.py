@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 from pathlib import Path
@@ -16,8 +17,10 @@ def register(sub) -> None:
     p = sub.add_parser(
         "train", help="train a policy (ppo, aug, emlp, marl, sym, mirror) on a task",
         description="Train METHOD on TASK with the task's [train] defaults. Runs the static symmetry audit "
-                    "first and refuses a failing spec (exit 1) unless --no-audit. Exit 2 on bad input; exit 3 when "
-                    "stopped by --time-limit, Ctrl-C or SIGTERM (a checkpoint is written; --resume continues); exit 4 "
+                    "first and refuses a failing spec (exit 1) unless --no-audit. Exit 2 on bad input, or when "
+                    "another process is writing the run folder (one line names its PID; the lock a killed process "
+                    "left is taken over); exit 3 when stopped by --time-limit, Ctrl-C or SIGTERM (SIGTERM at any "
+                    "point, after the last iteration too: a checkpoint is written; --resume continues); exit 4 "
                     "when it diverged (a non-finite loss, gradient or parameter: one line names the iteration and "
                     "the quantity; the checkpoint of the last finite iteration is kept).",
     )
@@ -110,7 +113,6 @@ def run(args) -> int:
     from symrl.cli import UsageError
     from symrl.envs import EnvParamError, UnknownEnvError, load, names
     from symrl.train.config import ConfigError, TrainConfig, cli_overrides, env_overrides
-    from symrl.train.loop import Diverged, ResumeError, Stopped, run_training
 
     if args.task not in names():
         raise UsageError(f"symrl train: unknown task {args.task!r}; valid: {', '.join(names())}")
@@ -137,13 +139,34 @@ def run(args) -> int:
 
     out = Path(args.out or Path("runs") / f"{args.task}-{args.method}")
     from symrl.train.checkpoint import CHECKPOINT
+    from symrl.train.loop import stop_on_sigterm
+    from symrl.train.runfolder import FolderLocked, run_lock
 
-    if not args.resume and (out / CHECKPOINT).exists():
-        raise UsageError(f"symrl train: {out} already holds a run; pass --resume or another --out")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:  # a file of that name, /proc/..., no permission
         raise UsageError(f"symrl train: --out {out}: cannot create the run folder ({e.strerror or e})") from None
+    with contextlib.ExitStack() as stack:
+        try:  # one writer per run folder, from here to the end
+            stack.enter_context(run_lock(out))
+        except FolderLocked as e:
+            raise UsageError(f"symrl train: {e}") from None
+        except OSError as e:
+            raise UsageError(f"symrl train: --out {out}: cannot write its lock file ({e.strerror or e})") from None
+        if not args.resume and (out / CHECKPOINT).exists():
+            raise UsageError(f"symrl train: {out} already holds a run; pass --resume or another --out")
+        sigterm = stack.enter_context(stop_on_sigterm())
+        return _train(args, config, env, out, sigterm)
+
+
+def _train(args, config, env, out: Path, sigterm) -> int:
+    """The audits, then the run in `out` (whose lock the caller holds); exit status. SIGTERM from the
+    first iteration on is exit 3 with the checkpoint written, also when it arrives after the run's
+    last file (summary.json) was written."""
+    from symrl.cli import UsageError
+    from symrl.train.config import ConfigError
+    from symrl.train.loop import Diverged, ResumeError, Stopped, run_training
+
     if not args.no_audit:
         status = _audit(args.task)
         if status is not None:
@@ -169,5 +192,9 @@ def run(args) -> int:
         if finish is not None:
             finish()
     rets = ", ".join(f"{r:.2f}" for r in result.eval_return)
+    if sigterm.is_set():  # after summary.json: the run is complete, the signal still says stop
+        print(f"symrl train: {out}: SIGTERM after the last iteration; the run is complete (checkpoint and "
+              f"summary written), deterministic eval return per seed [{rets}]", file=sys.stderr)
+        return 3
     print(f"{args.task} {args.method}: deterministic eval return per seed [{rets}]; run folder {out}")
     return 0

@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from symrl.train.runfolder import write_atomic
+
 METRICS_CSV = "metrics.csv"
 # a finished comparison's curves, packed (`pack_metrics`): 2.8x smaller in git and in what travels to the GPU machine
 METRICS_GZ = METRICS_CSV + ".gz"
@@ -37,9 +39,11 @@ class RunLogger:
     and the copy doubled them."""
 
     def __init__(self, out_dir: str | Path, tensorboard: bool = True, resume_from: int | None = None,
-                 progress_fn=None):
+                 progress_fn=None, evals_through: int | None = None):
         """`resume_from`: the checkpoint's iteration; rows logged after it (by a run killed between
-        its last checkpoint and its death) are dropped, so the resumed run's rows replace them.
+        its last checkpoint and its death) are dropped, so the resumed run's rows replace them;
+        evaluations after `evals_through` (default `resume_from`) too: a run stopped after its last
+        checkpoint but before finishing repeats its final evaluation on resume.
         None: a new run, which replaces the metrics (and TensorBoard logs) of any earlier one in
         `out_dir` (e.g. a compare's method restarted without its checkpoint) rather than appending.
 
@@ -55,7 +59,7 @@ class RunLogger:
             shutil.rmtree(self.out / TB_DIR, ignore_errors=True)
         else:
             _unpack_metrics(self.out)
-            _truncate(self.out, resume_from)
+            _truncate(self.out, resume_from, resume_from if evals_through is None else evals_through)
         self._eval = open(self.out / EVAL_JSONL, "a")
         csv_path = self.out / METRICS_CSV
         self._csv_header = None
@@ -111,22 +115,38 @@ class RunLogger:
         self._eval.flush()
 
     def close(self) -> None:
+        """Close the files (again: a no-op)."""
         for f in (self._eval, self._csv):
             f.close()
         if self._tb is not None:
             self._tb.close()
+            self._tb = None
 
 
-def _truncate(out: Path, iteration: int) -> None:
-    rows = [r for r in read_jsonl(out / EVAL_JSONL) if r["iteration"] <= iteration]
-    (out / EVAL_JSONL).write_text("".join(json.dumps(r) + "\n" for r in rows))
+def _truncate(out: Path, iteration: int, evals_through: int) -> None:
+    """Keep the metrics rows up to `iteration` and the evaluations up to `evals_through`; each file
+    is replaced whole (`write_atomic`), so a kill here loses nothing. A row cut short by a kill
+    mid-write (fewer cells than the header, or no iteration) goes too."""
+    path = out / EVAL_JSONL
+    lines = path.read_text().splitlines() if path.exists() else []
+    rows = [r for r in map(_json_or_none, lines) if isinstance(r, dict) and r.get("iteration", 1e18) <= evals_through]
+    write_atomic(path, "".join(json.dumps(r) + "\n" for r in rows))
     csv_path = out / METRICS_CSV
     if csv_path.exists():
         with open(csv_path, newline="") as f:
             lines = list(csv.reader(f))
-        keep = lines[:1] + [r for r in lines[1:] if r and int(r[0]) <= iteration]
-        with open(csv_path, "w", newline="") as f:
-            csv.writer(f).writerows(keep)
+        keep = lines[:1] + [r for r in lines[1:] if len(r) == len(lines[0]) and r[0].isdigit()
+                            and int(r[0]) <= iteration]
+        text = io.StringIO(newline="")
+        csv.writer(text).writerows(keep)
+        write_atomic(csv_path, text.getvalue())
+
+
+def _json_or_none(line: str):
+    try:
+        return json.loads(line)
+    except ValueError:
+        return None
 
 
 def metrics_file(run_dir: str | Path) -> Path:
@@ -141,7 +161,7 @@ def pack_metrics(run_dir: str | Path) -> None:
     same curves pack to the same bytes). A resumed run unpacks it again (`RunLogger`)."""
     csv_path = Path(run_dir) / METRICS_CSV
     if csv_path.exists():
-        (csv_path.parent / METRICS_GZ).write_bytes(gzip.compress(csv_path.read_bytes(), 9, mtime=0))
+        write_atomic(csv_path.parent / METRICS_GZ, gzip.compress(csv_path.read_bytes(), 9, mtime=0))
         csv_path.unlink()
 
 
@@ -149,7 +169,7 @@ def _unpack_metrics(run_dir: Path) -> None:
     gz = run_dir / METRICS_GZ
     if gz.exists():
         if not (run_dir / METRICS_CSV).exists():  # else a pack stopped before its unlink: the csv holds the same
-            (run_dir / METRICS_CSV).write_bytes(gzip.decompress(gz.read_bytes()))
+            write_atomic(run_dir / METRICS_CSV, gzip.decompress(gz.read_bytes()))
         gz.unlink()
 
 

@@ -6,6 +6,7 @@ moves scalars to the host between iterations.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
@@ -26,6 +27,7 @@ from symrl.train.checkpoint import (BEST, CHECKPOINT, CheckpointError, load_chec
                                     save_checkpoint)
 from symrl.train.config import TrainConfig
 from symrl.train.logging import RunLogger, plot_rewards
+from symrl.train.runfolder import run_lock, write_json
 from symrl.train.trainer import Trainer, make_train
 
 CONFIG_JSON = "config.json"
@@ -90,10 +92,14 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     Writes to `out_dir`: config.json, metrics.csv (one row per iteration and seed; a compare packs a
     finished run's into metrics.csv.gz, which a resume unpacks),
     eval.jsonl, tb/ (TensorBoard), checkpoint.msgpack (every `checkpoint_every` iterations and at
-    the end), best.msgpack (each seed's policy at its best evaluation: `save_best`), reward.png and
-    summary.json. summary.json's ``env_steps_per_s`` is over every segment of a
+    the end), best.msgpack (each seed's policy at its best evaluation: `save_best`), reward.png and,
+    last, summary.json (whose presence marks the run finished). The JSON files and checkpoints are
+    replaced whole (`symrl.train.runfolder.write_atomic`). The run holds the folder's writer lock
+    (`run_lock`) throughout: a second writer gets `FolderLocked`. summary.json's
+    ``env_steps_per_s`` is over every segment of a
     run that stopped and resumed on the same kind of device (``timed_iterations`` of them; each segment's
-    first iteration, which compiles, is left out and its time is ``first_iteration_s``).
+    first iteration, which compiles, is left out and its time is ``first_iteration_s``; so is any later
+    iteration during which the step compiled again, counted in ``step_recompiles``).
 
     `time_limit`: seconds of wall time after which the run checkpoints and stops (for job limits:
     rerun with ``resume=True`` to continue).
@@ -102,14 +108,23 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     mean of each logged scalar (`RunLogger`), e.g. to log to an experiment tracker (`--wandb`).
 
     Raises:
-        Stopped: the time limit passed, or SIGTERM or KeyboardInterrupt arrived, before the last
-            iteration; the checkpoint of the last completed iteration has been written.
+        Stopped: the time limit passed or KeyboardInterrupt arrived before the last iteration, or
+            SIGTERM arrived at any point before summary.json was written (after the last iteration
+            too: during the final checkpoint, evaluation or plot); the checkpoint of the last completed
+            iteration has been written.
         Diverged: an iteration gave a non-finite loss, gradient norm or parameter (any seed); the
             checkpoint of the iteration before it has been written, the diverged one is not logged.
+        FolderLocked: another process is writing `out_dir`.
     """
-    stop_at = None if time_limit is None else time.monotonic() + time_limit
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    with run_lock(out), stop_on_sigterm() as sigterm:
+        return _run(config, env, out, seeds=seeds, seed=seed, resume=resume, progress=progress, trainer=trainer,
+                    task=task, time_limit=time_limit, progress_fn=progress_fn, sigterm=sigterm)
+
+
+def _run(config: TrainConfig, env, out: Path, *, seeds, seed, resume, progress, trainer, task, time_limit,
+         progress_fn, sigterm: threading.Event) -> RunResult:
+    stop_at = None if time_limit is None else time.monotonic() + time_limit
     task = task or getattr(env, "spec_name", type(env).__name__)
     trainer = trainer or make_train(config, env)
     meta = run_meta(config, env, task=task, seeds=seeds, seed=seed)
@@ -127,21 +142,23 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
             saved = read_meta(ckpt)
             check_same_run(saved, meta, ckpt)
             if saved.get("envs_saved", True):
-                state, _ = load_checkpoint(ckpt, state)
+                restored, _ = load_checkpoint(ckpt, state)
             else:  # the envs start new episodes from their initial reset
                 restored, _ = load_checkpoint(ckpt, state.replace(env=()))
-                state = restored.replace(env=state.env)
+                restored = restored.replace(env=state.env)
         except CheckpointError as e:
             raise ResumeError(f"--resume: {e}") from None
-        state = jax.tree_util.tree_map(jnp.asarray, state)
+        state = placed_like(restored, state)
         start = int(np.asarray(state.iteration).reshape(-1)[0])
         if saved.get("timed", {}).get("device") == device:  # the throughput tally goes on across resumes
             timed_n, timed_s = saved["timed"]["iterations"], saved["timed"]["seconds"]
-    (out / CONFIG_JSON).write_text(json.dumps(meta, indent=2) + "\n")
+    write_json(out / CONFIG_JSON, meta)
 
-    logger = RunLogger(out, resume_from=start if resume else None, progress_fn=progress_fn)
-    eval_key = jax.random.PRNGKey(seed + 1_000_003)  # the same evaluation episodes at every evaluation
     total = config.iterations
+    # a run stopped after its final checkpoint repeats its final evaluation: the one it may have logged goes
+    logger = RunLogger(out, resume_from=start if resume else None, progress_fn=progress_fn,
+                       evals_through=start - 1 if resume and start == total else None)
+    eval_key = jax.random.PRNGKey(seed + 1_000_003)  # the same evaluation episodes at every evaluation
     per_iter = trainer.env_steps_per_iteration
     bar = None
     if progress:
@@ -151,21 +168,24 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     first_time = None
     done = start  # iterations completed and logged; `state` is their state
     warned = False  # the NaN-reset warning, once per run
+    compiles = _compile_counter(trainer.step_seeds)
+    recompiles = 0  # compiles of the step after this segment's first iteration (none expected)
 
     def meta_at(iteration: int) -> dict:  # a checkpoint's meta, with the throughput tally so far
         return {**meta, "iteration": iteration, "timed": {"iterations": timed_n, "seconds": timed_s, "device": device}}
 
-    sigterm, restore_sigterm = _on_sigterm()
     try:
         for it in range(start, total):
             timed_out = stop_at is not None and time.monotonic() >= stop_at
             if sigterm.is_set() or timed_out:
                 reason = "SIGTERM" if sigterm.is_set() else "time limit"
                 _stop(ckpt, state, meta_at(done), config, logger, Stopped(out, done, total, reason))
+            before = compiles()
             t0 = time.perf_counter()
             new_state, metrics = trainer.step_seeds(state)
             m = jax.device_get(metrics)
             dt = time.perf_counter() - t0
+            compiled = compiles() != before
             rows = [{k: float(v[i]) for k, v in m.scalars().items()} for i in range(seeds)]
             bad = _nonfinite(rows, new_state)
             if bad is not None:
@@ -180,6 +200,8 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
             state, done = new_state, it + 1
             if first_time is None:
                 first_time = dt  # includes compilation
+            elif compiled:  # compile time is no throughput
+                recompiles += 1
             else:
                 timed_n, timed_s = timed_n + 1, timed_s + dt
             if config.eval_every and (it + 1) % config.eval_every == 0 and it + 1 < total:
@@ -196,21 +218,49 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     except KeyboardInterrupt:
         _stop(ckpt, state, meta_at(done), config, logger, Stopped(out, done, total, "interrupted"))
     finally:
-        restore_sigterm()
         if bar is not None:
             bar.close()
+    # the last iteration is done: from here on the checkpoint of `total` stands, and SIGTERM (checked
+    # between the steps; the handler only sets the flag) stops before summary.json marks the run finished
     _save(ckpt, state, meta_at(total), config)
+
+    def check_sigterm():
+        if sigterm.is_set():
+            logger.close()
+            raise Stopped(out, total, total, "SIGTERM")
+
+    check_sigterm()
     returns = _evaluate(trainer, state, eval_key, logger, total, per_iter)
+    check_sigterm()
     save_best(out / BEST, state, returns, total, meta)
     logger.close()
+    check_sigterm()
     plot_rewards(out, title=f"{task}: {config.method}, {seeds} seed(s)")
     summary = {
         **meta, "iterations": total, "env_steps_per_seed": total * per_iter,
         "first_iteration_s": first_time, "env_steps_per_s": (per_iter * seeds * timed_n / timed_s) if timed_n else None,
-        "timed_iterations": timed_n, "eval_return": returns, "device": device, "cpu": cpu_description(),
+        "timed_iterations": timed_n, "step_recompiles": recompiles, "eval_return": returns, "device": device,
+        "cpu": cpu_description(),
     }
-    (out / SUMMARY_JSON).write_text(json.dumps(summary, indent=2) + "\n")
+    check_sigterm()
+    write_json(out / SUMMARY_JSON, summary)
     return RunResult(out, state, returns, summary)
+
+
+def placed_like(restored, template):
+    """`restored` (numpy leaves, as `load_checkpoint` returns them) on the devices and with the
+    sharding of `template`'s leaves (a freshly initialised state). A plain ``jnp.asarray`` would give
+    uncommitted single-device arrays: the first step then compiles for those, and the second,
+    getting the step's own committed, mesh-sharded outputs, compiles again (which the throughput
+    of every resumed run timed)."""
+    return jax.tree_util.tree_map(lambda x, t: jax.device_put(x, t.sharding), restored, template)
+
+
+def _compile_counter(fn):
+    """A function returning how many programs the jitted `fn` has compiled so far (0 where it is not
+    a jitted function, e.g. a wrapper in a test)."""
+    size = getattr(fn, "_cache_size", None)
+    return size if callable(size) else (lambda: 0)
 
 
 @jax.jit
@@ -252,17 +302,42 @@ def cpu_description() -> str:
         f" (XLA capped at {cap.group(1)})" if cap else "")
 
 
-def _on_sigterm():
-    """SIGTERM (``kill``, ``timeout``, a job scheduler's limit) sets the returned event, which stops
-    the loop at the next iteration boundary with a checkpoint, as the time limit does. A background
-    (``nohup ... &``) run ignores SIGINT, so this is how one is stopped cleanly. Main thread only
-    (elsewhere the event never fires); the returned function restores the previous handler."""
+# one event per active `stop_on_sigterm`, innermost last: SIGTERM sets them all
+_SIGTERM_WATCHES: list[threading.Event] = []
+_SIGTERM_PREVIOUS = None
+
+
+@contextlib.contextmanager
+def stop_on_sigterm():
+    """While active, SIGTERM (``kill``, ``timeout``, a job scheduler's limit) sets the yielded
+    event instead of ending the process; the training loop stops at the next iteration boundary
+    with a checkpoint, as the time limit does, or, once the last iteration is done, before writing
+    summary.json. A background (``nohup ... &``) run ignores SIGINT, so this is how one is stopped
+    cleanly. Nested uses (the CLI, then `run_training`) share one handler: a signal sets every
+    active event, and a new one starts set if an enclosing one is. Main thread only (elsewhere the
+    event never fires); the previous handler is back when the outermost ends."""
+    global _SIGTERM_PREVIOUS
     hit = threading.Event()
     if threading.current_thread() is not threading.main_thread():
-        return hit, lambda: None
-    previous = signal.signal(signal.SIGTERM, lambda signum, frame: hit.set())
-    # None: a handler that C code installed, which Python cannot reinstall
-    return hit, lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+        yield hit
+        return
+    if any(w.is_set() for w in _SIGTERM_WATCHES):
+        hit.set()
+    if not _SIGTERM_WATCHES:
+        _SIGTERM_PREVIOUS = signal.signal(signal.SIGTERM, _on_sigterm)
+    _SIGTERM_WATCHES.append(hit)
+    try:
+        yield hit
+    finally:
+        _SIGTERM_WATCHES.remove(hit)
+        if not _SIGTERM_WATCHES:
+            # None: a handler that C code installed, which Python cannot reinstall
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if _SIGTERM_PREVIOUS is None else _SIGTERM_PREVIOUS)
+
+
+def _on_sigterm(signum, frame):
+    for w in _SIGTERM_WATCHES:
+        w.set()
 
 
 def envs_checkpointed(state, config: TrainConfig) -> bool:
