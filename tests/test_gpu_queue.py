@@ -16,7 +16,9 @@ spec.loader.exec_module(gpu_queue)
 
 
 def test_the_shipped_queue_parses_and_each_group_trains_ppo_first():
-    bench, sim, *entries = gpu_queue.load_queue()
+    bench, sim, *rest = gpu_queue.load_queue()
+    sims = [e for e in rest if isinstance(e, gpu_queue.Sim)]
+    entries = [e for e in rest if not isinstance(e, gpu_queue.Sim)]
     assert isinstance(bench, gpu_queue.Bench) and bench.task == "humanoid-run"
     assert isinstance(sim, gpu_queue.Sim) and sim.tasks[0] == "humanoid-run" and sim.num_envs == 4096
     assert sim.commands() == {"bench/sim_gpu_paper-robots_4096.md": (
@@ -24,6 +26,11 @@ def test_the_shipped_queue_parses_and_each_group_trains_ppo_first():
         + " --num-envs 4096 --steps 32 --repeats 3 --out bench/sim_gpu_paper-robots_4096.md")}
     # a robot's training entries come after the sim entry that measures it
     assert all(e.index > sim.index for e in entries if e.task.split("-")[0] in ("cg", "op3", "a1"))
+    bidex = {t for s in sims for t in s.tasks if t.startswith("bidex-")}
+    assert bidex == {"bidex-lift-underarm", "bidex-two-catch-underarm", "bidex-catch-underarm",
+                     "bidex-door-open-inward", "bidex-block-stack"}
+    assert all(s.num_envs == 2048 for s in sims)
+    assert all(e.index > max(s.index for s in sims) for e in entries if e.task.startswith("bidex-"))
     assert entries[0].task == "humanoid-run" and entries[0].methods == ("ppo",)
     assert entries[0].folder == "results/humanoid-run-gpu4096-1000/seeds0-1"
     # every task and budget covers seeds 0-4 for each of its methods, each seed once
@@ -33,7 +40,10 @@ def test_the_shipped_queue_parses_and_each_group_trains_ppo_first():
             cover.setdefault((e.task, e.iterations, m), []).extend(e.seeds)
     assert all(sorted(s) == [0, 1, 2, 3, 4] for s in cover.values()), cover
     assert {t for t, _, _ in cover} == {"humanoid-run", "quadruped-locomotion", "humanoid-backflip",
-                                         "cg-humanoid-run", "a1-locomotion", "op3-locomotion"}
+                                         "cg-humanoid-run", "a1-locomotion", "op3-locomotion",
+                                         "bidex-lift-underarm", "bidex-catch-underarm"}
+    assert {(t, it, m) for t, it, m in cover if t.startswith("bidex-")} == {
+        (t, 750, m) for t in ("bidex-lift-underarm", "bidex-catch-underarm") for m in ("ppo", "sym")}
     paper = {(t, it, m) for t, it, m in cover if t.split("-")[0] in ("cg", "op3", "a1")}
     assert paper == {(t, it, m) for t, it in (("cg-humanoid-run", 1000), ("a1-locomotion", 1000),
                                               ("op3-locomotion", 1500)) for m in ("ppo", "sym", "marl")}
@@ -47,8 +57,10 @@ def _finish(root: Path, folder: str, method: str, iterations: int) -> None:
 
 
 def test_next_entry_follows_the_finished_runs_and_pack_unpack_round_trip(tmp_path):
-    bench, sim, *entries = gpu_queue.load_queue()
-    assert gpu_queue.next_entry([bench, sim, *entries], tmp_path) is bench
+    bench, sim, *rest = gpu_queue.load_queue()
+    sims = [e for e in rest if isinstance(e, gpu_queue.Sim)]
+    entries = [e for e in rest if not isinstance(e, gpu_queue.Sim)]
+    assert gpu_queue.next_entry([bench, sim, *rest], tmp_path) is bench
     (tmp_path / "bench").mkdir()
     for f, command in bench.commands().items():  # a table of another command leaves the entry open
         (tmp_path / f).write_text(f"Command: `{command.replace('ppo,sym', 'ppo')}`\n")
@@ -56,10 +68,12 @@ def test_next_entry_follows_the_finished_runs_and_pack_unpack_round_trip(tmp_pat
     for f, command in bench.commands().items():
         (tmp_path / f).write_text(f"Command: `{command}`\n\n| table |\n")
     assert bench.done(tmp_path)
-    assert gpu_queue.next_entry([bench, sim, *entries], tmp_path) is sim
-    for f, command in sim.commands().items():
-        (tmp_path / f).write_text(f"Command: `{command}`\n")
-    assert gpu_queue.next_entry([bench, sim, *entries], tmp_path) is entries[0]
+    assert gpu_queue.next_entry([bench, sim, *rest], tmp_path) is sim
+    for s in (sim, *sims):
+        assert gpu_queue.next_entry([bench, sim, *rest], tmp_path) is s
+        for f, command in s.commands().items():
+            (tmp_path / f).write_text(f"Command: `{command}`\n")
+    assert gpu_queue.next_entry([bench, sim, *rest], tmp_path) is entries[0]
     _finish(tmp_path, entries[0].folder, "ppo", 999)  # another budget: not this entry's run
     assert gpu_queue.next_entry(entries, tmp_path) is entries[0]
     (tmp_path / entries[0].folder / "ppo").rename(tmp_path / "old")
