@@ -12,7 +12,8 @@ import pytest
 from symrl.symmetry import load_spec
 
 TASKS = {"bidex-lift-underarm": "LiftUnderarm", "bidex-two-catch-underarm": "TwoCatchUnderarm",
-         "bidex-catch-underarm": "CatchUnderarm"}
+         "bidex-catch-underarm": "CatchUnderarm", "bidex-door-open-inward": "DoorOpenInward",
+         "bidex-block-stack": "BlockStack"}
 
 
 @pytest.fixture(scope="module")

@@ -625,6 +625,19 @@ def kinematics_check(spec: Spec, model) -> RolloutRow:
                       float(n), tuple(worst), f"{n} joint rows disagree with the model's kinematics" if n else "")
 
 
+INIT_GRID = 1e-6
+"""Initial observations are compared on this grid: a deterministic entry computed for the two
+sides of a mirror-image state differs by rounding (seen: 7.6e-18 against 7.1e-18 in a fingertip's
+zero force), which the permutation test on an entry constant in both samples would call a
+difference of infinitely many standard deviations. float32 entries below 8 in size are exact to
+better than the grid; a real asymmetry of a constant entry (a hand placed 5 cm off its mirror
+image) stays."""
+
+
+def _on_grid(x):
+    return np.round(np.asarray(x, np.float64) / INIT_GRID) * INIT_GRID
+
+
 def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, steps: int | None = None,
                   qp: bool = True, env=None) -> RolloutAudit:
     """Run the rollout audit of one spec (see the module docstring).
@@ -710,8 +723,9 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
                  if spec.mode == "asymmetric" else None))
     paired("dynamics_symmetry", d["mobs1"], ms(d["obs1"]), kn, keep, blocks=kb)
     half = len(d["init"]) // 2
-    audit.rows.append(_row(v.two_sample_check("initial_symmetry", d["init"][:half][:, keep],
-                                              ms(d["init"][half:])[:, keep], alpha=ALPHA, seed=seed,
+    init = _on_grid(d["init"])
+    audit.rows.append(_row(v.two_sample_check("initial_symmetry", init[:half][:, keep],
+                                              ms(init[half:])[:, keep], alpha=ALPHA, seed=seed,
                                               entry_names=kn)))
     pt = policy_terms(ops, d["obs"], d["act"], params, stats, seed=seed, net=net)
     paired("policy_invariance", pt["mlogp"], pt["logp"], ["log_prob"])
@@ -762,7 +776,8 @@ def _eq8_probe(audit, spec, ops, d, res, names, v, seed):
     ext = [b for b in spec.obs if b.kind == "extrinsic"]
     half = len(d["init"]) // 2
     m8 = lambda x: np.asarray(x)[..., perm] * sign  # noqa: E731
-    x0, y0 = d["init"][:half], m8(d["init"][half:])
+    init = _on_grid(d["init"])
+    x0, y0 = init[:half], m8(init[half:])
     if ops.onehot is not None:
         i, j = ops.onehot
         y0[:, [i, j]] = y0[:, [j, i]]

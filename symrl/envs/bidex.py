@@ -4,7 +4,7 @@
 
 Scene. Bi-DexHands' bimanual scene turned by a half-turn about z and shifted so that its plane of
 symmetry is y = 0 (symrl mirrors across y = 0, and calls +y "left"): the left hand's base at
-(0, +base_y, BASE_Z), the right hand's at (0, -base_y, BASE_Z), forearms horizontal, fingers
+(0, +base_y, base_z), the right hand's at (0, -base_y, base_z), forearms horizontal, fingers
 pointing at each other, palms up (the "underarm" pose of the lift and catch tasks). The left hand's
 placement is the mirror image of the right's (base frame S R S, S = diag(1, -1, 1)); that the two
 models then mirror each other joint by joint is not assumed but derived: the joint table comes
@@ -90,8 +90,6 @@ HAND_CONTACT_BODIES = ("palm", "ffproximal", "ffmiddle", "ffdistal", "mfproximal
 """Links whose collision geoms may touch a task's objects."""
 GRASP_REACH = 0.337
 """Distance along the fingers from a hand base (forearm origin) to its palm's grasp point [m]."""
-BASE_Z = 0.45
-"""Height of the hand bases [m] (Bi-DexHands: 0.45)."""
 TABLE_Z = 0.40
 """Height of the table top [m] (Bi-DexHands: a 0.3 x 0.3 x 0.4 m box)."""
 TIP_RADIUS = 0.008
@@ -120,15 +118,29 @@ def _hand(side: str) -> mujoco.MjSpec:
     return spec
 
 
-def _euler_to_quat(yaw: float) -> np.ndarray:
-    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+LAYOUTS = ("facing", "abreast")
+"""Hand placements: "facing" (bases at y = +-base_y, fingers pointing at each other, palms up: the
+underarm tasks) or "abreast" (bases at (base_x, +-base_y), fingers pointing along -x at what lies
+ahead, palms down: the door and block tasks)."""
+
+
+def _base_frame(side: str, p: "BidexParams") -> tuple[list, np.ndarray]:
+    """(position, forearm quaternion) of a hand's base; the left one is the right one's mirror image
+    (position S p, frame S R S). Menagerie's hand at the identity points its fingers along +x with
+    the palm up."""
+    sign = 1.0 if side == "lh" else -1.0
+    if p.layout == "facing":  # the right hand's fingers along +y: a quarter turn about z
+        yaw = -sign * np.pi / 2
+        return [0.0, sign * p.base_y, p.base_z], np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+    if p.layout == "abreast":  # fingers along -x, palm down: a half-turn about y (its own mirror image)
+        return [p.base_x, sign * p.base_y, p.base_z], np.array([0.0, 0.0, 1.0, 0.0])
+    raise ValueError(f"bidex: layout must be one of {LAYOUTS}, got {p.layout!r}")
 
 
 def _add_hand(scene: mujoco.MjSpec, side: str, p: "BidexParams") -> None:
     """The hand's base body (six joints and motors) at its side, the Menagerie hand attached under it."""
-    y = p.base_y if side == "lh" else -p.base_y
-    base = scene.worldbody.add_body(name=f"{side}_base", pos=[0.0, y, BASE_Z], mass=0.01,
-                                    inertia=[1e-5, 1e-5, 1e-5])
+    pos, quat = _base_frame(side, p)
+    base = scene.worldbody.add_body(name=f"{side}_base", pos=pos, mass=0.01, inertia=[1e-5, 1e-5, 1e-5])
     for k, dof in enumerate(BASE_DOFS):
         axis = np.eye(3)[k % 3]
         slide = k < 3
@@ -138,10 +150,7 @@ def _add_hand(scene: mujoco.MjSpec, side: str, p: "BidexParams") -> None:
         scene.add_actuator(name=f"{side}_A_base_{dof}", target=f"{side}_base_{dof}",
                            trntype=mujoco.mjtTrn.mjTRN_JOINT, ctrlrange=[-1.0, 1.0], ctrllimited=True,
                            gear=[p.base_force if slide else p.base_torque, 0, 0, 0, 0, 0])
-    # fingers point at the other hand, palm up: the right hand's forearm x axis along +y
-    yaw = np.pi / 2 if side == "rh" else -np.pi / 2
-    frame = base.add_frame(quat=_euler_to_quat(yaw))
-    frame.attach_body(_hand(side).body(f"{side}_forearm"), "", "")
+    base.add_frame(quat=quat).attach_body(_hand(side).body(f"{side}_forearm"), "", "")
 
 
 @contextlib.contextmanager
@@ -265,8 +274,14 @@ class BidexParams(MjxParams):
     """Damping of the base hinges [N·m·s/rad]: top rate 1 rad/s."""
     base_range: float = 0.3
     """Travel of each base slide from the default pose, +- [m]."""
+    layout: str = "facing"
+    """Hand placement, `LAYOUTS`."""
     base_y: float = 0.52
-    """|y| of the hand bases [m]: 0.52 puts the palms' grasp points 0.18 m from y = 0."""
+    """|y| of the hand bases [m]: 0.52 puts the palms' grasp points 0.18 m from y = 0 ("facing")."""
+    base_x: float = 0.45
+    """x of the hand bases in the "abreast" layout [m]: the grasp points 0.11 m ahead of x = 0."""
+    base_z: float = 0.45
+    """Height of the hand bases [m] (Bi-DexHands: 0.45)."""
 
 
 class BidexEnv(MjxSymEnv):
@@ -554,7 +569,7 @@ class _Catch(BidexEnv):
 
     @classmethod
     def _ball_start(cls, params, side: float) -> np.ndarray:
-        return np.array([0.0, side * (params.base_y - GRASP_REACH), BASE_Z + 0.045 + 0.01 + BALL_RADIUS])
+        return np.array([0.0, side * (params.base_y - GRASP_REACH), params.base_z + 0.045 + 0.01 + BALL_RADIUS])
 
     @classmethod
     def _add_objects(cls, scene, params):
@@ -601,7 +616,7 @@ class _Catch(BidexEnv):
             d = jnp.linalg.norm(self._goals[k] - pos)
             terms[f"ball{k}"] = jnp.exp(-0.2 * (p.dist_scale * d + _rot_dist(quat, info["goal_quat"])))
             dists.append(d)
-            fell.append(pos[2] < BASE_Z - p.fall_z)
+            fell.append(pos[2] < p.base_z - p.fall_z)
         done = jnp.any(jnp.stack(fell)).astype(jnp.float32)
         return terms, done, {f"goal_dist{k}": d for k, d in enumerate(dists)}
 
@@ -634,6 +649,175 @@ class TwoCatchUnderarm(_Catch):
 
     def _extrinsic(self, data, info):
         return self._ball_obs(data, info, 0) + self._ball_obs(data, info, 1)
+
+
+# --------------------------------------------------------------------------------------------
+# Door Open Inward (symmetric; Table 25) and Block Stack (asymmetric; Table 33): hands abreast
+# --------------------------------------------------------------------------------------------
+
+def _finger_dist(env, data, h: int, point):
+    """Sum over hand h's five fingertips of their distance to ``point`` (Bi-DexHands' finger_dist)."""
+    return jnp.sum(jnp.linalg.norm(data.xpos[env._tips[h]] - point, axis=-1))
+
+
+DOOR_HALF = (0.01, 0.19, 0.25)
+"""Half sizes of a door leaf [m] (x thickness, y width, z height)."""
+DOOR_HINGE_Y = 0.4
+DOOR_Z = 0.45
+HANDLE_LOCAL = (0.04, -0.36, 0.0)
+"""The left leaf's handle in its frame (hinge at the origin): 4 cm proud of the leaf, by its inner edge."""
+
+
+@dataclasses.dataclass(frozen=True)
+class DoorParams(BidexParams):
+    layout: str = "abreast"
+    base_y: float = 0.12
+    base_z: float = 0.495
+    """The grasp points at the handles' height."""
+    episode_length: int = 250
+    near: float = 0.5
+    """The opening term counts once both hands' summed fingertip distances are below this [m]."""
+    door_damping: float = 0.5
+    """Damping of the door hinges [N·m·s/rad]."""
+
+
+class DoorOpenInward(BidexEnv):
+    """``bidex-door-open-inward`` (symmetric, eq. 8): a double door, each leaf hinged at its outer
+    edge (y = +-0.4, axes mirror images: +z on the left, -z on the right, so both open with a
+    positive angle), which opens only toward the hands (hinge range [0, pi/2]); the hands, abreast
+    in front of it, pull it open by its handles (vertical capsules by the inner edges).
+
+    Pairs: each handle with its own hand's contact geoms (the hands pass through the leaves: pulling
+    needs the handles only). Extrinsic observation (Table 25): the two handle positions.
+
+    Reward (Bi-DexHands'): 2 - D_L - D_R + open, D a hand's summed fingertip distance to its handle,
+    open = 2 |y_L - y_R| of the handles once both D < ``near``. Ends at the time limit only.
+    """
+
+    spec_name = "bidex-door-open-inward"
+    params_cls = DoorParams
+
+    @classmethod
+    def _add_objects(cls, scene, params):
+        for side, sign in (("l", 1.0), ("r", -1.0)):
+            leaf = scene.worldbody.add_body(name=f"door_{side}", pos=[0.0, sign * DOOR_HINGE_Y, DOOR_Z])
+            leaf.add_joint(name=f"door_{side}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, sign],
+                           range=[0.0, np.pi / 2], limited=True, damping=params.door_damping)
+            leaf.add_geom(name=f"door_{side}_leaf", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(DOOR_HALF),
+                          pos=[0.0, -sign * (DOOR_HALF[1] + 0.01), 0.0], mass=2.0, rgba=[0.6, 0.5, 0.4, 1])
+            hx, hy, hz = HANDLE_LOCAL
+            leaf.add_geom(name=f"door_{side}_handle", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.012, 0.05, 0],
+                          pos=[hx, sign * hy, hz], mass=0.1, rgba=[0.3, 0.3, 0.3, 1])
+        add_pairs(scene, ["door_l_handle"], contact_geoms(scene, "lh"))
+        add_pairs(scene, ["door_r_handle"], contact_geoms(scene, "rh"))
+
+    def __init__(self, params=None, **overrides):
+        super().__init__(params, **overrides)
+        mj = self.mj_model
+        self._leaves = np.array([mj.body("door_l").id, mj.body("door_r").id], np.int32)
+        self._handle_local = jnp.array([HANDLE_LOCAL, (HANDLE_LOCAL[0], -HANDLE_LOCAL[1], HANDLE_LOCAL[2])])
+
+    def _handles(self, data):
+        """[2, 3] world positions of the (left, right) handles."""
+        return data.xpos[self._leaves] + jnp.einsum("hij,hj->hi", data.xmat[self._leaves], self._handle_local)
+
+    def _extrinsic(self, data, info):
+        h = self._handles(data)
+        return [h[0], h[1]]
+
+    def _reward_terms(self, data0, data, info0, info, action):
+        h = self._handles(data)
+        d = jnp.stack([_finger_dist(self, data, k, h[k]) for k in range(2)])
+        opening = jnp.abs(h[0, 1] - h[1, 1])
+        terms = {"alive": jnp.float32(2.0), "reach": -(d[0] + d[1]),
+                 "open": jnp.where(jnp.all(d < self.params.near), 2.0 * opening, 0.0)}
+        return terms, jnp.float32(0.0), {"handle_gap": opening}
+
+
+BLOCK_HALF = 0.025
+BLOCK_X = 0.11
+"""x of the blocks' start (under the grasp points) [m]."""
+BLOCK_Y = 0.12
+
+
+@dataclasses.dataclass(frozen=True)
+class BlockStackParams(BidexParams):
+    layout: str = "abreast"
+    base_y: float = 0.12
+    base_z: float = 0.56
+    """The grasp points 10 cm above the table."""
+    episode_length: int = 250
+    block_mass: float = 0.1
+    near: float = 0.5
+    """The stacking terms count once both hands' summed fingertip distances are below this [m]."""
+
+
+class BlockStack(BidexEnv):
+    """``bidex-block-stack`` (asymmetric, eq. 9): two 5 cm blocks on a table, one under each hand;
+    the left block goes on top of the right one, where the right one starts (the stacking order is
+    in the reward, so the task's mirror image, right on left, is another task).
+
+    In the model both blocks sit at y = 0 (x = BLOCK_X and BLOCK_X + 0.1), each its own mirror image,
+    and a reset puts them at y = +-BLOCK_Y. Pairs: each block with the table, the other block, and
+    both hands' contact geoms. Extrinsic observation (Table 33): per block (left, right) position,
+    quaternion, linear velocity, 0.2 x angular velocity.
+
+    Reward (Bi-DexHands'): 1.5 - D_L - D_R + 2 (0.24 - g_top - g_bottom) once both D < ``near`` +
+    50 (0.05 - |z_top - z_goal_top|) once both g < 0.07; D a hand's summed fingertip distance to its
+    block, g a block's distance to its goal (bottom: the right block's start; top: 5 cm above it).
+    Ends at the time limit or when a block leaves the table (z below it).
+    """
+
+    spec_name = "bidex-block-stack"
+    params_cls = BlockStackParams
+
+    @classmethod
+    def _add_objects(cls, scene, params):
+        table = scene.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.4, 0.4, 0.01],
+                                         pos=[0, 0, TABLE_Z], rgba=[0.5, 0.45, 0.4, 1])
+        hands = contact_geoms(scene, "lh") + contact_geoms(scene, "rh")
+        inertia = params.block_mass * (2 * BLOCK_HALF) ** 2 / 6
+        for k, x in enumerate((BLOCK_X, BLOCK_X + 0.1)):
+            b = scene.worldbody.add_body(name=f"block{k}", pos=[x, 0.0, TABLE_Z + BLOCK_HALF], mass=params.block_mass,
+                                         inertia=[inertia] * 3)
+            b.add_freejoint(name=f"block{k}")
+            b.add_geom(name=f"block{k}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[BLOCK_HALF] * 3,
+                       rgba=[0.9, 0.5, 0.4, 1] if k == 0 else [0.4, 0.6, 0.9, 1])
+            add_pairs(scene, [table.name], [f"block{k}"])
+            add_pairs(scene, [f"block{k}"], hands)
+        add_pairs(scene, ["block0"], ["block1"])
+
+    def __init__(self, params=None, **overrides):
+        super().__init__(params, **overrides)
+        z = TABLE_Z + BLOCK_HALF
+        self._starts = jnp.array([[BLOCK_X, BLOCK_Y, z], [BLOCK_X, -BLOCK_Y, z]])
+        self._goals = jnp.array([[BLOCK_X, -BLOCK_Y, z + 2 * BLOCK_HALF], [BLOCK_X, -BLOCK_Y, z]])
+
+    def _reset_task(self, rng, data, info):
+        qpos = data.qpos
+        for k in range(2):
+            a = int(self.mj_model.joint(f"block{k}").qposadr[0])
+            qpos = qpos.at[a:a + 3].set(self._starts[k])
+        return data.replace(qpos=qpos), info
+
+    def _extrinsic(self, data, info):
+        out = []
+        for k in range(2):
+            pos, quat, v, w = self._free(data, f"block{k}")
+            out += [pos, quat, v, 0.2 * w]
+        return out
+
+    def _reward_terms(self, data0, data, info0, info, action):
+        p = self.params
+        pos = jnp.stack([self._free(data, f"block{k}")[0] for k in range(2)])
+        d = jnp.stack([_finger_dist(self, data, k, pos[k]) for k in range(2)])
+        g = jnp.linalg.norm(self._goals - pos, axis=-1)
+        near = jnp.all(d < p.near)
+        terms = {"alive": jnp.float32(1.5), "reach": -(d[0] + d[1]),
+                 "place": jnp.where(near, 2.0 * (0.24 - g[0] - g[1]), 0.0),
+                 "stack": jnp.where(jnp.all(g < 0.07), 50.0 * (0.05 - jnp.abs(self._goals[0, 2] - pos[0, 2])), 0.0)}
+        done = jnp.any(pos[:, 2] < TABLE_Z).astype(jnp.float32)
+        return terms, done, {"goal_dist_top": g[0], "goal_dist_bottom": g[1]}
 
 
 # --------------------------------------------------------------------------------------------
