@@ -344,7 +344,9 @@ def main(argv=None) -> int:
         f"{'-' if t_w_c is None else 'yes' if wc_ok else 'NO'} |",
         "",
         f"QP objective (relaxed, summed over groups): Rust {qr['objective']:.6g}"
-        + ("" if qc is None else f", cvxpy {qc['objective']:.6g}") + f"; solver status {qr['status']}.",
+        + ("" if qc is None else f", cvxpy {qc['objective']:.6g}") + f"; solver status {qr['status']}. The "
+        "lambda terms differ: Rust weighs each row's pull towards the spec by that row's E[y_a^2] "
+        "(verify/src/qp.rs), the cvxpy baseline uses one lambda for all rows.",
         "",
         "Reading the numbers:",
         "",

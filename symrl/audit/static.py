@@ -98,8 +98,9 @@ def static_audit(task_or_path) -> StaticAudit:
     try:
         rust = v.static_audit(spec.path)
         rust_dense = v.dense_operators(spec.path)
-    except v.SpecError as e:
-        # Python accepted the file but Rust did not: the two readers disagree; report it as bad input
+    except v.VerifyError as e:
+        # Python accepted the file but Rust did not (a SpecError: the two readers disagree) or the
+        # verifier failed on it (an internal error, one line): report it as bad input
         raise SpecError(spec.path, "file", f"rejected by the Rust reader: {e}") from None
     ops = spec.operators()
     rows = _rows(rust, "rust") + _rows(check_python_operators(ops), "python")

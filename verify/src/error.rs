@@ -26,6 +26,10 @@ pub enum VerifyError {
     /// The QP solver of [`crate::qp`] stopped without a usable solution: its status and where.
     #[error("QP solver: {0}")]
     Solver(String),
+    /// A panic caught by [`catch_panic`] (a bug in the verifier, or an allocation that failed):
+    /// its message, on one line.
+    #[error("internal error in the verifier: {0}")]
+    Internal(String),
 }
 
 impl VerifyError {
@@ -45,4 +49,44 @@ pub(crate) fn one_line(s: &str) -> String {
         .filter(|l| !l.is_empty())
         .collect::<Vec<_>>()
         .join("; ")
+}
+
+/// Runs `f`; a panic inside it becomes [`VerifyError::Internal`] with the panic's message instead
+/// of unwinding further (what the Python bindings wrap around every entry point). `f`'s captures
+/// are not used after a panic, so unwind safety is asserted.
+pub fn catch_panic<T>(f: impl FnOnce() -> T) -> Result<T, VerifyError> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|payload| {
+        let msg = match (
+            payload.downcast_ref::<&str>(),
+            payload.downcast_ref::<String>(),
+        ) {
+            (Some(s), _) => s.to_string(),
+            (None, Some(s)) => s.clone(),
+            (None, None) => "a panic without a message".to_owned(),
+        };
+        VerifyError::Internal(one_line(&msg))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_panic_becomes_an_internal_error() {
+        let v: Vec<usize> = Vec::new();
+        let r = catch_panic(|| v[usize::from(v.is_empty())]);
+        assert_eq!(
+            r,
+            Err(VerifyError::Internal(
+                "index out of bounds: the len is 0 but the index is 1".into()
+            ))
+        );
+        let r = catch_panic(|| -> usize { panic!("two\nlines {}", 2) });
+        assert_eq!(
+            r.unwrap_err().to_string(),
+            "internal error in the verifier: two; lines 2"
+        );
+        assert_eq!(catch_panic(|| 7), Ok(7));
+    }
 }

@@ -25,8 +25,14 @@ use std::path::Path;
 pub use checks::{check_arrays, static_checks, Check, Report, CHECK_NAMES};
 pub use error::VerifyError;
 pub use ops::{DenseOperators, Operators};
-pub use qp::{nearest_operator, obs_groups, obs_names, NearestOperator, QpOptions, MAX_GROUP};
-pub use rollout::{paired_check, two_sample_check, OutlierRule, RolloutCheck};
+pub use qp::{
+    nearest_operator, obs_groups, obs_names, NearestOperator, NearestOperatorInput, QpOptions,
+    MAX_GROUP, MAX_SOLVE_GROUP,
+};
+pub use rollout::{
+    paired_check, two_sample_check, OutlierRule, PairedInput, RolloutCheck, TwoSampleInput,
+    MAX_TWO_SAMPLE_CELLS,
+};
 pub use spec::Spec;
 
 /// Loads the spec at `path`, builds its operators and runs every static check; the spec's

@@ -7,7 +7,7 @@
 use faer::Mat;
 
 use crate::error::VerifyError;
-use crate::spec::{Kind, Mode, Side, Spec};
+use crate::spec::{Kind, Mode, Side, Spec, MAX_JOINTS, MAX_OBS_DIM};
 
 /// Index value standing for "out of range" (a negative index in raw input).
 pub const OUT_OF_RANGE: usize = usize::MAX;
@@ -123,8 +123,10 @@ impl Operators {
     }
 
     /// Builds operators from raw arrays (e.g. ones Python built itself), checking only that the
-    /// lengths and the structural indices (`left`, `onehot`) fit; permutation entries that are
-    /// negative or out of range are kept (as out of range) for the checks to report.
+    /// lengths and the structural indices (`left`, `onehot`) fit and that the sizes are within a
+    /// spec's bounds ([`MAX_OBS_DIM`] entries, [`MAX_JOINTS`] joints: the checks build dense
+    /// `obs_dim × obs_dim` matrices); permutation entries that are negative or out of range are
+    /// kept (as out of range) for the checks to report.
     pub fn from_arrays(
         obs_perm: &[i64],
         obs_sign: &[f64],
@@ -153,6 +155,18 @@ impl Operators {
         }
         if obs_perm.is_empty() {
             return input("obs_perm is empty".into());
+        }
+        if obs_perm.len() > MAX_OBS_DIM {
+            return input(format!(
+                "obs_perm has {} entries, more than the {MAX_OBS_DIM} an observation may have",
+                obs_perm.len()
+            ));
+        }
+        if act_perm.len() > MAX_JOINTS {
+            return input(format!(
+                "act_perm has {} entries, more than the {MAX_JOINTS} joints a spec may list",
+                act_perm.len()
+            ));
         }
         let (obs_dim, act_dim) = (obs_perm.len(), act_perm.len());
         let idx = |v: i64| if v < 0 { OUT_OF_RANGE } else { v as usize };

@@ -1,16 +1,22 @@
 //! Python bindings (`symrl._verify`): conversion only, no logic.
 //!
-//! Every function forwards to the Rust API and converts its result; a [`VerifyError`] becomes a
-//! `SpecError` (static checks; a spec or raw operator arrays rejected) or, for the rollout
-//! functions' input and solver errors, a `VerifyError`; both are `ValueError`s (`SpecError`
-//! subclasses `VerifyError`) carrying exactly the one-line Display message.
+//! Every function builds the Rust API's input (a faer view of each sample array, read in place
+//! where it is C or Fortran order; the input structs), forwards and converts the result; a
+//! [`VerifyError`] becomes a `SpecError` (static checks; a spec or raw operator arrays rejected)
+//! or, for the rollout functions' input and solver errors, a `VerifyError`; both are `ValueError`s
+//! (`SpecError` subclasses `VerifyError`) carrying exactly the one-line Display message. A panic
+//! inside any function becomes a `VerifyError` too ([`guard`]).
 
 use std::borrow::Cow;
+use std::cell::{Cell, RefCell};
 use std::path::PathBuf;
+use std::sync::Once;
 
-use faer::Mat;
+use faer::{Mat, MatRef};
 use numpy::ndarray::Array2;
 use numpy::{AllowTypeChange, IntoPyArray, PyArrayLike1, PyArrayLike2, PyReadonlyArray1};
+use pyo3::conversion::FromPyObjectOwned;
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -36,8 +42,12 @@ pyo3::create_exception!(
     "A spec file (or raw operator arrays) the verifier rejects; the message is one line: `<file>: <field>: <problem>`."
 );
 
+/// For the static functions: every rejection is a `SpecError` (a spec, or raw operator arrays).
 fn to_py_err(e: VerifyError) -> PyErr {
-    SpecError::new_err(e.to_string())
+    match e {
+        VerifyError::Internal(_) => PyVerifyError::new_err(e.to_string()),
+        _ => SpecError::new_err(e.to_string()),
+    }
 }
 
 /// For the rollout functions: spec errors stay `SpecError`, the rest are `VerifyError`.
@@ -46,6 +56,50 @@ fn to_py_err_rollout(e: VerifyError) -> PyErr {
         VerifyError::Spec { .. } | VerifyError::Io { .. } => SpecError::new_err(e.to_string()),
         _ => PyVerifyError::new_err(e.to_string()),
     }
+}
+
+thread_local! {
+    /// Set while an entry point's body runs under [`guard`].
+    static GUARDED: Cell<bool> = const { Cell::new(false) };
+    /// Where the last panic under [`guard`] happened, as ` (at <file>:<line>)`.
+    static PANIC_AT: RefCell<Option<String>> = const { RefCell::new(None) };
+}
+
+/// Runs an entry point's body: a panic in it (a bug, an allocation that failed) becomes a
+/// `VerifyError` with a one-line message, which `symrl audit` reports like any bad input, instead
+/// of pyo3's `PanicException` (a `BaseException`: it passes `except Exception` and ends the CLI
+/// with a traceback). Every `#[pyfunction]` of this module calls it around its whole body.
+fn guard<T>(body: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    let outer = GUARDED.with(|g| g.replace(true));
+    PANIC_AT.with(|p| p.borrow_mut().take());
+    let result = crate::error::catch_panic(body);
+    GUARDED.with(|g| g.set(outer));
+    result.unwrap_or_else(|e| {
+        let at = PANIC_AT.with(|p| p.borrow_mut().take()).unwrap_or_default();
+        Err(PyVerifyError::new_err(format!("{e}{at}")))
+    })
+}
+
+/// Installs (once) a panic hook that, under [`guard`], records where the panic happened instead
+/// of printing it (the exception carries the message); other panics go to the previous hook. The
+/// hook is this extension's own (its Rust runtime is not shared with other modules).
+fn quiet_guarded_panics() {
+    static HOOK: Once = Once::new();
+    HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !GUARDED.with(Cell::get) {
+                return previous(info);
+            }
+            // the last path components only: a dependency's path names the build machine's home
+            let at = info.location().map(|l| {
+                let parts: Vec<&str> = l.file().rsplit(['/', '\\']).take(4).collect();
+                let file: Vec<&str> = parts.into_iter().rev().collect();
+                format!(" (at {}:{})", file.join("/"), l.line())
+            });
+            PANIC_AT.with(|p| *p.borrow_mut() = at);
+        }));
+    });
 }
 
 /// One static check: `name`, `residual`, `tolerance`, `passed`, `detail`.
@@ -151,9 +205,11 @@ impl PyReport {
 /// Loads the spec at `path` and runs every static check.
 #[pyfunction]
 fn static_audit(path: PathBuf) -> PyResult<PyReport> {
-    crate::static_audit(path)
-        .map(|inner| PyReport { inner })
-        .map_err(to_py_err)
+    guard(|| {
+        crate::static_audit(path)
+            .map(|inner| PyReport { inner })
+            .map_err(to_py_err)
+    })
 }
 
 fn to_numpy<'py>(py: Python<'py>, m: &Mat<f64>) -> Bound<'py, numpy::PyArray2<f64>> {
@@ -164,14 +220,16 @@ fn to_numpy<'py>(py: Python<'py>, m: &Mat<f64>) -> Bound<'py, numpy::PyArray2<f6
 /// → float64 arrays.
 #[pyfunction]
 fn dense_operators<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
-    let d = crate::operators(path).map_err(to_py_err)?.dense();
-    let out = PyDict::new(py);
-    out.set_item("M_s", to_numpy(py, &d.m_s))?;
-    out.set_item("M_a", to_numpy(py, &d.m_a))?;
-    out.set_item("M_split", to_numpy(py, &d.m_split))?;
-    out.set_item("M_split_inv", to_numpy(py, &d.m_split_inv))?;
-    out.set_item("Mhat_a", to_numpy(py, &d.mhat_a))?;
-    Ok(out)
+    guard(|| {
+        let d = crate::operators(path).map_err(to_py_err)?.dense();
+        let out = PyDict::new(py);
+        out.set_item("M_s", to_numpy(py, &d.m_s))?;
+        out.set_item("M_a", to_numpy(py, &d.m_a))?;
+        out.set_item("M_split", to_numpy(py, &d.m_split))?;
+        out.set_item("M_split_inv", to_numpy(py, &d.m_split_inv))?;
+        out.set_item("Mhat_a", to_numpy(py, &d.mhat_a))?;
+        Ok(out)
+    })
 }
 
 /// Borrows a contiguous array as a slice; only a strided view is copied.
@@ -199,16 +257,18 @@ fn check_operators(
     left: Indices<'_>,
     onehot: Option<(i64, i64)>,
 ) -> PyResult<PyReport> {
-    crate::check_arrays(
-        &slice(&obs_perm),
-        &slice(&obs_sign),
-        &slice(&act_perm),
-        &slice(&act_sign),
-        &slice(&left),
-        onehot,
-    )
-    .map(|inner| PyReport { inner })
-    .map_err(to_py_err)
+    guard(|| {
+        crate::check_arrays(
+            &slice(&obs_perm),
+            &slice(&obs_sign),
+            &slice(&act_perm),
+            &slice(&act_sign),
+            &slice(&left),
+            onehot,
+        )
+        .map(|inner| PyReport { inner })
+        .map_err(to_py_err)
+    })
 }
 
 /// A check on sampled data: the `Check` fields plus `max`, `mean`, `p99`, `worst`
@@ -330,73 +390,104 @@ impl PyRolloutCheck {
 
 type Samples<'py> = PyArrayLike2<'py, f64, AllowTypeChange>;
 
-/// A 2-D array as a row-major slice and its number of columns; only a non-C-contiguous array is
-/// copied (a Fortran-order one, as numpy's `x[:, perm]` returns, by a blocked transpose).
-fn rows<'a>(a: &'a Samples<'_>) -> (Cow<'a, [f64]>, usize) {
-    let view = a.as_array();
-    let (n, d) = view.dim();
-    if let Some(s) = view.to_slice() {
-        return (Cow::Borrowed(s), d);
-    }
-    if let Some(t) = a.as_array().reversed_axes().to_slice() {
-        const B: usize = 32;
-        let mut out = vec![0.0; n * d];
-        for i0 in (0..n).step_by(B) {
-            for j0 in (0..d).step_by(B) {
-                for j in j0..(j0 + B).min(d) {
-                    for i in i0..(i0 + B).min(n) {
-                        out[i * d + j] = t[j * n + i];
-                    }
-                }
-            }
-        }
-        return (Cow::Owned(out), d);
-    }
-    (Cow::Owned(view.iter().copied().collect()), d)
+/// A 2-D array's data, borrowed in its own memory order (C or Fortran, as numpy's `x[:, perm]`
+/// returns) or, for any other strides, copied once to C order; [`Stored::view`] is the faer view
+/// the Rust API reads.
+struct Stored<'a> {
+    data: Cow<'a, [f64]>,
+    shape: (usize, usize),
+    col_major: bool,
 }
 
-/// A 2-D array as a slice in its own memory order (C or Fortran), without a copy where it is
-/// either; else copied to C order. Returns (data, d, layout).
-fn rows_any_order<'a>(a: &'a Samples<'_>) -> (Cow<'a, [f64]>, usize, crate::rollout::Layout) {
-    let view = a.as_array();
-    let d = view.ncols();
-    match (view.to_slice(), a.as_array().reversed_axes().to_slice()) {
-        (Some(s), _) => (Cow::Borrowed(s), d, crate::rollout::Layout::RowMajor),
-        (None, Some(t)) => (Cow::Borrowed(t), d, crate::rollout::Layout::ColMajor),
-        (None, None) => {
-            let (r, d) = rows(a);
-            (r, d, crate::rollout::Layout::RowMajor)
+impl<'a> Stored<'a> {
+    fn new(a: &'a Samples<'_>) -> Self {
+        let shape = a.as_array().dim();
+        let (data, col_major) = match (
+            a.as_array().to_slice(),
+            a.as_array().reversed_axes().to_slice(),
+        ) {
+            (Some(s), _) => (Cow::Borrowed(s), false),
+            (None, Some(t)) => (Cow::Borrowed(t), true),
+            (None, None) => (Cow::Owned(a.as_array().iter().copied().collect()), false),
+        };
+        Stored {
+            data,
+            shape,
+            col_major,
         }
+    }
+
+    fn view(&self) -> MatRef<'_, f64> {
+        let (n, d) = self.shape;
+        if self.col_major {
+            MatRef::from_column_major_slice(&self.data, n, d)
+        } else {
+            MatRef::from_row_major_slice(&self.data, n, d)
+        }
+    }
+}
+
+/// Keyword options of an entry point that has more than pyo3's positional list should carry:
+/// each known key once, an unknown one a `TypeError` as Python words it.
+fn option<'py, T: FromPyObjectOwned<'py>>(
+    func: &str,
+    options: Option<&Bound<'py, PyDict>>,
+    known: &[&str],
+    key: &str,
+    default: T,
+) -> PyResult<T> {
+    let Some(options) = options else {
+        return Ok(default);
+    };
+    for k in options.keys() {
+        let k: String = k.extract()?;
+        if !known.contains(&k.as_str()) {
+            return Err(PyTypeError::new_err(format!(
+                "{func}() got an unexpected keyword argument '{k}'"
+            )));
+        }
+    }
+    match options.get_item(key)? {
+        Some(v) => v.extract().map_err(Into::into),
+        None => Ok(default),
     }
 }
 
 /// Residual statistics of paired samples `a`, `b` (`[N, d]` float64): passes when
 /// `|a − b| ≤ tol + rtol·|b|` on every sample but the few that `OutlierRule { max_rate, alpha }`
-/// tolerates (none with the default `max_rate = 0`); `entry_names`: None or `d` names.
+/// tolerates (none with the default `max_rate = 0`); `entry_names`: None or `d` names. Keyword
+/// only: `rtol=0.0`, `max_rate=0.0`, `alpha=0.01`.
 #[pyfunction]
-#[pyo3(signature = (name, a, b, tol, entry_names=None, rtol=0.0, max_rate=0.0, alpha=0.01))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(
+    signature = (name, a, b, tol, entry_names=None, **options),
+    text_signature = "(name, a, b, tol, entry_names=None, *, rtol=0.0, max_rate=0.0, alpha=0.01)"
+)]
 fn paired_check(
     name: &str,
     a: Samples<'_>,
     b: Samples<'_>,
     tol: f64,
     entry_names: Option<Vec<String>>,
-    rtol: f64,
-    max_rate: f64,
-    alpha: f64,
+    options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<PyRolloutCheck> {
-    let ((a_s, d, la), (b_s, db, lb)) = (rows_any_order(&a), rows_any_order(&b));
-    if d != db {
-        return Err(PyVerifyError::new_err(format!(
-            "b: {db} columns but a has {d}"
-        )));
-    }
-    let names = entry_names.unwrap_or_default();
-    let rule = crate::rollout::OutlierRule { max_rate, alpha };
-    crate::rollout::paired_check_layout(name, &a_s, &b_s, d, tol, rtol, &names, [la, lb], rule)
-        .map(|inner| PyRolloutCheck { inner })
-        .map_err(to_py_err_rollout)
+    guard(|| {
+        const KNOWN: [&str; 3] = ["rtol", "max_rate", "alpha"];
+        let opt = |key, default| option("paired_check", options, &KNOWN, key, default);
+        let (a, b) = (Stored::new(&a), Stored::new(&b));
+        let names = entry_names.unwrap_or_default();
+        let input = crate::PairedInput {
+            rtol: opt("rtol", 0.0)?,
+            entry_names: &names,
+            rule: crate::OutlierRule {
+                max_rate: opt("max_rate", 0.0)?,
+                alpha: opt("alpha", 0.01)?,
+            },
+            ..crate::PairedInput::new(name, a.view(), b.view(), tol)
+        };
+        crate::paired_check(&input)
+            .map(|inner| PyRolloutCheck { inner })
+            .map_err(to_py_err_rollout)
+    })
 }
 
 /// Energy-distance permutation test that `x` (`[N, d]`) and `y` (`[M, d]`) share one
@@ -412,16 +503,20 @@ fn two_sample_check(
     seed: u64,
     entry_names: Option<Vec<String>>,
 ) -> PyResult<PyRolloutCheck> {
-    let ((x, d), (y, dy)) = (rows(&x), rows(&y));
-    if d != dy {
-        return Err(PyVerifyError::new_err(format!(
-            "y: {dy} columns but x has {d}"
-        )));
-    }
-    let names = entry_names.unwrap_or_default();
-    crate::two_sample_check(name, &x, &y, d, alpha, permutations, seed, &names)
-        .map(|inner| PyRolloutCheck { inner })
-        .map_err(to_py_err_rollout)
+    guard(|| {
+        let (x, y) = (Stored::new(&x), Stored::new(&y));
+        let names = entry_names.unwrap_or_default();
+        let input = crate::TwoSampleInput {
+            alpha,
+            permutations,
+            seed,
+            entry_names: &names,
+            ..crate::TwoSampleInput::new(name, x.view(), y.view())
+        };
+        crate::two_sample_check(&input)
+            .map(|inner| PyRolloutCheck { inner })
+            .map_err(to_py_err_rollout)
+    })
 }
 
 /// The signed permutation nearest to the data `y ≈ M x` (`[N, d]`), group by group, from the
@@ -430,46 +525,45 @@ fn two_sample_check(
 /// "rounding_gap": float, "changed": [(index, spec_perm, spec_sign, new_perm, new_sign)]}`.
 #[pyfunction]
 #[pyo3(signature = (x, y, spec_perm, spec_sign, groups, lam=1e-3, max_iter=200))]
-#[allow(clippy::too_many_arguments)]
 fn nearest_operator<'py>(
-    py: Python<'py>,
-    x: Samples<'_>,
-    y: Samples<'_>,
+    x: Samples<'py>,
+    y: Samples<'py>,
     spec_perm: Indices<'_>,
     spec_sign: Signs<'_>,
     groups: Vec<Vec<i64>>,
     lam: f64,
     max_iter: u32,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let ((x, d), (y, dy)) = (rows(&x), rows(&y));
-    if d != dy {
-        return Err(PyVerifyError::new_err(format!(
-            "y: {dy} columns but x has {d}"
-        )));
-    }
-    let index = |v: i64| usize::try_from(v).unwrap_or(usize::MAX);
-    let perm: Vec<usize> = slice(&spec_perm).iter().map(|&v| index(v)).collect();
-    let groups: Vec<Vec<usize>> = groups
-        .into_iter()
-        .map(|g| g.into_iter().map(index).collect())
-        .collect();
-    let opts = crate::QpOptions {
-        lambda: lam,
-        max_iter,
-    };
-    let r = crate::qp::nearest_operator_with(&x, &y, d, &perm, &slice(&spec_sign), &groups, &opts)
-        .map_err(to_py_err_rollout)?;
-    let out = PyDict::new(py);
-    let perm: Vec<i64> = r.perm.iter().map(|&p| p as i64).collect();
-    out.set_item("perm", perm.into_pyarray(py))?;
-    out.set_item("sign", r.sign.clone().into_pyarray(py))?;
-    out.set_item("status", &r.status)?;
-    out.set_item("objective", r.objective)?;
-    out.set_item("residual_spec", r.residual_spec)?;
-    out.set_item("residual_fit", r.residual_fit)?;
-    out.set_item("rounding_gap", r.rounding_gap)?;
-    out.set_item("changed", r.changed.clone())?;
-    Ok(out)
+    let py = x.py();
+    guard(|| {
+        let (xs, ys) = (Stored::new(&x), Stored::new(&y));
+        let index = |v: i64| usize::try_from(v).unwrap_or(usize::MAX);
+        let perm: Vec<usize> = slice(&spec_perm).iter().map(|&v| index(v)).collect();
+        let groups: Vec<Vec<usize>> = groups
+            .into_iter()
+            .map(|g| g.into_iter().map(index).collect())
+            .collect();
+        let sign = slice(&spec_sign);
+        let problem = crate::NearestOperatorInput {
+            options: crate::QpOptions {
+                lambda: lam,
+                max_iter,
+            },
+            ..crate::NearestOperatorInput::new(xs.view(), ys.view(), &perm, &sign, &groups)
+        };
+        let r = crate::nearest_operator(&problem).map_err(to_py_err_rollout)?;
+        let out = PyDict::new(py);
+        let perm: Vec<i64> = r.perm.iter().map(|&p| p as i64).collect();
+        out.set_item("perm", perm.into_pyarray(py))?;
+        out.set_item("sign", r.sign.clone().into_pyarray(py))?;
+        out.set_item("status", &r.status)?;
+        out.set_item("objective", r.objective)?;
+        out.set_item("residual_spec", r.residual_spec)?;
+        out.set_item("residual_fit", r.residual_fit)?;
+        out.set_item("rounding_gap", r.rounding_gap)?;
+        out.set_item("changed", r.changed.clone())?;
+        Ok(out)
+    })
 }
 
 /// The QP groups of the spec at `path` (each block with its `to` partner, joint-indexed blocks
@@ -477,21 +571,26 @@ fn nearest_operator<'py>(
 /// offset): list[list[int]] for `nearest_operator`.
 #[pyfunction]
 fn obs_groups(path: PathBuf) -> PyResult<Vec<Vec<usize>>> {
-    Ok(crate::obs_groups(
-        &crate::operators(path).map_err(to_py_err)?,
-    ))
+    guard(|| {
+        Ok(crate::obs_groups(
+            &crate::operators(path).map_err(to_py_err)?,
+        ))
+    })
 }
 
 /// Readable names of the observation entries of the spec at `path` (`q[3] (left_knee)`, ...).
 #[pyfunction]
 fn obs_names(path: PathBuf) -> PyResult<Vec<String>> {
-    Ok(crate::obs_names(
-        &crate::operators(path).map_err(to_py_err)?,
-    ))
+    guard(|| {
+        Ok(crate::obs_names(
+            &crate::operators(path).map_err(to_py_err)?,
+        ))
+    })
 }
 
 #[pymodule]
 fn _verify(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    quiet_guarded_panics();
     m.add("SpecError", m.py().get_type::<SpecError>())?;
     m.add("VerifyError", m.py().get_type::<PyVerifyError>())?;
     m.add_class::<PyRolloutCheck>()?;
@@ -507,6 +606,8 @@ fn _verify(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check_operators, m)?)?;
     m.add("CHECK_NAMES", CHECK_NAMES.to_vec())?;
     m.add("MAX_GROUP", crate::MAX_GROUP)?;
+    m.add("MAX_SOLVE_GROUP", crate::MAX_SOLVE_GROUP)?;
+    m.add("MAX_TWO_SAMPLE_CELLS", crate::MAX_TWO_SAMPLE_CELLS)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -28,7 +28,8 @@
 //! blocks into one group per in-block offset: a plain block maps entry `i` to entry `i` of its
 //! `to` block, so a `to` or `flip` row is still found; only maps between offsets, which no spec
 //! row can express, are left out. A joint-indexed block of more than `MAX_GROUP` joints stays one
-//! group (its joint `to` rows permute within it): it is solved, slowly.
+//! group (its joint `to` rows permute within it): it is solved, slowly, up to [`MAX_SOLVE_GROUP`]
+//! entries.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -36,7 +37,10 @@ use clarabel::solver::{
     ZeroConeT,
 };
 
+use faer::MatRef;
+
 use crate::error::VerifyError;
+use crate::rollout::first_non_finite;
 
 /// Largest group [`obs_groups`] forms from plain blocks before splitting it by in-block offset.
 pub const MAX_GROUP: usize = 60;
@@ -62,11 +66,16 @@ pub struct NearestOperator {
     pub changed: Vec<(usize, usize, f64, usize, f64)>,
 }
 
-/// Options of [`nearest_operator_with`].
+/// Largest group [`nearest_operator`] solves: one QP of `g` entries has `2g²` variables and ~`2g³`
+/// Hessian nonzeros, and its solve grows as ~g⁴ (about 4 minutes at 256 entries on a 2-core
+/// CPU); a larger group is an input error, before anything is allocated for it.
+pub const MAX_SOLVE_GROUP: usize = 256;
+
+/// The solver settings of [`nearest_operator`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct QpOptions {
-    /// Weight λ of `‖M − M_spec‖_F²` (pulls ties towards the spec), relative to each row's
-    /// `E[y_a²]` (see the module doc).
+    /// Weight λ (finite, ≥ 0) of `‖M − M_spec‖_F²` (pulls ties towards the spec), relative to
+    /// each row's `E[y_a²]` (see the module doc).
     pub lambda: f64,
     /// Clarabel's iteration limit.
     pub max_iter: u32,
@@ -81,131 +90,168 @@ impl Default for QpOptions {
     }
 }
 
-/// [`nearest_operator_with`] with the default iteration limit.
+impl QpOptions {
+    /// λ is finite and ≥ 0.
+    pub fn validate(&self) -> Result<(), VerifyError> {
+        if !(self.lambda >= 0.0 && self.lambda.is_finite()) {
+            return Err(input(format!(
+                "lambda = {} must be finite and ≥ 0",
+                self.lambda
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The inputs of [`nearest_operator`]: paired samples, the spec's operator on their entries, the
+/// groups to solve and the solver settings.
 ///
-/// `x`, `y`: `N × d` row-major samples; `spec_perm`, `spec_sign`: the spec's operator on the `d`
-/// entries; `groups`: disjoint lists of entry indices, each closed under `spec_perm`.
-pub fn nearest_operator(
-    x: &[f64],
-    y: &[f64],
-    d: usize,
-    spec_perm: &[usize],
-    spec_sign: &[f64],
-    groups: &[Vec<usize>],
-    lambda: f64,
-) -> Result<NearestOperator, VerifyError> {
-    let opts = QpOptions {
-        lambda,
-        ..QpOptions::default()
-    };
-    nearest_operator_with(x, y, d, spec_perm, spec_sign, groups, &opts)
+/// `x` and `y` are faer views of any strides (numpy's C and Fortran arrays are read in place).
+/// [`NearestOperatorInput::new`] takes the default [`QpOptions`]; override them with
+/// `NearestOperatorInput { options: QpOptions { lambda: 1e-2, ..Default::default() }, ..input }`.
+#[derive(Debug, Clone, Copy)]
+pub struct NearestOperatorInput<'a> {
+    /// `N × d` samples `x_i`.
+    pub x: MatRef<'a, f64>,
+    /// `N × d` samples `y_i ≈ M x_i` (the mirrored counterparts).
+    pub y: MatRef<'a, f64>,
+    /// The spec's operator on the `d` entries, `(M_spec x)_j = spec_sign[j] · x[spec_perm[j]]`:
+    /// a permutation of `0..d`.
+    pub spec_perm: &'a [usize],
+    /// ±1 per entry.
+    pub spec_sign: &'a [f64],
+    /// Disjoint lists of entry indices, each closed under `spec_perm` and of at most
+    /// [`MAX_SOLVE_GROUP`] entries; entries outside every group keep the spec's mapping.
+    pub groups: &'a [Vec<usize>],
+    /// λ and the iteration limit.
+    pub options: QpOptions,
 }
 
 fn input(msg: String) -> VerifyError {
     VerifyError::Input(msg)
 }
 
-/// Validates the inputs; returns `N`.
-fn validate(
-    x: &[f64],
-    y: &[f64],
-    d: usize,
-    spec_perm: &[usize],
-    spec_sign: &[f64],
-    groups: &[Vec<usize>],
-    opts: &QpOptions,
-) -> Result<usize, VerifyError> {
-    if d == 0 || x.len() % d != 0 {
-        return Err(input(format!(
-            "x: length {} is not a positive multiple of d = {d}",
-            x.len()
-        )));
-    }
-    if y.len() != x.len() {
-        return Err(input(format!(
-            "y: length {} but x has length {}",
-            y.len(),
-            x.len()
-        )));
-    }
-    let n = x.len() / d;
-    if n == 0 {
-        return Err(input("x: no samples".into()));
-    }
-    for (w, v) in [("x", x), ("y", y)] {
-        if let Some(k) = v.iter().position(|e| !e.is_finite()) {
-            return Err(input(format!("{w}[{}, {}] is not finite", k / d, k % d)));
+impl<'a> NearestOperatorInput<'a> {
+    /// The problem with the default [`QpOptions`].
+    pub fn new(
+        x: MatRef<'a, f64>,
+        y: MatRef<'a, f64>,
+        spec_perm: &'a [usize],
+        spec_sign: &'a [f64],
+        groups: &'a [Vec<usize>],
+    ) -> Self {
+        NearestOperatorInput {
+            x,
+            y,
+            spec_perm,
+            spec_sign,
+            groups,
+            options: QpOptions::default(),
         }
     }
-    if spec_perm.len() != d || spec_sign.len() != d {
-        return Err(input(format!(
-            "spec_perm/spec_sign: lengths {}/{} for d = {d}",
-            spec_perm.len(),
-            spec_sign.len()
-        )));
-    }
-    let mut seen = vec![false; d];
-    for (j, &p) in spec_perm.iter().enumerate() {
-        if p >= d || seen[p] {
+
+    /// Shapes, finite samples, the spec's operator (a signed permutation of the `d` entries), the
+    /// options, and groups that are disjoint, in range, closed under `spec_perm` and at most
+    /// [`MAX_SOLVE_GROUP`] entries each.
+    pub fn validate(&self) -> Result<(), VerifyError> {
+        let NearestOperatorInput {
+            x,
+            y,
+            spec_perm,
+            spec_sign,
+            groups,
+            options,
+        } = *self;
+        let (n, d) = x.shape();
+        if d == 0 {
+            return Err(input("x: d must be positive".into()));
+        }
+        if y.shape() != (n, d) {
             return Err(input(format!(
-                "spec_perm[{j}] = {p} is out of range or repeated"
+                "y: {} × {} samples but x has {n} × {d}",
+                y.nrows(),
+                y.ncols()
             )));
         }
-        seen[p] = true;
-    }
-    if let Some(j) = spec_sign.iter().position(|s| s.abs() != 1.0) {
-        return Err(input(format!(
-            "spec_sign[{j}] = {} is not ±1",
-            spec_sign[j]
-        )));
-    }
-    if !(opts.lambda >= 0.0 && opts.lambda.is_finite()) {
-        return Err(input(format!(
-            "lambda = {} must be finite and ≥ 0",
-            opts.lambda
-        )));
-    }
-    let mut group_of = vec![usize::MAX; d];
-    for (k, g) in groups.iter().enumerate() {
-        if g.is_empty() {
-            return Err(input(format!("groups[{k}] is empty")));
+        if n == 0 {
+            return Err(input("x: no samples".into()));
         }
-        for &j in g {
-            if j >= d {
-                return Err(input(format!(
-                    "groups[{k}]: index {j} out of range (d = {d})"
-                )));
-            }
-            if group_of[j] != usize::MAX {
-                return Err(input(format!(
-                    "groups[{k}]: index {j} is already in groups[{}]",
-                    group_of[j]
-                )));
-            }
-            group_of[j] = k;
-        }
-    }
-    for (k, g) in groups.iter().enumerate() {
-        for &j in g {
-            if group_of[spec_perm[j]] != k {
-                return Err(input(format!(
-                    "groups[{k}]: spec_perm maps {j} to {}, outside the group",
-                    spec_perm[j]
-                )));
+        for (w, v) in [("x", x), ("y", y)] {
+            if let Some((i, j)) = first_non_finite(v) {
+                return Err(input(format!("{w}[{i}, {j}] is not finite")));
             }
         }
+        if spec_perm.len() != d || spec_sign.len() != d {
+            return Err(input(format!(
+                "spec_perm/spec_sign: lengths {}/{} for d = {d}",
+                spec_perm.len(),
+                spec_sign.len()
+            )));
+        }
+        let mut seen = vec![false; d];
+        for (j, &p) in spec_perm.iter().enumerate() {
+            if p >= d || seen[p] {
+                return Err(input(format!(
+                    "spec_perm[{j}] = {p} is out of range or repeated"
+                )));
+            }
+            seen[p] = true;
+        }
+        if let Some(j) = spec_sign.iter().position(|s| s.abs() != 1.0) {
+            return Err(input(format!(
+                "spec_sign[{j}] = {} is not ±1",
+                spec_sign[j]
+            )));
+        }
+        options.validate()?;
+        let mut group_of = vec![usize::MAX; d];
+        for (k, g) in groups.iter().enumerate() {
+            if g.is_empty() {
+                return Err(input(format!("groups[{k}] is empty")));
+            }
+            if g.len() > MAX_SOLVE_GROUP {
+                return Err(input(format!(
+                    "groups[{k}] has {} entries, more than the {MAX_SOLVE_GROUP} one QP may take \
+                     (its solve grows as ~g⁴): split it",
+                    g.len()
+                )));
+            }
+            for &j in g {
+                if j >= d {
+                    return Err(input(format!(
+                        "groups[{k}]: index {j} out of range (d = {d})"
+                    )));
+                }
+                if group_of[j] != usize::MAX {
+                    return Err(input(format!(
+                        "groups[{k}]: index {j} is already in groups[{}]",
+                        group_of[j]
+                    )));
+                }
+                group_of[j] = k;
+            }
+        }
+        for (k, g) in groups.iter().enumerate() {
+            for &j in g {
+                if group_of[spec_perm[j]] != k {
+                    return Err(input(format!(
+                        "groups[{k}]: spec_perm maps {j} to {}, outside the group",
+                        spec_perm[j]
+                    )));
+                }
+            }
+        }
+        Ok(())
     }
-    Ok(n)
 }
 
-/// `(1/N) Σ_i ‖M x_i − y_i‖²` of the signed permutation `(perm, sign)`.
-pub fn residual(x: &[f64], y: &[f64], d: usize, perm: &[usize], sign: &[f64]) -> f64 {
-    let n = x.len() / d;
+/// `(1/N) Σ_i ‖M x_i − y_i‖²` of the signed permutation `(perm, sign)` on `N × d` samples.
+pub fn residual(x: MatRef<'_, f64>, y: MatRef<'_, f64>, perm: &[usize], sign: &[f64]) -> f64 {
+    let (n, d) = x.shape();
     let mut s = 0.0;
     for i in 0..n {
-        let (xi, yi) = (&x[i * d..(i + 1) * d], &y[i * d..(i + 1) * d]);
         for j in 0..d {
-            s += (sign[j] * xi[perm[j]] - yi[j]).powi(2);
+            s += (sign[j] * x[(i, perm[j])] - y[(i, j)]).powi(2);
         }
     }
     s / n as f64
@@ -213,26 +259,29 @@ pub fn residual(x: &[f64], y: &[f64], d: usize, perm: &[usize], sign: &[f64]) ->
 
 /// Finds the signed permutation nearest to the data within each group (see the module doc).
 ///
-/// Errors: [`VerifyError::Input`] for inconsistent shapes, non-finite samples or groups that
-/// are not closed under `spec_perm`; [`VerifyError::Solver`] when Clarabel's status is anything
-/// but `Solved` / `AlmostSolved` (the solution is never read then).
-pub fn nearest_operator_with(
-    x: &[f64],
-    y: &[f64],
-    d: usize,
-    spec_perm: &[usize],
-    spec_sign: &[f64],
-    groups: &[Vec<usize>],
-    opts: &QpOptions,
+/// Errors: [`VerifyError::Input`] when [`NearestOperatorInput::validate`] rejects the input;
+/// [`VerifyError::Solver`] when Clarabel's status is anything but `Solved` / `AlmostSolved` (the
+/// solution is never read then).
+pub fn nearest_operator(
+    problem: &NearestOperatorInput<'_>,
 ) -> Result<NearestOperator, VerifyError> {
-    let n = validate(x, y, d, spec_perm, spec_sign, groups, opts)?;
+    problem.validate()?;
+    let NearestOperatorInput {
+        x,
+        y,
+        spec_perm,
+        spec_sign,
+        groups,
+        ..
+    } = *problem;
+    let d = x.ncols();
     let mut perm = spec_perm.to_vec();
     let mut sign = spec_sign.to_vec();
     let mut objective = 0.0;
     let mut worst = SolverStatus::Solved;
     let mut gap: f64 = 0.0;
     for (k, g) in groups.iter().enumerate() {
-        let sol = solve_group(x, y, d, n, spec_perm, spec_sign, g, opts)
+        let sol = solve_group(problem, g)
             .map_err(|s| VerifyError::Solver(format!("groups[{k}] ({} entries): {s}", g.len())))?;
         if sol.status == SolverStatus::AlmostSolved {
             worst = SolverStatus::AlmostSolved;
@@ -253,8 +302,8 @@ pub fn nearest_operator_with(
         .map(|j| (j, spec_perm[j], spec_sign[j], perm[j], sign[j]))
         .collect();
     Ok(NearestOperator {
-        residual_spec: residual(x, y, d, spec_perm, spec_sign),
-        residual_fit: residual(x, y, d, &perm, &sign),
+        residual_spec: residual(x, y, spec_perm, spec_sign),
+        residual_fit: residual(x, y, &perm, &sign),
         perm,
         sign,
         status: format!("{worst:?}"),
@@ -291,18 +340,21 @@ struct GroupSolution {
     status: SolverStatus,
 }
 
-/// Builds and solves one group's QP; `Err` carries the solver status (or setup error).
-#[allow(clippy::too_many_arguments)]
+/// Builds and solves the QP of one group of a validated problem; `Err` carries the solver status
+/// (or setup error).
 fn solve_group(
-    x: &[f64],
-    y: &[f64],
-    d: usize,
-    n: usize,
-    spec_perm: &[usize],
-    spec_sign: &[f64],
+    problem: &NearestOperatorInput<'_>,
     group: &[usize],
-    opts: &QpOptions,
 ) -> Result<GroupSolution, String> {
+    let NearestOperatorInput {
+        x,
+        y,
+        spec_perm,
+        spec_sign,
+        options: opts,
+        ..
+    } = *problem;
+    let n = x.nrows();
     let g = group.len();
     let gg = g * g;
     let local = |j: usize| {
@@ -311,18 +363,25 @@ fn solve_group(
             .position(|&e| e == j)
             .expect("validated: closed group")
     };
-    // Gram matrices of the group, scaled by 1/N.
+    // Gram matrices of the group and each row's E[y_a²], scaled by 1/N below; a sample's group
+    // entries are gathered first (the views may be of any stride).
     let mut c = vec![0.0; gg];
     let mut bm = vec![0.0; gg];
     let mut yy = 0.0;
+    let mut ysq = vec![0.0; g];
+    let (mut xg, mut yg) = (vec![0.0; g], vec![0.0; g]);
     for i in 0..n {
-        let (xi, yi) = (&x[i * d..(i + 1) * d], &y[i * d..(i + 1) * d]);
+        for (a, &e) in group.iter().enumerate() {
+            xg[a] = x[(i, e)];
+            yg[a] = y[(i, e)];
+        }
         for a in 0..g {
-            let (xa, ya) = (xi[group[a]], yi[group[a]]);
+            let (xa, ya) = (xg[a], yg[a]);
             yy += ya * ya;
+            ysq[a] += ya.powi(2);
             for b in 0..g {
-                c[a * g + b] += xa * xi[group[b]];
-                bm[a * g + b] += ya * xi[group[b]];
+                c[a * g + b] += xa * xg[b];
+                bm[a * g + b] += ya * xg[b];
             }
         }
     }
@@ -330,12 +389,6 @@ fn solve_group(
     // mean E[y²]: relative to the row's own data, so that an entry of small spread (a joint that
     // moves little) is fitted as readily as a large one. The data are divided by `scale` (a common
     // factor: y ≈ M x is unchanged) so that the solver sees O(1) values whatever the units.
-    let mut ysq = vec![0.0; g];
-    for i in 0..n {
-        for (a, v) in ysq.iter_mut().enumerate() {
-            *v += y[i * d + group[a]].powi(2);
-        }
-    }
     let inv_n = 1.0 / n as f64;
     let scale = match ysq.iter().sum::<f64>() * inv_n / g as f64 {
         m if m > 0.0 && m.is_finite() => m,

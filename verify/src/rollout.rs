@@ -1,9 +1,13 @@
 //! Rollout audit (issue #5): residual statistics of paired samples and a two-sample test of the
 //! initial-state distribution.
 //!
-//! Samples are row-major `N × d` slices (`N` samples of `d` entries). Each function returns a
-//! [`RolloutCheck`]: the usual [`Check`] (residual, tolerance, passed, detail) plus summary
-//! statistics and the worst entries by name.
+//! Samples are `N × d` faer views ([`MatRef`]: `N` samples of `d` entries, any strides, so numpy's
+//! C and Fortran arrays are read in place). Each check takes its inputs as one struct with a
+//! `validate()` ([`PairedInput`], [`TwoSampleInput`]) and returns a [`RolloutCheck`]: the usual
+//! [`Check`] (residual, tolerance, passed, detail) plus summary statistics and the worst entries
+//! by name.
+
+use faer::{Mat, MatMut, MatRef};
 
 use crate::checks::Check;
 use crate::error::VerifyError;
@@ -44,7 +48,7 @@ pub struct RolloutCheck {
     pub outliers: Vec<(usize, usize, f64)>,
 }
 
-/// How many samples over tolerance [`paired_check_layout`] tolerates: rare outliers (a contact
+/// How many samples over tolerance [`paired_check`] tolerates: rare outliers (a contact
 /// that opens in one of a pair of float32 simulations and not in the other) must not turn a
 /// verdict with the sample count. The check fails when a one-sided binomial test rejects "at most
 /// a fraction `max_rate` of states is over tolerance" at level `alpha`: with `k` of `N` samples
@@ -86,7 +90,7 @@ impl OutlierRule {
     }
 
     fn validate(&self) -> Result<(), VerifyError> {
-        if !(0.0..1.0).contains(&self.max_rate) || !(self.alpha > 0.0 && self.alpha < 1.0) {
+        if !((0.0..1.0).contains(&self.max_rate) && self.alpha > 0.0 && self.alpha < 1.0) {
             return Err(VerifyError::Input(format!(
                 "outlier rule: max_rate must lie in [0, 1) and alpha in (0, 1), got {} and {}",
                 self.max_rate, self.alpha
@@ -113,20 +117,6 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
 
 fn entry_name(names: &[String], j: usize) -> String {
     names.get(j).cloned().unwrap_or_else(|| format!("[{j}]"))
-}
-
-/// Checks the shapes of an `N × d` sample and returns `N`.
-fn rows(what: &str, x: &[f64], d: usize) -> Result<usize, VerifyError> {
-    if d == 0 {
-        return Err(VerifyError::Input(format!("{what}: d must be positive")));
-    }
-    if x.len() % d != 0 {
-        return Err(VerifyError::Input(format!(
-            "{what}: length {} is not a multiple of d = {d}",
-            x.len()
-        )));
-    }
-    Ok(x.len() / d)
 }
 
 fn check_names(names: &[String], d: usize) -> Result<(), VerifyError> {
@@ -177,189 +167,198 @@ fn fmt_worst(worst: &[(String, f64)]) -> String {
         .join(", ")
 }
 
-/// Residual statistics of paired samples `a`, `b` (`N × d`, row-major), e.g. `M_s s_t` against
-/// the mirrored rollout's `s'_t`.
+/// The inputs of [`paired_check`]: two `N × d` sample matrices and what they must agree to.
 ///
-/// Per entry the error is `e = |a − b| − rtol·|b|` (NaN counts as +inf); the check passes when
-/// every `e ≤ atol`, i.e. `|a − b| ≤ atol + rtol·|b|`: residual = max e, tolerance = `atol`.
-/// `max`/`mean`/`p99` summarise the per-sample max of `e` over entries; `worst` ranks entries by
-/// their max of `e` over samples and the detail names the top [`WORST_NAMED`], e.g.
-/// `q[3] (left_knee): 4.1e-1`; `failing` lists every failing entry. `entry_names` is empty
-/// (entries named `[j]`) or has `d` names. No sample over tolerance is tolerated
-/// ([`OutlierRule::STRICT`]; [`paired_check_layout`] takes another rule).
-pub fn paired_check(
-    name: &str,
-    a: &[f64],
-    b: &[f64],
-    d: usize,
-    atol: f64,
+/// `a` and `b` are faer views of any strides, so numpy's C and Fortran arrays are read in place
+/// (`MatRef::from_row_major_slice`, `MatRef::from_column_major_slice`). [`PairedInput::new`] sets
+/// the strict defaults; override fields with struct update syntax:
+/// `PairedInput { rtol: 1e-3, entry_names: &names, ..PairedInput::new("obs", a, b, 1e-3) }`.
+#[derive(Debug, Clone, Copy)]
+pub struct PairedInput<'a> {
+    /// The check's name in the report.
+    pub name: &'a str,
+    /// `N × d` samples, e.g. `M_s s_t`.
+    pub a: MatRef<'a, f64>,
+    /// `N × d` samples, e.g. the mirrored rollout's `s'_t`; the relative tolerance scales `|b|`.
+    pub b: MatRef<'a, f64>,
+    /// Absolute tolerance (≥ 0): the check's `tolerance`.
+    pub atol: f64,
+    /// Relative tolerance (≥ 0) on `|b|`; 0 by default.
+    pub rtol: f64,
+    /// Empty (entries named `[j]`, the default) or `d` names.
+    pub entry_names: &'a [String],
+    /// How many samples over tolerance pass; [`OutlierRule::STRICT`] (none) by default.
+    pub rule: OutlierRule,
+}
+
+impl<'a> PairedInput<'a> {
+    /// `a` against `b` within `atol`: no relative tolerance, no names, the strict rule.
+    pub fn new(name: &'a str, a: MatRef<'a, f64>, b: MatRef<'a, f64>, atol: f64) -> Self {
+        PairedInput {
+            name,
+            a,
+            b,
+            atol,
+            rtol: 0.0,
+            entry_names: &[],
+            rule: OutlierRule::STRICT,
+        }
+    }
+
+    /// Shapes (`b` as `a`, `d > 0`), names, tolerances and the outlier rule.
+    pub fn validate(&self) -> Result<(), VerifyError> {
+        self.rule.validate()?;
+        let ((n, d), (nb, db)) = (self.a.shape(), self.b.shape());
+        if d == 0 {
+            return Err(VerifyError::Input("a: d must be positive".into()));
+        }
+        if db != d {
+            return Err(VerifyError::Input(format!("b: {db} columns but a has {d}")));
+        }
+        if nb != n {
+            return Err(VerifyError::Input(format!("b: {nb} samples but a has {n}")));
+        }
+        check_names(self.entry_names, d)?;
+        let non_negative = 0.0..=f64::INFINITY;
+        if !non_negative.contains(&self.atol) || !non_negative.contains(&self.rtol) {
+            return Err(VerifyError::Input(format!(
+                "tolerances must be non-negative, got atol = {}, rtol = {}",
+                self.atol, self.rtol
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// `e = |x − y| − rtol·|y|`, NaN counted as +inf.
+#[inline(always)]
+fn excess(x: f64, y: f64, rtol: f64) -> f64 {
+    let e = (x - y).abs() - rtol * y.abs();
+    if e.is_nan() {
+        f64::INFINITY
+    } else {
+        e
+    }
+}
+
+/// A branch-free max (the compiler turns it into a select).
+#[inline(always)]
+fn mx(m: f64, e: f64) -> f64 {
+    if e > m {
+        e
+    } else {
+        m
+    }
+}
+
+/// The excess over one pair of lines `ra`, `rb` (as long as `pos`): the max at each position is
+/// folded into `pos`, the line's max returned. Read along memory in 4 lanes of selects, which the
+/// compiler vectorises; a function of its own, so that its slices are known not to overlap.
+#[inline(never)]
+fn fold_line(ra: &[f64], rb: &[f64], pos: &mut [f64], rtol: f64) -> f64 {
+    let inner = pos.len();
+    let (ra, rb) = (&ra[..inner], &rb[..inner]);
+    let mut acc = [f64::NEG_INFINITY; 4];
+    let (ca, cb, cp) = (
+        ra.chunks_exact(4),
+        rb.chunks_exact(4),
+        pos.chunks_exact_mut(4),
+    );
+    let (ta, tb) = (ca.remainder(), cb.remainder());
+    for ((xa, xb), p) in ca.zip(cb).zip(cp) {
+        for l in 0..4 {
+            let e = excess(xa[l], xb[l], rtol);
+            acc[l] = mx(acc[l], e);
+            p[l] = mx(p[l], e);
+        }
+    }
+    let tail = inner - ta.len();
+    for (l, (&x, &y)) in ta.iter().zip(tb).enumerate() {
+        let e = excess(x, y, rtol);
+        acc[0] = mx(acc[0], e);
+        pos[tail + l] = mx(pos[tail + l], e);
+    }
+    acc.iter().copied().fold(f64::NEG_INFINITY, mx)
+}
+
+/// [`fold_line`] over `line_max.len()` pairs of lines `line(k)`, folding line `k`'s max into
+/// `line_max[k]`.
+fn fold_lines<'s>(
+    line_max: &mut [f64],
+    pos: &mut [f64],
     rtol: f64,
-    entry_names: &[String],
-) -> Result<RolloutCheck, VerifyError> {
-    paired_check_layout(
+    line: impl Fn(usize) -> (&'s [f64], &'s [f64]),
+) {
+    for (k, lm) in line_max.iter_mut().enumerate() {
+        let (ra, rb) = line(k);
+        *lm = mx(*lm, fold_line(ra, rb, pos, rtol));
+    }
+}
+
+/// The per-sample and per-entry max of `e = |a − b| − rtol·|b|` (NaN → +inf). Two views of one
+/// order (both rows or both columns contiguous) are read line by line along memory; other
+/// strides (one C and one Fortran array) are copied in `H × W` tiles into column-major buffers
+/// (in L1) by faer, then read the same way: a transposition, ~4x the time of one order.
+fn max_errors(a: MatRef<'_, f64>, b: MatRef<'_, f64>, rtol: f64) -> (Vec<f64>, Vec<f64>) {
+    let (n, d) = a.shape();
+    let mut per_sample = vec![f64::NEG_INFINITY; n];
+    let mut per_entry = vec![f64::NEG_INFINITY; d];
+    if let (Some(a), Some(b)) = (a.try_as_row_major(), b.try_as_row_major()) {
+        fold_lines(&mut per_sample, &mut per_entry, rtol, |i| {
+            (a.row(i).as_slice(), b.row(i).as_slice())
+        });
+    } else if let (Some(a), Some(b)) = (a.try_as_col_major(), b.try_as_col_major()) {
+        fold_lines(&mut per_entry, &mut per_sample, rtol, |j| {
+            (a.col(j).as_slice(), b.col(j).as_slice())
+        });
+    } else {
+        // Column stripes outer: a column-major view is then read as W sequential streams.
+        const H: usize = 64;
+        const W: usize = 32;
+        let (mut ta, mut tb) = (vec![0.0; H * W], vec![0.0; H * W]);
+        for j0 in (0..d).step_by(W) {
+            let w = (j0 + W).min(d) - j0;
+            for i0 in (0..n).step_by(H) {
+                let h = (i0 + H).min(n) - i0;
+                for (t, x) in [(&mut ta, a), (&mut tb, b)] {
+                    MatMut::from_column_major_slice_mut(t, H, W)
+                        .submatrix_mut(0, 0, h, w)
+                        .copy_from(x.submatrix(i0, j0, h, w));
+                }
+                fold_lines(
+                    &mut per_entry[j0..j0 + w],
+                    &mut per_sample[i0..i0 + h],
+                    rtol,
+                    |tj| (&ta[tj * H..tj * H + h], &tb[tj * H..tj * H + h]),
+                );
+            }
+        }
+    }
+    (per_sample, per_entry)
+}
+
+/// Residual statistics of paired samples, e.g. `M_s s_t` against the mirrored rollout's `s'_t`.
+///
+/// Per entry the error is `e = |a − b| − rtol·|b|` (NaN counts as +inf); a sample is over
+/// tolerance when some `e > atol`, i.e. `|a − b| > atol + rtol·|b|`, and the check passes when at
+/// most `rule.allowed(N)` samples are (none under [`OutlierRule::STRICT`]). Residual = max e,
+/// tolerance = `atol`. `max`/`mean`/`p99` summarise the per-sample max of `e` over entries;
+/// `worst` ranks entries by their max of `e` over samples and the detail names the top
+/// [`WORST_NAMED`], e.g. `q[3] (left_knee): 4.1e-1`; `failing` lists every failing entry.
+/// The result does not depend on the views' memory order.
+pub fn paired_check(input: &PairedInput<'_>) -> Result<RolloutCheck, VerifyError> {
+    input.validate()?;
+    let &PairedInput {
         name,
         a,
         b,
-        d,
         atol,
         rtol,
         entry_names,
-        [Layout::RowMajor; 2],
-        OutlierRule::STRICT,
-    )
-}
-
-/// Memory order of an `N × d` sample matrix.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Layout {
-    /// Sample `i`, entry `j` at `i·d + j` (C order).
-    RowMajor,
-    /// At `j·N + i` (Fortran order: what numpy's `x[:, perm]` returns), read without a copy.
-    ColMajor,
-}
-
-/// The per-sample and per-entry max of `e = |a − b| − rtol·|b|` (NaN → +inf). Arrays of one
-/// order are read along memory, with branch-free selects in 4 lanes (the compiler vectorises
-/// it); arrays of two orders in 64 × 32 tiles (a transposition: ~4x the time of one order).
-fn max_errors(
-    a: &[f64],
-    b: &[f64],
-    n: usize,
-    d: usize,
-    rtol: f64,
-    layouts: [Layout; 2],
-) -> (Vec<f64>, Vec<f64>) {
-    let err = |x: f64, y: f64| {
-        let e = (x - y).abs() - rtol * y.abs();
-        if e.is_nan() {
-            f64::INFINITY
-        } else {
-            e
-        }
-    };
-    let mx = |m: f64, e: f64| if e > m { e } else { m };
-    if layouts[0] != layouts[1] {
-        // Two orders: copy H × W tiles of both into row-major buffers, each read along its own
-        // memory order, then run the row kernel on the buffers (in L1). Column stripes outer, so
-        // that the column-major array is read as W sequential streams.
-        const H: usize = 64;
-        const W: usize = 32;
-        let gather =
-            |src: &[f64], l: Layout, i0: usize, j0: usize, h: usize, w: usize, dst: &mut [f64]| {
-                match l {
-                    Layout::RowMajor => {
-                        for ti in 0..h {
-                            let s = (i0 + ti) * d + j0;
-                            dst[ti * W..ti * W + w].copy_from_slice(&src[s..s + w]);
-                        }
-                    }
-                    Layout::ColMajor => {
-                        for tj in 0..w {
-                            let s = (j0 + tj) * n + i0;
-                            for (ti, &v) in src[s..s + h].iter().enumerate() {
-                                dst[ti * W + tj] = v;
-                            }
-                        }
-                    }
-                }
-            };
-        let (mut ta, mut tb) = ([0.0; H * W], [0.0; H * W]);
-        let mut per_sample = vec![f64::NEG_INFINITY; n];
-        let mut per_entry = vec![f64::NEG_INFINITY; d];
-        for j0 in (0..d).step_by(W) {
-            let w = (j0 + W).min(d) - j0;
-            let pe = &mut per_entry[j0..j0 + w];
-            for i0 in (0..n).step_by(H) {
-                let h = (i0 + H).min(n) - i0;
-                gather(a, layouts[0], i0, j0, h, w, &mut ta);
-                gather(b, layouts[1], i0, j0, h, w, &mut tb);
-                for ti in 0..h {
-                    let (ra, rb) = (&ta[ti * W..ti * W + w], &tb[ti * W..ti * W + w]);
-                    let mut m = per_sample[i0 + ti];
-                    for ((&x, &y), p) in ra.iter().zip(rb).zip(pe.iter_mut()) {
-                        let e = err(x, y);
-                        m = mx(m, e);
-                        *p = mx(*p, e);
-                    }
-                    per_sample[i0 + ti] = m;
-                }
-            }
-        }
-        return (per_sample, per_entry);
-    }
-    let layout = layouts[0];
-    // `outer` lines of `inner` contiguous values: the line max goes to `line`, the max at each
-    // position within a line to `pos`.
-    let (outer, inner) = match layout {
-        Layout::RowMajor => (n, d),
-        Layout::ColMajor => (d, n),
-    };
-    let mut line = vec![f64::NEG_INFINITY; outer];
-    let mut pos = vec![f64::NEG_INFINITY; inner];
-    for (o, lm) in line.iter_mut().enumerate() {
-        let (ra, rb) = (
-            &a[o * inner..(o + 1) * inner],
-            &b[o * inner..(o + 1) * inner],
-        );
-        let mut acc = [f64::NEG_INFINITY; 4];
-        let (ca, cb, cp) = (
-            ra.chunks_exact(4),
-            rb.chunks_exact(4),
-            pos.chunks_exact_mut(4),
-        );
-        let (ta, tb) = (ca.remainder(), cb.remainder());
-        for ((xa, xb), p) in ca.zip(cb).zip(cp) {
-            for k in 0..4 {
-                let e = err(xa[k], xb[k]);
-                acc[k] = mx(acc[k], e);
-                p[k] = mx(p[k], e);
-            }
-        }
-        let tail = inner - ta.len();
-        for (k, (&x, &y)) in ta.iter().zip(tb).enumerate() {
-            let e = err(x, y);
-            acc[0] = mx(acc[0], e);
-            pos[tail + k] = mx(pos[tail + k], e);
-        }
-        *lm = acc.iter().copied().fold(f64::NEG_INFINITY, mx);
-    }
-    match layout {
-        Layout::RowMajor => (line, pos),
-        Layout::ColMajor => (pos, line),
-    }
-}
-
-/// [`paired_check`] on samples stored in the orders `layouts` (of `a`, `b`): numpy's C and
-/// Fortran arrays read in place, with the outlier rule `rule`: the check passes when at most
-/// `rule.allowed(N)` samples are over tolerance (residual = max e, as for the strict check).
-#[allow(clippy::too_many_arguments)]
-pub fn paired_check_layout(
-    name: &str,
-    a: &[f64],
-    b: &[f64],
-    d: usize,
-    atol: f64,
-    rtol: f64,
-    entry_names: &[String],
-    layouts: [Layout; 2],
-    rule: OutlierRule,
-) -> Result<RolloutCheck, VerifyError> {
-    rule.validate()?;
-    let n = rows("a", a, d)?;
-    if b.len() != a.len() {
-        return Err(VerifyError::Input(format!(
-            "b: length {} but a has length {}",
-            b.len(),
-            a.len()
-        )));
-    }
-    check_names(entry_names, d)?;
-    if !(atol >= 0.0) || !(rtol >= 0.0) {
-        return Err(VerifyError::Input(format!(
-            "tolerances must be non-negative, got atol = {atol}, rtol = {rtol}"
-        )));
-    }
-    let (per_sample, per_entry) = max_errors(a, b, n, d, rtol, layouts);
+        rule,
+    } = input;
+    let (n, d) = a.shape();
+    let (per_sample, per_entry) = max_errors(a, b, rtol);
     let residual = match n {
         0 => 0.0,
         _ => per_sample.iter().copied().fold(f64::NEG_INFINITY, f64::max),
@@ -379,18 +378,7 @@ pub fn paired_check_layout(
     let over_samples: Vec<usize> = (0..n).filter(|&i| per_sample[i] > atol).collect();
     let allowed = rule.allowed(n);
     let passed = over_samples.len() <= allowed;
-    let (failing, outliers) = over_entries(
-        a,
-        b,
-        n,
-        d,
-        atol,
-        rtol,
-        layouts,
-        &over_samples,
-        allowed,
-        passed,
-    );
+    let (failing, outliers) = over_entries(input, &over_samples, allowed, passed);
     let tol_text = if rtol > 0.0 {
         format!("|a-b| <= {atol:e} + {rtol:e}·|b|")
     } else {
@@ -448,33 +436,27 @@ pub fn paired_check_layout(
     })
 }
 
-/// The failing entries and the outliers of [`paired_check_layout`] (see [`RolloutCheck`]), from
-/// the samples over tolerance `over` (a second pass over those samples only).
-#[allow(clippy::too_many_arguments)]
+/// [`RolloutCheck::failing`]: `(entry index, max e, samples over)`, worst first.
+type Failing = Vec<(usize, f64, usize)>;
+/// [`RolloutCheck::outliers`]: `(sample, entry index, e)`.
+type Outliers = Vec<(usize, usize, f64)>;
+
+/// The failing entries and the outliers of [`paired_check`] (see [`RolloutCheck`]), from the
+/// samples over tolerance `over` (a second pass over those samples only).
 fn over_entries(
-    a: &[f64],
-    b: &[f64],
-    n: usize,
-    d: usize,
-    atol: f64,
-    rtol: f64,
-    layouts: [Layout; 2],
+    input: &PairedInput<'_>,
     over: &[usize],
     allowed: usize,
     passed: bool,
-) -> (Vec<(usize, f64, usize)>, Vec<(usize, usize, f64)>) {
-    let at = |x: &[f64], l: Layout, i: usize, j: usize| match l {
-        Layout::RowMajor => x[i * d + j],
-        Layout::ColMajor => x[j * n + i],
-    };
+) -> (Failing, Outliers) {
+    let (a, b, atol, rtol) = (input.a, input.b, input.atol, input.rtol);
+    let d = a.ncols();
     let mut count = vec![0usize; d];
     let mut worst = vec![f64::NEG_INFINITY; d];
     let mut hits = Vec::new();
     for &i in over {
         for j in 0..d {
-            let (x, y) = (at(a, layouts[0], i, j), at(b, layouts[1], i, j));
-            let e = (x - y).abs() - rtol * y.abs();
-            let e = if e.is_nan() { f64::INFINITY } else { e };
+            let e = excess(a[(i, j)], b[(i, j)], rtol);
             if e > atol {
                 count[j] += 1;
                 worst[j] = worst[j].max(e);
@@ -559,8 +541,8 @@ fn sq_dist(a: &[f64], b: &[f64]) -> f64 {
 /// Energy distance `2 E‖X − Y‖ − E‖X − X'‖ − E‖Y − Y'‖` (V-statistic) of each labelling (a
 /// column of the 0/1 matrix `lab`, `t × L`, 1 = in X) of the pooled distance matrix `dist`
 /// (`t × t`, row-major): the sums over X × X and Y × Y from `D · lab` (faer's matrix product).
-fn energies(dist: &[f64], t: usize, lab: &faer::Mat<f64>, n: usize, m: usize) -> Vec<f64> {
-    let dm = faer::MatRef::from_row_major_slice(dist, t, t);
+fn energies(dist: &[f64], t: usize, lab: &Mat<f64>, n: usize, m: usize) -> Vec<f64> {
+    let dm = MatRef::from_row_major_slice(dist, t, t);
     let dl = dm * lab; // dl[i, k] = Σ_{j ∈ X_k} D[i, j]
     let row: Vec<f64> = dist
         .chunks_exact(t.max(1))
@@ -584,8 +566,114 @@ fn energies(dist: &[f64], t: usize, lab: &faer::Mat<f64>, n: usize, m: usize) ->
         .collect()
 }
 
-/// Two-sample test that `x` (`N × d`) and `y` (`M × d`) come from one distribution, e.g. the
-/// initial states `s_0` against their mirrors `M_s s_0`.
+/// Most `f64` cells [`two_sample_check`] may allocate, `2³⁰` (8 GiB): the `(N + M)²` distance
+/// matrix, the `(N + M) × (permutations + 1)` labellings and their product, the standardised
+/// samples. Checked before anything is allocated.
+pub const MAX_TWO_SAMPLE_CELLS: usize = 1 << 30;
+
+/// The inputs of [`two_sample_check`]: two samples of one dimension and the test's settings.
+///
+/// `x` and `y` are faer views of any strides, as for [`PairedInput`]. [`TwoSampleInput::new`]
+/// sets the defaults (alpha 0.01, 200 permutations, seed 0, entries named `[j]`).
+#[derive(Debug, Clone, Copy)]
+pub struct TwoSampleInput<'a> {
+    /// The check's name in the report.
+    pub name: &'a str,
+    /// `N × d` samples, e.g. the initial states `s_0`.
+    pub x: MatRef<'a, f64>,
+    /// `M × d` samples, e.g. the mirrors `M_s s_0` of other initial states.
+    pub y: MatRef<'a, f64>,
+    /// The test's level, in (0, 1): passes when p ≥ alpha.
+    pub alpha: f64,
+    /// Random relabellings of the pooled sample (≥ 1).
+    pub permutations: usize,
+    /// splitmix64 seed of the relabellings.
+    pub seed: u64,
+    /// Empty (entries named `[j]`) or `d` names.
+    pub entry_names: &'a [String],
+}
+
+impl<'a> TwoSampleInput<'a> {
+    /// `x` against `y` at alpha 0.01, 200 permutations, seed 0, no names.
+    pub fn new(name: &'a str, x: MatRef<'a, f64>, y: MatRef<'a, f64>) -> Self {
+        TwoSampleInput {
+            name,
+            x,
+            y,
+            alpha: 0.01,
+            permutations: 200,
+            seed: 0,
+            entry_names: &[],
+        }
+    }
+
+    /// Shapes (one `d > 0`, at least 2 samples each), names, alpha, the permutation count, the
+    /// memory bound [`MAX_TWO_SAMPLE_CELLS`] and finite samples.
+    pub fn validate(&self) -> Result<(), VerifyError> {
+        let ((n, d), (m, dy)) = (self.x.shape(), self.y.shape());
+        if d == 0 {
+            return Err(VerifyError::Input("x: d must be positive".into()));
+        }
+        if dy != d {
+            return Err(VerifyError::Input(format!("y: {dy} columns but x has {d}")));
+        }
+        check_names(self.entry_names, d)?;
+        if n < 2 || m < 2 {
+            return Err(VerifyError::Input(format!(
+                "two-sample test needs at least 2 samples each, got {n} and {m}"
+            )));
+        }
+        if !(self.alpha > 0.0 && self.alpha < 1.0) {
+            return Err(VerifyError::Input(format!(
+                "alpha must lie in (0, 1), got {}",
+                self.alpha
+            )));
+        }
+        if self.permutations == 0 {
+            return Err(VerifyError::Input("permutations must be positive".into()));
+        }
+        // in u128: no product of these usizes overflows it
+        let (t, cols) = ((n + m) as u128, self.permutations as u128 + 1);
+        let cells = t * t + 2 * t * cols + t * d as u128;
+        if cells > MAX_TWO_SAMPLE_CELLS as u128 {
+            return Err(VerifyError::Input(format!(
+                "two-sample test of {n} + {m} samples × {d} entries with {} permutations needs {:.1} GiB, \
+                 more than the {} GiB it may use: take fewer samples or permutations",
+                self.permutations,
+                cells as f64 * 8.0 / (1u64 << 30) as f64,
+                (MAX_TWO_SAMPLE_CELLS * 8) >> 30
+            )));
+        }
+        for (w, s) in [("x", self.x), ("y", self.y)] {
+            if let Some((i, j)) = first_non_finite(s) {
+                return Err(VerifyError::Input(format!("{w}[{i}, {j}] is not finite")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The first entry of `x` (in row-major order) that is not finite; the scan for one reads `x`
+/// along its memory order.
+pub(crate) fn first_non_finite(x: MatRef<'_, f64>) -> Option<(usize, usize)> {
+    let finite = |s: &[f64]| s.iter().all(|v| v.is_finite());
+    let all = if let Some(r) = x.try_as_row_major() {
+        (0..x.nrows()).all(|i| finite(r.row(i).as_slice()))
+    } else if let Some(c) = x.try_as_col_major() {
+        (0..x.ncols()).all(|j| finite(c.col(j).as_slice()))
+    } else {
+        x.is_all_finite()
+    };
+    if all {
+        return None;
+    }
+    (0..x.nrows())
+        .flat_map(|i| (0..x.ncols()).map(move |j| (i, j)))
+        .find(|&(i, j)| !x[(i, j)].is_finite())
+}
+
+/// Two-sample test that `input.x` (`N × d`) and `input.y` (`M × d`) come from one distribution,
+/// e.g. the initial states `s_0` against their mirrors `M_s s_0`.
 ///
 /// Entries are standardised by the pooled sample's standard deviation (constant entries are
 /// left as they are), then the energy distance E of the two samples is compared with its
@@ -595,63 +683,31 @@ fn energies(dist: &[f64], t: usize, lab: &faer::Mat<f64>, n: usize, m: usize) ->
 /// means differ most in units of the pooled-within standard deviation
 /// √((var_x + var_y)/2); `max`/`mean`/`p99` summarise that difference over entries.
 ///
-/// Cost: O((N + M)² d) for the distance matrix, O((N + M)²) memory and time per permutation.
-#[allow(clippy::too_many_arguments)]
-pub fn two_sample_check(
-    name: &str,
-    x: &[f64],
-    y: &[f64],
-    d: usize,
-    alpha: f64,
-    permutations: usize,
-    seed: u64,
-    entry_names: &[String],
-) -> Result<RolloutCheck, VerifyError> {
-    let n = rows("x", x, d)?;
-    let m = rows("y", y, d)?;
-    check_names(entry_names, d)?;
-    if n < 2 || m < 2 {
-        return Err(VerifyError::Input(format!(
-            "two-sample test needs at least 2 samples each, got {n} and {m}"
-        )));
-    }
-    if !(alpha > 0.0 && alpha < 1.0) {
-        return Err(VerifyError::Input(format!(
-            "alpha must lie in (0, 1), got {alpha}"
-        )));
-    }
-    if permutations == 0 {
-        return Err(VerifyError::Input("permutations must be positive".into()));
-    }
-    if let Some(k) = x.iter().chain(y).position(|v| !v.is_finite()) {
-        let (w, k) = if k < x.len() {
-            ("x", k)
-        } else {
-            ("y", k - x.len())
-        };
-        return Err(VerifyError::Input(format!(
-            "{w}[{}, {}] is not finite",
-            k / d,
-            k % d
-        )));
-    }
+/// Cost: O((N + M)² d) for the distance matrix, O((N + M)²) memory and time per permutation
+/// (bounded by [`MAX_TWO_SAMPLE_CELLS`]).
+pub fn two_sample_check(input: &TwoSampleInput<'_>) -> Result<RolloutCheck, VerifyError> {
+    input.validate()?;
+    let &TwoSampleInput {
+        name,
+        x,
+        y,
+        alpha,
+        permutations,
+        seed,
+        entry_names,
+    } = input;
+    let ((n, d), m) = (x.shape(), y.nrows());
     let t = n + m;
-    let pooled = |i: usize, j: usize| {
-        if i < n {
-            x[i * d + j]
-        } else {
-            y[(i - n) * d + j]
-        }
-    };
+    let pooled = |i: usize, j: usize| if i < n { x[(i, j)] } else { y[(i - n, j)] };
 
     // Per-entry moments.
     let mut scale = vec![1.0; d];
     let mut diff = vec![0.0; d];
     for j in 0..d {
-        let mx = (0..n).map(|i| x[i * d + j]).sum::<f64>() / n as f64;
-        let my = (0..m).map(|i| y[i * d + j]).sum::<f64>() / m as f64;
-        let vx = (0..n).map(|i| (x[i * d + j] - mx).powi(2)).sum::<f64>() / (n - 1) as f64;
-        let vy = (0..m).map(|i| (y[i * d + j] - my).powi(2)).sum::<f64>() / (m - 1) as f64;
+        let mx = (0..n).map(|i| x[(i, j)]).sum::<f64>() / n as f64;
+        let my = (0..m).map(|i| y[(i, j)]).sum::<f64>() / m as f64;
+        let vx = (0..n).map(|i| (x[(i, j)] - mx).powi(2)).sum::<f64>() / (n - 1) as f64;
+        let vy = (0..m).map(|i| (y[(i, j)] - my).powi(2)).sum::<f64>() / (m - 1) as f64;
         let mp = (0..t).map(|i| pooled(i, j)).sum::<f64>() / t as f64;
         let vp = (0..t).map(|i| (pooled(i, j) - mp).powi(2)).sum::<f64>() / (t - 1) as f64;
         if vp > 0.0 {
@@ -672,7 +728,13 @@ pub fn two_sample_check(
     let z: Vec<f64> = (0..t * d)
         .map(|k| pooled(k / d, k % d) * scale[k % d])
         .collect();
-    let mut dist = vec![0.0; t * t];
+    let mut dist = Vec::new();
+    dist.try_reserve_exact(t * t).map_err(|_| {
+        VerifyError::Input(format!(
+            "two-sample test: no memory for the {t} × {t} distance matrix"
+        ))
+    })?;
+    dist.resize(t * t, 0.0);
     for i in 0..t {
         let zi = &z[i * d..(i + 1) * d];
         for k in i + 1..t {
@@ -686,13 +748,13 @@ pub fn two_sample_check(
     let cols = permutations + 1;
     let mut labels: Vec<bool> = (0..t).map(|i| i < n).collect();
     let mut rng = SplitMix64::new(seed);
-    let mut lab = faer::Mat::<f64>::zeros(t, cols);
+    let mut lab = Mat::<f64>::zeros(t, cols);
     for k in 0..cols {
         if k > 0 {
             rng.shuffle(&mut labels);
         }
-        for (i, &x) in labels.iter().enumerate() {
-            lab[(i, k)] = if x { 1.0 } else { 0.0 };
+        for (i, &in_x) in labels.iter().enumerate() {
+            lab[(i, k)] = if in_x { 1.0 } else { 0.0 };
         }
     }
     let energies = energies(&dist, t, &lab, n, m);

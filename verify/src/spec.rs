@@ -8,7 +8,8 @@
 //!
 //! Sizes are bounded before anything is allocated from them: a file of at most [`MAX_FILE_BYTES`],
 //! UTF-8, at most [`MAX_JOINTS`] joints and an observation of at most [`MAX_OBS_DIM`] entries (the
-//! checks build dense `obs_dim × obs_dim` matrices). The Python reader applies the same bounds.
+//! checks build dense `obs_dim × obs_dim` matrices), counted with the printed dims and again with
+//! the dims used (`known_inconsistencies`). The Python reader bounds the printed dims the same way.
 
 use std::collections::HashMap;
 use std::fmt;
@@ -740,6 +741,28 @@ fn resolve_dims(spec: &mut Spec, obs: &mut [ObsBlock]) -> Result<()> {
             ));
         }
         block.dim = k.used as usize;
+    }
+    // The printed dims are bounded in `parse_obs`; a joint-indexed block's used dim (the joint
+    // count) may be larger, so the bound is checked again before anything is sized by the dims.
+    let total = obs.iter().fold(0usize, |t, b| t.saturating_add(b.dim));
+    if total > MAX_OBS_DIM - 2 {
+        // only a used dim larger than the printed one raises the total: name the first
+        let raised = spec
+            .known_inconsistencies
+            .iter()
+            .position(|k| matches!(k.target, KnownField::ObsDim(_)) && k.used > k.printed);
+        let field = raised.map_or("obs".to_owned(), |i| {
+            format!("known_inconsistencies[{i}].used")
+        });
+        return Err(VerifyError::spec(
+            &file,
+            field,
+            format!(
+                "the used dims bring the observation to {total} entries, more than the {} a spec \
+                 may have",
+                MAX_OBS_DIM - 2
+            ),
+        ));
     }
     for (b, block) in obs.iter().enumerate() {
         if block.joints && block.dim != n {

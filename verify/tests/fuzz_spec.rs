@@ -316,7 +316,8 @@ fn regression_files_are_rejected_cleanly() {
 }
 
 /// Inputs too large to keep as files, generated: 60k observation blocks (200k blocks once made faer
-/// panic allocating 320 GB; 200k no longer fit the file bound), 2,000 joints, 4 MiB of spaces.
+/// panic allocating 320 GB; 200k no longer fit the file bound), 2,000 joints, joint-indexed blocks
+/// whose used dims exceed the bound, 4 MiB of spaces.
 #[test]
 fn oversized_specs_are_rejected_before_allocating() {
     let head = "[task]\nname = \"t\"\nmode = \"symmetric\"\n\
@@ -338,6 +339,30 @@ fn oversized_specs_are_rejected_before_allocating() {
     text.push_str("[[obs]]\nname = \"q\"\ndim = 1\nkind = \"intrinsic\"\n");
     let e = spec::parse(&text, "joints.toml").unwrap_err().to_string();
     assert!(e.starts_with("joints.toml: joints: 2000 rows"), "{e}");
+    // printed dims within the bound, but each joint-indexed block's used dim is the joint count:
+    // 5 blocks of 1,024 entries (4,000 of them once reached 4M entries, a 128 TB dense M_s)
+    let mut text = "[task]\nname = \"t\"\nmode = \"symmetric\"\nside_onehot = false\n".to_owned();
+    for i in 0..spec::MAX_JOINTS {
+        text.push_str(&format!(
+            "[[joints]]\nname = \"j{i}\"\nside = \"L+R\"\nflip = 1\nto = \"j{i}\"\n"
+        ));
+    }
+    for b in 0..5 {
+        text.push_str(&format!(
+            "[[obs]]\nname = \"q{b}\"\ndim = 1\nkind = \"intrinsic\"\njoints = true\n"
+        ));
+    }
+    for b in 0..5 {
+        text.push_str(&format!(
+            "[[known_inconsistencies]]\nfield = \"obs.q{b}.dim\"\nprinted = 1\nused = 1024\n"
+        ));
+    }
+    let e = spec::parse(&text, "used.toml").unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "used.toml: known_inconsistencies[0].used: the used dims bring the observation to 5120 \
+         entries, more than the 4094 a spec may have"
+    );
     let big = vec![b' '; (spec::MAX_FILE_BYTES + 1) as usize];
     assert!(spec::parse_bytes(&big, "big.toml")
         .unwrap_err()

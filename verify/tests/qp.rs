@@ -4,9 +4,35 @@ mod common;
 
 use proptest::prelude::*;
 
-use verify::qp::{nearest_operator, nearest_operator_with, QpOptions};
+use faer::MatRef;
+use verify::qp::{nearest_operator, NearestOperator, NearestOperatorInput, QpOptions};
 use verify::rollout::SplitMix64;
-use verify::{obs_groups, obs_names, spec, Operators, Spec, VerifyError, MAX_GROUP};
+use verify::{
+    obs_groups, obs_names, spec, Operators, Spec, VerifyError, MAX_GROUP, MAX_SOLVE_GROUP,
+};
+
+/// `x` as `len / d` row-major samples of `d` entries.
+fn rows(x: &[f64], d: usize) -> MatRef<'_, f64> {
+    MatRef::from_row_major_slice(x, x.len() / d, d)
+}
+
+/// [`nearest_operator`] on row-major samples with the default options.
+fn fit(
+    x: &[f64],
+    y: &[f64],
+    d: usize,
+    spec_perm: &[usize],
+    spec_sign: &[f64],
+    groups: &[Vec<usize>],
+) -> Result<NearestOperator, VerifyError> {
+    nearest_operator(&NearestOperatorInput::new(
+        rows(x, d),
+        rows(y, d),
+        spec_perm,
+        spec_sign,
+        groups,
+    ))
+}
 
 /// `y_i = M x_i (+ noise)` with `(M x)_j = sign[j] x[perm[j]]`.
 fn apply(
@@ -58,7 +84,7 @@ fn recovers_swapped_pairing_and_flipped_sign() {
     let (n, d) = (200, 12);
     let x = gaussian(&mut rng, n, d);
     let y = apply(&x, d, &tp, &ts, 1e-3, &mut rng);
-    let r = nearest_operator(&x, &y, d, &sp, &ss, &groups, 1e-3).unwrap();
+    let r = fit(&x, &y, d, &sp, &ss, &groups).unwrap();
     assert_eq!(r.perm, tp);
     assert_eq!(r.sign, ts);
     assert!(r.status == "Solved" || r.status == "AlmostSolved");
@@ -73,6 +99,48 @@ fn recovers_swapped_pairing_and_flipped_sign() {
     assert!(r.objective >= 0.0 && r.objective < 0.05, "{}", r.objective);
 }
 
+/// Column-major views (numpy's Fortran arrays, read in place) and rows of a wider buffer give
+/// the row-major result, to the bit.
+#[test]
+fn every_memory_order_gives_the_row_major_result() {
+    let (sp, ss, groups) = spec();
+    let mut ts = ss.clone();
+    ts[8] = -1.0;
+    let (n, d) = (150, 12);
+    let mut rng = SplitMix64::new(9);
+    let x = gaussian(&mut rng, n, d);
+    let y = apply(&x, d, &sp, &ts, 1e-3, &mut rng);
+    let row = fit(&x, &y, d, &sp, &ss, &groups).unwrap();
+    assert_eq!(row.sign, ts);
+    let col_major = |v: &[f64]| -> Vec<f64> {
+        (0..d)
+            .flat_map(|j| (0..n).map(move |i| v[i * d + j]))
+            .collect()
+    };
+    let wide = |v: &[f64]| -> Vec<f64> {
+        v.chunks(d)
+            .flat_map(|r| r.iter().chain(r.iter()))
+            .copied()
+            .collect()
+    };
+    let (xc, yc, xw) = (col_major(&x), col_major(&y), wide(&x));
+    let views = [
+        (
+            MatRef::from_column_major_slice(&xc, n, d),
+            MatRef::from_column_major_slice(&yc, n, d),
+        ),
+        (rows(&x, d), MatRef::from_column_major_slice(&yc, n, d)),
+        (
+            MatRef::from_row_major_slice_with_stride(&xw, n, d, 2 * d),
+            rows(&y, d),
+        ),
+    ];
+    for (k, (vx, vy)) in views.into_iter().enumerate() {
+        let other = nearest_operator(&NearestOperatorInput::new(vx, vy, &sp, &ss, &groups));
+        assert_eq!(other.unwrap(), row, "views {k}");
+    }
+}
+
 #[test]
 fn spec_data_return_the_spec_unchanged() {
     let (sp, ss, groups) = spec();
@@ -80,7 +148,7 @@ fn spec_data_return_the_spec_unchanged() {
     let (n, d) = (200, 12);
     let x = gaussian(&mut rng, n, d);
     let y = apply(&x, d, &sp, &ss, 0.0, &mut rng);
-    let r = nearest_operator(&x, &y, d, &sp, &ss, &groups, 1e-3).unwrap();
+    let r = fit(&x, &y, d, &sp, &ss, &groups).unwrap();
     assert_eq!(r.perm, sp);
     assert_eq!(r.sign, ss);
     assert!(r.changed.is_empty());
@@ -98,7 +166,7 @@ fn entries_outside_groups_keep_the_spec() {
     let mut ts = ss.clone();
     ts[8] = -1.0;
     let y = apply(&x, 12, &sp, &ts, 0.0, &mut rng);
-    let r = nearest_operator(&x, &y, 12, &sp, &ss, &[(0..6).collect()], 1e-3).unwrap();
+    let r = fit(&x, &y, 12, &sp, &ss, &[(0..6).collect()]).unwrap();
     assert_eq!(r.sign, ss, "entry 8 is in no group");
     assert!(r.changed.is_empty());
     assert!(r.residual_fit > 1.0);
@@ -111,10 +179,10 @@ fn non_finite_input_is_an_error() {
     let mut x = gaussian(&mut rng, 50, 12);
     let y = x.clone();
     x[17] = f64::NAN;
-    let e = nearest_operator(&x, &y, 12, &sp, &ss, &groups, 1e-3).unwrap_err();
+    let e = fit(&x, &y, 12, &sp, &ss, &groups).unwrap_err();
     assert_eq!(e, VerifyError::Input("x[1, 5] is not finite".into()));
     x[17] = f64::INFINITY;
-    assert!(nearest_operator(&x, &y, 12, &sp, &ss, &groups, 1e-3).is_err());
+    assert!(fit(&x, &y, 12, &sp, &ss, &groups).is_err());
 }
 
 #[test]
@@ -127,7 +195,11 @@ fn solver_status_is_checked() {
         max_iter: 1,
         ..QpOptions::default()
     };
-    let e = nearest_operator_with(&x, &y, 12, &sp, &ss, &groups, &opts).unwrap_err();
+    let problem = NearestOperatorInput {
+        options: opts,
+        ..NearestOperatorInput::new(rows(&x, 12), rows(&y, 12), &sp, &ss, &groups)
+    };
+    let e = nearest_operator(&problem).unwrap_err();
     match e {
         VerifyError::Solver(s) => assert!(s.contains("MaxIterations"), "{s}"),
         other => panic!("{other:?}"),
@@ -139,11 +211,33 @@ fn bad_groups_are_errors() {
     let (sp, ss, _) = spec();
     let x = vec![0.5; 24];
     // Not closed under the spec: 0 maps to 3.
-    let e = nearest_operator(&x, &x, 12, &sp, &ss, &[vec![0, 1, 2]], 1e-3).unwrap_err();
+    let e = fit(&x, &x, 12, &sp, &ss, &[vec![0, 1, 2]]).unwrap_err();
     assert!(e.to_string().contains("outside the group"), "{e}");
-    let e = nearest_operator(&x, &x, 12, &sp, &ss, &[vec![6, 7], vec![7, 6]], 1e-3).unwrap_err();
+    let e = fit(&x, &x, 12, &sp, &ss, &[vec![6, 7], vec![7, 6]]).unwrap_err();
     assert!(e.to_string().contains("already in groups[0]"), "{e}");
-    assert!(nearest_operator(&x, &x, 12, &sp[..11], &ss, &[], 1e-3).is_err());
+    assert!(fit(&x, &x, 12, &sp[..11], &ss, &[]).is_err());
+    let none = MatRef::from_row_major_slice(&[], 2, 0);
+    let e = nearest_operator(&NearestOperatorInput::new(none, none, &[], &[], &[])).unwrap_err();
+    assert_eq!(e.to_string(), "x: d must be positive");
+    let e = fit(&x, &x[..12], 12, &sp, &ss, &[]).unwrap_err();
+    assert_eq!(e.to_string(), "y: 1 × 12 samples but x has 2 × 12");
+}
+
+/// A group over [`MAX_SOLVE_GROUP`] entries is an input error before its QP (~2g³ Hessian
+/// entries) is built.
+#[test]
+fn oversized_groups_are_errors() {
+    let d = MAX_SOLVE_GROUP + 1;
+    let x = vec![0.5; 2 * d];
+    let id: Vec<usize> = (0..d).collect();
+    let e = fit(&x, &x, d, &id, &vec![1.0; d], std::slice::from_ref(&id)).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "groups[0] has {d} entries, more than the {MAX_SOLVE_GROUP} one QP may take (its solve \
+             grows as ~g⁴): split it"
+        )
+    );
 }
 
 /// Random group sizes, and a random signed permutation within each group.
@@ -189,7 +283,7 @@ proptest! {
         let x = gaussian(&mut rng, 60, d);
         let y = apply(&x, d, &perm, &sign, 0.0, &mut rng);
         let id: Vec<usize> = (0..d).collect();
-        let r = nearest_operator(&x, &y, d, &id, &vec![1.0; d], &groups, 1e-3).unwrap();
+        let r = fit(&x, &y, d, &id, &vec![1.0; d], &groups).unwrap();
         prop_assert_eq!(&r.perm, &perm);
         prop_assert_eq!(&r.sign, &sign);
         prop_assert!(r.residual_fit == 0.0);
@@ -218,7 +312,7 @@ fn toy_reach_groups_and_a_planted_spec_error() {
     let mut rng = SplitMix64::new(9);
     let x = gaussian(&mut rng, 200, d);
     let y = apply(&x, d, &tp, &ts, 1e-4, &mut rng);
-    let r = nearest_operator(&x, &y, d, &ops.obs_perm, &ops.obs_sign, &groups, 1e-3).unwrap();
+    let r = fit(&x, &y, d, &ops.obs_perm, &ops.obs_sign, &groups).unwrap();
     assert_eq!(r.perm, tp);
     assert_eq!(r.sign, ts);
     let names = obs_names(&ops);
@@ -255,7 +349,7 @@ fn shipped_specs_give_closed_groups_and_recover_their_operator() {
         let mut rng = SplitMix64::new(d as u64);
         let x = gaussian(&mut rng, 3 * largest.max(8), d);
         let y = apply(&x, d, &ops.obs_perm, &ops.obs_sign, 0.0, &mut rng);
-        let r = nearest_operator(&x, &y, d, &ops.obs_perm, &ops.obs_sign, &groups, 1e-3)
+        let r = fit(&x, &y, d, &ops.obs_perm, &ops.obs_sign, &groups)
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         assert!(r.changed.is_empty(), "{}: {:?}", path.display(), r.changed);
         eprintln!(
@@ -313,7 +407,7 @@ fn a_group_over_max_group_is_split_by_offset_and_still_recovers_the_spec_rows() 
     let mut rng = SplitMix64::new(3);
     let x = gaussian(&mut rng, 400, d);
     let y = apply(&x, d, &tp, &ts, 1e-3, &mut rng);
-    let r = nearest_operator(&x, &y, d, &ops.obs_perm, &ops.obs_sign, &groups, 1e-3).unwrap();
+    let r = fit(&x, &y, d, &ops.obs_perm, &ops.obs_sign, &groups).unwrap();
     assert_eq!(r.perm, tp);
     assert_eq!(r.sign, ts);
 }
@@ -335,7 +429,7 @@ fn a_wrong_sign_on_an_entry_of_small_spread_is_corrected() {
     let y = apply(&x, d, &sp, &ss, 0.0, &mut rng);
     ss[0] = -1.0; // the spec's error: A[0] ↔ B[0] with F = -1
     ss[3] = -1.0;
-    let r = nearest_operator(&x, &y, d, &sp, &ss, &groups, 1e-3).unwrap();
+    let r = fit(&x, &y, d, &sp, &ss, &groups).unwrap();
     assert_eq!(r.perm, sp);
     assert_eq!((r.sign[0], r.sign[3]), (1.0, 1.0));
     assert_eq!(r.changed.iter().map(|c| c.0).collect::<Vec<_>>(), [0, 3]);

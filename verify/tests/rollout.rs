@@ -1,7 +1,49 @@
 //! Rollout audit: paired residual statistics and the two-sample test (issue #5).
 
-use verify::rollout::{paired_check, two_sample_check, OutlierRule, SplitMix64, WORST_NAMED};
+use faer::MatRef;
+use verify::rollout::{
+    paired_check, two_sample_check, OutlierRule, PairedInput, RolloutCheck, SplitMix64,
+    TwoSampleInput, WORST_NAMED,
+};
 use verify::VerifyError;
+
+/// `x` as `len / d` row-major samples of `d` entries.
+fn rows(x: &[f64], d: usize) -> MatRef<'_, f64> {
+    MatRef::from_row_major_slice(x, x.len() / d, d)
+}
+
+/// The strict paired check of row-major `a`, `b` within `atol + rtol·|b|`.
+fn paired(
+    a: &[f64],
+    b: &[f64],
+    d: usize,
+    atol: f64,
+    rtol: f64,
+    names: &[String],
+) -> Result<RolloutCheck, VerifyError> {
+    paired_check(&PairedInput {
+        rtol,
+        entry_names: names,
+        ..PairedInput::new("x", rows(a, d), rows(b, d), atol)
+    })
+}
+
+/// The two-sample test of row-major `x`, `y` at alpha 0.01.
+fn two_sample(
+    x: &[f64],
+    y: &[f64],
+    d: usize,
+    permutations: usize,
+    seed: u64,
+    names: &[String],
+) -> Result<RolloutCheck, VerifyError> {
+    two_sample_check(&TwoSampleInput {
+        permutations,
+        seed,
+        entry_names: names,
+        ..TwoSampleInput::new("init", rows(x, d), rows(y, d))
+    })
+}
 
 fn names(d: usize) -> Vec<String> {
     (0..d).map(|j| format!("q[{j}] (joint{j})")).collect()
@@ -23,7 +65,12 @@ fn sample() -> (Vec<f64>, Vec<f64>) {
 #[test]
 fn paired_stats_match_hand_computed_values() {
     let (a, b) = sample();
-    let c = paired_check("obs_mirror", &a, &b, 3, 0.4, 0.0, &names(3)).unwrap();
+    let n = names(3);
+    let c = paired_check(&PairedInput {
+        entry_names: &n,
+        ..PairedInput::new("obs_mirror", rows(&a, 3), rows(&b, 3), 0.4)
+    })
+    .unwrap();
     let eps = 1e-15;
     assert!((c.max - 0.5).abs() < eps);
     assert!((c.mean - 0.275).abs() < eps);
@@ -48,7 +95,7 @@ fn paired_stats_match_hand_computed_values() {
     );
     assert_eq!(c.check.name, "obs_mirror");
 
-    let ok = paired_check("obs_mirror", &a, &b, 3, 0.5, 0.0, &names(3)).unwrap();
+    let ok = paired(&a, &b, 3, 0.5, 0.0, &names(3)).unwrap();
     assert!(ok.passed());
 }
 
@@ -58,7 +105,7 @@ fn p99_is_the_nearest_rank() {
     let n = 200;
     let a = vec![0.0; n];
     let b: Vec<f64> = (1..=n).map(|i| i as f64).collect();
-    let c = paired_check("x", &a, &b, 1, 1e9, 0.0, &[]).unwrap();
+    let c = paired(&a, &b, 1, 1e9, 0.0, &[]).unwrap();
     assert_eq!(c.p99, 198.0);
     assert_eq!(c.max, 200.0);
     assert!((c.mean - 100.5).abs() < 1e-12);
@@ -70,7 +117,7 @@ fn worst_names_at_most_five_entries() {
     let d = 8;
     let a = vec![0.0; d];
     let b: Vec<f64> = (0..d).map(|j| j as f64).collect();
-    let c = paired_check("x", &a, &b, d, 0.0, 0.0, &names(d)).unwrap();
+    let c = paired(&a, &b, d, 0.0, 0.0, &names(d)).unwrap();
     assert_eq!(c.worst.len(), WORST_NAMED);
     assert_eq!(c.worst[0].0, "q[7] (joint7)");
     assert_eq!(c.worst[4].0, "q[3] (joint3)");
@@ -80,10 +127,8 @@ fn worst_names_at_most_five_entries() {
 fn relative_tolerance() {
     let b: Vec<f64> = (0..20).map(|i| 10.0 * (i as f64 - 10.0)).collect();
     let a: Vec<f64> = b.iter().map(|v| v * 1.01).collect();
-    assert!(paired_check("x", &a, &b, 4, 1e-12, 0.02, &[])
-        .unwrap()
-        .passed());
-    let c = paired_check("x", &a, &b, 4, 1e-12, 0.005, &[]).unwrap();
+    assert!(paired(&a, &b, 4, 1e-12, 0.02, &[]).unwrap().passed());
+    let c = paired(&a, &b, 4, 1e-12, 0.005, &[]).unwrap();
     assert!(!c.passed());
     // Worst: |b| = 100 → excess 1.0 − 0.5 = 0.5.
     assert!(
@@ -97,16 +142,22 @@ fn relative_tolerance() {
 fn nan_fails_and_bad_shapes_are_errors() {
     let (mut a, b) = sample();
     a[4] = f64::NAN;
-    let c = paired_check("x", &a, &b, 3, 1.0, 0.0, &names(3)).unwrap();
+    let c = paired(&a, &b, 3, 1.0, 0.0, &names(3)).unwrap();
     assert!(!c.passed());
     assert_eq!(c.check.residual, f64::INFINITY);
     assert_eq!(c.worst[0].0, "q[1] (joint1)");
     assert!(matches!(
-        paired_check("x", &a, &b[..9], 3, 1.0, 0.0, &[]),
+        paired(&a, &b[..9], 3, 1.0, 0.0, &[]),
         Err(VerifyError::Input(_))
     ));
-    assert!(paired_check("x", &a, &b, 5, 1.0, 0.0, &[]).is_err());
-    assert!(paired_check("x", &a, &b, 3, 1.0, 0.0, &names(2)).is_err());
+    let none = MatRef::from_row_major_slice(&[], 4, 0);
+    let e = paired_check(&PairedInput::new("x", none, none, 1.0)).unwrap_err();
+    assert_eq!(e.to_string(), "a: d must be positive");
+    let e = paired_check(&PairedInput::new("x", rows(&a, 3), rows(&b[..8], 2), 1.0)).unwrap_err();
+    assert_eq!(e.to_string(), "b: 2 columns but a has 3");
+    assert!(paired(&a, &b, 3, 1.0, 0.0, &names(2)).is_err());
+    assert!(paired(&a, &b, 3, f64::NAN, 0.0, &[]).is_err());
+    assert!(paired(&a, &b, 3, 1.0, -1e-3, &[]).is_err());
 }
 
 fn normal(rng: &mut SplitMix64, n: usize, d: usize, shift: &[f64]) -> Vec<f64> {
@@ -119,15 +170,26 @@ fn two_sample_same_distribution_passes() {
     let mut rng = SplitMix64::new(7);
     let x = normal(&mut rng, 150, d, &[0.0; 4]);
     let y = normal(&mut rng, 120, d, &[0.0; 4]);
-    let c = two_sample_check("init", &x, &y, d, 0.01, 200, 0, &names(d)).unwrap();
+    let c = two_sample(&x, &y, d, 200, 0, &names(d)).unwrap();
     assert!(c.passed(), "{}", c.check.detail);
     let p = c.p_value.unwrap();
-    assert!(p >= 0.01 && p <= 1.0);
+    assert!((0.01..=1.0).contains(&p));
     assert!(c.check.residual <= c.check.tolerance * 1.5);
     assert_eq!(c.samples, 270);
     // Deterministic for a fixed seed.
-    let again = two_sample_check("init", &x, &y, d, 0.01, 200, 0, &names(d)).unwrap();
+    let again = two_sample(&x, &y, d, 200, 0, &names(d)).unwrap();
     assert_eq!(c, again);
+    // the same numbers whatever the memory order
+    let en = names(d);
+    let (sx, sy) = (stores(&x, 150, d), stores(&y, 120, d));
+    for ((lx, vx), (ly, vy)) in orders(&sx, 150, d).into_iter().zip(orders(&sy, 120, d)) {
+        let other = two_sample_check(&TwoSampleInput {
+            entry_names: &en,
+            ..TwoSampleInput::new("init", vx, vy)
+        })
+        .unwrap();
+        assert_eq!(c, other, "{lx} / {ly}");
+    }
 }
 
 #[test]
@@ -136,7 +198,7 @@ fn two_sample_shifted_distribution_fails_and_names_the_entry() {
     let mut rng = SplitMix64::new(11);
     let x = normal(&mut rng, 150, d, &[0.0; 4]);
     let y = normal(&mut rng, 150, d, &[0.0, 0.0, 1.0, 0.0]);
-    let c = two_sample_check("init", &x, &y, d, 0.01, 200, 3, &names(d)).unwrap();
+    let c = two_sample(&x, &y, d, 200, 3, &names(d)).unwrap();
     assert!(!c.passed(), "{}", c.check.detail);
     assert_eq!(c.p_value, Some(1.0 / 201.0));
     assert!(c.check.residual > c.check.tolerance);
@@ -148,78 +210,105 @@ fn two_sample_shifted_distribution_fails_and_names_the_entry() {
 #[test]
 fn two_sample_rejects_bad_input() {
     let x = vec![0.0, 1.0, 2.0, 3.0];
-    assert!(two_sample_check("i", &x, &x, 2, 0.01, 10, 0, &[]).is_ok());
-    assert!(two_sample_check("i", &x, &x[..2], 2, 0.01, 10, 0, &[]).is_err());
-    assert!(two_sample_check("i", &x, &x, 2, 1.5, 10, 0, &[]).is_err());
-    assert!(two_sample_check("i", &x, &x, 2, 0.01, 0, 0, &[]).is_err());
+    assert!(two_sample(&x, &x, 2, 10, 0, &[]).is_ok());
+    assert!(two_sample(&x, &x[..2], 2, 10, 0, &[]).is_err());
+    let bad_alpha = TwoSampleInput {
+        alpha: 1.5,
+        ..TwoSampleInput::new("i", rows(&x, 2), rows(&x, 2))
+    };
+    assert!(two_sample_check(&bad_alpha).is_err());
+    assert!(two_sample(&x, &x, 2, 0, 0, &[]).is_err());
     let bad = vec![0.0, f64::NAN, 2.0, 3.0];
-    let e = two_sample_check("i", &x, &bad, 2, 0.01, 10, 0, &[]).unwrap_err();
+    let e = two_sample(&x, &bad, 2, 10, 0, &[]).unwrap_err();
     assert_eq!(e.to_string(), "y[0, 1] is not finite");
+    // sizes past the memory bound are input errors, found before anything is allocated
+    for permutations in [usize::MAX, 1 << 62, verify::MAX_TWO_SAMPLE_CELLS] {
+        let e = two_sample(&x, &x, 2, permutations, 0, &[]).unwrap_err();
+        assert!(
+            matches!(&e, VerifyError::Input(m) if m.contains("GiB, more than the 8 GiB")),
+            "{e}"
+        );
+    }
+}
+
+/// `n × d` views of one matrix in several memory orders: row-major, column-major, and rows of a
+/// buffer twice as wide (neither order contiguous), all borrowing `store`.
+fn orders<'a>(
+    store: &'a [Vec<f64>; 3],
+    n: usize,
+    d: usize,
+) -> [(&'static str, MatRef<'a, f64>); 3] {
+    [
+        ("row-major", MatRef::from_row_major_slice(&store[0], n, d)),
+        (
+            "column-major",
+            MatRef::from_column_major_slice(&store[1], n, d),
+        ),
+        (
+            "strided",
+            MatRef::from_row_major_slice_with_stride(&store[2], n, d, 2 * d),
+        ),
+    ]
+}
+
+/// The row-major `x` (`n × d`) stored as [`orders`] reads it.
+fn stores(x: &[f64], n: usize, d: usize) -> [Vec<f64>; 3] {
+    let col: Vec<f64> = (0..d)
+        .flat_map(|j| (0..n).map(move |i| (i, j)))
+        .map(|(i, j)| x[i * d + j])
+        .collect();
+    let wide: Vec<f64> = (0..n)
+        .flat_map(|i| x[i * d..(i + 1) * d].iter().chain(&x[i * d..(i + 1) * d]))
+        .copied()
+        .collect();
+    [x.to_vec(), col, wide]
 }
 
 #[test]
 fn every_memory_order_gives_the_row_major_result() {
-    use verify::rollout::{paired_check_layout, Layout};
-    // n = 130 samples × d = 70 entries: more than one 64 × 64 tile, chunks of 4 with a tail
+    // n = 130 samples × d = 70 entries: more than one 64 × 32 tile, chunks of 4 with a tail
     let (n, d) = (130, 70);
     let mut rng = SplitMix64::new(5);
     let b: Vec<f64> = (0..n * d).map(|_| rng.normal()).collect();
     let mut a: Vec<f64> = b.iter().map(|v| v + 1e-4 * rng.normal()).collect();
     a[3 * d + 69] += 0.7;
     a[129 * d + 1] = f64::NAN;
-    let col_major = |x: &[f64]| -> Vec<f64> {
-        (0..d)
-            .flat_map(|j| (0..n).map(move |i| (i, j)))
-            .map(|(i, j)| x[i * d + j])
-            .collect()
+    let en = names(d);
+    let input = |a, b, rule| PairedInput {
+        rtol: 1e-3,
+        entry_names: &en,
+        rule,
+        ..PairedInput::new("obs", a, b, 1e-3)
     };
-    let row = paired_check("obs", &a, &b, d, 1e-3, 1e-3, &names(d)).unwrap();
+    let tolerant = OutlierRule {
+        max_rate: 0.05,
+        alpha: 0.01,
+    };
+    let (ra, rb) = (rows(&a, d), rows(&b, d));
+    let row = paired_check(&input(ra, rb, OutlierRule::STRICT)).unwrap();
     assert!(row.check.residual.is_infinite() && !row.passed());
     assert_eq!(row.worst[0].0, "q[1] (joint1)");
     assert_eq!(row.worst[1].0, "q[69] (joint69)");
     assert_eq!(row.samples, n);
-    let (ac, bc) = (col_major(&a), col_major(&b));
-    for (la, lb) in [
-        (Layout::ColMajor, Layout::ColMajor),
-        (Layout::RowMajor, Layout::ColMajor),
-        (Layout::ColMajor, Layout::RowMajor),
-    ] {
-        let pick = |l: Layout, r: &[f64], c: &[f64]| match l {
-            Layout::RowMajor => r.to_vec(),
-            Layout::ColMajor => c.to_vec(),
-        };
-        let (x, y) = (pick(la, &a, &ac), pick(lb, &b, &bc));
-        let other = paired_check_layout(
-            "obs",
-            &x,
-            &y,
-            d,
-            1e-3,
-            1e-3,
-            &names(d),
-            [la, lb],
-            OutlierRule::STRICT,
-        )
-        .unwrap();
-        assert_eq!(row, other, "{la:?} / {lb:?}");
-        // the tolerant rule's second pass reads both orders too
-        let rule = OutlierRule {
-            max_rate: 0.05,
-            alpha: 0.01,
-        };
-        let tolerant = |x: &[f64], y: &[f64], l| {
-            paired_check_layout("obs", x, y, d, 1e-3, 1e-3, &names(d), l, rule).unwrap()
-        };
-        let (r, o) = (
-            tolerant(&a, &b, [Layout::RowMajor; 2]),
-            tolerant(&x, &y, [la, lb]),
-        );
-        assert_eq!(r, o, "{la:?} / {lb:?}");
-        assert!(r.passed() && r.over == 2 && r.failing.is_empty());
-        assert_eq!(
-            r.outliers.iter().map(|o| (o.0, o.1)).collect::<Vec<_>>(),
-            [(3, 69), (129, 1)]
-        );
+    let row_tolerant = paired_check(&input(ra, rb, tolerant)).unwrap();
+    assert!(row_tolerant.passed() && row_tolerant.over == 2 && row_tolerant.failing.is_empty());
+    assert_eq!(
+        row_tolerant
+            .outliers
+            .iter()
+            .map(|o| (o.0, o.1))
+            .collect::<Vec<_>>(),
+        [(3, 69), (129, 1)]
+    );
+    let (sa, sb) = (stores(&a, n, d), stores(&b, n, d));
+    for (la, va) in orders(&sa, n, d) {
+        for (lb, vb) in orders(&sb, n, d) {
+            let other = paired_check(&input(va, vb, OutlierRule::STRICT)).unwrap();
+            assert_eq!(row, other, "{la} / {lb}");
+            // the tolerant rule's second pass reads every order too
+            let other = paired_check(&input(va, vb, tolerant)).unwrap();
+            assert_eq!(row_tolerant, other, "{la} / {lb}");
+        }
     }
 }
 
@@ -256,18 +345,13 @@ fn failing_entries_and_outliers() {
     let a = vec![0.0; n * d];
     let mut b = vec![0.0; n * d];
     b[41 * d + 2] = 0.9;
+    let en = names(d);
     let check = |b: &[f64], rule| {
-        verify::rollout::paired_check_layout(
-            "dyn",
-            &a,
-            b,
-            d,
-            0.1,
-            0.0,
-            &names(d),
-            [verify::rollout::Layout::RowMajor; 2],
+        paired_check(&PairedInput {
+            entry_names: &en,
             rule,
-        )
+            ..PairedInput::new("dyn", rows(&a, d), rows(b, d), 0.1)
+        })
         .unwrap()
     };
     // the outlier alone: tolerated (allowed(100) = 4), reported with its sample

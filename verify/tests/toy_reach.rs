@@ -199,6 +199,21 @@ fn raw_arrays_of_toy_reach_pass_and_bad_lengths_are_input_errors() {
     assert_eq!(e.to_string(), "left[0] = 3 is out of range for act_dim 1");
     let e = verify::check_arrays(&[0], &[1.0], &[0], &[1.0], &[0], Some((0, 1))).unwrap_err();
     assert_eq!(e.to_string(), "onehot[1] = 1 is out of range for obs_dim 1");
+    // sizes past a spec's bounds are rejected before the dense checks allocate obs_dim²
+    // (200,000 entries once made faer panic allocating 320 GB)
+    let (n, k) = (200_000, verify::spec::MAX_JOINTS + 1);
+    let big: Vec<i64> = (0..n as i64).collect();
+    let e = verify::check_arrays(&big, &vec![1.0; n], &[0], &[1.0], &[0], None).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "obs_perm has 200000 entries, more than the 4096 an observation may have"
+    );
+    let joints: Vec<i64> = (0..k as i64).collect();
+    let e = verify::check_arrays(&[0], &[1.0], &joints, &vec![1.0; k], &[0], None).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "act_perm has 1025 entries, more than the 1024 joints a spec may list"
+    );
 }
 
 #[test]
