@@ -204,3 +204,24 @@ def test_special_files_give_one_line(tmp_path):
     deep.write_text("x = " + "[" * 100_000 + "]" * 100_000 + "\n")
     assert _python(deep).endswith(": toml: nested too deeply")
     assert isinstance(_rust(deep), str)
+
+
+def test_used_dims_past_the_bound_are_rejected_as_by_the_rust_reader(tmp_path):
+    """Printed dims within the bound, but five joint-indexed blocks of 1,024 used entries each (through
+    known_inconsistencies): both readers refuse the spec with the same line."""
+    import symrl._verify as v
+
+    text = "[task]\nname = \"t\"\nmode = \"symmetric\"\nside_onehot = false\n"
+    text += "".join(f'[[joints]]\nname = "j{i}"\nside = "L+R"\nflip = 1\nto = "j{i}"\n' for i in range(1024))
+    text += "".join(f'[[obs]]\nname = "q{b}"\ndim = 1\nkind = "intrinsic"\njoints = true\n' for b in range(5))
+    text += "".join(f'[[known_inconsistencies]]\nfield = "obs.q{b}.dim"\nprinted = 1\nused = 1024\n' for b in range(5))
+    path = tmp_path / "used.toml"
+    path.write_text(text)
+    want = ("known_inconsistencies[0].used: the used dims bring the observation to 5120 entries, more than the 4094 "
+            "a spec may have")
+    with pytest.raises(SpecError) as e:
+        load_spec(str(path), warn=False)
+    assert str(e.value) == f"{path}: {want}"
+    with pytest.raises(v.SpecError) as e:
+        v.static_audit(str(path))
+    assert want in str(e.value)

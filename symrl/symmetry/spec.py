@@ -263,7 +263,7 @@ def _parse(file: str, raw: dict) -> Spec:
         field = _get(k, "field", str, f"{where}.field", file)
         _get(k, "printed", int, f"{where}.printed", file)
         _get(k, "used", int, f"{where}.used", file)
-        known[field] = k
+        known[field] = {**k, "_index": i}
     warns: list[str] = []
 
     def mismatch(field: str, where: str, printed: int, actual: int, what: str):
@@ -306,7 +306,7 @@ def _parse(file: str, raw: dict) -> Spec:
     if not brows:
         raise SpecError(file, "obs", "the observation list is empty (no [[obs]] rows)")
     bnames = _index_rows(brows, "obs", "block", _OBS_FIELDS, file)
-    dims, total = [], 0
+    dims, total, raised = [], 0, []
     for i, r in enumerate(brows):
         d = _get(r, "dim", int, f"obs[{i}].dim", file)
         if d < 1:
@@ -318,8 +318,13 @@ def _parse(file: str, raw: dict) -> Spec:
         if _get(r, "joints", bool, f"obs[{i}].joints", file, False) and d != len(joints):
             mismatch(f"obs.{r['name']}.dim", f"obs[{i}].dim", d, len(joints),
                      f"joint-indexed block has dim {d} but the joint list has {len(joints)} entries")
+            raised.append(known[f"obs.{r['name']}.dim"]["_index"])
             d = len(joints)
         dims.append(d)
+    if sum(dims) > MAX_OBS_DIM - 2:  # the dims used, through known_inconsistencies (as the Rust reader checks)
+        raise SpecError(file, f"known_inconsistencies[{raised[0]}].used", f"the used dims bring the observation to "
+                                                                         f"{sum(dims)} entries, more than the "
+                                                                         f"{MAX_OBS_DIM - 2} a spec may have")
     blocks, btargeted = [], {}
     for i, r in enumerate(brows):
         kind = _get(r, "kind", str, f"obs[{i}].kind", file)
