@@ -40,8 +40,8 @@ if _CACHE:
 # 2 cores); a single slow test elsewhere carries ``@pytest.mark.slow``. The full suite stays CI's.
 SLOW_FILES = frozenset({
     "test_audit_cli.py", "test_audit_fix.py", "test_audit_rollout.py", "test_bimanual.py", "test_compare_runner.py",
-    "test_mjx_envs.py", "test_notebooks.py", "test_paper_robots.py", "test_policy.py", "test_sharding.py",
-    "test_train.py", "test_xla_cpu.py",
+    "test_mjx_envs.py", "test_multihost.py", "test_notebooks.py", "test_paper_robots.py", "test_policy.py",
+    "test_sharding.py", "test_train.py", "test_xla_cpu.py",
 })
 
 

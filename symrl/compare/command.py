@@ -7,6 +7,8 @@ import shlex
 import sys
 from pathlib import Path
 
+from symrl.train import distributed
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -17,7 +19,9 @@ def register(sub) -> None:
                     "out on asymmetric tasks, as in the paper. Exit 2: bad input, or another process is writing --out "
                     "(one line names its PID). Exit 3: stopped at --time-limit, Ctrl-C or SIGTERM (the report "
                     "holds the curves so far). Exit 4: a method diverged (non-finite loss, gradient or "
-                    "parameter): the report marks it, unranked; the other methods still train.",
+                    "parameter): the report marks it, unranked; the other methods still train. Exit 5: in a "
+                    "multi-process run, another process died or stopped answering (one line; the running "
+                    "method's last checkpoint is kept, the same command resumes).",
     )
     p.add_argument("task", metavar="TASK")
     p.add_argument("--methods", default="ppo,aug,emlp,marl,sym,mirror",
@@ -38,6 +42,7 @@ def register(sub) -> None:
                    help="train nothing: rewrite the tables and figures in --out from its stored curves and "
                         "compare.json")
     p.add_argument("--no-progress", action="store_true")
+    distributed.add_arguments(p)
     p.set_defaults(func=run)
 
     s = sub.add_parser(
@@ -83,6 +88,13 @@ def run(args) -> int:
     out_dir = Path(args.out or Path("results") / args.task)
     if args.report_only:
         return _report_only(args.task, out_dir)
+    try:  # before anything touches a device
+        distributed.initialize(args)
+    except distributed.DistributedError as e:
+        raise UsageError(f"symrl compare: {e}") from None
+    from symrl.train.loop import PeerLost
+    from symrl.train.sharding import is_writer
+
     try:
         result = run_compare(args.task, methods, seeds=args.seeds, seed=args.seed, out_dir=out_dir, overrides=overrides,
                              env=env, progress=not args.no_progress, command=_command(args, methods, out_dir),
@@ -92,8 +104,14 @@ def run(args) -> int:
     except ValueError as e:  # e.g. no PPO episode finished within the budget: nothing to normalise by
         print(f"error: symrl compare: {e}", file=sys.stderr)
         return 1
-    _print_written(result)
+    except PeerLost as e:
+        print(f"error: symrl compare: {e}", file=sys.stderr)
+        distributed.exit_now(5)
     meta = result["meta"]
+    if not is_writer():  # the exit status is process 0's, which reports
+        print(f"symrl compare: {distributed.describe()}: trained; process 0 writes the report in {out_dir}")
+        return 4 if meta.get("diverged") else 3 if not meta["complete"] or result.get("stopped") else 0
+    _print_written(result)
     if not result["files"]:
         print(f"symrl compare: no table: no ppo episode has ended yet (curves so far in {out_dir}); "
               "run more iterations", file=sys.stderr)

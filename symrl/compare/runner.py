@@ -89,7 +89,9 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     The call holds `out_dir`'s writer lock (`symrl.train.runfolder.run_lock`) throughout, and each
     method's run holds its folder's. SIGTERM stops the running method with a checkpoint (or, between
     methods, starts no other), then the report is written; the result's ``stopped`` is then
-    ``"SIGTERM"`` (else None).
+    ``"SIGTERM"`` (else None). In a multi-process run (`symrl.train.distributed`) every process
+    trains and only process 0 locks and writes `out_dir` (its result's ``files`` are the others' too,
+    who get none).
 
     Raises:
         CompareFolderError: `out_dir` holds a method trained with other seeds or settings (only
@@ -106,10 +108,13 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     set, so on CPU a folder whose ``cpus`` name another host gets a one-line warning on stderr before
     anything trains.
     """
+    import contextlib
+
     from symrl.train.loop import stop_on_sigterm
+    from symrl.train.sharding import is_writer
 
     out = Path(out_dir)
-    with run_lock(out), stop_on_sigterm() as sigterm:
+    with run_lock(out) if is_writer() else contextlib.nullcontext(), stop_on_sigterm() as sigterm:
         return _run_compare(task, methods, seeds=seeds, out=out, overrides=overrides, env=env, seed=seed,
                             progress=progress, command=command, time_limit=time_limit, sigterm=sigterm)
 
@@ -122,6 +127,7 @@ def _run_compare(task: str, methods: Sequence[str], *, seeds: int, out: Path, ov
     from symrl.train.checkpoint import CHECKPOINT
     from symrl.train.config import TrainConfig
     from symrl.train.loop import SUMMARY_JSON, Diverged, Stopped, cpu_description, run_training
+    from symrl.train.sharding import any_process, is_writer
 
     stop_at = None if time_limit is None else time.monotonic() + time_limit
     env_overrides = dict(env or {})
@@ -146,13 +152,15 @@ def _run_compare(task: str, methods: Sequence[str], *, seeds: int, out: Path, ov
     for m, config in configs.items():
         budget = config.iterations
         run_dir = out / m
-        if sigterm.is_set():  # between two methods: the next one does not start
+        if any_process(sigterm.is_set()):  # between two methods: no process starts the next one
             break
+        summary = None
         if not run_finished(run_dir, config.iterations):
             left = None if stop_at is None else max(0.0, stop_at - time.monotonic())
             try:
-                run_training(config, env, run_dir, seeds=seeds, seed=seed, resume=(run_dir / CHECKPOINT).exists(),
-                             progress=progress, task=task, time_limit=left)
+                summary = run_training(config, env, run_dir, seeds=seeds, seed=seed,
+                                       resume=(run_dir / CHECKPOINT).exists(), progress=progress, task=task,
+                                       time_limit=left).summary
             except Stopped as e:
                 done[m], cards[m], cpus[m] = e.iteration, here, host
                 break
@@ -161,7 +169,8 @@ def _run_compare(task: str, methods: Sequence[str], *, seeds: int, out: Path, ov
                 diverged[m] = {"iteration": e.iteration + 1, "quantity": e.quantity, "seed": e.seed}
                 print(f"symrl compare: {m}: {e}", file=sys.stderr)
                 continue
-        summary = json.loads((run_dir / SUMMARY_JSON).read_text())
+        if summary is None:  # trained by an earlier call
+            summary = json.loads((run_dir / SUMMARY_JSON).read_text())
         throughput[m] = summary.get("env_steps_per_s")
         cards[m] = summary.get("device") or before.get("devices", {}).get(m) or before.get("device")
         if summary.get("cpu"):
@@ -185,7 +194,7 @@ def _run_compare(task: str, methods: Sequence[str], *, seeds: int, out: Path, ov
         "devices": cards, "cpus": cpus, "diverged": diverged,
         "versions": _versions(), "python": platform.python_version(),
     }
-    result = _report(out, meta)
+    result = _report(out, meta) if is_writer() else {"rows": [], "files": {}, "meta": meta}
     # SIGTERM while the report was written (or after the last method): the report is whole, the call stopped
     result["stopped"] = "SIGTERM" if sigterm.is_set() else stopped
     return result

@@ -94,7 +94,9 @@ def load_checkpoint(path: str | os.PathLike, template):
         if np.shape(a) != np.shape(b):
             raise ValueError(f"{path}: checkpoint leaf of shape {np.shape(b)} where {np.shape(a)} is expected "
                              f"(another method, task, config or --seeds?)")
-    state = jax.tree_util.tree_map(lambda a, b: np.asarray(b, dtype=np.asarray(a).dtype), template, state)
+    # the template's dtype, not its values: a multi-process template's leaves may span other processes
+    dtype = lambda a: a.dtype if hasattr(a, "dtype") else np.asarray(a).dtype  # noqa: E731
+    state = jax.tree_util.tree_map(lambda a, b: np.asarray(b, dtype=dtype(a)), template, state)
     return state, payload["meta"]
 
 

@@ -7,6 +7,8 @@ import math
 import sys
 from pathlib import Path
 
+from symrl.train import distributed
+
 
 # The method names, kept here so that building the parser imports no jax (tests check that this
 # matches symrl.methods.METHODS).
@@ -22,7 +24,9 @@ def register(sub) -> None:
                     "left is taken over); exit 3 when stopped by --time-limit, Ctrl-C or SIGTERM (SIGTERM at any "
                     "point, after the last iteration too: a checkpoint is written; --resume continues); exit 4 "
                     "when it diverged (a non-finite loss, gradient or parameter: one line names the iteration and "
-                    "the quantity; the checkpoint of the last finite iteration is kept).",
+                    "the quantity; the checkpoint of the last finite iteration is kept); exit 5 in a "
+                    "multi-process run when another process dies or stops answering (one line; the last "
+                    "checkpoint is kept).",
     )
     p.add_argument("task", metavar="TASK", help="registered task name (tasks/<TASK>.toml)")
     p.add_argument("--method", required=True, choices=METHOD_NAMES)
@@ -48,6 +52,7 @@ def register(sub) -> None:
     p.add_argument("--wandb", metavar="PROJECT",
                    help="also log every iteration to Weights & Biases project PROJECT (needs wandb; "
                         "WANDB_MODE=offline keeps the run local)")
+    distributed.add_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -122,6 +127,10 @@ def run(args) -> int:
         raise UsageError(f"symrl train: --seed must be in [0, {2**31 - args.seeds}], got {args.seed}")
     if args.time_limit is not None and not (math.isfinite(args.time_limit) and args.time_limit > 0):
         raise UsageError(f"symrl train: --time-limit must be a positive number of seconds, got {args.time_limit}")
+    try:  # before anything touches a device
+        distributed.initialize(args)
+    except distributed.DistributedError as e:
+        raise UsageError(f"symrl train: {e}") from None
     try:
         overrides = cli_overrides(args.set, method=args.method, iterations=args.iterations, num_envs=args.num_envs,
                                   devices=args.devices)
@@ -141,14 +150,16 @@ def run(args) -> int:
     from symrl.train.checkpoint import CHECKPOINT
     from symrl.train.loop import stop_on_sigterm
     from symrl.train.runfolder import FolderLocked, run_lock
+    from symrl.train.sharding import is_writer
 
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:  # a file of that name, /proc/..., no permission
         raise UsageError(f"symrl train: --out {out}: cannot create the run folder ({e.strerror or e})") from None
     with contextlib.ExitStack() as stack:
-        try:  # one writer per run folder, from here to the end
-            stack.enter_context(run_lock(out))
+        try:  # one writer per run folder, from here to the end (process 0 of a multi-process run)
+            if is_writer():
+                stack.enter_context(run_lock(out))
         except FolderLocked as e:
             raise UsageError(f"symrl train: {e}") from None
         except OSError as e:
@@ -165,7 +176,8 @@ def _train(args, config, env, out: Path, sigterm) -> int:
     last file (summary.json) was written."""
     from symrl.cli import UsageError
     from symrl.train.config import ConfigError
-    from symrl.train.loop import Diverged, ResumeError, Stopped, run_training
+    from symrl.train.loop import Diverged, PeerLost, ResumeError, Stopped, run_training
+    from symrl.train.sharding import is_writer
 
     if not args.no_audit:
         status = _audit(args.task)
@@ -175,7 +187,7 @@ def _train(args, config, env, out: Path, sigterm) -> int:
             status = _rollout_audit(args.task)
             if status is not None:
                 return status
-    progress_fn, finish = _wandb(args.wandb, out, args) if args.wandb else (None, None)
+    progress_fn, finish = _wandb(args.wandb, out, args) if args.wandb and is_writer() else (None, None)
     try:
         result = run_training(config, env, out, seeds=args.seeds, seed=args.seed, resume=args.resume,
                               progress=not args.no_progress, task=args.task, time_limit=args.time_limit,
@@ -188,6 +200,9 @@ def _train(args, config, env, out: Path, sigterm) -> int:
     except Diverged as e:
         print(f"error: symrl train: {e}", file=sys.stderr)
         return 4
+    except PeerLost as e:
+        print(f"error: symrl train: {e}", file=sys.stderr)
+        distributed.exit_now(5)
     finally:
         if finish is not None:
             finish()

@@ -28,6 +28,7 @@ from symrl.train.checkpoint import (BEST, CHECKPOINT, CheckpointError, load_chec
 from symrl.train.config import TrainConfig
 from symrl.train.logging import RunLogger, plot_rewards
 from symrl.train.runfolder import run_lock, write_json
+from symrl.train.sharding import any_process, is_writer, place_like, to_host
 from symrl.train.trainer import Trainer, make_train
 
 CONFIG_JSON = "config.json"
@@ -50,6 +51,19 @@ class Stopped(Exception):
         super().__init__(f"{out_dir}: stopped at iteration {iteration}/{total} ({reason}); "
                          f"checkpoint written, --resume continues")
         self.out_dir, self.iteration, self.total, self.reason = out_dir, iteration, total, reason
+
+
+class PeerLost(Exception):
+    """A multi-process run lost another process (killed, crashed, its host gone): the collective
+    this process was in failed. Nothing more is written; the last checkpoint stands, and rerunning
+    every process with ``--resume`` continues from it."""
+
+    def __init__(self, out_dir: Path, checkpoint: int | None, total: int, cause: str):
+        kept = (f"the checkpoint of iteration {checkpoint}/{total} is kept, every process rerun with --resume "
+                f"continues it" if checkpoint is not None else "no checkpoint was written yet")
+        super().__init__(f"{out_dir}: process {jax.process_index()} of {jax.process_count()}: another process "
+                         f"stopped answering ({cause}); {kept}")
+        self.out_dir, self.checkpoint, self.total, self.cause = out_dir, checkpoint, total, cause
 
 
 @dataclasses.dataclass
@@ -95,7 +109,9 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     the end), best.msgpack (each seed's policy at its best evaluation: `save_best`), reward.png and,
     last, summary.json (whose presence marks the run finished). The JSON files and checkpoints are
     replaced whole (`symrl.train.runfolder.write_atomic`). The run holds the folder's writer lock
-    (`run_lock`) throughout: a second writer gets `FolderLocked`. summary.json's
+    (`run_lock`) throughout: a second writer gets `FolderLocked`. In a multi-process run
+    (`symrl.train.distributed`) every process trains its share of the envs and only process 0 writes
+    (and locks) `out_dir`; every process reads the same checkpoint on resume. summary.json's
     ``env_steps_per_s`` is over every segment of a
     run that stopped and resumed on the same kind of device (``timed_iterations`` of them; each segment's
     first iteration, which compiles, is left out and its time is ``first_iteration_s``; so is any later
@@ -115,11 +131,42 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
         Diverged: an iteration gave a non-finite loss, gradient norm or parameter (any seed); the
             checkpoint of the iteration before it has been written, the diverged one is not logged.
         FolderLocked: another process is writing `out_dir`.
+        PeerLost: (several processes) another process of the run died or stopped answering.
     """
     out = Path(out_dir)
-    with run_lock(out), stop_on_sigterm() as sigterm:
-        return _run(config, env, out, seeds=seeds, seed=seed, resume=resume, progress=progress, trainer=trainer,
-                    task=task, time_limit=time_limit, progress_fn=progress_fn, sigterm=sigterm)
+    with run_lock(out) if is_writer() else contextlib.nullcontext(), stop_on_sigterm() as sigterm:
+        try:
+            return _run(config, env, out, seeds=seeds, seed=seed, resume=resume, progress=progress, trainer=trainer,
+                        task=task, time_limit=time_limit, progress_fn=progress_fn, sigterm=sigterm)
+        except jax.errors.JaxRuntimeError as e:
+            if jax.process_count() == 1:
+                raise
+            raise PeerLost(out, _checkpoint_iteration(out / CHECKPOINT), config.iterations, _first_line(e)) from None
+
+
+def _first_line(e: Exception, limit: int = 200) -> str:
+    text = " ".join(str(e).split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _checkpoint_iteration(ckpt: Path) -> int | None:
+    try:
+        return int(read_meta(ckpt)["iteration"])
+    except (OSError, CheckpointError, KeyError, ValueError, TypeError):
+        return None
+
+
+class _NoLogger:
+    """The `RunLogger` of a process that does not write the run folder (process k > 0)."""
+
+    def log(self, *args) -> None:
+        pass
+
+    def log_eval(self, *args) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
 
 
 def _run(config: TrainConfig, env, out: Path, *, seeds, seed, resume, progress, trainer, task, time_limit,
@@ -129,7 +176,8 @@ def _run(config: TrainConfig, env, out: Path, *, seeds, seed, resume, progress, 
     trainer = trainer or make_train(config, env)
     meta = run_meta(config, env, task=task, seeds=seeds, seed=seed)
 
-    state = trainer.init_seeds(seed_keys(seed, seeds))
+    writer = is_writer()
+    state = trainer.init_seeds(np.asarray(seed_keys(seed, seeds)))  # numpy: the same value on every process
     start = 0
     # timed iterations and their seconds over every segment of the run on this device (a segment's first
     # iteration, which compiles, left out): the throughput of a run that stopped and resumed is the whole run's
@@ -141,27 +189,27 @@ def _run(config: TrainConfig, env, out: Path, *, seeds, seed, resume, progress, 
         try:
             saved = read_meta(ckpt)
             check_same_run(saved, meta, ckpt)
-            if saved.get("envs_saved", True):
-                restored, _ = load_checkpoint(ckpt, state)
-            else:  # the envs start new episodes from their initial reset
-                restored, _ = load_checkpoint(ckpt, state.replace(env=()))
-                restored = restored.replace(env=state.env)
+            template = state if saved.get("envs_saved", True) else state.replace(env=())
+            restored, _ = load_checkpoint(ckpt, template)
         except CheckpointError as e:
             raise ResumeError(f"--resume: {e}") from None
-        state = placed_like(restored, state)
-        start = int(np.asarray(state.iteration).reshape(-1)[0])
+        start = int(np.asarray(restored.iteration).reshape(-1)[0])
+        placed = placed_like(restored, template)
+        # without saved envs, the envs start new episodes from their initial reset
+        state = placed if saved.get("envs_saved", True) else placed.replace(env=state.env)
         if saved.get("timed", {}).get("device") == device:  # the throughput tally goes on across resumes
             timed_n, timed_s = saved["timed"]["iterations"], saved["timed"]["seconds"]
-    write_json(out / CONFIG_JSON, meta)
+    if writer:
+        write_json(out / CONFIG_JSON, meta)
 
     total = config.iterations
     # a run stopped after its final checkpoint repeats its final evaluation: the one it may have logged goes
     logger = RunLogger(out, resume_from=start if resume else None, progress_fn=progress_fn,
-                       evals_through=start - 1 if resume and start == total else None)
-    eval_key = jax.random.PRNGKey(seed + 1_000_003)  # the same evaluation episodes at every evaluation
+                       evals_through=start - 1 if resume and start == total else None) if writer else _NoLogger()
+    eval_key = np.asarray(jax.random.PRNGKey(seed + 1_000_003))  # the same evaluation episodes at every evaluation
     per_iter = trainer.env_steps_per_iteration
     bar = None
-    if progress:
+    if progress and writer:
         from tqdm import tqdm
 
         bar = tqdm(total=total, initial=start, desc=f"{task} {config.method}", unit="it", dynamic_ncols=True)
@@ -177,13 +225,13 @@ def _run(config: TrainConfig, env, out: Path, *, seeds, seed, resume, progress, 
     try:
         for it in range(start, total):
             timed_out = stop_at is not None and time.monotonic() >= stop_at
-            if sigterm.is_set() or timed_out:
+            if any_process(sigterm.is_set() or timed_out):  # every process stops at the same iteration
                 reason = "SIGTERM" if sigterm.is_set() else "time limit"
                 _stop(ckpt, state, meta_at(done), config, logger, Stopped(out, done, total, reason))
             before = compiles()
             t0 = time.perf_counter()
             new_state, metrics = trainer.step_seeds(state)
-            m = jax.device_get(metrics)
+            m = to_host(metrics)
             dt = time.perf_counter() - t0
             compiled = compiles() != before
             rows = [{k: float(v[i]) for k, v in m.scalars().items()} for i in range(seeds)]
@@ -206,7 +254,7 @@ def _run(config: TrainConfig, env, out: Path, *, seeds, seed, resume, progress, 
                 timed_n, timed_s = timed_n + 1, timed_s + dt
             if config.eval_every and (it + 1) % config.eval_every == 0 and it + 1 < total:
                 returns = _evaluate(trainer, state, eval_key, logger, it + 1, per_iter)
-                save_best(out / BEST, state, returns, it + 1, meta)
+                _save_best(out / BEST, state, returns, it + 1, meta)
             if config.checkpoint_every and (it + 1) % config.checkpoint_every == 0 and it + 1 < total:
                 _save(ckpt, state, meta_at(it + 1), config)
             if bar is not None:
@@ -224,18 +272,19 @@ def _run(config: TrainConfig, env, out: Path, *, seeds, seed, resume, progress, 
     # between the steps; the handler only sets the flag) stops before summary.json marks the run finished
     _save(ckpt, state, meta_at(total), config)
 
-    def check_sigterm():
-        if sigterm.is_set():
+    def check_sigterm():  # every process passes the same checks: all stop, or none
+        if any_process(sigterm.is_set()):
             logger.close()
             raise Stopped(out, total, total, "SIGTERM")
 
     check_sigterm()
     returns = _evaluate(trainer, state, eval_key, logger, total, per_iter)
     check_sigterm()
-    save_best(out / BEST, state, returns, total, meta)
+    _save_best(out / BEST, state, returns, total, meta)
     logger.close()
     check_sigterm()
-    plot_rewards(out, title=f"{task}: {config.method}, {seeds} seed(s)")
+    if writer:
+        plot_rewards(out, title=f"{task}: {config.method}, {seeds} seed(s)")
     summary = {
         **meta, "iterations": total, "env_steps_per_seed": total * per_iter,
         "first_iteration_s": first_time, "env_steps_per_s": (per_iter * seeds * timed_n / timed_s) if timed_n else None,
@@ -243,17 +292,19 @@ def _run(config: TrainConfig, env, out: Path, *, seeds, seed, resume, progress, 
         "cpu": cpu_description(),
     }
     check_sigterm()
-    write_json(out / SUMMARY_JSON, summary)
+    if writer:
+        write_json(out / SUMMARY_JSON, summary)
     return RunResult(out, state, returns, summary)
 
 
 def placed_like(restored, template):
     """`restored` (numpy leaves, as `load_checkpoint` returns them) on the devices and with the
-    sharding of `template`'s leaves (a freshly initialised state). A plain ``jnp.asarray`` would give
+    sharding of `template`'s leaves (a freshly initialised state; `symrl.train.sharding.place_like`,
+    every process taking its own slices). A plain ``jnp.asarray`` would give
     uncommitted single-device arrays: the first step then compiles for those, and the second,
     getting the step's own committed, mesh-sharded outputs, compiles again (which the throughput
     of every resumed run timed)."""
-    return jax.tree_util.tree_map(lambda x, t: jax.device_put(x, t.sharding), restored, template)
+    return place_like(restored, template)
 
 
 def _compile_counter(fn):
@@ -277,7 +328,7 @@ def _nonfinite(rows: list[dict[str, float]], state) -> tuple[str, int] | None:
         for i, r in enumerate(rows):
             if k in r and not np.isfinite(r[k]):
                 return ("gradient norm" if k == "grad_norm" else k), i
-    finite = np.asarray(jax.device_get(_params_finite(state.params))).reshape(-1)
+    finite = np.asarray(to_host(_params_finite(state.params))).reshape(-1)
     if not finite.all():
         return "parameters", int(np.argmin(finite))
     return None
@@ -346,11 +397,19 @@ def envs_checkpointed(state, config: TrainConfig) -> bool:
 
 
 def _save(ckpt: Path, state, meta: dict, config: TrainConfig) -> None:
-    """The whole state, or without the envs mid-episode (see `envs_checkpointed`)."""
-    if envs_checkpointed(state, config):
-        save_checkpoint(ckpt, state, {**meta, "envs_saved": True})
-    else:
-        save_checkpoint(ckpt, state.replace(env=()), {**meta, "envs_saved": False})
+    """The whole state, or without the envs mid-episode (see `envs_checkpointed`). Every process
+    calls this (the envs split over processes are gathered); process 0 writes the file."""
+    saved = envs_checkpointed(state, config)
+    host = to_host(state if saved else state.replace(env=()))
+    if is_writer():
+        save_checkpoint(ckpt, host, {**meta, "envs_saved": saved})
+
+
+def _save_best(path: Path, state, returns, iteration: int, meta: dict) -> None:
+    """`save_best` on process 0 (every process calls this; the policy's arrays are replicated)."""
+    policy = to_host(state.replace(env=()))
+    if is_writer():
+        save_best(path, policy, returns, iteration, meta)
 
 
 def _stop(ckpt: Path, state, meta: dict, config: TrainConfig, logger: RunLogger, error: Exception):
@@ -360,7 +419,7 @@ def _stop(ckpt: Path, state, meta: dict, config: TrainConfig, logger: RunLogger,
 
 
 def _evaluate(trainer: Trainer, state, key, logger: RunLogger, iteration: int, per_iter: int) -> list[float]:
-    ret, length = jax.device_get(trainer.evaluate_seeds(state, key))
+    ret, length = to_host(trainer.evaluate_seeds(state, key))
     returns = [float(r) for r in np.atleast_1d(ret)]
     logger.log_eval(iteration, iteration * per_iter, returns, [float(n) for n in np.atleast_1d(length)])
     return returns

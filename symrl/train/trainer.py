@@ -103,7 +103,8 @@ class Trainer:
       episodes with the policy mean.
 
     The envs, the rollout and the minibatches are split over `config.devices` devices
-    (symrl.train.sharding); with one device the annotations do nothing.
+    (symrl.train.sharding), those of every process in a multi-process run; with one device the
+    annotations do nothing. The metrics and evaluation results are replicated.
     """
 
     def __init__(self, config: TrainConfig, env: Env, spec, method: Method):
@@ -179,6 +180,7 @@ class Trainer:
             with jax.named_scope("obs_stats"):
                 obs_stats = update_obs_stats(obs_stats, tr.obs, self.ops if method.symmetric_stats else None)
 
+        obs_stats, value_stats = replicate((obs_stats, value_stats), self.mesh)
         new_state = TrainState(params=params, opt_state=opt_state, obs_stats=obs_stats, value_stats=value_stats,
                                env=env, key=key, iteration=state.iteration + 1)
         # on the last step's [B] states (1/T of the rollout's cost); the barrier keeps XLA from fusing it with (or
@@ -193,11 +195,12 @@ class Trainer:
             nan_resets=jnp.sum(tr.step.nonfinite),
             reward_terms={k: jnp.mean(v) for k, v in tr.step.reward_terms.items()}, symmetry_error=sym_error,
         )
-        return new_state, metrics
+        # held whole by every device, so that every process reads the same scalars without a gather
+        return new_state, replicate(metrics, self.mesh)
 
     def _evaluate(self, state: TrainState, key):
-        return evaluate(self.env, self.method, state.params, state.obs_stats, key, self.config.eval_envs,
-                        self.episode_length)
+        return replicate(evaluate(self.env, self.method, state.params, state.obs_stats, key, self.config.eval_envs,
+                                  self.episode_length), self.mesh)
 
 
 def make_train(config: TrainConfig, env: Env, spec=None) -> Trainer:
