@@ -5,13 +5,16 @@
 Scene. Bi-DexHands' bimanual scene turned by a half-turn about z and shifted so that its plane of
 symmetry is y = 0 (symrl mirrors across y = 0, and calls +y "left"): the left hand's base at
 (0, +base_y, base_z), the right hand's at (0, -base_y, base_z), forearms horizontal, fingers
-pointing at each other, palms up (the "underarm" pose of the lift and catch tasks). The left hand's
+pointing at each other, palms up (layout "facing": the "underarm" pose of the lift and catch
+tasks), or side by side at (base_x, +-base_y, base_z), pointing along -x, palms down (layout
+"abreast": the door and the blocks, `LAYOUTS`). The left hand's
 placement is the mirror image of the right's (base frame S R S, S = diag(1, -1, 1)); that the two
 models then mirror each other joint by joint is not assumed but derived: the joint table comes
 from the hinge anchors and axes of the assembled scene (`symrl.envs.mirror.derive_actuator_table`)
 and the env refuses a spec that disagrees. Menagerie's left hand mirrors the right hand's
-geometry while its body frames keep right-handed axes chosen another way: the frames of 19 of its
-25 bodies are the mirrored frames turned by a half-turn about a body axis, which the state mirror
+geometry while its body frames keep right-handed axes chosen another way: the frames of 20 of its
+26 bodies (the base built here included) are the mirrored frames turned by a half-turn about a body
+axis, which the state mirror
 accounts for (`symrl.envs.mirror.body_frame_turns`); observations use the mirrored frames.
 
 Hand bases. Bi-DexHands' hands are free bodies without gravity, damped (linear and angular
@@ -397,12 +400,8 @@ def _mat_to_quat(m):
     return c * jnp.where(c[0] < 0, -1.0, 1.0)
 
 
-def _build(cls, params) -> mujoco.MjModel:
-    return _build_cached(cls, params)
-
-
 @functools.lru_cache(maxsize=16)
-def _build_cached(cls, params) -> mujoco.MjModel:
+def _build(cls, params) -> mujoco.MjModel:
     """The hands, the task's objects and pairs (every other contact off), the solver settings."""
     scene = hands_scene(params)
     for g in scene.geoms:
