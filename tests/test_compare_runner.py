@@ -322,10 +322,13 @@ def test_asymmetric_task_leaves_out_aug():
     (["compare", "toy-reach", "--set", "bogus=1"], "bogus"),
     (["compare", "toy-reach", "--env", "bogus=1"], "unknown env parameter 'bogus'"),
 ])
-def test_compare_bad_input(argv, words, capsys):
+def test_compare_bad_input(argv, words, capsys, tmp_path, monkeypatch):
+    """One line, exit 2, and no output folder (the default results/<task>) left behind."""
+    monkeypatch.chdir(tmp_path)
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0]
+    assert not (tmp_path / "results").exists()
 
 
 def test_compare_adds_methods_one_call_at_a_time(tmp_path, capsys):

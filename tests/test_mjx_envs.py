@@ -130,7 +130,7 @@ def test_reward_is_the_sum_of_its_named_terms(task):
     """metrics["reward/<term>"] add up to the reward (in another order: to rounding), diverged steps included."""
     _, zero, rand, spun = rollouts(task)
     for out in (zero, rand, spun):
-        assert (out["terms"] >= 3).all()
+        assert (out["terms"] >= 2).all()  # Bi-DexHands' two-catch reward is one term per ball
         np.testing.assert_allclose(out["term_sum"], out["reward"], atol=1e-5, rtol=1e-6)
 
 

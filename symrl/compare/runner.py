@@ -113,32 +113,35 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     from symrl.train.loop import stop_on_sigterm
     from symrl.train.sharding import is_writer
 
+    from symrl.envs import load
+    from symrl.train.config import TrainConfig
+
     out = Path(out_dir)
+    # bad input (env parameters, --set values) fails here, before the folder and its lock exist
+    env_overrides = dict(env or {})
+    env_obj = load(task, **env_overrides)
+    methods = methods_for(env_obj.spec, methods)
+    configs = {m: TrainConfig.from_spec(env_obj.spec, {**(overrides or {}), "method": m}) for m in methods}
     with run_lock(out) if is_writer() else contextlib.nullcontext(), stop_on_sigterm() as sigterm:
-        return _run_compare(task, methods, seeds=seeds, out=out, overrides=overrides, env=env, seed=seed,
-                            progress=progress, command=command, time_limit=time_limit, sigterm=sigterm)
+        return _run_compare(task, methods, configs, seeds=seeds, out=out, overrides=overrides, env=env_obj,
+                            env_overrides=env_overrides, seed=seed, progress=progress, command=command,
+                            time_limit=time_limit, sigterm=sigterm)
 
 
-def _run_compare(task: str, methods: Sequence[str], *, seeds: int, out: Path, overrides, env, seed: int,
-                 progress: bool, command, time_limit, sigterm) -> dict:
+def _run_compare(task: str, methods: Sequence[str], configs: dict, *, seeds: int, out: Path, overrides, env,
+                 env_overrides: dict, seed: int, progress: bool, command, time_limit, sigterm) -> dict:
     import jax
 
-    from symrl.envs import load
     from symrl.train.checkpoint import CHECKPOINT
-    from symrl.train.config import TrainConfig
     from symrl.train.loop import SUMMARY_JSON, Diverged, Stopped, cpu_description, run_training
     from symrl.train.sharding import any_process, is_writer
 
     stop_at = None if time_limit is None else time.monotonic() + time_limit
-    env_overrides = dict(env or {})
-    env = load(task, **env_overrides)
-    methods = methods_for(env.spec, methods)
     # a method that finished on an earlier call, before summary.json named its card, ran on the
     # card that call's compare.json names
     before = json.loads((out / COMPARE_JSON).read_text()) if (out / COMPARE_JSON).exists() else {}
     throughput, cards, cpus, done, budget, diverged = {}, {}, {}, {}, None, {}
     here, host = str(jax.devices()[0].device_kind), cpu_description()
-    configs = {m: TrainConfig.from_spec(env.spec, {**(overrides or {}), "method": m}) for m in methods}
     kept = _kept_methods(out, before, methods, task=task, seeds=seeds, seed=seed,
                          iterations=next(iter(configs.values())).iterations)
     _check_folder(out, configs, env, task=task, seeds=seeds, seed=seed)
