@@ -135,3 +135,32 @@ def test_lift_reset_is_its_own_mirror_image(bidex):
     np.testing.assert_allclose(np.asarray(swap_onehot(mirror_obs(obs, env.ops), env.ops)), np.asarray(obs),
                                atol=1e-6)
     assert float(jnp.abs(obs).max()) > 0.1
+
+
+def test_two_catch_mirror_swaps_the_balls_and_is_a_physical_mirror(bidex):
+    """The state mirror of two-catch (CPU MuJoCo, no MJX): the two balls' free joints swap, and a
+    random state's mirrored qpos, run through MuJoCo's own kinematics, puts every body at the mirror
+    image of its partner (positions S x, frames S R S T with the derived half-turns T)."""
+    from symrl.envs.mirror import S, DataMirror
+
+    m = model(bidex, "bidex-two-catch-underarm")
+    dm = DataMirror.build(m)
+    a, b = (int(m.joint(f"ball{k}").qposadr[0]) for k in range(2))
+    assert list(dm.qpos_perm[a:a + 7]) == list(range(b, b + 7)) and list(dm.qpos_perm[b:b + 7]) == list(range(a, a + 7))
+    rng = np.random.default_rng(0)
+    d, g = mujoco.MjData(m), mujoco.MjData(m)
+    d.qpos[:] = m.qpos0
+    hinge = [m.jnt_qposadr[j] for j in range(m.njnt) if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE]
+    d.qpos[hinge] += rng.uniform(-0.2, 0.2, len(hinge))
+    for adr in (a, b):
+        d.qpos[adr:adr + 3] += rng.uniform(-0.05, 0.05, 3)
+        q = rng.normal(size=4)
+        d.qpos[adr + 3:adr + 7] = q / np.linalg.norm(q)
+    g.qpos[:] = d.qpos[dm.qpos_perm] * dm.qpos_sign
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_kinematics(m, g)
+    turn = dm.body_turn if dm.body_turn is not None else np.broadcast_to(np.eye(3), (m.nbody, 3, 3))
+    for body in range(1, m.nbody):
+        p = dm.body_perm[body]
+        np.testing.assert_allclose(g.xpos[body], S @ d.xpos[p], atol=1e-9)
+        np.testing.assert_allclose(g.xmat[body].reshape(3, 3), S @ d.xmat[p].reshape(3, 3) @ S @ turn[body], atol=1e-6)

@@ -38,7 +38,6 @@ TASKS = {
     "a1-locomotion": ("symrl.envs.a1", "A1Locomotion"),
     "a1-handstand": ("symrl.envs.a1", "A1Handstand"),
     "bidex-lift-underarm": ("symrl.envs.bidex", "LiftUnderarm"),
-    "bidex-two-catch-underarm": ("symrl.envs.bidex", "TwoCatchUnderarm"),
 }
 T = 100
 # Compile for speed of compilation: these programs run 100 steps once or twice.
@@ -130,7 +129,7 @@ def test_reward_is_the_sum_of_its_named_terms(task):
     """metrics["reward/<term>"] add up to the reward (in another order: to rounding), diverged steps included."""
     _, zero, rand, spun = rollouts(task)
     for out in (zero, rand, spun):
-        assert (out["terms"] >= 2).all()  # Bi-DexHands' two-catch reward is one term per ball
+        assert (out["terms"] >= 3).all()
         np.testing.assert_allclose(out["term_sum"], out["reward"], atol=1e-5, rtol=1e-6)
 
 
