@@ -75,7 +75,7 @@ import mujoco
 import numpy as np
 
 from symrl.envs import assets
-from symrl.envs.mirror import S, body_frame_turns, derive_body_partners
+from symrl.envs.mirror import S, _quat_mul, body_frame_turns, derive_body_partners
 from symrl.envs.mjx_env import MjxParams, MjxSymEnv, quat_to_mat
 
 SIDES = ("lh", "rh")
@@ -376,13 +376,6 @@ class BidexEnv(MjxSymEnv):
     def _extrinsic(self, data, info) -> list:
         raise NotImplementedError
 
-    def _free(self, data, name: str):
-        """(pos [3], quat [4], world linear velocity [3], world angular velocity [3]) of a free body."""
-        j = self.mj_model.joint(name)
-        a, b = int(j.qposadr[0]), int(j.dofadr[0])
-        pos, quat = data.qpos[a:a + 3], data.qpos[a + 3:a + 7]
-        return pos, quat, data.qvel[b:b + 3], quat_to_mat(quat) @ data.qvel[b + 3:b + 6]
-
 
 def _mat_to_quat(m):
     """Rotation matrix [3, 3] -> unit quaternion (w, x, y, z) with w >= 0 (jit-able; Shepperd's
@@ -532,15 +525,8 @@ class CatchParams(BidexParams):
 
 def _rot_dist(q, g):
     """Rotation angle between unit quaternions q and g (Bi-DexHands' 2 asin |vec(q conj(g))|)."""
-    d = _qmul(q, g * jnp.array([1.0, -1.0, -1.0, -1.0]))
+    d = _quat_mul(q, g * jnp.array([1.0, -1.0, -1.0, -1.0]))
     return 2.0 * jnp.arcsin(jnp.minimum(jnp.linalg.norm(d[1:]), 1.0))
-
-
-def _qmul(a, b):
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return jnp.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                      aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
 
 
 def _random_rotation(key):
@@ -549,7 +535,7 @@ def _random_rotation(key):
     u = jax.random.uniform(key, (2,), minval=-1.0, maxval=1.0) * jnp.pi / 2
     qx = jnp.array([jnp.cos(u[0]), jnp.sin(u[0]), 0.0, 0.0])
     qy = jnp.array([jnp.cos(u[1]), 0.0, jnp.sin(u[1]), 0.0])
-    return _qmul(qx, qy)
+    return _quat_mul(qx, qy)
 
 
 class _Catch(BidexEnv):
@@ -605,7 +591,7 @@ class _Catch(BidexEnv):
     def _ball_obs(self, data, info, k: int) -> list:
         pos, quat, v, w = self._free(data, f"ball{k}")
         g = info["goal_quat"]
-        return [pos, quat, v, 0.2 * w, self._goals[k], g, _qmul(quat, g * jnp.array([1.0, -1.0, -1.0, -1.0]))]
+        return [pos, quat, v, 0.2 * w, self._goals[k], g, _quat_mul(quat, g * jnp.array([1.0, -1.0, -1.0, -1.0]))]
 
     def _reward_terms(self, data0, data, info0, info, action):
         p = self.params

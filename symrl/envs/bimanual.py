@@ -361,13 +361,6 @@ class BimanualEnv(MjxSymEnv):
         gl, gr = self._grips(data)
         return [data.qpos[self.actuator_qpos_adr], data.qvel[self.actuator_dof_adr], gl, gr, info["prev_action"]]
 
-    def _free(self, data, name: str):
-        """(pos [3], quat [4], world linear velocity [3], world angular velocity [3]) of a free body."""
-        j = self.mj_model.joint(name)
-        a, b = int(j.qposadr[0]), int(j.dofadr[0])
-        pos, quat = data.qpos[a:a + 3], data.qpos[a + 3:a + 7]
-        return pos, quat, data.qvel[b:b + 3], quat_to_mat(quat) @ data.qvel[b + 3:b + 6]
-
     def _closure(self, data):
         """(left, right) gripper closure in [0, 1] (0 = fully open)."""
         q = data.qpos[self.actuator_qpos_adr[self._fingers]]

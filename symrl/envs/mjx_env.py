@@ -252,6 +252,14 @@ class MjxSymEnv(MjxSpecEnv, PipelineEnv):
         """[act_dim] int32: the ``qvel`` (dof) address of each action's joint (spec joint order)."""
         return self._joint_adr(self.mj_model.jnt_dofadr)
 
+    def _free(self, data, name: str):
+        """(pos [3], quat [4], world linear velocity [3], world angular velocity [3]) of the free
+        joint ``name``'s body (MuJoCo's free-joint qvel holds the angular velocity in the body frame)."""
+        j = self.mj_model.joint(name)
+        a, b = int(j.qposadr[0]), int(j.dofadr[0])
+        pos, quat = data.qpos[a:a + 3], data.qpos[a + 3:a + 7]
+        return pos, quat, data.qvel[b:b + 3], quat_to_mat(quat) @ data.qvel[b + 3:b + 6]
+
     # --- to define per task -----------------------------------------------------------------------
 
     @classmethod
