@@ -61,8 +61,9 @@ class Policy:
     def __call__(self, obs):
         """The deterministic action: the policy mean through the method's `env_action`, clipped to
         [-1, 1] (the trainer's evaluation). [..., obs_dim] -> [..., act_dim]."""
-        dist = self.method.policy(self.params, self.obs_stats, obs)
-        return jnp.clip(self.method.env_action(dist.mean), -1.0, 1.0)
+        from symrl.train.rollout import deterministic_action
+
+        return deterministic_action(self.method, self.params, self.obs_stats, obs)
 
     def sample(self, obs, key):
         """An action drawn as the trainer draws it during rollouts. [..., obs_dim] -> [..., act_dim]."""

@@ -1,9 +1,9 @@
 """Deterministic episodes of a `Policy` on its task, their returns with a confidence interval, and
 a video of the first one.
 
-`episodes` runs N episodes from fresh resets in one jitted, vmapped scan (the trainer's
-evaluation, `symrl.train.rollout.evaluate`, with every episode's return and length kept, and the
-states of episode 0 recorded for the video). A non-finite state ends its episode, as in training.
+`episodes` runs N episodes from fresh resets in one jitted, vmapped scan: the trainer's own
+evaluation (`symrl.train.rollout.eval_episodes`), with every episode's return and length kept and
+the states of episode 0 recorded for the video. A non-finite state ends its episode, as in training.
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ import dataclasses
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
@@ -45,28 +44,10 @@ class Episodes:
 def episodes(policy, env, n: int, seed: int = 0, length: int | None = None) -> Episodes:
     """`n` deterministic episodes of `policy` on `env` from resets drawn with ``PRNGKey(seed)``,
     each at most `length` steps (default the env's episode length)."""
-    length = int(length or env.episode_length)
-    record = _recorder(env)
+    from symrl.train.rollout import eval_episodes
 
-    @jax.jit
-    def run(key):
-        state = jax.vmap(env.reset)(jax.random.split(key, n))
-
-        def step(c, _):
-            state, alive, ret, steps = c
-            nxt = jax.vmap(env.step)(state, policy(state.obs))
-            finite = jnp.isfinite(nxt.reward) & jnp.all(jnp.isfinite(nxt.obs), axis=-1)
-            reward = jnp.where(finite, nxt.reward, 0.0)
-            ret, steps = ret + alive * reward, steps + alive
-            alive = alive * (finite & (nxt.done < 0.5))
-            return (nxt, alive, ret, steps), (record(nxt), alive[0])
-
-        zeros = jnp.zeros((n,), jnp.float32)
-        (_, _, ret, steps), (frames, alive0) = jax.lax.scan(step, (state, zeros + 1.0, zeros, zeros), None, length)
-        first = jax.tree_util.tree_map(lambda x: x[None], record(state))
-        return ret, steps, jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), first, frames), alive0
-
-    ret, steps, frames, alive0 = jax.device_get(run(jax.random.PRNGKey(seed)))
+    run = jax.jit(lambda key: eval_episodes(env, policy, key, n, int(length or env.episode_length), _recorder(env)))
+    ret, steps, frames = jax.device_get(run(jax.random.PRNGKey(seed)))
     # episode 0's frames: its reset and each step up to and including the one that ended it
     end = int(steps[0]) + 1
     frames = jax.tree_util.tree_map(lambda x: np.asarray(x)[:end], frames)

@@ -152,26 +152,45 @@ def rollout(env: Env, method: Method, params, obs_stats, carry: EnvCarry, key, u
     return jax.lax.scan(one_step, carry, jax.random.split(key, unroll_length))
 
 
-def evaluate(env: Env, method: Method, params, obs_stats, key, num_envs: int, episode_length: int):
-    """Deterministic episodes (the policy mean) from fresh resets.
+def deterministic_action(method: Method, params, obs_stats, obs):
+    """The policy mean through the method's `env_action`, clipped to the actuators' [-1, 1]."""
+    return jnp.clip(method.env_action(method.policy(params, obs_stats, obs).mean), -1.0, 1.0)
+
+
+def eval_episodes(env: Env, act, key, num_envs: int, episode_length: int, record=None):
+    """`num_envs` episodes of ``act(obs) -> action`` from fresh resets, each at most `episode_length`
+    steps; a non-finite state ends its episode (and its last finite state is kept).
 
     Returns:
-        (mean return, mean episode length) over `num_envs` episodes; a non-finite state ends its
-        episode.
+        (returns [B], lengths [B], recorded): ``record(state)`` of the reset state and of the state
+        after each step, stacked on a leading time axis [episode_length + 1, ...] (None without
+        `record`).
     """
     state = jax.vmap(env.reset)(jax.random.split(key, num_envs))
 
     def one_step(c: EvalCarry, _):
-        dist = method.policy(params, obs_stats, c.state.obs)
-        action = jnp.clip(method.env_action(dist.mean), -1.0, 1.0)
-        nxt = jax.vmap(env.step)(c.state, action)
+        nxt = jax.vmap(env.step)(c.state, act(c.state.obs))
         finite = _finite(nxt)
         reward = jnp.where(finite, nxt.reward, 0.0)
         alive = c.alive * (finite & (nxt.done < 0.5))
-        return EvalCarry(state=_where(finite, nxt, c.state), alive=alive, ret=c.ret + c.alive * reward,
-                         length=c.length + c.alive), None
+        kept = _where(finite, nxt, c.state)
+        return (EvalCarry(state=kept, alive=alive, ret=c.ret + c.alive * reward, length=c.length + c.alive),
+                None if record is None else record(kept))
 
     zeros = jnp.zeros((num_envs,), jnp.float32)
     carry = EvalCarry(state=state, alive=zeros + 1.0, ret=zeros, length=zeros)
-    carry, _ = jax.lax.scan(one_step, carry, None, length=episode_length)
-    return jnp.mean(carry.ret), jnp.mean(carry.length)
+    carry, frames = jax.lax.scan(one_step, carry, None, length=episode_length)
+    if record is not None:
+        frames = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), record(state), frames)
+    return carry.ret, carry.length, frames
+
+
+def evaluate(env: Env, method: Method, params, obs_stats, key, num_envs: int, episode_length: int):
+    """Deterministic episodes (the policy mean, `deterministic_action`) from fresh resets.
+
+    Returns:
+        (mean return, mean episode length) over `num_envs` episodes (`eval_episodes`).
+    """
+    ret, length, _ = eval_episodes(env, lambda obs: deterministic_action(method, params, obs_stats, obs), key,
+                                   num_envs, episode_length)
+    return jnp.mean(ret), jnp.mean(length)
