@@ -1,0 +1,312 @@
+"""The core's numbers pinned against references written out independently (bench/mutation.md).
+
+Each test recomputes a value in numpy from the parameters and toy-reach's M_s and M_a as literal index
+and sign arrays, never from the code's own operators, so a wrong formula that still satisfies an
+invariance (a sum for a mean, a flipped sign, a missing coefficient) fails here: the PPO loss and its
+diagnostics for every method, EMLP's symmetrised mean and std, `aug`'s mirrored half, the first epoch's
+ratio, the symmetric normaliser's moments and the rollout's time-limit flags.
+
+Tolerance: float32 networks of a few units against float64 numpy, rtol = atol = 1e-5.
+"""
+
+import math
+from types import SimpleNamespace
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from symrl.methods import Batch, make_method
+from symrl.methods.networks import init_obs_stats, init_value_stats, update_obs_stats
+from symrl.symmetry import load_spec
+from symrl.train.ppo import ppo_loss
+
+TOL = dict(rtol=1e-5, atol=1e-5)
+
+# toy-reach (tasks/toy-reach.toml read by eye): obs q(4) qdot(4) target_l target_r tip_l tip_r (2 each)
+# one-hot (2); the arms swap with every joint sign flipped, the 2-D points swap with y flipped
+P_S = np.array([2, 3, 0, 1, 6, 7, 4, 5, 10, 11, 8, 9, 14, 15, 12, 13, 17, 16])
+S_S = np.array([-1, -1, -1, -1, -1, -1, -1, -1, 1, -1, 1, -1, 1, -1, 1, -1, 1, 1], np.float64)
+P_A = np.array([2, 3, 0, 1])
+S_A = np.array([-1.0, -1.0, -1.0, -1.0])
+LEFT = np.array([0, 1])  # the left half A_l: left_shoulder, left_elbow; A_r = (right_shoulder, right_elbow)
+OBS_CLIP = 5.0
+LOG_2PI = math.log(2 * math.pi)
+CONFIG = SimpleNamespace(clip=0.2, normalize_value=True, value_coef=2.0, entropy_coef=0.03, bounds_coef=0.05,
+                         bounds_soft=0.4)
+
+
+def ms(x):
+    return x[..., P_S] * S_S
+
+
+def ma(a):
+    return a[..., P_A] * S_A
+
+
+def np_mlp(p, x):
+    """flax Dense layers (x @ kernel + bias), ELU between them."""
+    layers = sorted(p, key=lambda k: int(k.split("_")[1]))
+    x = np.asarray(x, np.float64)
+    for i, name in enumerate(layers):
+        x = x @ np.asarray(p[name]["kernel"], np.float64) + np.asarray(p[name]["bias"], np.float64)
+        if i < len(layers) - 1:
+            x = np.where(x > 0, x, np.expm1(np.minimum(x, 0)))
+    return x
+
+
+def np_logp(x, mean, log_std):
+    return np.sum(-0.5 * ((x - mean) / np.exp(log_std)) ** 2 - log_std - 0.5 * LOG_2PI, axis=-1)
+
+
+def clipped(ratio, adv, eps):
+    return np.minimum(ratio * adv, np.clip(ratio, 1 - eps, 1 + eps) * adv)
+
+
+@pytest.fixture(scope="module")
+def ops():
+    return load_spec("toy-reach", warn=False).operators()
+
+
+@pytest.fixture(scope="module")
+def stats():
+    """A symmetric observation normaliser (as trained) and a value normaliser, both away from identity."""
+    rng = np.random.default_rng(7)
+    mean, std = rng.normal(size=18), rng.uniform(0.5, 2.0, 18)
+    mean, std = (mean + ms(mean)) / 2, (std + std[P_S]) / 2
+    obs = init_obs_stats(18).replace(mean=jnp.asarray(mean, jnp.float32), std=jnp.asarray(std, jnp.float32))
+    value = init_value_stats().replace(mean=jnp.asarray([0.7], jnp.float32), std=jnp.asarray([1.9], jnp.float32))
+    return obs, value
+
+
+def _method(name, ops, seed=0):
+    m = make_method(name, ops, actor_hidden=(8,), critic_hidden=(8,), fuse_mirror="off")
+    k_p, k_ls = jax.random.split(jax.random.PRNGKey(seed))
+    params = m.init(k_p)
+    # an actor far from its near-zero initial output (means beyond the soft bound), a random log-std
+    params["actor"] = jax.tree_util.tree_map(lambda x: 40.0 * x, params["actor"])
+    params["log_std"] = 0.4 * jax.random.normal(k_ls, params["log_std"].shape)
+    return m, params
+
+
+def _np_policy(name, params, obs_stats, obs):
+    """(mean, log_std) of the method's sample in numpy, the literal M_s, M_a and halves."""
+    mean, std = np.asarray(obs_stats.mean, np.float64), np.asarray(obs_stats.std, np.float64)
+
+    def f(x):
+        return np_mlp(params["actor"], np.clip((x - mean) / std, -OBS_CLIP, OBS_CLIP))
+
+    ls = np.asarray(params["log_std"], np.float64)
+    if name in ("sym", "marl"):  # (a_l, a'_r): the base policy on s and on M_s s, one log-std per half
+        return np.concatenate([f(obs), f(ms(obs))], -1), np.concatenate([ls, ls])
+    if name == "emlp":
+        return 0.5 * (f(obs) + ma(f(ms(obs)))), 0.5 * (ls + ls[P_A])
+    return f(obs), ls
+
+
+def _np_value(name, params, obs_stats, obs):
+    mean, std = np.asarray(obs_stats.mean, np.float64), np.asarray(obs_stats.std, np.float64)
+
+    def v(x):
+        return np_mlp(params["critic"], np.clip((x - mean) / std, -OBS_CLIP, OBS_CLIP))[..., 0]
+
+    if name in ("sym", "marl", "emlp"):
+        return 0.5 * (v(obs) + v(ms(obs)))
+    return v(obs)
+
+
+def _np_logp_parts(name, mean, log_std, sample):
+    if name in ("sym", "marl"):
+        h = LEFT.size
+        return np.stack([np_logp(sample[:, :h], mean[:, :h], log_std[:h]),
+                         np_logp(sample[:, h:], mean[:, h:], log_std[h:])], -1)
+    return np_logp(sample, mean, log_std)[:, None]
+
+
+def _batch(name, ops, n=24, seed=1):
+    rng = np.random.default_rng(seed)
+    d = 2 * LEFT.size if name in ("sym", "marl") else 4
+    k = 2 if name in ("sym", "marl") else 1
+    f32 = np.float32
+    return Batch(
+        obs=jnp.asarray(2.0 * rng.normal(size=(n, 18)), f32), sample=jnp.asarray(1.5 * rng.normal(size=(n, d)), f32),
+        old_logp=jnp.asarray(rng.normal(-4.0, 1.5, size=(n, k)), f32),
+        old_mean=jnp.asarray(rng.normal(size=(n, d)), f32), old_log_std=jnp.asarray(rng.normal(0, 0.3, (n, d)), f32),
+        advantage=jnp.asarray(rng.normal(size=n), f32), returns=jnp.asarray(3.0 * rng.normal(size=n), f32),
+        old_value=jnp.asarray(3.0 * rng.normal(size=n), f32),
+    )
+
+
+def np_ppo_loss(name, params, obs_stats, value_stats, b, c=CONFIG, mirror_coef=0.1):
+    """rl_games' loss written out: -J + c_v · clipped value loss - c_e · entropy + c_b · bounds (+ the mirror
+    loss); KL on the original samples only, clip fraction of the joint ratio over the batch learnt from."""
+    b = {k: np.asarray(getattr(b, k), np.float64) for k in ("obs", "sample", "old_logp", "old_mean", "old_log_std",
+                                                            "advantage", "returns", "old_value")}
+    n = b["obs"].shape[0]
+    if name == "aug":  # the minibatch, then (M_s s, M_a a) with everything else copied
+        b = {k: np.concatenate([v, ms(v) if k == "obs" else ma(v) if k in ("sample", "old_mean")
+                                else v[:, P_A] if k == "old_log_std" else v]) for k, v in b.items()}
+    mean, ls = _np_policy(name, params, obs_stats, b["obs"])
+    logp = _np_logp_parts(name, mean, ls, b["sample"])
+    rho = np.exp(logp - b["old_logp"])
+    adv = b["advantage"]
+    if name == "sym":
+        j = clipped(rho[:, 0] * rho[:, 1], adv, c.clip)
+    elif name == "marl":
+        j = 0.5 * (clipped(rho[:, 0], adv, c.clip) + clipped(rho[:, 1], adv, c.clip))
+    else:
+        j = clipped(rho[:, 0], adv, c.clip)
+    policy_loss = -np.mean(j)
+    vm, vs = float(value_stats.mean[0]), float(value_stats.std[0])
+    v = _np_value(name, params, obs_stats, b["obs"])
+    target, old_v = (b["returns"] - vm) / vs, (b["old_value"] - vm) / vs
+    v_clipped = old_v + np.clip(v - old_v, -c.clip, c.clip)
+    value_loss = np.mean(np.maximum((v - target) ** 2, (v_clipped - target) ** 2))
+    entropy = np.sum(0.5 + 0.5 * LOG_2PI + ls)
+    bounds = np.mean(np.sum(np.maximum(mean - c.bounds_soft, 0) ** 2 + np.minimum(mean + c.bounds_soft, 0) ** 2, -1))
+    extra = 0.0
+    if name == "mirror":
+        on_s = _np_policy("ppo", params, obs_stats, b["obs"])[0]
+        on_ms = _np_policy("ppo", params, obs_stats, ms(b["obs"]))[0]
+        extra = mirror_coef * np.mean((on_ms - ma(on_s)) ** 2)
+    loss = policy_loss + c.value_coef * value_loss - c.entropy_coef * entropy + c.bounds_coef * bounds + extra
+    old_ls = b["old_log_std"][:n]
+    kl = np.mean(np.sum((old_ls - ls) + (np.exp(2 * ls) + (mean[:n] - b["old_mean"][:n]) ** 2)
+                        / (2 * np.exp(2 * old_ls)) - 0.5, -1))
+    clip_frac = np.mean(np.abs(np.prod(rho, -1) - 1) > c.clip)
+    return dict(loss=loss, policy_loss=policy_loss, value_loss=value_loss, entropy=entropy, bounds_loss=bounds,
+                extra_loss=extra, kl=kl, clip_frac=clip_frac, rho=np.prod(rho, -1))
+
+
+# --- the loss ---------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["ppo", "aug", "emlp", "sym", "marl", "mirror"])
+def test_ppo_loss_and_its_diagnostics_match_numpy(name, ops, stats):
+    m, params = _method(name, ops)
+    b = _batch(name, ops)
+    # old log-probs near the current ones (ratios in about [0.5, 2]), so both sides of the clip are taken
+    # and samples drawn from the current policy (log-densities of a few units: float32 ratios stay accurate)
+    rng = np.random.default_rng(2)
+    mean, ls = _np_policy(name, params, stats[0], np.asarray(b.obs, np.float64))
+    sample = mean + np.exp(ls) * rng.normal(size=mean.shape)
+    near = _np_logp_parts(name, mean, ls, sample)
+    b = b.replace(sample=jnp.asarray(sample, jnp.float32),
+                  old_logp=jnp.asarray(near + rng.normal(0, 0.4, near.shape), jnp.float32))
+    ref = np_ppo_loss(name, params, *stats, b)
+    assert 0.1 < ref["clip_frac"] < 0.9 and ref["bounds_loss"] > 0.1 and ref["extra_loss"] >= 0
+    assert np.isfinite(ref["loss"])
+    loss, aux = jax.jit(lambda p, bb: ppo_loss(p, m, CONFIG, *stats, bb))(params, b)
+    np.testing.assert_allclose(loss, ref["loss"], **TOL)
+    for field in ("policy_loss", "value_loss", "entropy", "bounds_loss", "extra_loss", "kl", "clip_frac"):
+        np.testing.assert_allclose(getattr(aux, field), ref[field], **TOL, err_msg=field)
+    if name == "mirror":
+        assert ref["extra_loss"] > 1e-3  # the 40× actor is far from equivariant: the term is exercised
+
+
+def test_value_loss_without_value_normalisation_is_in_return_units(ops, stats):
+    m, params = _method("ppo", ops)
+    b = _batch("ppo", ops)
+    config = SimpleNamespace(**{**vars(CONFIG), "normalize_value": False})
+    identity = init_value_stats()  # mean 0, std 1: the numpy reference then works in return units
+    ref = np_ppo_loss("ppo", params, stats[0], identity, b, c=config)
+    _, aux = ppo_loss(params, m, config, *stats, b)
+    np.testing.assert_allclose(aux.value_loss, ref["value_loss"], **TOL)
+
+
+@pytest.mark.parametrize("name", ["ppo", "sym"])
+def test_first_epoch_ratio_is_exactly_one(name, ops, stats):
+    """With old log-probs from the current policy (the first minibatch of an update) every ratio is 1:
+    nothing is clipped, the KL is 0 and the policy loss is -mean(A); its gradient is -mean(A ∇ log π)."""
+    m, params = _method(name, ops)
+    b = _batch(name, ops)
+    dist = m.policy(params, stats[0], b.obs)
+    b = b.replace(old_logp=m.log_prob(dist, b.sample), old_mean=dist.mean,
+                  old_log_std=jnp.broadcast_to(dist.log_std, dist.mean.shape))
+    loss, aux = ppo_loss(params, m, CONFIG, *stats, b)
+    assert float(aux.clip_frac) == 0.0 and float(aux.kl) == 0.0
+    np.testing.assert_allclose(aux.policy_loss, -np.mean(np.asarray(b.advantage)), rtol=1e-6, atol=1e-7)
+
+    def policy_loss(p):
+        return ppo_loss(p, m, CONFIG, *stats, b)[1].policy_loss
+
+    def surrogate(p):  # -mean(A log π): the policy gradient at ratio 1
+        return -jnp.mean(b.advantage * jnp.sum(m.log_prob(m.policy(p, stats[0], b.obs), b.sample), -1))
+
+    g, g_ref = jax.grad(policy_loss)(params), jax.grad(surrogate)(params)
+    for x, y in zip(jax.tree_util.tree_leaves(g), jax.tree_util.tree_leaves(g_ref)):
+        np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-6)
+
+
+# --- the symmetric methods' networks against the literal M_s, M_a -----------------------------------
+
+def test_emlp_mean_and_std_against_the_literal_mirror(ops, stats):
+    """μ(s) = ½ (f(n(s)) + M_a f(n(M_s s))), log σ = ½ (ℓ + ℓ[P_a]), V = ½ (v(s) + v(M_s s))."""
+    m, params = _method("emlp", ops)
+    x = 2.0 * np.random.default_rng(3).normal(size=(16, 18))
+    dist = m.policy(params, stats[0], jnp.asarray(x, jnp.float32))
+    mean, ls = _np_policy("emlp", params, stats[0], x)
+    np.testing.assert_allclose(dist.mean, mean, **TOL)
+    np.testing.assert_allclose(dist.log_std, ls, **TOL)
+    np.testing.assert_allclose(m.value(params, stats[0], jnp.asarray(x, jnp.float32)),
+                               _np_value("emlp", params, stats[0], x), **TOL)
+    assert np.abs(mean).max() > 0.1  # not the near-zero initial actor
+
+
+def test_sym_env_action_against_the_literal_halves(ops):
+    """toy-reach has no L+R joint: a = (a_l, M̂_a a'_r) with M̂_a = F of the right joints = -1."""
+    m, _ = _method("sym", ops)
+    s = np.random.default_rng(4).normal(size=(5, 4)).astype(np.float32)
+    np.testing.assert_array_equal(np.asarray(m.env_action(jnp.asarray(s))),
+                                  np.concatenate([s[:, :2], -s[:, 2:]], -1))
+
+
+def test_aug_mirrored_half_against_the_literal_mirror(ops):
+    m, _ = _method("aug", ops)
+    b = _batch("aug", ops, n=6)
+    out = m.augment(b)
+    np.testing.assert_array_equal(np.asarray(out.obs[6:]), ms(np.asarray(b.obs)).astype(np.float32))
+    np.testing.assert_array_equal(np.asarray(out.sample[6:]), ma(np.asarray(b.sample)).astype(np.float32))
+    np.testing.assert_array_equal(np.asarray(out.old_mean[6:]), ma(np.asarray(b.old_mean)).astype(np.float32))
+    np.testing.assert_array_equal(np.asarray(out.old_log_std[6:]), np.asarray(b.old_log_std)[:, P_A])
+
+
+# --- the observation normaliser ---------------------------------------------------------------------
+
+def test_symmetric_normaliser_has_the_moments_of_s_and_its_mirror(ops):
+    """Two updates give the population mean and std of [s; M_s s] over all the data (M_s literal);
+    without operators, those of s alone."""
+    rng = np.random.default_rng(5)
+    x1 = rng.normal(size=(40, 18)) * np.linspace(0.3, 3.0, 18) + rng.uniform(-2, 2, 18)
+    x2 = rng.normal(size=(24, 18)) * 2.0 + 1.0
+    s = update_obs_stats(update_obs_stats(init_obs_stats(18), jnp.asarray(x1, jnp.float32), ops),
+                         jnp.asarray(x2, jnp.float32), ops)
+    both = np.concatenate([x1, x2, ms(x1), ms(x2)])
+    np.testing.assert_allclose(s.mean, both.mean(0), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(s.std, both.std(0), rtol=1e-5, atol=1e-5)
+    assert int(np.asarray(s.count)) == 2 * (40 + 24)
+    plain = update_obs_stats(init_obs_stats(18), jnp.asarray(x1, jnp.float32), None)
+    np.testing.assert_allclose(plain.mean, x1.mean(0), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(plain.std, x1.std(0), rtol=1e-5, atol=1e-5)
+
+
+# --- the rollout's time limit -----------------------------------------------------------------------
+
+def test_time_limit_gives_done_not_terminal_and_the_pre_reset_observation():
+    from symrl.envs import registry
+    from symrl.train.rollout import env_step, reset_envs
+
+    env = registry.load("toy-reach")
+    carry = reset_envs(env, jax.random.PRNGKey(0), 3)
+    action = jnp.full((3, 4), 0.5)
+    step = jax.jit(lambda c, k: env_step(env, c, action, k, 2))
+    c1, r1 = step(carry, jax.random.PRNGKey(1))
+    assert not np.asarray(r1.done).any() and not np.asarray(r1.terminal).any()
+    reached = jax.vmap(env.step)(c1.state, action)  # what the envs reach at the second step, before a reset
+    c2, r2 = step(c1, jax.random.PRNGKey(2))
+    assert np.asarray(r2.done).all() and not np.asarray(r2.terminal).any()
+    np.testing.assert_allclose(np.asarray(r2.next_obs), np.asarray(reached.obs), rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(r2.reward), np.asarray(reached.reward), rtol=1e-6, atol=1e-6)
+    assert not np.allclose(np.asarray(c2.state.obs), np.asarray(reached.obs))  # the carry restarted
+    np.testing.assert_array_equal(np.asarray(c2.t), 0)
+    np.testing.assert_allclose(np.asarray(r2.episode_return), np.asarray(r1.reward + r2.reward), rtol=1e-6)
