@@ -3,10 +3,13 @@
     python bench/smoke_learn.py --tasks cg-humanoid-run,a1-locomotion --iterations 30 --out bench/learn_cpu.md
 
 Each task trains `--iterations` iterations of ppo at `--num-envs` envs x its spec's unroll length
-(one seed, the task's other [train] defaults) and the table reports the mean episode return of the
-first three and of the last three iterations, the deterministic evaluation at the end, and the
-time. A smoke check says the task, its reward and the trainer fit together, not how well a method
-learns: the paper-scale runs are bench/gpu_queue.toml's.
+(one seed, the task's other [train] defaults). The table reports the mean per-step reward of the
+rollouts (every env step counts, whether or not an episode ended in it) over the first and the last
+`WINDOW` iterations, and says the reward rises where the difference exceeds twice its standard
+error (the iterations' spread within each window). Beside it: the mean return of the episodes that
+ended in the first and the last three iterations that had any, the deterministic evaluation at the
+end, and the time. A smoke check says the task, its reward and the trainer fit together, not how
+well a method learns: the paper-scale runs are bench/gpu_queue.toml's.
 """
 
 from __future__ import annotations
@@ -20,6 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+WINDOW = 5
+"""Iterations averaged at the start and at the end of a run."""
+
 
 def smoke(task: str, iterations: int, num_envs: int, out: Path) -> dict:
     import symrl.envs as envs
@@ -32,12 +38,17 @@ def smoke(task: str, iterations: int, num_envs: int, out: Path) -> dict:
     t0 = time.perf_counter()
     res = run_training(cfg, env, out, progress=False)
     seconds = time.perf_counter() - t0
-    ret = [r["episode_return"] for r in read_metrics(out / "metrics.csv")]
-    ended = [r for r in ret if r is not None]
-    first, last = float(np.mean(ended[:3])), float(np.mean(ended[-3:]))
+    rows = read_metrics(out / "metrics.csv")
+    ended = [r["episode_return"] for r in rows if r["episode_return"] is not None]
+    step = np.array([r["reward"] for r in rows], dtype=np.float64)
+    a, b = step[:WINDOW], step[-WINDOW:]
+    se = float(np.sqrt(a.var(ddof=1) / len(a) + b.var(ddof=1) / len(b)))
     return {"task": task, "iterations": iterations, "num_envs": num_envs, "unroll": cfg.unroll_length,
-            "first": first, "last": last, "eval": float(res.eval_return[0]), "seconds": seconds,
-            "rises": last > first, "curve": ended}
+            "step_first": float(a.mean()), "step_last": float(b.mean()), "se": se,
+            "rises": float(b.mean() - a.mean()) > 2 * se,
+            "first": float(np.mean(ended[:3])) if ended else float("nan"),
+            "last": float(np.mean(ended[-3:])) if ended else float("nan"), "ended": len(ended),
+            "eval": float(res.eval_return[0]), "seconds": seconds, "curve": step.tolist()}
 
 
 def markdown(rows: list[dict], command: str) -> str:
@@ -45,14 +56,22 @@ def markdown(rows: list[dict], command: str) -> str:
 
     lines = [f"Command: `{command}`", "",
              f"Device: {jax.devices()[0].platform}, host {platform.processor() or platform.machine()}, "
-             f"jax {jax.__version__}. ppo, one seed. An iteration's return is the mean return of the episodes "
-             "that ended in it (the last one while none ends: an A1 that stays up runs 1000-step episodes); the "
-             "eval return is the deterministic evaluation after the last iteration.", "",
-             "| task | envs x steps | iterations | return, iterations 1-3 | return, last 3 | eval return | rises | "
-             "time [s] |", "|---|---:|---:|---:|---:|---:|---|---:|"]
+             f"jax {jax.__version__}. ppo, one seed. Reward per step: the mean over every env step of an "
+             f"iteration's rollout, averaged over the first and the last {WINDOW} iterations; it rises where the "
+             "difference exceeds twice its standard error (± shown). Episode return: the mean return of the episodes "
+             "that ended in the first and the last three iterations with any (n/a: none ended); eval: the "
+             "deterministic evaluation after the last iteration.", "",
+             f"| task | envs x steps | iterations | reward/step, first {WINDOW} | reward/step, last {WINDOW} | rises | "
+             "iterations with an ended episode | episode return, first 3 | last 3 | eval return | time [s] |",
+             "|---|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|"]
+
+    def num(x):
+        return "n/a" if np.isnan(x) else f"{x:.1f}"
+
     for r in rows:
-        lines.append(f"| {r['task']} | {r['num_envs']} x {r['unroll']} | {r['iterations']} | {r['first']:.1f} | "
-                     f"{r['last']:.1f} | {r['eval']:.1f} | {'yes' if r['rises'] else 'no'} | {r['seconds']:.0f} |")
+        lines.append(f"| {r['task']} | {r['num_envs']} x {r['unroll']} | {r['iterations']} | {r['step_first']:.4f} | "
+                     f"{r['step_last']:.4f} ± {r['se']:.4f} | {'yes' if r['rises'] else 'no'} | {r['ended']} | "
+                     f"{num(r['first'])} | {num(r['last'])} | {r['eval']:.1f} | {r['seconds']:.0f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -70,8 +89,9 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for t in args.tasks.split(","):
             rows.append(smoke(t, args.iterations, args.num_envs, Path(tmp) / t))
-            print(f"{t}: {rows[-1]['first']:.1f} -> {rows[-1]['last']:.1f}; per iteration "
-                  f"{[round(r) for r in rows[-1]['curve']]}", flush=True)
+            r = rows[-1]
+            print(f"{t}: reward/step {r['step_first']:.4f} -> {r['step_last']:.4f} (± {r['se']:.4f}); per "
+                  f"iteration {[round(x, 4) for x in r['curve']]}", flush=True)
     text = markdown(rows, bench_command("smoke_learn.py", argv, args.out).strip())
     if args.out:
         Path(args.out).write_text(text)
