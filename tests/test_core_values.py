@@ -310,3 +310,35 @@ def test_time_limit_gives_done_not_terminal_and_the_pre_reset_observation():
     assert not np.allclose(np.asarray(c2.state.obs), np.asarray(reached.obs))  # the carry restarted
     np.testing.assert_array_equal(np.asarray(c2.t), 0)
     np.testing.assert_allclose(np.asarray(r2.episode_return), np.asarray(r1.reward + r2.reward), rtol=1e-6)
+
+
+# --- the rollout audit's network rows --------------------------------------------------------------
+
+def test_a_planted_non_equivariant_policy_fails_the_audits_policy_critic_and_ratio_rows(monkeypatch):
+    """A `sym` network whose mirrored branch is fed s instead of M_s s (a forgotten mirror) is not
+    equivariant: the audit's policy, critic and ratio rows fail while the env's rows still pass; the
+    same parameters in the real `sym` network pass them."""
+    import symrl.methods
+    from symrl.audit import rollout
+    from symrl.methods import Sym
+
+    class ForgotTheMirror(Sym):
+        def on_both(self, fn, obs_stats, obs):
+            return fn(self.normalize(obs_stats, obs)), fn(self.normalize(obs_stats, obs))
+
+    ops = load_spec("toy-reach", warn=False).operators()
+    params = make_method("sym", ops).init(jax.random.PRNGKey(0))
+    # an actor 3× its initial scale, whose means differ between s and M_s s; much larger, and float32 log-densities
+    # of hundreds would move the ratios of the real network past the audit's 1e-4
+    params["actor"] = jax.tree_util.tree_map(lambda x: 3.0 * x, params["actor"])
+    monkeypatch.setattr(rollout, "load_policy", lambda path, spec: (params, init_obs_stats(18), {}))
+    real = symrl.methods.make_method
+    rows = {}
+    for name, factory in (("planted", lambda n, o, **net: ForgotTheMirror(o, **net)), ("real", real)):
+        monkeypatch.setattr(symrl.methods, "make_method", factory)
+        audit = rollout.rollout_audit("toy-reach", 32, policy=name, qp=False)
+        rows[name] = {r.name: r.passed for r in audit.rows}
+    net = ("policy_invariance", "critic_invariance", "ratio_invariance")
+    assert [rows["planted"][r] for r in net] == [False] * 3, rows["planted"]
+    assert [rows["real"][r] for r in net] == [True] * 3, rows["real"]
+    assert rows["planted"]["obs_symmetry"] and rows["planted"]["dynamics_symmetry"]
