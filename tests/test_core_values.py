@@ -342,3 +342,74 @@ def test_a_planted_non_equivariant_policy_fails_the_audits_policy_critic_and_rat
     assert [rows["planted"][r] for r in net] == [False] * 3, rows["planted"]
     assert [rows["real"][r] for r in net] == [True] * 3, rows["real"]
     assert rows["planted"]["obs_symmetry"] and rows["planted"]["dynamics_symmetry"]
+
+
+# --- the update: the learning-rate rule, the optimiser, epochs × minibatches --------------------------
+
+def test_adaptive_learning_rate_at_and_between_its_thresholds():
+    from symrl.train.ppo import adapt_learning_rate
+
+    d = 0.01
+    for kl, expected in ((2.0 * d, 1e-3), (2.5 * d, 1e-3 / 1.5), (0.5 * d, 1e-3), (0.4 * d, 1.5e-3), (d, 1e-3)):
+        np.testing.assert_allclose(adapt_learning_rate(1e-3, kl, d, 1e-6, 1e-2), expected, rtol=1e-6, err_msg=kl)
+
+
+def test_optimizer_clips_the_global_norm_then_steps_adam():
+    import optax
+
+    from symrl.train.ppo import make_optimizer
+
+    params = {"a": jnp.ones(3), "b": jnp.zeros((2, 2))}
+    grads = {"a": jnp.array([3.0, -4.0, 12.0]), "b": jnp.array([[1.0, 0.0], [0.0, -2.0]])}
+    ours = make_optimizer(1e-2, 0.5)
+    ref = optax.chain(optax.clip_by_global_norm(0.5), optax.adam(1e-2))
+    s, r = ours.init(params), ref.init(params)
+    for _ in range(2):
+        u, s = ours.update(grads, s, params)
+        v, r = ref.update(grads, r, params)
+        for x, y in zip(jax.tree_util.tree_leaves(u), jax.tree_util.tree_leaves(v)):
+            np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-9)
+    assert float(s.hyperparams["learning_rate"]) == pytest.approx(1e-2)
+
+
+@pytest.mark.parametrize("desired_kl", [0.0, 0.002])
+def test_sgd_update_matches_a_python_loop_over_epochs_and_minibatches(ops, stats, desired_kl):
+    """Each epoch a fresh permutation of the batch (split from the key), cut into minibatches; one Adam step
+    per minibatch; with desired_kl > 0 the learning rate adapts after every minibatch from its KL."""
+    import optax
+
+    from symrl.train.ppo import make_optimizer, sgd_update
+
+    m, params = _method("ppo", ops)
+    b = _batch("ppo", ops, n=12)
+    dist = m.policy(params, stats[0], b.obs)
+    b = b.replace(old_logp=m.log_prob(dist, b.sample) + 0.3, old_mean=dist.mean + 0.1,
+                  old_log_std=jnp.broadcast_to(dist.log_std, dist.mean.shape))
+    config = SimpleNamespace(**vars(CONFIG), num_minibatches=3, minibatch_size=4, num_epochs=2,
+                             desired_kl=desired_kl, lr_min=1e-5, lr_max=0.05)
+    opt = make_optimizer(3e-3, 1.0)
+    key = jax.random.PRNGKey(11)
+    p_out, s_out, aux, gnorm = sgd_update(m, config, opt, params, opt.init(params), *stats, b, key)
+
+    grad = jax.jit(jax.value_and_grad(lambda p, mb: ppo_loss(p, m, config, *stats, mb), has_aux=True))
+    p, s, kls, norms, lrs = params, opt.init(params), [], [], []
+    for k in jax.random.split(key, 2):
+        perm = np.asarray(jax.random.permutation(k, 12))
+        for i in range(3):
+            mb = jax.tree_util.tree_map(lambda x: x[perm[4 * i: 4 * i + 4]], b)
+            (_, a), g = grad(p, mb)
+            u, s = opt.update(g, s, p)
+            p = optax.apply_updates(p, u)
+            kls.append(float(a.kl))
+            norms.append(float(optax.global_norm(g)))
+            if desired_kl > 0:
+                lr = float(s.hyperparams["learning_rate"])
+                lr = lr / 1.5 if a.kl > 2 * desired_kl else lr * 1.5 if a.kl < desired_kl / 2 else lr
+                s.hyperparams["learning_rate"] = jnp.asarray(min(max(lr, 1e-5), 0.05), jnp.float32)
+            lrs.append(float(s.hyperparams["learning_rate"]))
+    for x, y in zip(jax.tree_util.tree_leaves(p_out), jax.tree_util.tree_leaves(p)):
+        np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(s_out.hyperparams["learning_rate"], lrs[-1], rtol=1e-6)
+    np.testing.assert_allclose(aux.kl, np.mean(kls), rtol=1e-4, atol=1e-7)
+    np.testing.assert_allclose(gnorm, np.mean(norms), rtol=1e-4)
+    assert (len(set(lrs)) > 1) == (desired_kl > 0)  # the rule moved the learning rate, or nothing did
