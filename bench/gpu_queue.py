@@ -8,7 +8,7 @@
 `run` is what `bash bench/gpu_run.sh next` calls on the GPU machine. A training entry trains each of
 its methods with `symrl compare` (one call a method, seeds vmapped) and after each finished method
 writes ``<task>-gpu<envs>-<iterations>.seeds<a>-<b>.tar.gz`` (the seed group's folder without
-checkpoints or TensorBoard logs) into DIR, so whatever finished comes back even if the command is
+checkpoints or TensorBoard logs; with each method's best.msgpack where the entry says keep_best) into DIR, so whatever finished comes back even if the command is
 cut short. A bench entry writes DIR/bench/: bench/profile_iteration.py's and
 bench/train_throughput.py's tables, and the card they ran on; a sim entry bench/sim_throughput.py's.
 A training entry is done when its folder holds every method finished at the entry's iterations, a
@@ -95,6 +95,8 @@ class Entry:
     seeds: tuple[int, ...]
     methods: tuple[str, ...]
     num_envs: int
+    keep_best: bool = False
+    """Whether the archive keeps each method's best.msgpack (git-ignored; e.g. for `symrl eval --video`)."""
 
     @property
     def budget_folder(self) -> str:
@@ -132,7 +134,7 @@ def load_queue(path: Path = QUEUE) -> list[Entry | Bench | Sim]:
     for i, raw in enumerate(data.get("run", []), start=1):
         where = f"{path.name}: run #{i}"
         kind = raw.get("kind", "train")
-        fields = {"train": {"task", "iterations", "seeds", "methods"}, "bench": {"task", "methods", "profile"},
+        fields = {"train": {"task", "iterations", "seeds", "methods", "keep_best"}, "bench": {"task", "methods", "profile"},
                   "sim": {"tasks", "num_envs", "name"}}
         if kind not in fields:
             raise ValueError(f"{where}: kind must be 'train', 'bench' or 'sim', got {kind!r}")
@@ -163,7 +165,10 @@ def load_queue(path: Path = QUEUE) -> list[Entry | Bench | Sim]:
         if bad or not methods:
             raise ValueError(f"{where}: methods: unknown method {bad[0] if bad else ''!r}")
         spec = load_spec(raw["task"], warn=False)
-        entries.append(Entry(i, raw["task"], int(raw["iterations"]), seeds, methods, int(spec.train["num_envs"])))
+        if not isinstance(raw.get("keep_best", False), bool):
+            raise ValueError(f"{where}: keep_best must be true or false, got {raw['keep_best']!r}")
+        entries.append(Entry(i, raw["task"], int(raw["iterations"]), seeds, methods, int(spec.train["num_envs"]),
+                             raw.get("keep_best", False)))
     for e in (e for e in entries if isinstance(e, Entry)):  # a group folder: ppo must be trained there first
         first = next(f for f in entries if f.folder == e.folder)
         if "ppo" not in first.methods:
@@ -180,10 +185,10 @@ def archive_name(entry: Entry) -> str:
 
 
 def pack(entry: Entry, out: Path, root: Path = ROOT) -> Path:
-    """The entry's seed-group folder, without checkpoints (last and best) and TensorBoard logs, as one
-    archive in `out`."""
+    """The entry's seed-group folder, without checkpoints (the last; the best unless `keep_best`) and
+    TensorBoard logs, as one archive in `out`."""
     path = out / archive_name(entry)
-    skip = {"checkpoint.msgpack", "best.msgpack", "tb"}
+    skip = {"checkpoint.msgpack", "tb"} | (set() if entry.keep_best else {"best.msgpack"})
     with tarfile.open(path, "w:gz") as tar:
         tar.add(root / entry.folder, arcname=entry.folder,
                 filter=lambda info: None if Path(info.name).name in skip else info)

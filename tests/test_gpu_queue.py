@@ -3,6 +3,7 @@ next open entry from the finished runs, and packs and unpacks a seed group's fol
 
 import importlib.util
 import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -95,7 +96,19 @@ def test_next_entry_follows_the_finished_runs_and_pack_unpack_round_trip(tmp_pat
     assert gpu_queue.unpack(out, dest) == ["bench/profile_gpu_humanoid-run.md", "bench/train_gpu_humanoid-run.md",
                                            "results/humanoid-run-gpu4096-1000"]
     assert entries[0].done(dest) and not (dest / entries[0].folder / "ppo" / "checkpoint.msgpack").exists()
+    assert not (dest / entries[0].folder / "ppo" / "best.msgpack").exists()
     assert bench.done(dest) and (dest / "bench" / "train_gpu_humanoid-run_card.txt").read_text().startswith("NVIDIA")
+    # an entry with keep_best brings its best checkpoint back, never the last one
+    keep = next(e for e in entries if e.keep_best)
+    _finish(tmp_path, keep.folder, keep.methods[0], keep.iterations)
+    (tmp_path / keep.folder / keep.methods[0] / "best.msgpack").write_bytes(b"best")
+    for d in (out, dest):
+        shutil.rmtree(d)
+        d.mkdir()
+    gpu_queue.pack(keep, out, tmp_path)
+    gpu_queue.unpack(out, dest)
+    assert (dest / keep.folder / keep.methods[0] / "best.msgpack").read_bytes() == b"best"
+    assert not (dest / keep.folder / keep.methods[0] / "checkpoint.msgpack").exists()
 
 
 def test_a_malformed_entry_is_named(tmp_path):

@@ -100,6 +100,17 @@ def test_eval_reports_returns_and_writes_a_video_of_the_first_episode(runs, tmp_
     mean, _ = evaluate(env, pi.method, pi.params, pi.obs_stats, jax.random.PRNGKey(3), 6, env.episode_length)
     np.testing.assert_allclose(np.mean(ep.returns), float(mean), rtol=1e-5)
     assert main(["eval", str(run), "--video", str(tmp_path / "ep.avi")]) == 2
+    # .png: frames 0, 17, 33 and 50 of the same episode side by side, 4 white pixels apart
+    still = tmp_path / "ep.png"
+    assert main(["eval", str(run), "--episodes", "6", "--video", str(still), "--size", "96x64"]) == 0
+    ep = episodes(pi, env, 6, seed=0)
+    frames = env.render_frames(ep.frames_state, width=96, height=64)
+    with Image.open(still) as im:
+        strip = np.asarray(im.convert("RGB"))
+    assert strip.shape == (64, 4 * 96 + 3 * 4, 3)
+    for j, i in enumerate([0, 17, 33, 50]):
+        np.testing.assert_array_equal(strip[:, j * 100:j * 100 + 96], frames[i])
+        assert j == 3 or (strip[:, j * 100 + 96:(j + 1) * 100] == 255).all()
 
 
 @pytest.mark.parametrize("method", METHODS)

@@ -23,7 +23,8 @@ def register(sub) -> None:
     p.add_argument("--episodes", type=int, default=16, metavar="N", help="episodes, run in parallel (default 16)")
     p.add_argument("--seed", type=int, default=0, help="PRNG seed of the resets (default 0)")
     p.add_argument("--video", metavar="FILE",
-                   help="write the first episode as FILE (.gif, or .mp4 with imageio-ffmpeg)")
+                   help="write the first episode as FILE (.gif; .mp4 with imageio-ffmpeg; .png: four of its "
+                        "frames side by side, from the reset to the end)")
     p.add_argument("--size", default="480x360", metavar="WxH", help="video frame size (default 480x360)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=run_eval)
@@ -55,6 +56,7 @@ def _load(args, prog):
 
 def run_eval(args) -> int:
     from symrl.cli import UsageError
+    from symrl.policy.evaluate import VIDEO_SUFFIXES  # imports no mujoco: MUJOCO_GL is set below
 
     if args.episodes < 1:
         raise UsageError(f"symrl eval: --episodes must be at least 1, got {args.episodes}")
@@ -63,8 +65,8 @@ def run_eval(args) -> int:
         assert width > 0 and height > 0
     except (ValueError, AssertionError):
         raise UsageError(f"symrl eval: --size must be WIDTHxHEIGHT, got {args.size!r}") from None
-    if args.video and not args.video.endswith((".gif", ".mp4")):
-        raise UsageError(f"symrl eval: --video {args.video}: the video must be .gif or .mp4")
+    if args.video and not args.video.endswith(VIDEO_SUFFIXES):
+        raise UsageError(f"symrl eval: --video {args.video}: the video must be .gif, .mp4 or .png")
     if args.video and "DISPLAY" not in os.environ:
         os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; read when mujoco is imported
     from symrl.policy.evaluate import episodes, write_video

@@ -14,7 +14,11 @@ from pathlib import Path
 import jax
 import numpy as np
 
-VIDEO_SUFFIXES = (".gif", ".mp4")
+VIDEO_SUFFIXES = (".gif", ".mp4", ".png")
+STRIP_FRAMES = 4
+"""Frames a .png "video" shows side by side: evenly spaced from the reset to the episode's end."""
+STRIP_GAP = 4
+"""White pixels between the frames of a .png strip."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,17 +67,33 @@ def _recorder(env):
     return lambda s: jax.tree_util.tree_map(lambda x: x[0], s.pipeline_state)
 
 
+def strip_indices(n: int, k: int = STRIP_FRAMES) -> list[int]:
+    """Which of `n` frames a .png strip shows: `k` evenly spaced, the first and the last included."""
+    return sorted({round(i * (n - 1) / max(k - 1, 1)) for i in range(k)})
+
+
 def write_video(path, frames: list[np.ndarray], fps: float) -> Path:
-    """Write RGB frames [H, W, 3] uint8 as an animated GIF (Pillow) or an MP4 (imageio with its
-    ffmpeg plugin, ``pip install imageio imageio-ffmpeg``).
+    """Write RGB frames [H, W, 3] uint8 as an animated GIF (Pillow), an MP4 (imageio with its
+    ffmpeg plugin, ``pip install imageio imageio-ffmpeg``), or a PNG still: `STRIP_FRAMES` of them
+    (`strip_indices`) side by side, for a page that shows a run in one image.
 
     Raises:
         ValueError: another suffix, or .mp4 without imageio-ffmpeg (one line saying what to install).
     """
     path = Path(path)
     if path.suffix not in VIDEO_SUFFIXES:
-        raise ValueError(f"{path}: the video must be .gif or .mp4")
+        raise ValueError(f"{path}: the video must be .gif, .mp4 or .png")
     path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix == ".png":
+        from PIL import Image
+
+        shown = [frames[i] for i in strip_indices(len(frames))]
+        h, w = shown[0].shape[:2]
+        strip = np.full((h, len(shown) * (w + STRIP_GAP) - STRIP_GAP, 3), 255, np.uint8)
+        for j, f in enumerate(shown):
+            strip[:, j * (w + STRIP_GAP):j * (w + STRIP_GAP) + w] = f
+        Image.fromarray(strip).save(path)
+        return path
     if path.suffix == ".gif":
         from PIL import Image
 
