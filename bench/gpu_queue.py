@@ -8,7 +8,8 @@
 `run` is what `bash bench/gpu_run.sh next` calls on the GPU machine. A training entry trains each of
 its methods with `symrl compare` (one call a method, seeds vmapped) and after each finished method
 writes ``<task>-gpu<envs>-<iterations>.seeds<a>-<b>.tar.gz`` (the seed group's folder without
-checkpoints or TensorBoard logs; with each method's best.msgpack where the entry says keep_best) into DIR, so whatever finished comes back even if the command is
+checkpoints or TensorBoard logs; with each method's best.msgpack where the entry says
+keep_best) into DIR, so whatever finished comes back even if the command is
 cut short. A bench entry writes DIR/bench/: bench/profile_iteration.py's and
 bench/train_throughput.py's tables, and the card they ran on; a sim entry bench/sim_throughput.py's.
 A training entry is done when its folder holds every method finished at the entry's iterations, a
@@ -134,7 +135,8 @@ def load_queue(path: Path = QUEUE) -> list[Entry | Bench | Sim]:
     for i, raw in enumerate(data.get("run", []), start=1):
         where = f"{path.name}: run #{i}"
         kind = raw.get("kind", "train")
-        fields = {"train": {"task", "iterations", "seeds", "methods", "keep_best"}, "bench": {"task", "methods", "profile"},
+        fields = {"train": {"task", "iterations", "seeds", "methods", "keep_best"},
+                  "bench": {"task", "methods", "profile"},
                   "sim": {"tasks", "num_envs", "name"}}
         if kind not in fields:
             raise ValueError(f"{where}: kind must be 'train', 'bench' or 'sim', got {kind!r}")
