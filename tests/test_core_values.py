@@ -413,3 +413,24 @@ def test_sgd_update_matches_a_python_loop_over_epochs_and_minibatches(ops, stats
     np.testing.assert_allclose(aux.kl, np.mean(kls), rtol=1e-4, atol=1e-7)
     np.testing.assert_allclose(gnorm, np.mean(norms), rtol=1e-4)
     assert (len(set(lrs)) > 1) == (desired_kl > 0)  # the rule moved the learning rate, or nothing did
+
+
+# --- small literal cases ----------------------------------------------------------------------------
+
+def test_one_step_gae_and_the_losses_on_batched_shapes():
+    """T = 1: A = r + γ (1 - terminal) V(s') - V(s), literal numbers; the KL sums the last axis of any
+    batch shape; the bounds loss's default soft bound is rl_games' 1.1."""
+    from symrl.methods.losses import bounds_loss, gaussian_kl
+    from symrl.train.gae import compute_gae
+
+    r, v, v1 = jnp.array([[1.0, 2.0]]), jnp.array([[0.5, 0.25]]), jnp.array([[3.0, 4.0]])
+    adv, ret = compute_gae(r, v, v1, jnp.array([[False, True]]), jnp.array([[False, True]]), 0.5, 0.9)
+    np.testing.assert_allclose(adv, [[1.0 + 1.5 - 0.5, 2.0 - 0.25]])
+    np.testing.assert_allclose(ret, [[2.5, 2.0]])
+    rng = np.random.default_rng(9)
+    m1, m0, l1, l0 = (rng.normal(size=(2, 3, 4)) * 0.5 for _ in range(4))
+    kl = np.sum(l0 - l1 + (np.exp(2 * l1) + (m1 - m0) ** 2) / (2 * np.exp(2 * l0)) - 0.5, -1)
+    np.testing.assert_allclose(gaussian_kl(*(jnp.asarray(x, jnp.float32) for x in (m1, l1, m0, l0))), kl, rtol=1e-5,
+                               atol=1e-6)
+    mean = jnp.array([[[1.2, -1.5, 0.0]], [[1.0, 2.1, -1.1]]])
+    np.testing.assert_allclose(bounds_loss(mean), [[0.1 ** 2 + 0.4 ** 2], [1.0]], rtol=1e-5)
