@@ -434,3 +434,25 @@ def test_one_step_gae_and_the_losses_on_batched_shapes():
                                atol=1e-6)
     mean = jnp.array([[[1.2, -1.5, 0.0]], [[1.0, 2.1, -1.1]]])
     np.testing.assert_allclose(bounds_loss(mean), [[0.1 ** 2 + 0.4 ** 2], [1.0]], rtol=1e-5)
+
+
+@pytest.mark.parametrize("name", ["ppo", "emlp", "sym"])  # aug and mirror have ppo's networks, marl sym's
+def test_declared_sizes_and_any_batch_shape(name, ops, stats):
+    """D (`sample_dim`) and K (`num_parts`) are the sizes the policy and its log-prob give; one observation
+    [obs_dim] and a batch [2, 3, obs_dim] give the rows of the flat batch (toy-reach: n = 4, h = 2)."""
+    m, params = _method(name, ops)
+    assert (m.sample_dim, m.num_parts) == ((4, 2) if name in ("sym", "marl") else (4, 1))
+    x = jnp.asarray(np.random.default_rng(10).normal(size=(6, 18)), jnp.float32)
+    flat = m.policy(params, stats[0], x)
+    logp = m.log_prob(flat, flat.mean + 0.5)
+    assert flat.mean.shape == (6, m.sample_dim) and logp.shape == (6, m.num_parts)
+    for shape in ((18,), (2, 3, 18)):
+        rows = 1 if len(shape) == 1 else 6
+        xs = x[0] if rows == 1 else x.reshape(shape)
+        d = m.policy(params, stats[0], xs)
+        assert d.mean.shape == shape[:-1] + (m.sample_dim,)
+        np.testing.assert_allclose(d.mean.reshape(rows, -1), flat.mean[:rows], **TOL)
+        np.testing.assert_allclose(m.log_prob(d, d.mean + 0.5).reshape(rows, -1), logp[:rows], **TOL)
+        np.testing.assert_allclose(m.value(params, stats[0], xs).reshape(rows), m.value(params, stats[0], x)[:rows],
+                                   **TOL)
+        assert m.env_action(d.mean).shape == shape[:-1] + (4,)
