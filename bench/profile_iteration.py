@@ -71,22 +71,35 @@ def instruction_scopes(hlo_text: str) -> dict[str, str]:
 
 
 def device_op_events(xplane: str):
-    """(op name, duration in s) of every XLA op the trace recorded on the device (GPU: the device
-    planes' "XLA Ops" lines; CPU: the host threads' events that name an HLO op)."""
+    """(op name, duration in s) of every XLA op the trace at `xplane` recorded on the device
+    (`op_events` of its planes)."""
     from jax.profiler import ProfileData
 
-    data = ProfileData.from_file(xplane)
-    gpu = [p for p in data.planes if p.name.startswith("/device:")]
+    return op_events(ProfileData.from_file(xplane).planes)
+
+
+def op_events(planes) -> list[tuple[str, float]]:
+    """(op name, duration in s) of the XLA ops in a trace's planes. GPU: a device plane's "XLA Ops"
+    line where the profiler derived one; else (newer profilers leave the derived lines to the viewer)
+    the kernels of its stream lines that name their HLO op (stat ``hlo_op``), a fusion's kernels
+    summed under its name. CPU: the host threads' events that name an HLO op."""
+    planes = list(planes)
+    gpu = [p for p in planes if p.name.startswith("/device:")]
     out = []
-    for plane in gpu or [p for p in data.planes if p.name == "/host:CPU"]:
-        for line in plane.lines:
-            if gpu and line.name != "XLA Ops":
-                continue
+    for plane in gpu or [p for p in planes if p.name == "/host:CPU"]:
+        lines = list(plane.lines)
+        derived = [ln for ln in lines if ln.name == "XLA Ops"]
+        for line in derived or lines:
             for ev in line.events:
                 stats = dict(ev.stats)
-                if gpu or "hlo_op" in stats:
-                    out.append((stats.get("hlo_op", ev.name), ev.duration_ns * 1e-9))
+                if derived or "hlo_op" in stats:
+                    out.append((str(stats.get("hlo_op", ev.name)), ev.duration_ns / 1e9))
     return out
+
+
+def describe_planes(planes) -> str:
+    """The trace's planes and their lines, for a trace in which `op_events` found nothing."""
+    return "; ".join(f"{p.name}: {', '.join(sorted({ln.name for ln in p.lines})) or 'no lines'}" for p in planes)
 
 
 def profile(task: str, method: str, iterations: int, num_envs: int | None) -> dict:
@@ -116,8 +129,14 @@ def profile(task: str, method: str, iterations: int, num_envs: int | None) -> di
             state, m = trainer.step_seeds(state)
         jax.block_until_ready(m)
     xplane = sorted(glob.glob(f"{trace_dir}/**/*.xplane.pb", recursive=True))[-1]
+    events = device_op_events(xplane)
+    if not events:
+        from jax.profiler import ProfileData
+
+        raise SystemExit(f"profile_iteration: {method}: the trace {xplane} holds no XLA op this reader knows "
+                         f"(planes and lines: {describe_planes(ProfileData.from_file(xplane).planes)[:2000]})")
     by_scope, by_op = defaultdict(float), defaultdict(float)
-    for op, dt in device_op_events(xplane):
+    for op, dt in events:
         by_scope[scopes.get(op, "other")] += dt / iterations
         by_op[op] += dt / iterations
     top = sorted(by_op.items(), key=lambda kv: -kv[1])[:8]

@@ -40,3 +40,26 @@ def test_instruction_scopes_of_a_compiled_function():
     hlo = jax.jit(f).lower(x, w).compile().as_text()
     dots = [re.match(r"\s*(?:ROOT )?%?([\w.\-]+) =", line).group(1) for line in hlo.splitlines() if " dot(" in line]
     assert sorted(scopes[d] for d in dots) == ["rollout/policy", "update"]
+
+
+def _plane(name, lines):
+    from types import SimpleNamespace as NS
+
+    return NS(name=name, lines=[NS(name=n, events=[NS(name=e, duration_ns=d, stats=st) for e, d, st in evs])
+                                for n, evs in lines.items()])
+
+
+def test_op_events_read_the_derived_line_or_else_the_kernels_that_name_their_op():
+    stream = {"Stream #13(Compute)": [("loop_fusion_kernel", 2000, [("hlo_op", "fusion.3"), ("hlo_module", "m")]),
+                                      ("loop_fusion_kernel_1", 1000, [("hlo_op", "fusion.3")]),
+                                      ("memcpy", 500, [])],
+              "XLA Modules": [("jit__step", 9000, [])]}
+    # newer profilers: no derived "XLA Ops" line; the kernels are read, memcpy and the module event are not
+    assert prof.op_events([_plane("/device:GPU:0", stream), _plane("/host:CPU", {"t": [("x", 1, [])]})]) == \
+        [("fusion.3", 2e-6), ("fusion.3", 1e-6)]
+    derived = {**stream, "XLA Ops": [("fusion.3", 2500, [("hlo_op", "fusion.3")]), ("copy.1", 400, [])]}
+    assert prof.op_events([_plane("/device:GPU:0", derived)]) == [("fusion.3", 2.5e-6), ("copy.1", 4e-7)]
+    cpu = _plane("/host:CPU", {"thread": [("fusion.1", 3000, [("hlo_op", "fusion.1")]), ("python", 7000, [])]})
+    assert prof.op_events([cpu]) == [("fusion.1", 3e-6)]
+    assert prof.describe_planes([_plane("/device:GPU:0", stream)]) == \
+        "/device:GPU:0: Stream #13(Compute), XLA Modules"
