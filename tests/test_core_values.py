@@ -456,3 +456,32 @@ def test_declared_sizes_and_any_batch_shape(name, ops, stats):
         np.testing.assert_allclose(m.value(params, stats[0], xs).reshape(rows), m.value(params, stats[0], x)[:rows],
                                    **TOL)
         assert m.env_action(d.mean).shape == shape[:-1] + (4,)
+
+
+
+def test_network_shapes_initial_scale_and_defaults(ops):
+    """Parameter shapes (toy-reach: obs 18, n = 4, h = 2; hidden (8,)); the initial actor is near zero
+    (output scale 0.01, so π starts close to N(0, σ)), the critic is not; mirror's default weight is 0.1."""
+    from symrl.methods import Mirror
+
+    x = jnp.asarray(np.random.default_rng(12).normal(size=(64, 18)), jnp.float32)
+    for name, out in (("ppo", 4), ("emlp", 4), ("sym", 2)):
+        m = make_method(name, ops, actor_hidden=(8,), critic_hidden=(8,))
+        p = m.init(jax.random.PRNGKey(0))
+        assert p["actor"]["Dense_1"]["kernel"].shape == (8, out) and p["log_std"].shape == (out,)
+        assert p["critic"]["Dense_1"]["kernel"].shape == (8, 1) and p["actor"]["Dense_0"]["kernel"].shape == (18, 8)
+        np.testing.assert_array_equal(p["log_std"], 0.0)
+        assert 1e-4 < float(jnp.abs(m.actor(p, x)).max()) < 0.05, name
+        assert float(jnp.abs(m.critic(p, x)).max()) > 0.5, name
+    assert Mirror(ops).mirror_coef == make_method("mirror", ops).mirror_coef == 0.1
+
+
+def test_operators_are_frozen_and_hashed_by_identity(ops):
+    """Jitted code closes over the operators: they cannot change, and hash and compare by identity (numpy
+    fields have no value hash)."""
+    import dataclasses
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ops.obs_perm = np.arange(18)
+    other = load_spec("toy-reach", warn=False).operators()
+    assert len({ops: 1, other: 2}) == 2 and ops != other and ops == ops
