@@ -485,3 +485,39 @@ def test_operators_are_frozen_and_hashed_by_identity(ops):
         ops.obs_perm = np.arange(18)
     other = load_spec("toy-reach", warn=False).operators()
     assert len({ops: 1, other: 2}) == 2 and ops != other and ops == ops
+
+
+def test_a_spec_without_the_one_hot_has_none_and_swap_onehot_is_the_identity(tmp_path):
+    from pathlib import Path
+
+    from symrl.symmetry import swap_onehot
+
+    text = (Path(__file__).parent / "data" / "central.toml").read_text()
+    p = tmp_path / "central.toml"
+    p.write_text(text.replace('mode = "symmetric"\n', 'mode = "symmetric"\nside_onehot = false\n', 1))
+    with_onehot = load_spec(Path(__file__).parent / "data" / "central.toml", warn=False).operators()
+    ops = load_spec(p, warn=False).operators()
+    assert ops.onehot is None and ops.obs_dim == with_onehot.obs_dim - 2
+    s = jnp.arange(1.0, ops.obs_dim + 1)
+    assert swap_onehot(s, ops) is s
+
+
+@pytest.mark.parametrize("activation", ["elu", "relu", "tanh", "silu", None])
+def test_mlp_against_numpy_and_its_initial_output_scale(activation):
+    """flax Dense layers with the named activation (None: the default, ELU); the output layer's kernel is
+    variance-scaling uniform with scale out_scale² over fan_avg: |w| ≤ sqrt(3 out_scale² / fan_avg)."""
+    from symrl.methods import MLP
+
+    act = {"elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0))), "relu": lambda x: np.maximum(x, 0),
+           "tanh": np.tanh, "silu": lambda x: x / (1 + np.exp(-x))}[activation or "elu"]
+    net = MLP((16,), 3, activation) if activation else MLP((16,), 3)
+    x = np.random.default_rng(13).normal(size=(5, 6)).astype(np.float32)
+    p = net.init(jax.random.PRNGKey(1), jnp.asarray(x))["params"]
+    ref = act(x @ np.asarray(p["Dense_0"]["kernel"]) + np.asarray(p["Dense_0"]["bias"]))
+    ref = ref @ np.asarray(p["Dense_1"]["kernel"]) + np.asarray(p["Dense_1"]["bias"])
+    np.testing.assert_allclose(net.apply({"params": p}, jnp.asarray(x)), ref, rtol=1e-5, atol=1e-5)
+    w = np.abs(np.asarray(p["Dense_1"]["kernel"]))
+    limit = math.sqrt(3.0 / ((16 + 3) / 2))
+    assert 0.5 * limit < w.max() <= limit
+    small = MLP((16,), 3, out_scale=0.01).init(jax.random.PRNGKey(1), jnp.asarray(x))["params"]
+    assert 0.5 * 0.01 * limit < np.abs(np.asarray(small["Dense_1"]["kernel"])).max() <= 0.01 * limit
