@@ -38,8 +38,8 @@ TESTS = {
     "symrl/methods/ppo.py": [C, M, "-k", "ppo or fused or symmetry_error or symmetric_statistics or network_shapes"],
     "symrl/symmetry/operators.py": ["tests/test_symmetry.py", C, M, "-k",
                                     "not (mirror_loss_drives or policy_equivariance or critic_invariance or fused)"],
-    "symrl/methods/networks.py": [C, M, "-k",
-                                  "numpy or normaliser or critic or fused or mean or network_shapes or declared or mlp"],
+    "symrl/methods/networks.py": [C, M, "-k",  # the networks and the normaliser
+        "numpy or normaliser or critic or fused or mean or network_shapes or declared or mlp"],
     "symrl/methods/base.py": [C, M, "-k", "symmetry_error or fused or aug or equivariance or ppo_loss"],
 }
 ORDER = list(TESTS)
