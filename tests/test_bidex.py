@@ -12,8 +12,8 @@ import pytest
 from symrl.symmetry import load_spec
 
 TASKS = {"bidex-lift-underarm": "LiftUnderarm", "bidex-two-catch-underarm": "TwoCatchUnderarm",
-         "bidex-catch-underarm": "CatchUnderarm", "bidex-door-open-inward": "DoorOpenInward",
-         "bidex-block-stack": "BlockStack"}
+         "bidex-catch-underarm": "CatchUnderarm", "bidex-catch-abreast": "CatchAbreast",
+         "bidex-door-open-inward": "DoorOpenInward", "bidex-block-stack": "BlockStack"}
 
 
 @pytest.fixture(scope="module")
@@ -164,3 +164,21 @@ def test_two_catch_mirror_swaps_the_balls_and_is_a_physical_mirror(bidex):
         p = dm.body_perm[body]
         np.testing.assert_allclose(g.xpos[body], S @ d.xpos[p], atol=1e-9)
         np.testing.assert_allclose(g.xmat[body].reshape(3, 3), S @ d.xmat[p].reshape(3, 3) @ S @ turn[body], atol=1e-6)
+
+
+@pytest.mark.parametrize("task, reach", [
+    ("bidex-catch-underarm", {"lh": [0.0, -0.337, 0.045], "rh": [0.0, 0.337, 0.045]}),
+    ("bidex-catch-abreast", {"lh": [-0.337, 0.0, 0.045], "rh": [-0.337, 0.0, 0.045]})])
+def test_catch_balls_start_and_end_above_the_palms(bidex, task, reach):
+    """The ball starts 4 cm above the left palm's grasp site and its goal is the same point over the
+    right palm. The grasp sites sit 33.7 cm along the fingers from the bases and 4.5 cm above them
+    (palms up): underarm, the fingers point at each other; abreast, both along -x."""
+    cls = getattr(bidex, TASKS[task])
+    p = cls.params_cls()
+    m = model(bidex, task)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    for side, hand in ((1.0, "lh"), (-1.0, "rh")):
+        grasp = d.site_xpos[m.site(f"{hand}_grasp").id]
+        np.testing.assert_allclose(grasp - d.xpos[m.body(f"{hand}_base").id], reach[hand], atol=1e-3)
+        np.testing.assert_allclose(cls._ball_start(p, side) - grasp, [0.0, 0.0, 0.04], atol=2e-3)

@@ -430,3 +430,21 @@ def test_curves_container(tmp_path):
     np.testing.assert_array_equal(d.env_steps, c.env_steps)
     with pytest.raises(ValueError, match="env_steps"):
         Curves(np.zeros((2, 5)), env_steps=np.zeros(4))
+
+
+def test_each_paper_task_names_a_printed_row_and_the_hyper_table_of_its_spec():
+    """PAPER_TASKS against the task TOMLs: the paper's row exists in its table, and the TOML's
+    ``[train]`` line cites the same hyper-parameter table; every task of the paper's own robots
+    (cg-, op3-, a1-, bidex-) has an entry."""
+    import re
+    from pathlib import Path
+
+    from symrl.compare.paper import PAPER_TASKS
+
+    tasks = Path(__file__).resolve().parents[1] / "tasks"
+    robots = {p.stem for p in tasks.glob("*.toml") if p.stem.split("-")[0] in ("cg", "op3", "a1", "bidex")}
+    assert len(robots) == 12 and robots <= set(PAPER_TASKS)
+    for task, paper in PAPER_TASKS.items():
+        assert set(paper.rows) >= {"ppo", "sym"}, task
+        line = next(ln for ln in (tasks / f"{task}.toml").read_text().splitlines() if ln.startswith("[train]"))
+        assert re.search(rf"\b{paper.hyper}\b", line), (task, paper.hyper, line)

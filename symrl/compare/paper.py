@@ -152,5 +152,19 @@ PAPER_TASKS: dict[str, PaperTask] = {
     "bimanual-lift": PaperTask("Table 3", "Upper-body Humanoid Grasp Rod", "Table 22"),
     "bimanual-place": PaperTask("Table 4", "Grasp and Place", "Table 38"),
     "bimanual-handover": PaperTask("Table 4", "Catch Underarm", "Table 38"),
+    # the paper's own robots
+    "cg-humanoid-run": PaperTask("Table 3", "CG Humanoid Locomotion", "Table 13"),
+    "cg-humanoid-backflip": PaperTask("Table 3", "CG Humanoid Backflip", "Table 13"),
+    "op3-locomotion": PaperTask("Table 3", "Full-body Humanoid Locomotion", "Table 18"),
+    "op3-pickup-box": PaperTask("Table 3", "Full-body Humanoid Pickup Box", "Table 18"),
+    "a1-locomotion": PaperTask("Table 3", "Quadruped Robot Locomotion", "Table 32"),
+    "a1-handstand": PaperTask("Table 3", "Quadruped Robot Handstand", "Table 32"),
+    "bidex-door-open-inward": PaperTask("Table 3", "Bi-DexHands Door Open Inward", "Table 28"),
+    "bidex-lift-underarm": PaperTask("Table 3", "Bi-DexHands Lift Underarm", "Table 28"),
+    "bidex-two-catch-underarm": PaperTask("Table 3", "Bi-DexHands Two Catch Underarm", "Table 28"),
+    "bidex-block-stack": PaperTask("Table 4", "Block Stack", "Table 38"),
+    "bidex-catch-underarm": PaperTask("Table 4", "Catch Underarm", "Table 38"),
+    "bidex-catch-abreast": PaperTask("Table 4", "Catch Abreast", "Table 38"),
 }
-"""symrl task -> the paper's task it is the analogue of (the toy tasks have none)."""
+"""symrl task -> the paper's task it is (the paper's own robots) or is the analogue of (the stand-ins;
+the toy tasks have none)."""

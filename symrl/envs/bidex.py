@@ -7,7 +7,7 @@ symmetry is y = 0 (symrl mirrors across y = 0, and calls +y "left"): the left ha
 (0, +base_y, base_z), the right hand's at (0, -base_y, base_z), forearms horizontal, fingers
 pointing at each other, palms up (layout "facing": the "underarm" pose of the lift and catch
 tasks), or side by side at (base_x, +-base_y, base_z), pointing along -x, palms down (layout
-"abreast": the door and the blocks, `LAYOUTS`). The left hand's
+"abreast": the door and the blocks) or up ("abreast-up": catch abreast; `LAYOUTS`). The left hand's
 placement is the mirror image of the right's (base frame S R S, S = diag(1, -1, 1)); that the two
 models then mirror each other joint by joint is not assumed but derived: the joint table comes
 from the hinge anchors and axes of the assembled scene (`symrl.envs.mirror.derive_actuator_table`)
@@ -121,10 +121,11 @@ def _hand(side: str) -> mujoco.MjSpec:
     return spec
 
 
-LAYOUTS = ("facing", "abreast")
+LAYOUTS = ("facing", "abreast", "abreast-up")
 """Hand placements: "facing" (bases at y = +-base_y, fingers pointing at each other, palms up: the
-underarm tasks) or "abreast" (bases at (base_x, +-base_y), fingers pointing along -x at what lies
-ahead, palms down: the door and block tasks)."""
+underarm tasks), "abreast" (bases at (base_x, +-base_y), fingers pointing along -x at what lies
+ahead, palms down: the door and block tasks) or "abreast-up" (the same places, palms up: the
+catch abreast task)."""
 
 
 def _base_frame(side: str, p: "BidexParams") -> tuple[list, np.ndarray]:
@@ -137,6 +138,8 @@ def _base_frame(side: str, p: "BidexParams") -> tuple[list, np.ndarray]:
         return [0.0, sign * p.base_y, p.base_z], np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
     if p.layout == "abreast":  # fingers along -x, palm down: a half-turn about y (its own mirror image)
         return [p.base_x, sign * p.base_y, p.base_z], np.array([0.0, 0.0, 1.0, 0.0])
+    if p.layout == "abreast-up":  # fingers along -x, palm up: a half-turn about z (its own mirror image)
+        return [p.base_x, sign * p.base_y, p.base_z], np.array([0.0, 0.0, 0.0, 1.0])
     raise ValueError(f"bidex: layout must be one of {LAYOUTS}, got {p.layout!r}")
 
 
@@ -554,7 +557,11 @@ class _Catch(BidexEnv):
 
     @classmethod
     def _ball_start(cls, params, side: float) -> np.ndarray:
-        return np.array([0.0, side * (params.base_y - GRASP_REACH), params.base_z + 0.045 + 0.01 + BALL_RADIUS])
+        """Above the palm's grasp point of the hand on `side` (+1 left, -1 right; 0: on y = 0)."""
+        z = params.base_z + 0.045 + 0.01 + BALL_RADIUS
+        if params.layout == "abreast-up":
+            return np.array([params.base_x - GRASP_REACH, side * params.base_y, z])
+        return np.array([0.0, side * (params.base_y - GRASP_REACH), z])
 
     @classmethod
     def _add_objects(cls, scene, params):
@@ -634,6 +641,23 @@ class TwoCatchUnderarm(_Catch):
 
     def _extrinsic(self, data, info):
         return self._ball_obs(data, info, 0) + self._ball_obs(data, info, 1)
+
+
+@dataclasses.dataclass(frozen=True)
+class CatchAbreastParams(CatchParams):
+    layout: str = "abreast-up"
+    base_y: float = 0.25
+    """The palms' grasp points 0.5 m apart, side by side (Bi-DexHands places the hands about as far)."""
+
+
+class CatchAbreast(CatchUnderarm):
+    """``bidex-catch-abreast`` (asymmetric, eq. 9): as `CatchUnderarm`, with the hands side by side,
+    palms up, fingers pointing along -x (layout "abreast-up"): the left hand throws the ball sideways
+    to the right hand. Extrinsic observation: Table 37, as for Catch Underarm.
+    """
+
+    spec_name = "bidex-catch-abreast"
+    params_cls = CatchAbreastParams
 
 
 # --------------------------------------------------------------------------------------------

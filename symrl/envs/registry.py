@@ -75,6 +75,7 @@ REGISTRY: dict[str, Callable[..., "SymEnv"]] = {
     "bidex-lift-underarm": lazy("symrl.envs.bidex", "LiftUnderarm"),
     "bidex-two-catch-underarm": lazy("symrl.envs.bidex", "TwoCatchUnderarm"),
     "bidex-catch-underarm": lazy("symrl.envs.bidex", "CatchUnderarm"),
+    "bidex-catch-abreast": lazy("symrl.envs.bidex", "CatchAbreast"),
     "bidex-door-open-inward": lazy("symrl.envs.bidex", "DoorOpenInward"),
     "bidex-block-stack": lazy("symrl.envs.bidex", "BlockStack"),
     # the paper's upper-body robot (HIRO) has no public model: the bimanual tasks are its stand-in
