@@ -39,7 +39,7 @@ TESTS = {
     "symrl/symmetry/operators.py": ["tests/test_symmetry.py", C, M, "-k",
                                     "not (mirror_loss_drives or policy_equivariance or critic_invariance or fused)"],
     "symrl/methods/networks.py": [C, M, "-k",  # the networks and the normaliser
-        "numpy or normaliser or critic or fused or mean or network_shapes or declared or mlp"],
+        "numpy or normaliser or critic or fused or mean or network_shapes or declared or mlp or sampling"],
     "symrl/methods/base.py": [C, M, "-k", "symmetry_error or fused or aug or equivariance or ppo_loss"],
 }
 ORDER = list(TESTS)

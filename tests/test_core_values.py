@@ -279,7 +279,8 @@ def test_symmetric_normaliser_has_the_moments_of_s_and_its_mirror(ops):
     rng = np.random.default_rng(5)
     x1 = rng.normal(size=(40, 18)) * np.linspace(0.3, 3.0, 18) + rng.uniform(-2, 2, 18)
     x2 = rng.normal(size=(24, 18)) * 2.0 + 1.0
-    s = update_obs_stats(update_obs_stats(init_obs_stats(18), jnp.asarray(x1, jnp.float32), ops),
+    # the first batch time-major [T, B, obs_dim], as the trainer passes a rollout's observations
+    s = update_obs_stats(update_obs_stats(init_obs_stats(18), jnp.asarray(x1.reshape(8, 5, 18), jnp.float32), ops),
                          jnp.asarray(x2, jnp.float32), ops)
     both = np.concatenate([x1, x2, ms(x1), ms(x2)])
     np.testing.assert_allclose(s.mean, both.mean(0), rtol=1e-5, atol=1e-5)
@@ -521,3 +522,22 @@ def test_mlp_against_numpy_and_its_initial_output_scale(activation):
     assert 0.5 * limit < w.max() <= limit
     small = MLP((16,), 3, out_scale=0.01).init(jax.random.PRNGKey(1), jnp.asarray(x))["params"]
     assert 0.5 * 0.01 * limit < np.abs(np.asarray(small["Dense_1"]["kernel"])).max() <= 0.01 * limit
+
+
+def test_value_normaliser_and_gaussian_sampling():
+    """The value normaliser has the moments of all the returns [T, B]; normalise and denormalise invert each
+    other; a sample is mean + σ · N(0, 1) drawn from the key."""
+    from symrl.methods import Gaussian
+    from symrl.methods.networks import denormalize_value, normalize_value, update_value_stats
+
+    r = np.random.default_rng(14).normal(3.0, 2.0, size=(6, 5))
+    st = update_value_stats(init_value_stats(), jnp.asarray(r, jnp.float32))
+    np.testing.assert_allclose(st.mean, [r.mean()], rtol=1e-5)
+    np.testing.assert_allclose(st.std, [r.std()], rtol=1e-5)
+    v = jnp.array([-1.0, 0.5, 4.0])
+    np.testing.assert_allclose(normalize_value(st, v), (np.asarray(v) - r.mean()) / r.std(), rtol=1e-5)
+    np.testing.assert_allclose(denormalize_value(st, v), np.asarray(v) * r.std() + r.mean(), rtol=1e-5)
+    g = Gaussian(jnp.array([1.0, -2.0, 0.5]), jnp.array([0.0, np.log(2.0), np.log(0.5)]))
+    key = jax.random.PRNGKey(5)
+    z = np.asarray(jax.random.normal(key, (3,)))
+    np.testing.assert_allclose(g.sample(key), [1.0 + z[0], -2.0 + 2.0 * z[1], 0.5 + 0.5 * z[2]], rtol=1e-6)
