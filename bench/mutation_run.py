@@ -40,7 +40,8 @@ TESTS = {
                                     "not (mirror_loss_drives or policy_equivariance or critic_invariance or fused)"],
     "symrl/methods/networks.py": [C, M, "-k",  # the networks and the normaliser
         "numpy or normaliser or critic or fused or mean or network_shapes or declared or mlp or sampling"],
-    "symrl/methods/base.py": [C, M, "-k", "symmetry_error or fused or aug or equivariance or ppo_loss"],
+    "symrl/methods/base.py": [C, M, "-k",
+                              "symmetry_error or fused or aug or equivariance or ppo_loss or defaults or declared"],
 }
 ORDER = list(TESTS)
 

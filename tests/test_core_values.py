@@ -541,3 +541,17 @@ def test_value_normaliser_and_gaussian_sampling():
     key = jax.random.PRNGKey(5)
     z = np.asarray(jax.random.normal(key, (3,)))
     np.testing.assert_allclose(g.sample(key), [1.0 + z[0], -2.0 + 2.0 * z[1], 0.5 + 0.5 * z[2]], rtol=1e-6)
+
+
+def test_method_defaults_and_the_fuse_mirror_switch(ops):
+    """The default networks are rl_games' (64, 64) ELU MLPs; `fuse_mirror` is what was asked, auto meaning
+    off on CPU (these tests' backend); a bad value is one line naming the choices."""
+    m = make_method("ppo", ops)
+    p = m.init(jax.random.PRNGKey(0))
+    assert [p["actor"][f"Dense_{i}"]["kernel"].shape for i in range(3)] == [(18, 64), (64, 64), (64, 4)]
+    assert [p["critic"][f"Dense_{i}"]["kernel"].shape for i in range(3)] == [(18, 64), (64, 64), (64, 1)]
+    assert (m.activation, m.init_log_std, m.obs_clip) == ("elu", 0.0, 5.0)
+    assert jax.default_backend() == "cpu"
+    assert [make_method("sym", ops, fuse_mirror=f).fuse_mirror for f in ("on", "off", "auto")] == [True, False, False]
+    with pytest.raises(ValueError, match="^fuse_mirror: expected auto, on or off, got 'yes'$"):
+        make_method("sym", ops, fuse_mirror="yes")
