@@ -13,7 +13,8 @@ from symrl.symmetry import load_spec
 
 TASKS = {"bidex-lift-underarm": "LiftUnderarm", "bidex-two-catch-underarm": "TwoCatchUnderarm",
          "bidex-catch-underarm": "CatchUnderarm", "bidex-catch-abreast": "CatchAbreast",
-         "bidex-door-open-inward": "DoorOpenInward", "bidex-block-stack": "BlockStack"}
+         "bidex-door-open-inward": "DoorOpenInward", "bidex-block-stack": "BlockStack",
+         "bidex-grasp-and-place": "GraspAndPlace"}
 
 
 @pytest.fixture(scope="module")
@@ -182,3 +183,38 @@ def test_catch_balls_start_and_end_above_the_palms(bidex, task, reach):
         grasp = d.site_xpos[m.site(f"{hand}_grasp").id]
         np.testing.assert_allclose(grasp - d.xpos[m.body(f"{hand}_base").id], reach[hand], atol=1e-3)
         np.testing.assert_allclose(cls._ball_start(p, side) - grasp, [0.0, 0.0, 0.04], atol=2e-3)
+
+
+def test_grasp_and_place_cube_rests_in_the_cup_and_the_reward_is_bi_dexhands(bidex):
+    """A cube dropped over the cup comes to rest inside it, 3 cm (base 5 mm + half the cube) above
+    the cup's origin; the reward terms on CPU MuJoCo states, against Bi-DexHands' formula written
+    out here with the fingertip bodies by name: exp(-10 D_R) + exp(-10 D_L) + 2 exp(-10 |cube - target|)."""
+    from symrl.envs import load
+
+    env = load("bidex-grasp-and-place")
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    cube, cup = (int(m.joint(n).qposadr[0]) for n in ("cube", "cup"))
+    d.qpos[cup:cup + 3] = [0.11, 0.12, 0.40]
+    d.qpos[cube:cube + 3] = [0.11, 0.12, 0.50]
+    for _ in range(480):
+        mujoco.mj_step(m, d)
+    np.testing.assert_allclose(d.qpos[cube:cube + 3] - d.qpos[cup:cup + 3], [0.0, 0.0, 0.030], atol=1e-3)
+
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        d.qpos[cube:cube + 3] = [0.11, -0.12, 0.425] + rng.uniform(-0.05, 0.05, 3)
+        d.qpos[cup:cup + 3] = [0.11, 0.12, 0.40] + rng.uniform(-0.05, 0.05, 3)
+        q = rng.normal(size=4)
+        d.qpos[cup + 3:cup + 7] = q / np.linalg.norm(q)
+        mujoco.mj_forward(m, d)
+        R = d.xmat[m.body("cup").id].reshape(3, 3)
+        target = d.qpos[cup:cup + 3] + R @ [0.0, 0.0, 0.030]
+        tip = {s: [d.xpos[m.body(f"{s}_{f}distal").id] for f in ("ff", "mf", "rf", "lf", "th")] for s in ("lh", "rh")}
+        d_r = sum(np.linalg.norm(t - d.qpos[cube:cube + 3]) for t in tip["rh"])
+        d_l = sum(np.linalg.norm(t - target) for t in tip["lh"])
+        terms, done, _ = env._reward_terms(None, d, None, {}, None)
+        np.testing.assert_allclose([terms["right_reach"], terms["left_reach"], terms["place"]],
+                                   [np.exp(-10 * d_r), np.exp(-10 * d_l),
+                                    2 * np.exp(-10 * np.linalg.norm(d.qpos[cube:cube + 3] - target))], rtol=1e-5)
+        assert float(done) == float(max(d_r, d_l) >= 1.5)

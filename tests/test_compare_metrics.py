@@ -443,7 +443,7 @@ def test_each_paper_task_names_a_printed_row_and_the_hyper_table_of_its_spec():
 
     tasks = Path(__file__).resolve().parents[1] / "tasks"
     robots = {p.stem for p in tasks.glob("*.toml") if p.stem.split("-")[0] in ("cg", "op3", "a1", "bidex")}
-    assert len(robots) == 12 and robots <= set(PAPER_TASKS)
+    assert len(robots) == 13 and robots <= set(PAPER_TASKS)
     for task, paper in PAPER_TASKS.items():
         assert set(paper.rows) >= {"ppo", "sym"}, task
         line = next(ln for ln in (tasks / f"{task}.toml").read_text().splitlines() if ln.startswith("[train]"))

@@ -29,7 +29,7 @@ def test_the_shipped_queue_parses_and_each_group_trains_ppo_first():
     assert all(e.index > sim.index for e in entries if e.task.split("-")[0] in ("cg", "op3", "a1"))
     bidex = {t for s in sims for t in s.tasks if t.startswith("bidex-")}
     assert bidex == {"bidex-lift-underarm", "bidex-two-catch-underarm", "bidex-catch-underarm", "bidex-catch-abreast",
-                     "bidex-door-open-inward", "bidex-block-stack"}
+                     "bidex-door-open-inward", "bidex-block-stack", "bidex-grasp-and-place"}
     assert all(s.num_envs == 2048 for s in sims)
     assert all(e.index > max(s.index for s in sims) for e in entries if e.task.startswith("bidex-"))
     assert entries[0].task == "humanoid-run" and entries[0].methods == ("ppo",)

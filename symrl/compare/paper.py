@@ -165,6 +165,7 @@ PAPER_TASKS: dict[str, PaperTask] = {
     "bidex-block-stack": PaperTask("Table 4", "Block Stack", "Table 38"),
     "bidex-catch-underarm": PaperTask("Table 4", "Catch Underarm", "Table 38"),
     "bidex-catch-abreast": PaperTask("Table 4", "Catch Abreast", "Table 38"),
+    "bidex-grasp-and-place": PaperTask("Table 4", "Grasp and Place", "Table 38"),
 }
 """symrl task -> the paper's task it is (the paper's own robots) or is the analogue of (the stand-ins;
 the toy tasks have none)."""

@@ -197,12 +197,12 @@ def compile_scene(scene: mujoco.MjSpec) -> mujoco.MjModel:
         return scene.compile()
 
 
-def contact_geoms(scene: mujoco.MjSpec, side: str) -> list[str]:
+def contact_geoms(scene: mujoco.MjSpec, side: str, bodies=HAND_CONTACT_BODIES) -> list[str]:
     """Names of the hand's geoms that may touch objects: the two large palm boxes and every geom of
-    the finger links (`HAND_CONTACT_BODIES`), named ``<body>_c<k>`` where Menagerie leaves them
-    unnamed."""
+    the finger links (`bodies` of `HAND_CONTACT_BODIES`), named ``<body>_c<k>`` where Menagerie
+    leaves them unnamed."""
     out = []
-    for b in HAND_CONTACT_BODIES:
+    for b in bodies:
         body = scene.body(f"{side}_{b}")
         geoms = list(body.geoms)
         if b == "palm":
@@ -827,6 +827,109 @@ class BlockStack(BidexEnv):
                  "stack": jnp.where(jnp.all(g < 0.07), 50.0 * (0.05 - jnp.abs(self._goals[0, 2] - pos[0, 2])), 0.0)}
         done = jnp.any(pos[:, 2] < TABLE_Z).astype(jnp.float32)
         return terms, done, {"goal_dist_top": g[0], "goal_dist_bottom": g[1]}
+
+
+CUP_HALF = 0.05
+"""Outer half width of the cup [m] (a square, open box of 5 mm walls)."""
+CUP_WALL = 0.005
+CUP_DEPTH = 0.07
+CUP_Y = 0.12
+"""|y| of the cup's and the cube's start (under the grasp points) [m]."""
+
+
+@dataclasses.dataclass(frozen=True)
+class GraspAndPlaceParams(BidexParams):
+    layout: str = "abreast"
+    base_y: float = 0.12
+    base_z: float = 0.56
+    """The grasp points 10 cm above the table."""
+    episode_length: int = 500
+    cube_mass: float = 0.1
+    cup_mass: float = 0.2
+    lost_dist: float = 1.5
+    """The episode ends when a hand's summed fingertip distance to its object reaches this [m]."""
+
+
+class GraspAndPlace(BidexEnv):
+    """``bidex-grasp-and-place`` (asymmetric, eq. 9): a 5 cm cube on the table under the right hand
+    and an open cup (10 cm square, 7 cm deep) under the left one; the cube goes into the cup. The
+    roles are in the reward (the right hand's object is the cube), so the mirror image is another
+    task.
+
+    In the model the cube and the cup sit at y = 0 (x = BLOCK_X and BLOCK_X + 0.15), each its own
+    mirror image, and a reset puts the cup at y = +CUP_Y, the cube at -CUP_Y. Pairs: the cube with
+    the table, the cup's five walls and both hands' contact geoms (`contact_geoms`); the cup's base
+    with the table; the cup's walls with each hand's two palm boxes and five fingertip capsules (a
+    cup is pushed and held, not grasped between finger links): 113 pairs. Extrinsic observation
+    (Table 34): cube position, quaternion, linear velocity, 0.2 x angular velocity, the same of the
+    cup (its origin: the centre of its base's underside).
+
+    Reward (Bi-DexHands' ``compute_hand_reward`` of this task): exp(-10 D_R) + exp(-10 D_L) +
+    2 exp(-10 |cube - target|), D_R the right hand's summed fingertip distance to the cube, D_L the
+    left hand's to the target, the target the cube's centre resting in the cup. Ends when a D
+    reaches ``lost_dist``, or at the time limit.
+    """
+
+    spec_name = "bidex-grasp-and-place"
+    params_cls = GraspAndPlaceParams
+
+    @classmethod
+    def _add_objects(cls, scene, params):
+        table = scene.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.4, 0.4, 0.01],
+                                         pos=[0, 0, TABLE_Z], rgba=[0.5, 0.45, 0.4, 1])
+        hands = contact_geoms(scene, "lh") + contact_geoms(scene, "rh")
+        inertia = params.cube_mass * (2 * BLOCK_HALF) ** 2 / 6
+        cube = scene.worldbody.add_body(name="cube", pos=[BLOCK_X, 0.0, TABLE_Z + BLOCK_HALF], mass=params.cube_mass,
+                                        inertia=[inertia] * 3)
+        cube.add_freejoint(name="cube")
+        cube.add_geom(name="cube", type=mujoco.mjtGeom.mjGEOM_BOX, size=[BLOCK_HALF] * 3, rgba=[0.9, 0.5, 0.4, 1])
+        h, w, d = CUP_HALF, CUP_WALL, CUP_DEPTH
+        i_cup = params.cup_mass * (2 * h) ** 2 / 6
+        cup = scene.worldbody.add_body(name="cup", pos=[BLOCK_X + 0.15, 0.0, TABLE_Z], mass=params.cup_mass,
+                                       inertia=[i_cup, i_cup, i_cup], ipos=[0, 0, d / 3])
+        cup.add_freejoint(name="cup")
+        walls = {"cup_base": ([h, h, w / 2], [0, 0, w / 2]),
+                 "cup_px": ([w / 2, h, d / 2], [h - w / 2, 0, d / 2]),
+                 "cup_nx": ([w / 2, h, d / 2], [w / 2 - h, 0, d / 2]),
+                 "cup_py": ([h - w, w / 2, d / 2], [0, h - w / 2, d / 2]),
+                 "cup_ny": ([h - w, w / 2, d / 2], [0, w / 2 - h, d / 2])}
+        for name, (size, pos) in walls.items():
+            cup.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=size, pos=pos, rgba=[0.4, 0.6, 0.9, 1])
+        add_pairs(scene, [table.name], ["cube", "cup_base"])
+        add_pairs(scene, ["cube"], list(walls) + hands)
+        tips = ("palm", "ffdistal", "mfdistal", "rfdistal", "lfdistal", "thdistal")
+        add_pairs(scene, list(walls), [g for side in SIDES for g in contact_geoms(scene, side, tips)])
+
+    def __init__(self, params=None, **overrides):
+        super().__init__(params, **overrides)
+        self._starts = {"cube": jnp.array([BLOCK_X, -CUP_Y, TABLE_Z + BLOCK_HALF]),
+                        "cup": jnp.array([BLOCK_X, CUP_Y, TABLE_Z])}
+        self._in_cup = jnp.array([0.0, 0.0, CUP_WALL + BLOCK_HALF])
+
+    def _reset_task(self, rng, data, info):
+        qpos = data.qpos
+        for name, at in self._starts.items():
+            a = int(self.mj_model.joint(name).qposadr[0])
+            qpos = qpos.at[a:a + 3].set(at)
+        return data.replace(qpos=qpos), info
+
+    def _extrinsic(self, data, info):
+        out = []
+        for name in ("cube", "cup"):
+            pos, quat, v, w = self._free(data, name)
+            out += [pos, quat, v, 0.2 * w]
+        return out
+
+    def _reward_terms(self, data0, data, info0, info, action):
+        cube, _, _, _ = self._free(data, "cube")
+        cup, cup_quat, _, _ = self._free(data, "cup")
+        target = cup + quat_to_mat(cup_quat) @ self._in_cup
+        d_r, d_l = _finger_dist(self, data, 1, cube), _finger_dist(self, data, 0, target)
+        place = jnp.linalg.norm(cube - target)
+        terms = {"right_reach": jnp.exp(-10.0 * d_r), "left_reach": jnp.exp(-10.0 * d_l),
+                 "place": 2.0 * jnp.exp(-10.0 * place)}
+        done = ((d_r >= self.params.lost_dist) | (d_l >= self.params.lost_dist)).astype(jnp.float32)
+        return terms, done, {"place_dist": place}
 
 
 # --------------------------------------------------------------------------------------------

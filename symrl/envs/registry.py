@@ -78,6 +78,7 @@ REGISTRY: dict[str, Callable[..., "SymEnv"]] = {
     "bidex-catch-abreast": lazy("symrl.envs.bidex", "CatchAbreast"),
     "bidex-door-open-inward": lazy("symrl.envs.bidex", "DoorOpenInward"),
     "bidex-block-stack": lazy("symrl.envs.bidex", "BlockStack"),
+    "bidex-grasp-and-place": lazy("symrl.envs.bidex", "GraspAndPlace"),
     # the paper's upper-body robot (HIRO) has no public model: the bimanual tasks are its stand-in
     "bimanual-lift": lazy("symrl.envs.bimanual", "BimanualLift"),
     "bimanual-handover": lazy("symrl.envs.bimanual", "BimanualHandover"),
