@@ -27,8 +27,9 @@ from pathlib import Path
 # module -> the fast tests that cover it (pytest arguments); files that do not exist are dropped
 M, C = "tests/test_methods.py", "tests/test_core_values.py"
 TESTS = {
-    "symrl/methods/losses.py": [C, M, "-k", "numpy or coupled_ratio or learning_rate or ppo_loss or ratio_is"],
-    "symrl/train/gae.py": [M + "::test_gae_matches_python_loop"],
+    "symrl/methods/losses.py": [C, M, "-k",
+                                "numpy or coupled_ratio or learning_rate or ppo_loss or ratio_is or batched_shapes"],
+    "symrl/train/gae.py": [C, M, "-k", "gae or batched_shapes"],
     "symrl/train/ppo.py": [C, M, "-k", "learning_rate or ppo_loss or ratio_is or value_loss or sgd or optimizer"],
     "symrl/methods/sym.py": [C, M, "-k", "sym or marl"],
     "symrl/methods/emlp.py": [C, M, "-k", "emlp or symmetric_statistics"],

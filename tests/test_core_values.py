@@ -381,14 +381,17 @@ def test_sgd_update_matches_a_python_loop_over_epochs_and_minibatches(ops, stats
 
     from symrl.train.ppo import make_optimizer, sgd_update
 
-    m, params = _method("ppo", ops)
+    m = make_method("ppo", ops, actor_hidden=(8,), critic_hidden=(8,), fuse_mirror="off")
+    params = m.init(jax.random.PRNGKey(4))
     b = _batch("ppo", ops, n=12)
     dist = m.policy(params, stats[0], b.obs)
-    b = b.replace(old_logp=m.log_prob(dist, b.sample) + 0.3, old_mean=dist.mean + 0.1,
+    noise = jax.random.normal(jax.random.PRNGKey(6), dist.mean.shape)
+    b = b.replace(sample=dist.mean + noise, old_mean=dist.mean + 0.1,
+                  old_logp=m.log_prob(dist, dist.mean + noise) + 0.2 * noise[:, :1],
                   old_log_std=jnp.broadcast_to(dist.log_std, dist.mean.shape))
     config = SimpleNamespace(**vars(CONFIG), num_minibatches=3, minibatch_size=4, num_epochs=2,
-                             desired_kl=desired_kl, lr_min=1e-5, lr_max=0.05)
-    opt = make_optimizer(3e-3, 1.0)
+                             desired_kl=desired_kl, lr_min=1e-4, lr_max=0.5)
+    opt = make_optimizer(0.02, 1.0)
     key = jax.random.PRNGKey(11)
     p_out, s_out, aux, gnorm = sgd_update(m, config, opt, params, opt.init(params), *stats, b, key)
 
@@ -406,10 +409,14 @@ def test_sgd_update_matches_a_python_loop_over_epochs_and_minibatches(ops, stats
             if desired_kl > 0:
                 lr = float(s.hyperparams["learning_rate"])
                 lr = lr / 1.5 if a.kl > 2 * desired_kl else lr * 1.5 if a.kl < desired_kl / 2 else lr
-                s.hyperparams["learning_rate"] = jnp.asarray(min(max(lr, 1e-5), 0.05), jnp.float32)
+                s.hyperparams["learning_rate"] = jnp.asarray(min(max(lr, 1e-4), 0.5), jnp.float32)
             lrs.append(float(s.hyperparams["learning_rate"]))
-    for x, y in zip(jax.tree_util.tree_leaves(p_out), jax.tree_util.tree_leaves(p)):
-        np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6)
+    moved = 0.0
+    leaves = jax.tree_util.tree_leaves
+    for x, y, x0 in zip(leaves(p_out), leaves(p), leaves(params)):
+        np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6, equal_nan=False)
+        moved = max(moved, float(jnp.abs(x - x0).max()))
+    assert moved > 0.05  # six Adam steps of about the learning rate each
     np.testing.assert_allclose(s_out.hyperparams["learning_rate"], lrs[-1], rtol=1e-6)
     np.testing.assert_allclose(aux.kl, np.mean(kls), rtol=1e-4, atol=1e-7)
     np.testing.assert_allclose(gnorm, np.mean(norms), rtol=1e-4)
