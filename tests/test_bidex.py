@@ -186,7 +186,7 @@ def test_catch_balls_start_and_end_above_the_palms(bidex, task, reach):
 
 
 def test_grasp_and_place_cube_rests_in_the_cup_and_the_reward_is_bi_dexhands(bidex):
-    """A cube dropped over the cup comes to rest inside it, 3 cm (base 5 mm + half the cube) above
+    """A cube dropped over the cup comes to rest inside it, 3.5 cm (base 1 cm + half the cube) above
     the cup's origin; the reward terms on CPU MuJoCo states, against Bi-DexHands' formula written
     out here with the fingertip bodies by name: exp(-10 D_R) + exp(-10 D_L) + 2 exp(-10 |cube - target|)."""
     from symrl.envs import load
@@ -199,7 +199,7 @@ def test_grasp_and_place_cube_rests_in_the_cup_and_the_reward_is_bi_dexhands(bid
     d.qpos[cube:cube + 3] = [0.11, 0.12, 0.50]
     for _ in range(480):
         mujoco.mj_step(m, d)
-    np.testing.assert_allclose(d.qpos[cube:cube + 3] - d.qpos[cup:cup + 3], [0.0, 0.0, 0.030], atol=1e-3)
+    np.testing.assert_allclose(d.qpos[cube:cube + 3] - d.qpos[cup:cup + 3], [0.0, 0.0, 0.035], atol=1e-3)
 
     rng = np.random.default_rng(0)
     for _ in range(3):
@@ -209,7 +209,7 @@ def test_grasp_and_place_cube_rests_in_the_cup_and_the_reward_is_bi_dexhands(bid
         d.qpos[cup + 3:cup + 7] = q / np.linalg.norm(q)
         mujoco.mj_forward(m, d)
         R = d.xmat[m.body("cup").id].reshape(3, 3)
-        target = d.qpos[cup:cup + 3] + R @ [0.0, 0.0, 0.030]
+        target = d.qpos[cup:cup + 3] + R @ [0.0, 0.0, 0.035]
         tip = {s: [d.xpos[m.body(f"{s}_{f}distal").id] for f in ("ff", "mf", "rf", "lf", "th")] for s in ("lh", "rh")}
         d_r = sum(np.linalg.norm(t - d.qpos[cube:cube + 3]) for t in tip["rh"])
         d_l = sum(np.linalg.norm(t - target) for t in tip["lh"])

@@ -830,8 +830,8 @@ class BlockStack(BidexEnv):
 
 
 CUP_HALF = 0.05
-"""Outer half width of the cup [m] (a square, open box of 5 mm walls)."""
-CUP_WALL = 0.005
+"""Outer half width of the cup [m] (a square, open box of 1 cm walls)."""
+CUP_WALL = 0.01
 CUP_DEPTH = 0.07
 CUP_Y = 0.12
 """|y| of the cup's and the cube's start (under the grasp points) [m]."""
@@ -844,6 +844,9 @@ class GraspAndPlaceParams(BidexParams):
     base_z: float = 0.56
     """The grasp points 10 cm above the table."""
     episode_length: int = 500
+    solver_iterations: int = 4
+    """Two more than the other tasks: at 2, fingertips pressed into the cup's walls resolved
+    differently from their mirror image (the rollout audit's dynamics_symmetry, 15 of 256)."""
     cube_mass: float = 0.1
     cup_mass: float = 0.2
     lost_dist: float = 1.5
@@ -852,7 +855,7 @@ class GraspAndPlaceParams(BidexParams):
 
 class GraspAndPlace(BidexEnv):
     """``bidex-grasp-and-place`` (asymmetric, eq. 9): a 5 cm cube on the table under the right hand
-    and an open cup (10 cm square, 7 cm deep) under the left one; the cube goes into the cup. The
+    and an open cup (10 cm square, 7 cm deep, 1 cm walls) under the left one; the cube goes into the cup. The
     roles are in the reward (the right hand's object is the cube), so the mirror image is another
     task.
 
