@@ -213,6 +213,12 @@ def contact_geoms(scene: mujoco.MjSpec, side: str, bodies=HAND_CONTACT_BODIES) -
     return out
 
 
+def add_table(scene: mujoco.MjSpec, half: float) -> str:
+    """The table top: the plane z = TABLE_Z (drawn `half` [m] wide each way); returns its geom's name."""
+    return scene.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[half, half, 0.01],
+                                    pos=[0, 0, TABLE_Z], rgba=[0.5, 0.45, 0.4, 1]).name
+
+
 def add_pairs(scene: mujoco.MjSpec, geoms1, geoms2, friction=(1.0, 1.0, 0.005, 0.0001, 0.0001)) -> None:
     """Explicit contact pairs between every geom of ``geoms1`` and of ``geoms2`` (condim 3)."""
     for a in geoms1:
@@ -458,8 +464,7 @@ class LiftUnderarm(BidexEnv):
 
     @classmethod
     def _add_objects(cls, scene, params):
-        table = scene.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.3, 0.3, 0.01],
-                                         pos=[0, 0, TABLE_Z], rgba=[0.5, 0.45, 0.4, 1])
+        table = add_table(scene, 0.3)
         pot = scene.worldbody.add_body(name="pot", pos=[0, 0, TABLE_Z + POT_HALF[2]], mass=params.pot_mass,
                                        inertia=[0.004, 0.004, 0.006])
         pot.add_freejoint(name="pot")
@@ -467,7 +472,7 @@ class LiftUnderarm(BidexEnv):
         for side, y in (("l", POT_HANDLE_Y), ("r", -POT_HANDLE_Y)):
             pot.add_geom(name=f"pot_handle_{side}", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.012, 0.04, 0],
                          pos=[0, y, POT_HANDLE_Z], quat=[np.sqrt(0.5), 0, np.sqrt(0.5), 0], rgba=[0.3, 0.3, 0.8, 1])
-        add_pairs(scene, [table.name], ["pot_body"])
+        add_pairs(scene, [table], ["pot_body"])
         add_pairs(scene, ["pot_handle_l"], contact_geoms(scene, "lh"))
         add_pairs(scene, ["pot_handle_r"], contact_geoms(scene, "rh"))
 
@@ -747,14 +752,37 @@ BLOCK_HALF = 0.025
 BLOCK_X = 0.11
 """x of the blocks' start (under the grasp points) [m]."""
 BLOCK_Y = 0.12
+"""|y| of the objects' start on the table (under the grasp points) [m]."""
+
+
+def _add_block(scene: mujoco.MjSpec, name: str, x: float, mass: float, rgba) -> None:
+    """A 5 cm box, a free body resting on the table at (x, 0) (its own mirror image)."""
+    inertia = mass * (2 * BLOCK_HALF) ** 2 / 6
+    b = scene.worldbody.add_body(name=name, pos=[x, 0.0, TABLE_Z + BLOCK_HALF], mass=mass, inertia=[inertia] * 3)
+    b.add_freejoint(name=name)
+    b.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[BLOCK_HALF] * 3, rgba=rgba)
+
+
+def _place(env, data, starts: dict):
+    """`data` with each free joint of `starts` ({name: position}) moved to its position."""
+    qpos = data.qpos
+    for name, at in starts.items():
+        a = int(env.mj_model.joint(name).qposadr[0])
+        qpos = qpos.at[a:a + 3].set(at)
+    return data.replace(qpos=qpos)
 
 
 @dataclasses.dataclass(frozen=True)
-class BlockStackParams(BidexParams):
+class TableAbreastParams(BidexParams):
+    """The hands abreast, palms down, their grasp points 10 cm above the table."""
+
     layout: str = "abreast"
     base_y: float = 0.12
     base_z: float = 0.56
-    """The grasp points 10 cm above the table."""
+
+
+@dataclasses.dataclass(frozen=True)
+class BlockStackParams(TableAbreastParams):
     episode_length: int = 250
     block_mass: float = 0.1
     near: float = 0.5
@@ -782,17 +810,11 @@ class BlockStack(BidexEnv):
 
     @classmethod
     def _add_objects(cls, scene, params):
-        table = scene.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.4, 0.4, 0.01],
-                                         pos=[0, 0, TABLE_Z], rgba=[0.5, 0.45, 0.4, 1])
+        table = add_table(scene, 0.4)
         hands = contact_geoms(scene, "lh") + contact_geoms(scene, "rh")
-        inertia = params.block_mass * (2 * BLOCK_HALF) ** 2 / 6
         for k, x in enumerate((BLOCK_X, BLOCK_X + 0.1)):
-            b = scene.worldbody.add_body(name=f"block{k}", pos=[x, 0.0, TABLE_Z + BLOCK_HALF], mass=params.block_mass,
-                                         inertia=[inertia] * 3)
-            b.add_freejoint(name=f"block{k}")
-            b.add_geom(name=f"block{k}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[BLOCK_HALF] * 3,
-                       rgba=[0.9, 0.5, 0.4, 1] if k == 0 else [0.4, 0.6, 0.9, 1])
-            add_pairs(scene, [table.name], [f"block{k}"])
+            _add_block(scene, f"block{k}", x, params.block_mass, [0.9, 0.5, 0.4, 1] if k == 0 else [0.4, 0.6, 0.9, 1])
+            add_pairs(scene, [table], [f"block{k}"])
             add_pairs(scene, [f"block{k}"], hands)
         add_pairs(scene, ["block0"], ["block1"])
 
@@ -803,11 +825,7 @@ class BlockStack(BidexEnv):
         self._goals = jnp.array([[BLOCK_X, -BLOCK_Y, z + 2 * BLOCK_HALF], [BLOCK_X, -BLOCK_Y, z]])
 
     def _reset_task(self, rng, data, info):
-        qpos = data.qpos
-        for k in range(2):
-            a = int(self.mj_model.joint(f"block{k}").qposadr[0])
-            qpos = qpos.at[a:a + 3].set(self._starts[k])
-        return data.replace(qpos=qpos), info
+        return _place(self, data, {f"block{k}": self._starts[k] for k in range(2)}), info
 
     def _extrinsic(self, data, info):
         out = []
@@ -833,16 +851,10 @@ CUP_HALF = 0.05
 """Outer half width of the cup [m] (a square, open box of 1 cm walls)."""
 CUP_WALL = 0.01
 CUP_DEPTH = 0.07
-CUP_Y = 0.12
-"""|y| of the cup's and the cube's start (under the grasp points) [m]."""
 
 
 @dataclasses.dataclass(frozen=True)
-class GraspAndPlaceParams(BidexParams):
-    layout: str = "abreast"
-    base_y: float = 0.12
-    base_z: float = 0.56
-    """The grasp points 10 cm above the table."""
+class GraspAndPlaceParams(TableAbreastParams):
     episode_length: int = 500
     solver_iterations: int = 4
     """Two more than the other tasks: at 2, fingertips pressed into the cup's walls resolved
@@ -860,7 +872,7 @@ class GraspAndPlace(BidexEnv):
     task.
 
     In the model the cube and the cup sit at y = 0 (x = BLOCK_X and BLOCK_X + 0.15), each its own
-    mirror image, and a reset puts the cup at y = +CUP_Y, the cube at -CUP_Y. Pairs: the cube with
+    mirror image, and a reset puts the cup at y = +BLOCK_Y, the cube at -BLOCK_Y. Pairs: the cube with
     the table, the cup's five walls and both hands' contact geoms (`contact_geoms`); the cup's base
     with the table; the cup's walls with each hand's two palm boxes and five fingertip capsules (a
     cup is pushed and held, not grasped between finger links): 113 pairs. Extrinsic observation
@@ -878,14 +890,9 @@ class GraspAndPlace(BidexEnv):
 
     @classmethod
     def _add_objects(cls, scene, params):
-        table = scene.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.4, 0.4, 0.01],
-                                         pos=[0, 0, TABLE_Z], rgba=[0.5, 0.45, 0.4, 1])
+        table = add_table(scene, 0.4)
         hands = contact_geoms(scene, "lh") + contact_geoms(scene, "rh")
-        inertia = params.cube_mass * (2 * BLOCK_HALF) ** 2 / 6
-        cube = scene.worldbody.add_body(name="cube", pos=[BLOCK_X, 0.0, TABLE_Z + BLOCK_HALF], mass=params.cube_mass,
-                                        inertia=[inertia] * 3)
-        cube.add_freejoint(name="cube")
-        cube.add_geom(name="cube", type=mujoco.mjtGeom.mjGEOM_BOX, size=[BLOCK_HALF] * 3, rgba=[0.9, 0.5, 0.4, 1])
+        _add_block(scene, "cube", BLOCK_X, params.cube_mass, [0.9, 0.5, 0.4, 1])
         h, w, d = CUP_HALF, CUP_WALL, CUP_DEPTH
         i_cup = params.cup_mass * (2 * h) ** 2 / 6
         cup = scene.worldbody.add_body(name="cup", pos=[BLOCK_X + 0.15, 0.0, TABLE_Z], mass=params.cup_mass,
@@ -898,23 +905,19 @@ class GraspAndPlace(BidexEnv):
                  "cup_ny": ([h - w, w / 2, d / 2], [0, w / 2 - h, d / 2])}
         for name, (size, pos) in walls.items():
             cup.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=size, pos=pos, rgba=[0.4, 0.6, 0.9, 1])
-        add_pairs(scene, [table.name], ["cube", "cup_base"])
+        add_pairs(scene, [table], ["cube", "cup_base"])
         add_pairs(scene, ["cube"], list(walls) + hands)
         tips = ("palm", "ffdistal", "mfdistal", "rfdistal", "lfdistal", "thdistal")
         add_pairs(scene, list(walls), [g for side in SIDES for g in contact_geoms(scene, side, tips)])
 
     def __init__(self, params=None, **overrides):
         super().__init__(params, **overrides)
-        self._starts = {"cube": jnp.array([BLOCK_X, -CUP_Y, TABLE_Z + BLOCK_HALF]),
-                        "cup": jnp.array([BLOCK_X, CUP_Y, TABLE_Z])}
+        self._starts = {"cube": jnp.array([BLOCK_X, -BLOCK_Y, TABLE_Z + BLOCK_HALF]),
+                        "cup": jnp.array([BLOCK_X, BLOCK_Y, TABLE_Z])}
         self._in_cup = jnp.array([0.0, 0.0, CUP_WALL + BLOCK_HALF])
 
     def _reset_task(self, rng, data, info):
-        qpos = data.qpos
-        for name, at in self._starts.items():
-            a = int(self.mj_model.joint(name).qposadr[0])
-            qpos = qpos.at[a:a + 3].set(at)
-        return data.replace(qpos=qpos), info
+        return _place(self, data, self._starts), info
 
     def _extrinsic(self, data, info):
         out = []
