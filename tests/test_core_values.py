@@ -464,6 +464,16 @@ def test_declared_sizes_and_any_batch_shape(name, ops, stats):
         np.testing.assert_allclose(m.value(params, stats[0], xs).reshape(rows), m.value(params, stats[0], x)[:rows],
                                    **TOL)
         assert m.env_action(d.mean).shape == shape[:-1] + (4,)
+        err = m.symmetry_error(params, stats[0], xs)  # the mean over rows of one norm per row
+        np.testing.assert_allclose(err, m.symmetry_error(params, stats[0], x[:rows]), **TOL)
+        if name == "sym":  # log π(a|s) of physical halves, one per row
+            a = jnp.asarray(np.random.default_rng(11).normal(size=(6, 4)), jnp.float32)
+            a_l, a_r = a[:, :2], a[:, 2:]
+            halves = m.log_prob_halves(params, stats[0], x, a_l, a_r)
+            assert halves.shape == (6,)
+            got = m.log_prob_halves(params, stats[0], xs, *(h[:rows].reshape(shape[:-1] + (2,)) for h in (a_l, a_r)))
+            assert got.shape == shape[:-1]
+            np.testing.assert_allclose(got.reshape(rows), halves[:rows], **TOL)
 
 
 
@@ -560,5 +570,9 @@ def test_method_defaults_and_the_fuse_mirror_switch(ops):
     assert (m.activation, m.init_log_std, m.obs_clip) == ("elu", 0.0, 5.0)
     assert jax.default_backend() == "cpu"
     assert [make_method("sym", ops, fuse_mirror=f).fuse_mirror for f in ("on", "off", "auto")] == [True, False, False]
+    with pytest.MonkeyPatch.context() as mp:  # auto is on for any other backend
+        mp.setattr(jax, "default_backend", lambda: "gpu")
+        assert [make_method("sym", ops, fuse_mirror=f).fuse_mirror for f in ("on", "off", "auto")] == [True, False,
+                                                                                                      True]
     with pytest.raises(ValueError, match="^fuse_mirror: expected auto, on or off, got 'yes'$"):
         make_method("sym", ops, fuse_mirror="yes")

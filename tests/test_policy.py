@@ -18,22 +18,45 @@ from symrl.cli import main
 from symrl.train.checkpoint import BEST, read_meta, save_best
 from symrl.train.config import TrainConfig
 from symrl.train.loop import run_training
+from symrl.train.trainer import make_train
 
 METHODS = ["ppo", "aug", "emlp", "marl", "sym", "mirror"]
 TASK = "toy-reach"
 
 
+def _config(method: str) -> TrainConfig:
+    return TrainConfig.from_spec(envs.load(TASK).spec, {"method": method, "num_envs": 32, "iterations": 3,
+                                                        "eval_every": 1, "eval_envs": 4})
+
+
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
+def trainers():
+    return {m: make_train(_config(m), envs.load(TASK)) for m in METHODS}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory, trainers):
     """method -> (run folder, the trainer's final state): 2 seeds, an evaluation every iteration."""
     out = {}
-    for m in METHODS:
-        env = envs.load(TASK)
-        cfg = TrainConfig.from_spec(env.spec, {"method": m, "num_envs": 32, "iterations": 3, "eval_every": 1,
-                                               "eval_envs": 4})
+    for m, tr in trainers.items():
         d = tmp_path_factory.mktemp(m) / "run"
-        out[m] = (d, run_training(cfg, env, d, seeds=2, progress=False).state)
+        out[m] = (d, run_training(tr.config, tr.env, d, seeds=2, progress=False, trainer=tr).state)
     return out
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_run_resumed_from_its_checkpoint_ends_bit_for_bit_as_the_straight_run(runs, trainers, method, tmp_path):
+    """2 iterations, then --resume to 3: the whole state (parameters, optimiser, normalisers, envs, keys)
+    equals the straight 3-iteration run's exactly, for every method's parameters and statistics."""
+    tr = trainers[method]
+    run_training(tr.config.replace(iterations=2), tr.env, tmp_path, seeds=2, progress=False, trainer=tr)
+    assert read_meta(tmp_path / "checkpoint.msgpack")["iteration"] == 2
+    resumed = run_training(tr.config, tr.env, tmp_path, seeds=2, resume=True, progress=False, trainer=tr).state
+    straight = runs[method][1]
+    a, b = jax.tree_util.tree_leaves(resumed), jax.tree_util.tree_leaves(straight)
+    assert len(a) == len(b) and int(resumed.iteration[0]) == 3
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
 def _obs(n=64, seed=0):
@@ -44,13 +67,9 @@ def _obs(n=64, seed=0):
 
 
 @pytest.mark.parametrize("method", METHODS)
-def test_loaded_policy_gives_the_trainers_actions_bit_for_bit(runs, method):
-    from symrl.train.trainer import make_train
-
+def test_loaded_policy_gives_the_trainers_actions_bit_for_bit(runs, trainers, method):
     run, state = runs[method]
-    env = envs.load(TASK)
-    cfg = TrainConfig.from_spec(env.spec, {"method": method, "num_envs": 32})
-    tr = make_train(cfg, env)
+    tr = trainers[method]
     obs, key = _obs(), jax.random.PRNGKey(7)
     for seed in (0, 1):
         pi = symrl.policy.load(run, seed=seed)
