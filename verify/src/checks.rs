@@ -645,3 +645,32 @@ fn onehot_check(ops: &Operators, m_s: &Mat<f64>) -> Check {
     };
     Check::new("onehot_swap", residual, t, detail)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn name_some_names_three_then_counts_the_rest() {
+        let items = |k: usize| (0..k).map(|i| format!("e{i}")).collect::<Vec<_>>();
+        assert_eq!(name_some(items(3)), "e0; e1; e2");
+        assert_eq!(name_some(items(4)), "e0; e1; e2; and 1 more");
+        assert_eq!(name_some(items(0)), "");
+    }
+
+    #[test]
+    fn exceeds_is_strict_and_nan_exceeds_and_nan_max_keeps_a_nan() {
+        assert!(!exceeds(0.5, 0.5) && exceeds(0.5 + 1e-12, 0.5) && exceeds(f64::NAN, 1.0));
+        assert!(nan_max(f64::NAN, 1.0).is_nan() && nan_max(1.0, f64::NAN).is_nan());
+        assert_eq!(nan_max(-1.0, 2.0), 2.0);
+    }
+
+    #[test]
+    fn render_row_writes_the_nonzero_coefficients_by_joint() {
+        let ops = Operators::from_arrays(&[0], &[1.0], &[1, 0, 2, 3], &[1.0; 4], &[0, 2, 3], None)
+            .unwrap();
+        let m = Mat::<f64>::from_fn(2, 4, |i, j| [[0.0, 1.0, -1.0, 0.5], [0.0; 4]][i][j]);
+        assert_eq!(render_row(&ops, &m, 0), "+a[1] -a[2] +0.5·a[3]");
+        assert_eq!(render_row(&ops, &m, 1), "0");
+    }
+}

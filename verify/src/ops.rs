@@ -367,3 +367,20 @@ pub(crate) fn fmt_index(i: usize) -> String {
         i.to_string()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn from_arrays_takes_max_joints_and_refuses_one_more() {
+        for (n, ok) in [(MAX_JOINTS, true), (MAX_JOINTS + 1, false)] {
+            let perm: Vec<i64> = (0..n as i64).collect();
+            let r = Operators::from_arrays(&[0], &[1.0], &perm, &vec![1.0; n], &perm, None);
+            assert_eq!(r.is_ok(), ok, "{n} joints");
+            if let Err(e) = r {
+                assert!(e.to_string().contains("more than the 1024 joints"), "{e}");
+            }
+        }
+    }
+}
