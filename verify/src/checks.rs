@@ -665,6 +665,46 @@ mod tests {
         assert_eq!(nan_max(-1.0, 2.0), 2.0);
     }
 
+    /// split_sides on raw arrays (their sides follow from `left` and the partners: a left joint is
+    /// L+R when its own partner, else L; the others R), one residual per problem, worked out by hand.
+    #[test]
+    fn split_sides_counts_each_problem() {
+        let sides = |act_perm: &[i64], left: &[i64]| {
+            let n = act_perm.len();
+            let ops =
+                Operators::from_arrays(&[0], &[1.0], act_perm, &vec![1.0; n], left, None).unwrap();
+            let c = split_sides_check(&ops);
+            assert!(!c.passed && c.tolerance == 0.0);
+            (c.residual, c.detail)
+        };
+        // a partner out of range (1), so the R joint a[1] is in no right half (1)
+        let (r, d) = sides(&[7, 0], &[0]);
+        assert_eq!(r, 2.0);
+        assert!(
+            d.contains("right[0] (partner of a[0]) is out of range"),
+            "{d}"
+        );
+        assert!(
+            d.contains("R joint a[1] is missing from the right half"),
+            "{d}"
+        );
+        // two L joints share the partner a[2] (1), and two L against one R (1)
+        let (r, d) = sides(&[2, 2, 0], &[0, 1]);
+        assert_eq!(r, 2.0);
+        assert!(
+            d.contains("joint a[2] appears 2 times in the right half"),
+            "{d}"
+        );
+        assert!(d.contains("2 L joints but 1 R joints"), "{d}");
+        // left out of order (1), both partners L, not R (2), two L against none R (2)
+        let (r, d) = sides(&[1, 0], &[1, 0]);
+        assert_eq!(r, 5.0);
+        assert!(
+            d.contains("left[1] = a[0] is not in joint-table order"),
+            "{d}"
+        );
+    }
+
     #[test]
     fn render_row_writes_the_nonzero_coefficients_by_joint() {
         let ops = Operators::from_arrays(&[0], &[1.0], &[1, 0, 2, 3], &[1.0; 4], &[0, 2, 3], None)
