@@ -705,6 +705,29 @@ mod tests {
         );
     }
 
+    /// A valid split with an L+R joint (a[1] its own partner; h = 2 > n / 2): split_sides' count of
+    /// each kind, and split_inverse's tolerance at the larger of n and 2h.
+    #[test]
+    fn a_split_with_an_lr_joint_names_its_kinds_and_tolerance() {
+        let ops =
+            Operators::from_arrays(&[0], &[1.0], &[2, 1, 0], &[1.0; 3], &[0, 1], None).unwrap();
+        let c = split_sides_check(&ops);
+        assert!(c.passed && c.residual == 0.0, "{c:?}");
+        assert_eq!(c.detail, "h = 2 (1 L/R pairs + 1 L+R joints)");
+        let c = split_inverse_check(&ops);
+        assert!(c.passed && c.tolerance == tol(4), "{c:?}");
+    }
+
+    #[test]
+    fn involution_reason_names_a_partner_out_of_range_by_index() {
+        let ops = Operators::from_arrays(&[0], &[1.0], &[1, 2], &[1.0; 2], &[0], None).unwrap();
+        let why = involution_reason(&ops, Which::Act, 0);
+        assert!(
+            why.ends_with("but a[1] maps to index 2 (not back)"),
+            "{why}"
+        );
+    }
+
     #[test]
     fn render_row_writes_the_nonzero_coefficients_by_joint() {
         let ops = Operators::from_arrays(&[0], &[1.0], &[1, 0, 2, 3], &[1.0; 4], &[0, 2, 3], None)

@@ -373,6 +373,18 @@ mod tests {
     use super::*;
 
     #[test]
+    fn m_split_leaves_the_row_of_a_partner_out_of_range_empty() {
+        let ops = Operators::from_arrays(&[0], &[1.0], &[2, 0], &[1.0; 2], &[0], None).unwrap();
+        let m = ops.m_split();
+        assert_eq!((m.nrows(), m.ncols()), (2, 2));
+        let got: Vec<f64> = (0..2)
+            .flat_map(|i| (0..2).map(move |j| (i, j)))
+            .map(|(i, j)| m[(i, j)])
+            .collect();
+        assert_eq!(got, [1.0, 0.0, 0.0, 0.0]);
+    }
+
+    #[test]
     fn from_arrays_takes_max_joints_and_refuses_one_more() {
         for (n, ok) in [(MAX_JOINTS, true), (MAX_JOINTS + 1, false)] {
             let perm: Vec<i64> = (0..n as i64).collect();
