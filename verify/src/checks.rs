@@ -728,6 +728,35 @@ mod tests {
         );
     }
 
+    /// split_consistency names a pair's differing F only for a true pair (partners of each other);
+    /// other rows compare M_a's row with the split's.
+    #[test]
+    fn split_consistency_tells_a_sign_mismatch_from_a_wrong_partner() {
+        let detail = |act_perm: &[i64], act_sign: &[f64]| {
+            let ops = Operators::from_arrays(&[0], &[1.0], act_perm, act_sign, &[0], None).unwrap();
+            let c = split_consistency_check(&ops, &ops.m_a());
+            assert!(!c.passed);
+            c.detail
+        };
+        assert_eq!(
+            detail(&[1, 0], &[1.0, -1.0]),
+            "joint a[1]: F=-1 but partner a[0] has F=1"
+        );
+        // a three-cycle: a[1]'s partner a[2] is not partnered back, though their F differ
+        assert_eq!(
+            detail(&[1, 2, 0], &[1.0, -1.0, 1.0]),
+            "joint a[1]: M_a gives -a[2] but the split gives +a[0]; joint a[2]: M_a gives +a[0] but the split gives 0"
+        );
+        // a sign of 2 (act_signs fails it): M̂_a⁻¹ holds 1/2, so row 0 is off by 2 - 1/2
+        let ops = Operators::from_arrays(&[0], &[1.0], &[1, 0], &[2.0, 2.0], &[0], None).unwrap();
+        assert_eq!(split_consistency_check(&ops, &ops.m_a()).residual, 1.5);
+        // a partner one past the end
+        assert_eq!(
+            detail(&[1, 2], &[1.0, 1.0]),
+            "joint a[1]: M_a gives 0 but the split gives +a[0]"
+        );
+    }
+
     #[test]
     fn render_row_writes_the_nonzero_coefficients_by_joint() {
         let ops = Operators::from_arrays(&[0], &[1.0], &[1, 0, 2, 3], &[1.0; 4], &[0, 2, 3], None)
