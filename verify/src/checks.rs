@@ -718,6 +718,20 @@ mod tests {
         assert!(c.passed && c.tolerance == tol(4), "{c:?}");
     }
 
+    /// Two L+R joints and a pair (n = 4, h = 3): split_consistency's tolerance is at 2h = 6, and the
+    /// orthogonality checks name their matrix.
+    #[test]
+    fn split_consistency_tolerance_at_2h_and_orthogonal_details() {
+        let ops = Operators::from_arrays(&[0], &[1.0], &[3, 1, 2, 0], &[1.0; 4], &[0, 1, 2], None)
+            .unwrap();
+        let c = split_consistency_check(&ops, &ops.m_a());
+        assert!(c.passed && c.tolerance == tol(6), "{c:?}");
+        let c = orthogonal_check("act_orthogonal", &ops, Which::Act, &ops.m_a());
+        assert_eq!(c.detail, "M_aᵀM_a = I (4 × 4)");
+        let c = orthogonal_check("obs_orthogonal", &ops, Which::Obs, &ops.m_s());
+        assert_eq!(c.detail, "M_sᵀM_s = I (1 × 1)");
+    }
+
     #[test]
     fn involution_reason_names_a_partner_out_of_range_by_index() {
         let ops = Operators::from_arrays(&[0], &[1.0], &[1, 2], &[1.0; 2], &[0], None).unwrap();
