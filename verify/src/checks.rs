@@ -726,6 +726,8 @@ mod tests {
             .unwrap();
         let c = split_consistency_check(&ops, &ops.m_a());
         assert!(c.passed && c.tolerance == tol(6), "{c:?}");
+        let c = split_inverse_check(&ops);
+        assert!(c.passed && c.tolerance == tol(6), "{c:?}");
         let c = orthogonal_check("act_orthogonal", &ops, Which::Act, &ops.m_a());
         assert_eq!(c.detail, "M_aᵀM_a = I (4 × 4)");
         let c = orthogonal_check("obs_orthogonal", &ops, Which::Obs, &ops.m_s());

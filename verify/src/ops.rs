@@ -385,6 +385,22 @@ mod tests {
     }
 
     #[test]
+    fn from_arrays_takes_max_obs_dim_and_refuses_one_more() {
+        for (n, ok) in [(MAX_OBS_DIM, true), (MAX_OBS_DIM + 1, false)] {
+            let perm: Vec<i64> = (0..n as i64).collect();
+            let r = Operators::from_arrays(&perm, &vec![1.0; n], &[0], &[1.0], &[0], None);
+            assert_eq!(r.is_ok(), ok, "{n} entries");
+            if let Err(e) = r {
+                assert!(
+                    e.to_string()
+                        .contains("more than the 4096 an observation may have"),
+                    "{e}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn from_arrays_takes_max_joints_and_refuses_one_more() {
         for (n, ok) in [(MAX_JOINTS, true), (MAX_JOINTS + 1, false)] {
             let perm: Vec<i64> = (0..n as i64).collect();
