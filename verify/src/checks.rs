@@ -650,6 +650,11 @@ fn onehot_check(ops: &Operators, m_s: &Mat<f64>) -> Check {
 mod tests {
     use super::*;
 
+    /// Raw-array operators with a one-entry observation: only the joints matter here.
+    fn joints(act_perm: &[i64], act_sign: &[f64], left: &[i64]) -> Operators {
+        Operators::from_arrays(&[0], &[1.0], act_perm, act_sign, left, None).unwrap()
+    }
+
     #[test]
     fn name_some_names_three_then_counts_the_rest() {
         let items = |k: usize| (0..k).map(|i| format!("e{i}")).collect::<Vec<_>>();
@@ -671,8 +676,7 @@ mod tests {
     fn split_sides_counts_each_problem() {
         let sides = |act_perm: &[i64], left: &[i64]| {
             let n = act_perm.len();
-            let ops =
-                Operators::from_arrays(&[0], &[1.0], act_perm, &vec![1.0; n], left, None).unwrap();
+            let ops = joints(act_perm, &vec![1.0; n], left);
             let c = split_sides_check(&ops);
             assert!(!c.passed && c.tolerance == 0.0);
             (c.residual, c.detail)
@@ -709,8 +713,7 @@ mod tests {
     /// each kind, and split_inverse's tolerance at the larger of n and 2h.
     #[test]
     fn a_split_with_an_lr_joint_names_its_kinds_and_tolerance() {
-        let ops =
-            Operators::from_arrays(&[0], &[1.0], &[2, 1, 0], &[1.0; 3], &[0, 1], None).unwrap();
+        let ops = joints(&[2, 1, 0], &[1.0; 3], &[0, 1]);
         let c = split_sides_check(&ops);
         assert!(c.passed && c.residual == 0.0, "{c:?}");
         assert_eq!(c.detail, "h = 2 (1 L/R pairs + 1 L+R joints)");
@@ -722,8 +725,7 @@ mod tests {
     /// orthogonality checks name their matrix.
     #[test]
     fn split_consistency_tolerance_at_2h_and_orthogonal_details() {
-        let ops = Operators::from_arrays(&[0], &[1.0], &[3, 1, 2, 0], &[1.0; 4], &[0, 1, 2], None)
-            .unwrap();
+        let ops = joints(&[3, 1, 2, 0], &[1.0; 4], &[0, 1, 2]);
         let c = split_consistency_check(&ops, &ops.m_a());
         assert!(c.passed && c.tolerance == tol(6), "{c:?}");
         let c = split_inverse_check(&ops);
@@ -736,7 +738,7 @@ mod tests {
 
     #[test]
     fn involution_reason_names_a_partner_out_of_range_by_index() {
-        let ops = Operators::from_arrays(&[0], &[1.0], &[1, 2], &[1.0; 2], &[0], None).unwrap();
+        let ops = joints(&[1, 2], &[1.0; 2], &[0]);
         let why = involution_reason(&ops, Which::Act, 0);
         assert!(
             why.ends_with("but a[1] maps to index 2 (not back)"),
@@ -749,7 +751,7 @@ mod tests {
     #[test]
     fn split_consistency_tells_a_sign_mismatch_from_a_wrong_partner() {
         let detail = |act_perm: &[i64], act_sign: &[f64]| {
-            let ops = Operators::from_arrays(&[0], &[1.0], act_perm, act_sign, &[0], None).unwrap();
+            let ops = joints(act_perm, act_sign, &[0]);
             let c = split_consistency_check(&ops, &ops.m_a());
             assert!(!c.passed);
             c.detail
@@ -764,7 +766,7 @@ mod tests {
             "joint a[1]: M_a gives -a[2] but the split gives +a[0]; joint a[2]: M_a gives +a[0] but the split gives 0"
         );
         // a sign of 2 (act_signs fails it): M̂_a⁻¹ holds 1/2, so row 0 is off by 2 - 1/2
-        let ops = Operators::from_arrays(&[0], &[1.0], &[1, 0], &[2.0, 2.0], &[0], None).unwrap();
+        let ops = joints(&[1, 0], &[2.0, 2.0], &[0]);
         assert_eq!(split_consistency_check(&ops, &ops.m_a()).residual, 1.5);
         // a partner one past the end
         assert_eq!(
@@ -775,8 +777,7 @@ mod tests {
 
     #[test]
     fn render_row_writes_the_nonzero_coefficients_by_joint() {
-        let ops = Operators::from_arrays(&[0], &[1.0], &[1, 0, 2, 3], &[1.0; 4], &[0, 2, 3], None)
-            .unwrap();
+        let ops = joints(&[1, 0, 2, 3], &[1.0; 4], &[0, 2, 3]);
         let m = Mat::<f64>::from_fn(2, 4, |i, j| [[0.0, 1.0, -1.0, 0.5], [0.0; 4]][i][j]);
         assert_eq!(render_row(&ops, &m, 0), "+a[1] -a[2] +0.5·a[3]");
         assert_eq!(render_row(&ops, &m, 1), "0");

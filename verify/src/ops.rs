@@ -375,40 +375,28 @@ mod tests {
     #[test]
     fn m_split_leaves_the_row_of_a_partner_out_of_range_empty() {
         let ops = Operators::from_arrays(&[0], &[1.0], &[2, 0], &[1.0; 2], &[0], None).unwrap();
-        let m = ops.m_split();
-        assert_eq!((m.nrows(), m.ncols()), (2, 2));
-        let got: Vec<f64> = (0..2)
-            .flat_map(|i| (0..2).map(move |j| (i, j)))
-            .map(|(i, j)| m[(i, j)])
-            .collect();
-        assert_eq!(got, [1.0, 0.0, 0.0, 0.0]);
+        let want = Mat::<f64>::from_fn(2, 2, |i, j| if (i, j) == (0, 0) { 1.0 } else { 0.0 });
+        assert_eq!(ops.m_split(), want);
     }
 
+    /// MAX_OBS_DIM observation entries and MAX_JOINTS joints are taken, one more of either refused
+    /// with the bound named.
     #[test]
-    fn from_arrays_takes_max_obs_dim_and_refuses_one_more() {
-        for (n, ok) in [(MAX_OBS_DIM, true), (MAX_OBS_DIM + 1, false)] {
-            let perm: Vec<i64> = (0..n as i64).collect();
-            let r = Operators::from_arrays(&perm, &vec![1.0; n], &[0], &[1.0], &[0], None);
-            assert_eq!(r.is_ok(), ok, "{n} entries");
-            if let Err(e) = r {
-                assert!(
-                    e.to_string()
-                        .contains("more than the 4096 an observation may have"),
-                    "{e}"
-                );
-            }
-        }
-    }
-
-    #[test]
-    fn from_arrays_takes_max_joints_and_refuses_one_more() {
-        for (n, ok) in [(MAX_JOINTS, true), (MAX_JOINTS + 1, false)] {
-            let perm: Vec<i64> = (0..n as i64).collect();
-            let r = Operators::from_arrays(&[0], &[1.0], &perm, &vec![1.0; n], &perm, None);
-            assert_eq!(r.is_ok(), ok, "{n} joints");
-            if let Err(e) = r {
-                assert!(e.to_string().contains("more than the 1024 joints"), "{e}");
-            }
-        }
+    fn from_arrays_takes_its_bounds_and_refuses_one_more() {
+        let ident = |n: usize| (0..n as i64).collect::<Vec<_>>();
+        let obs =
+            |n: usize| Operators::from_arrays(&ident(n), &vec![1.0; n], &[0], &[1.0], &[0], None);
+        let act = |n: usize| {
+            Operators::from_arrays(&[0], &[1.0], &ident(n), &vec![1.0; n], &ident(n), None)
+        };
+        assert!(obs(MAX_OBS_DIM).is_ok());
+        let e = obs(MAX_OBS_DIM + 1).unwrap_err().to_string();
+        assert!(
+            e.contains("more than the 4096 an observation may have"),
+            "{e}"
+        );
+        assert!(act(MAX_JOINTS).is_ok());
+        let e = act(MAX_JOINTS + 1).unwrap_err().to_string();
+        assert!(e.contains("more than the 1024 joints"), "{e}");
     }
 }
