@@ -775,6 +775,59 @@ mod tests {
         );
     }
 
+    /// A partner exactly one past the end is out of range (the boundary of the range test), and the
+    /// joint nobody reads is named as missing.
+    #[test]
+    fn permutation_check_reports_a_partner_at_index_n() {
+        let c = permutation_check(
+            "act_permutation",
+            &joints(&[2, 0], &[1.0; 2], &[0]),
+            Which::Act,
+        );
+        assert!(!c.passed && c.residual == 2.0, "{c:?}");
+        assert!(
+            c.detail
+                .contains("joint a[0] reads index 2 (out of range for dim 2)"),
+            "{}",
+            c.detail
+        );
+    }
+
+    /// Only the entry that breaks the order is named: left = [0, 2, 1] has a[1] after a[2], not a[2]
+    /// after a[0]. Every joint is its own partner, so the order is the only problem.
+    #[test]
+    fn split_sides_names_only_the_out_of_order_entry() {
+        let c = split_sides_check(&joints(&[0, 1, 2], &[1.0; 3], &[0, 2, 1]));
+        assert_eq!(c.residual, 1.0, "{c:?}");
+        assert_eq!(c.detail, "left[2] = a[1] is not in joint-table order");
+    }
+
+    /// Declared sides (as a spec gives them) that the halves do not follow: an L+R joint left out of
+    /// `left`, and an L+R joint whose partner is another joint.
+    #[test]
+    fn split_sides_checks_the_halves_against_declared_sides() {
+        // a[1] is declared L+R but only a[0] is in the left half: missing from both halves
+        let mut ops = joints(&[0, 1], &[1.0; 2], &[0]);
+        ops.joint_sides[1] = Side::LR;
+        let c = split_sides_check(&ops);
+        assert_eq!(c.residual, 2.0, "{c:?}");
+        assert_eq!(
+            c.detail,
+            "joint a[1] (L+R) is missing from the left half; L+R joint a[1] is missing from the right half"
+        );
+        // a[0] is declared L+R but partnered with a[1], so a[0] is in no right half, and a[1] is R
+        // with no L against it
+        let mut ops = joints(&[1, 0], &[1.0; 2], &[0]);
+        ops.joint_sides[0] = Side::LR;
+        let c = split_sides_check(&ops);
+        assert_eq!(c.residual, 3.0, "{c:?}");
+        assert_eq!(
+            c.detail,
+            "L+R joint a[0] maps to a[1], not to itself; L+R joint a[0] is missing from the right half; \
+             0 L joints but 1 R joints"
+        );
+    }
+
     #[test]
     fn render_row_writes_the_nonzero_coefficients_by_joint() {
         let ops = joints(&[1, 0, 2, 3], &[1.0; 4], &[0, 2, 3]);

@@ -379,6 +379,31 @@ mod tests {
         assert_eq!(ops.m_split(), want);
     }
 
+    /// A partner exactly one past the end gives its joint no copy in the right half: M_split⁻¹
+    /// reads a[0] from the left half only, and a[1] (in neither half) from nothing.
+    #[test]
+    fn m_split_inv_skips_a_partner_at_index_n() {
+        let ops = Operators::from_arrays(&[0], &[1.0], &[2, 0], &[1.0; 2], &[0], None).unwrap();
+        let want = Mat::<f64>::from_fn(2, 2, |i, j| if (i, j) == (0, 0) { 1.0 } else { 0.0 });
+        assert_eq!(ops.m_split_inv(), want);
+    }
+
+    /// A joint-indexed block longer than the joint table names its entries by joint while there is
+    /// one, then by index alone.
+    #[test]
+    fn obs_name_of_a_joint_indexed_block_past_the_joint_table() {
+        let mut ops =
+            Operators::from_arrays(&[0, 1, 2], &[1.0; 3], &[0, 1], &[1.0; 2], &[0, 1], None)
+                .unwrap();
+        ops.block_offsets = vec![0];
+        ops.block_dims = vec![3];
+        ops.block_names = vec!["q".into()];
+        ops.block_joint_indexed = vec![true];
+        ops.joint_names = vec!["hip".into(), "knee".into()];
+        let names: Vec<String> = (0..4).map(|i| ops.obs_name(i)).collect();
+        assert_eq!(names, ["q[0] (hip)", "q[1] (knee)", "q[2]", "s[3]"]);
+    }
+
     /// MAX_OBS_DIM observation entries and MAX_JOINTS joints are taken, one more of either refused
     /// with the bound named.
     #[test]
