@@ -2,7 +2,7 @@
 # One command on a GPU machine: the next open run of bench/gpu_queue.toml, or a throughput benchmark.
 #
 #   bash bench/gpu_run.sh next                      # the queue's next open entry (bench/gpu_queue.py run)
-#   [SIM_ENVS="4096 20480" PROFILE_METHODS=ppo,sym BENCH_METHODS=ppo,sym BENCH_LIMIT=400 \
+#   [SIM_ENVS="4096 20480" PROFILE_METHODS=ppo,sym PROFILE_NAME=... BENCH_METHODS=ppo,sym BENCH_LIMIT=400 \
 #    BENCH_ARGS=... BENCH_NAME=...] bash bench/gpu_run.sh bench TASK
 #       the sim-only ceilings at SIM_ENVS envs, a profile of one iteration of each of PROFILE_METHODS
 #       (bench/profile_iteration.py), then bench/train_throughput.py (BENCH_METHODS=-: skipped)
@@ -41,7 +41,7 @@ for n in ${SIM_ENVS:-}; do
     --out "$OUT/bench/sim_gpu_${task}_$n.md" 2>&1 | grep "^| $task" | tail -1
 done
 [ -n "${PROFILE_METHODS:-}" ] && timeout "${PROFILE_LIMIT:-200}" python3 bench/profile_iteration.py --task "$task" \
-  --methods "$PROFILE_METHODS" --out "$OUT/bench/profile_gpu_$task.md" 2>&1 | grep -v Warning | tail -30
+  --methods "$PROFILE_METHODS" --out "$OUT/bench/${PROFILE_NAME:-profile_gpu_$task}.md" 2>&1 | grep -v Warning | tail -30
 [ "${BENCH_METHODS:-x}" = - ] || timeout "${BENCH_LIMIT:-400}" python3 bench/train_throughput.py --task "$task" \
   --iterations 5 \
   --methods "${BENCH_METHODS:-ppo,sym,sym:fuse_mirror=off,aug,marl,emlp,mirror}" --seeds 5 ${BENCH_ARGS:-} \

@@ -11,12 +11,15 @@ traced device time: launches, host work and idle gaps.
 Usage (repository root; on a GPU machine the device plane's "XLA Ops" line is read, on CPU the host
 threads' ops, which may overlap):
     python bench/profile_iteration.py --task humanoid-run --methods ppo,sym --out bench/profile_gpu_humanoid-run.md
+On a GPU, XLA groups ops into command buffers, which the trace does not break down: the table then says so,
+and `XLA_FLAGS=--xla_gpu_enable_command_buffer=` gives every op its part.
 """
 
 from __future__ import annotations
 
 import argparse
 import glob
+import os
 import re
 import sys
 import tempfile
@@ -31,6 +34,9 @@ import jax  # noqa: E402
 
 # the trainer's scopes, most specific first (an op inside rollout/reset counts as reset)
 SCOPES = ("policy", "env_step", "reset", "rollout", "gae", "update", "obs_stats")
+# how a GPU trace names the ops XLA grouped into a CUDA command buffer, and the flag that turns them off
+COMMAND_BUFFER = "command_buffer_"
+NO_COMMAND_BUFFERS = "--xla_gpu_enable_command_buffer="
 
 
 def scope_of(op_name: str) -> str:
@@ -167,7 +173,18 @@ def markdown(task: str, rows: list[dict], command: str) -> str:
     for r in rows:
         lines += ["", f"Largest ops of `{r['method']}` (ms per iteration):", "", "| op | part | ms |", "|---|---|---:|"]
         lines += [f"| `{op}` | {s} | {1e3 * t:.2f} |" for op, s, t in r["top"]]
+    if any(op.startswith(COMMAND_BUFFER) for r in rows for op, _, _ in r["top"]):
+        lines += ["", "XLA ran parts of the iteration as CUDA command buffers: the trace names such a part only "
+                  f"`{COMMAND_BUFFER}N`, so its ops count as \"other\". `XLA_FLAGS={NO_COMMAND_BUFFERS}` names every "
+                  "op (each is then launched alone, which adds to the wall time, not to the device time)."]
     return "\n".join(lines) + "\n"
+
+
+
+def with_xla_flags(command: str) -> str:
+    """`command` as run: prefixed with the XLA_FLAGS it ran under, where there were any."""
+    flags = os.environ.get("XLA_FLAGS", "").strip()
+    return f"XLA_FLAGS={flags} {command}" if flags else command
 
 
 def main(argv=None):
@@ -184,7 +201,7 @@ def main(argv=None):
     for m in args.methods.split(","):
         rows.append(profile(args.task, m, args.iterations, args.num_envs))
         print(rows[-1], flush=True)
-        text = markdown(args.task, rows, bench_command("profile_iteration.py", argv, args.out).strip())
+        text = markdown(args.task, rows, with_xla_flags(bench_command("profile_iteration.py", argv, args.out).strip()))
         if args.out:
             Path(args.out).write_text(text)
     print(text)

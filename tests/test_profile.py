@@ -63,3 +63,17 @@ def test_op_events_read_the_derived_line_or_else_the_kernels_that_name_their_op(
     assert prof.op_events([cpu]) == [("fusion.1", 3e-6)]
     assert prof.describe_planes([_plane("/device:GPU:0", stream)]) == \
         "/device:GPU:0: Stream #13(Compute), XLA Modules"
+
+
+def test_the_table_says_when_command_buffers_hide_the_ops_and_names_the_flags_it_ran_under(monkeypatch):
+    row = {"method": "ppo", "num_envs": 8, "unroll": 4, "wall_s": 0.2,
+           "scopes": {"rollout/env_step": 0.05, "other": 0.1},
+           "top": [("command_buffer_7", "other", 0.1), ("cholesky.2", "rollout/env_step", 0.05)]}
+    text = prof.markdown("toy-reach", [row], "python bench/profile_iteration.py")
+    assert "| rollout/env_step | 50.0 (25%) |" in text and "| **on the device** | **150.0** (75%) |" in text
+    assert "`command_buffer_N`" in text and "`XLA_FLAGS=--xla_gpu_enable_command_buffer=`" in text
+    assert "command buffers" not in prof.markdown("toy-reach", [{**row, "top": row["top"][1:]}], "c")
+    monkeypatch.setenv("XLA_FLAGS", "--xla_gpu_enable_command_buffer=")
+    assert prof.with_xla_flags("python x.py") == "XLA_FLAGS=--xla_gpu_enable_command_buffer= python x.py"
+    monkeypatch.delenv("XLA_FLAGS")
+    assert prof.with_xla_flags("python x.py") == "python x.py"
