@@ -41,7 +41,8 @@ for n in ${SIM_ENVS:-}; do
     --out "$OUT/bench/sim_gpu_${task}_$n.md" 2>&1 | grep "^| $task" | tail -1
 done
 [ -n "${PROFILE_METHODS:-}" ] && timeout "${PROFILE_LIMIT:-200}" python3 bench/profile_iteration.py --task "$task" \
-  --methods "$PROFILE_METHODS" --out "$OUT/bench/${PROFILE_NAME:-profile_gpu_$task}.md" 2>&1 | grep -v Warning | tail -30
+  --methods "$PROFILE_METHODS" \
+  --out "$OUT/bench/${PROFILE_NAME:-profile_gpu_$task}.md" 2>&1 | grep -v Warning | tail -30
 [ "${BENCH_METHODS:-x}" = - ] || timeout "${BENCH_LIMIT:-400}" python3 bench/train_throughput.py --task "$task" \
   --iterations 5 \
   --methods "${BENCH_METHODS:-ppo,sym,sym:fuse_mirror=off,aug,marl,emlp,mirror}" --seeds 5 ${BENCH_ARGS:-} \
