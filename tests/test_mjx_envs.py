@@ -238,3 +238,33 @@ def test_env_state_round_trips_through_flax_serialization():
     back = serialization.from_state_dict(state, serialization.msgpack_restore(raw))
     for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(back), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+RENDER_FLOOR = """
+import numpy as np
+from symrl.envs import load
+env = load("humanoid-run")
+mj = env.mj_model
+q = np.tile(mj.qpos0, (3, 1))
+q[1, 0], q[2, 0] = 150.0, 104.0  # 50 m past the 100 m floor's edge; 4 m past it, between two floor steps
+n = len(q)
+frames = env.render_frames({"qpos": q, "mocap_pos": np.zeros((n, 0, 3)), "mocap_quat": np.zeros((n, 0, 4))},
+                           width=64, height=48)
+np.save(__import__("sys").argv[1], np.stack(frames))
+"""
+
+
+def test_the_rendered_floor_follows_a_runner_past_its_edge(tmp_path):
+    """A runner 150 m down the track, in the tracking camera, sees the same floor as at the start: the
+    floor moved by whole texture periods (15 steps of 10 m); 104 m, off the grid of steps, too."""
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "frames.npy"
+    subprocess.run([sys.executable, "-c", RENDER_FLOOR, str(out)], check=True, env={**os.environ, "MUJOCO_GL": "egl"})
+    frames = np.load(out)
+    assert frames.shape == (3, 48, 64, 3)
+    np.testing.assert_array_equal(frames[1], frames[0])
+    lower = frames[:, 30:].astype(float).mean(axis=(1, 2, 3))  # below the horizon: floor, not sky
+    assert abs(lower[2] - lower[0]) < 3.0, lower

@@ -36,3 +36,10 @@ def test_the_version_is_written_once():
     assert "version" not in pyproject and "version" in pyproject["dynamic"]
     assert symrl.__version__ == cargo
     assert re.search(r"^version: (\S+)$", (ROOT / "CITATION.cff").read_text(), re.M).group(1) == cargo
+
+
+def test_the_readme_fits_a_newcomer_and_its_images_exist():
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert len(text) <= 8000, f"README.md has {len(text)} characters, more than 8,000"
+    for path in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text):
+        assert (ROOT / path).is_file(), path

@@ -60,3 +60,14 @@ def test_a_folder_whose_name_disagrees_is_refused(tmp_path, name, words):
     _budget(tmp_path, name)
     with pytest.raises(pages.ResultsFolderError, match=words.replace("|", r"\|").replace("<", ".").replace(">", ".")):
         pages.load_results(tmp_path / "results")
+
+
+def test_merge_methods_and_percent():
+    cmds = ["symrl compare t --methods ppo --seeds 2 --out r/s0-1",
+            "symrl compare t --methods sym,ppo --seeds 2 --out r/s0-1",
+            "symrl compare t --methods marl --seeds 2 --seed 2 --out r/s2-3",
+            "symrl summary --pool r/s0-1 r/s2-3 --out r"]
+    assert pages.merge_methods(cmds) == ["symrl compare t --methods ppo,sym --seeds 2 --out r/s0-1",
+                                   "symrl compare t --methods marl --seeds 2 --seed 2 --out r/s2-3",
+                                   "symrl summary --pool r/s0-1 r/s2-3 --out r"]
+    assert [pages._percent(f) for f in (1.0, 0.15, 0.153, 0.015, 0.0012)] == ["100%", "15%", "15%", "1.5%", "0.12%"]

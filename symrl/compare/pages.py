@@ -21,6 +21,7 @@ import json
 import math
 import os
 import re
+import shlex
 import sys
 from dataclasses import dataclass
 from functools import cached_property
@@ -220,6 +221,18 @@ class Budget:
         return cmds
 
 
+def merge_methods(commands: list[str]) -> list[str]:
+    """Commands that differ only in ``--methods`` as one, listing their methods in order:
+    ``symrl compare T --methods ppo ...`` and ``... --methods sym ...`` -> ``... --methods ppo,sym ...``."""
+    groups: dict[tuple, list[str]] = {}  # (the words before the methods, the words after) -> the methods
+    for c in commands:
+        w = shlex.split(c)
+        i = w.index("--methods") + 1 if "--methods" in w[:-1] else len(w)
+        ms = groups.setdefault((tuple(w[:i]), tuple(w[i + 1:])), [])
+        ms += [m for m in (w[i].split(",") if i < len(w) else []) if m not in ms]
+    return [shlex.join([*head, *([",".join(ms)] if ms else []), *tail]) for (head, tail), ms in groups.items()]
+
+
 def _rel(path: Path, start: Path = ROOT) -> str:
     return Path(os.path.relpath(path, start)).as_posix()
 
@@ -309,7 +322,8 @@ def _label(m: str) -> str:
 
 
 def _percent(f: float) -> str:
-    return f"{f * 100:.2g}%"
+    """"15%", "100%", "1.5%": two significant digits, or the whole number from 10% up."""
+    return f"{f * 100:.0f}%" if f >= 0.1 else f"{f * 100:.2g}%"
 
 
 def _ordinal(k: int, n: int) -> str:
@@ -570,7 +584,8 @@ def render_readme_block(budgets: list[Budget], root: Path = ROOT) -> str:
         lines.append("| " + " | ".join([r.label, _pm(r.highest), _ci(*r.highest[2:]), _pm(r.steps100),
                                          _pm(r.evaluation) if r.evaluation else "—",
                                          _pm(p[0]) if p else "—"]) + " |")
-    lines += ["", f"![{README_TASK} reward curves]({_rel(curves, root)})", "", "```bash", *b.commands(), "```", END]
+    lines += ["", f"![{README_TASK} reward curves]({_rel(curves, root)})", "",
+              "```bash", *merge_methods(b.commands()), "```", END]
     return "\n".join(lines)
 
 

@@ -30,6 +30,12 @@ from symrl.envs.base import REWARD_PREFIX, SymEnv, params_from_dict, sum_reward_
 from symrl.envs.mirror import DataMirror, joint_table_mismatches, partner_classes
 
 
+FLOOR_STEP = 10.0
+"""[m] A floor (a plane of the world body, infinite or at least this wide each way) moves under a
+rendered robot in steps of this, a whole number of periods of every shipped floor's texture (1 m,
+0.2 m)."""
+
+
 def quat_to_mat(q):
     """Unit quaternion (w, x, y, z) [4] -> rotation matrix [3, 3]."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -149,10 +155,16 @@ class MjxSpecEnv(SymEnv):
     def render_frames(self, frames: dict, width: int = 480, height: int = 360) -> list:
         """RGB images [height, width, 3] uint8 of recorded states (``frames``: ``qpos`` [T, nq] and
         ``mocap_pos`` / ``mocap_quat``, `symrl.policy.evaluate`), with MuJoCo's renderer and a
-        camera tracking the root body from the side. Headless machines need an OpenGL backend:
-        ``MUJOCO_GL=egl`` (NVIDIA / Mesa EGL) or ``osmesa``, set before mujoco is imported."""
+        camera tracking the root body from the side. The floor follows the root in steps of
+        ``FLOOR_STEP`` m, which keeps its texture in place: a runner leaves a 100 m floor within an
+        episode, and MuJoCo draws an infinite one only so far. Headless machines need an OpenGL
+        backend: ``MUJOCO_GL=egl`` (NVIDIA / Mesa EGL) or ``osmesa``, set before mujoco is imported."""
         mj = self.mj_model
+        planes = ((mj.geom_type == mujoco.mjtGeom.mjGEOM_PLANE) & (mj.geom_bodyid == 0)  # floors, not tables
+                  & ((mj.geom_size[:, 0] == 0) | (mj.geom_size[:, 0] >= FLOOR_STEP)))
         d = mujoco.MjData(mj)
+        mujoco.mj_forward(mj, d)
+        floor_xy = d.geom_xpos[planes, :2].copy()  # the world body's geoms: set once, by this first pass
         cam = mujoco.MjvCamera()
         cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
         cam.trackbodyid = 1 if mj.nbody > 1 else 0
@@ -163,6 +175,7 @@ class MjxSpecEnv(SymEnv):
                 d.qpos[:] = frames["qpos"][t]
                 d.mocap_pos[:], d.mocap_quat[:] = frames["mocap_pos"][t], frames["mocap_quat"][t]
                 mujoco.mj_forward(mj, d)
+                d.geom_xpos[planes, :2] = floor_xy + FLOOR_STEP * np.round(d.xpos[cam.trackbodyid, :2] / FLOOR_STEP)
                 r.update_scene(d, camera=cam)
                 out.append(r.render().copy())
         return out
