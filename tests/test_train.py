@@ -64,6 +64,11 @@ def _assert_trees_close(a, b, atol=1e-6):
             np.testing.assert_array_equal(x, y)
 
 
+def _max_abs_diff(a, b) -> float:
+    return max(float(jnp.max(jnp.abs(x - y))) for x, y in zip(jax.tree_util.tree_leaves(a),
+                                                               jax.tree_util.tree_leaves(b), strict=True))
+
+
 def _run(tr, key, iterations):
     state = tr.init(key)
     for _ in range(iterations):
@@ -212,12 +217,17 @@ def test_vmapped_seeds_match_single_seed_runs():
     for _ in range(3):
         states, _ = tr.step_seeds(states)
     p0, p1 = (jax.tree_util.tree_map(lambda x: x[i], states.params) for i in range(2))
-    assert max(float(jnp.max(jnp.abs(x - y))) for x, y in zip(jax.tree_util.tree_leaves(p0),
-                                                              jax.tree_util.tree_leaves(p1))) > 1e-3
+    assert _max_abs_diff(p0, p1) > 1e-3
     for i in range(2):
         single, _ = _run(tr, jax.random.PRNGKey(i), 3)
-        # vmapping may batch matmuls differently: equal to float32 rounding, not bitwise
-        _assert_trees_close(jax.tree_util.tree_map(lambda x: x[i], states.params), single.params, atol=1e-5)
+        # vmapping may batch matmuls differently: equal to float32 rounding, not bitwise. Adam turns a
+        # rounding difference in a near-zero gradient into a step of up to the learning rate, so the
+        # bound is relative to how far training moved the parameters (a seed mixed up with another, or
+        # statistics shared across seeds, differs by more than that movement). Seen: 6e-7 and 8e-5 of
+        # movements 0.21 and 0.09 (an AMD EPYC host; under 1e-5 on Intel hosts).
+        moved = _max_abs_diff(single.params, tr.init(jax.random.PRNGKey(i)).params)
+        err = _max_abs_diff(jax.tree_util.tree_map(lambda x: x[i], states.params), single.params)
+        assert err <= 1e-2 * moved, (err, moved)
 
 
 def test_pure_train_equals_the_stepped_loop():
