@@ -180,7 +180,6 @@ def markdown(task: str, rows: list[dict], command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-
 def with_xla_flags(command: str) -> str:
     """`command` as run: prefixed with the XLA_FLAGS it ran under, where there were any."""
     flags = os.environ.get("XLA_FLAGS", "").strip()
