@@ -68,6 +68,6 @@ def test_merge_methods_and_percent():
             "symrl compare t --methods marl --seeds 2 --seed 2 --out r/s2-3",
             "symrl summary --pool r/s0-1 r/s2-3 --out r"]
     assert pages.merge_methods(cmds) == ["symrl compare t --methods ppo,sym --seeds 2 --out r/s0-1",
-                                   "symrl compare t --methods marl --seeds 2 --seed 2 --out r/s2-3",
-                                   "symrl summary --pool r/s0-1 r/s2-3 --out r"]
+                                         "symrl compare t --methods marl --seeds 2 --seed 2 --out r/s2-3",
+                                         "symrl summary --pool r/s0-1 r/s2-3 --out r"]
     assert [pages._percent(f) for f in (1.0, 0.15, 0.153, 0.015, 0.0012)] == ["100%", "15%", "15%", "1.5%", "0.12%"]

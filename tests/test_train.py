@@ -224,7 +224,7 @@ def test_vmapped_seeds_match_single_seed_runs():
         # rounding difference in a near-zero gradient into a step of up to the learning rate, so the
         # bound is relative to how far training moved the parameters (a seed mixed up with another, or
         # statistics shared across seeds, differs by more than that movement). Seen: 6e-7 and 8e-5 of
-        # movements 0.21 and 0.09 (an AMD EPYC host; under 1e-5 on Intel hosts).
+        # movements 0.21 and 0.09 on an AMD EPYC host (CI's hosts had stayed within 1e-5).
         moved = _max_abs_diff(single.params, tr.init(jax.random.PRNGKey(i)).params)
         err = _max_abs_diff(jax.tree_util.tree_map(lambda x: x[i], states.params), single.params)
         assert err <= 1e-2 * moved, (err, moved)

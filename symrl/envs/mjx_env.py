@@ -162,9 +162,8 @@ class MjxSpecEnv(SymEnv):
         mj = self.mj_model
         planes = ((mj.geom_type == mujoco.mjtGeom.mjGEOM_PLANE) & (mj.geom_bodyid == 0)  # floors, not tables
                   & ((mj.geom_size[:, 0] == 0) | (mj.geom_size[:, 0] >= FLOOR_STEP)))
+        floor_xy = mj.geom_pos[planes, :2]  # the world body's frame is the world's
         d = mujoco.MjData(mj)
-        mujoco.mj_forward(mj, d)
-        floor_xy = d.geom_xpos[planes, :2].copy()  # the world body's geoms: set once, by this first pass
         cam = mujoco.MjvCamera()
         cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
         cam.trackbodyid = 1 if mj.nbody > 1 else 0
