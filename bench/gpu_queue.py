@@ -1,6 +1,7 @@
 """The GPU queue (bench/gpu_queue.toml): which runs are done, which is next, run it, unpack it.
 
     python bench/gpu_queue.py list                 # every entry and its state
+    python bench/gpu_queue.py sizes                # each series' seconds-per-iteration fit and seed groups
     python bench/gpu_queue.py next                 # the next open entry (exit 1: none left)
     python bench/gpu_queue.py run --out DIR        # run the next open entry, write what it made into DIR
     python bench/gpu_queue.py unpack DIR           # what came back: into results/ and bench/, pool, pages
@@ -125,6 +126,197 @@ def _span(seeds) -> str:
     return f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else str(seeds[0])
 
 
+RECORD = ROOT / "bench" / "iteration_gpu.json"
+"""Seconds per iteration measured on a GPU (bench/iteration_time.py), the sizes of `Series` groups."""
+
+BUDGET_S = 540
+"""One command's wall-clock budget: 9 minutes, inside the GPU machine's 10-minute limit."""
+
+SETUP_S = 30
+"""A command's fixed cost beside its compiles: installing the wheels, the report and its plots (measured:
+op3-locomotion sym, 1 seed x 1500 iterations on an H200, 520 s in all, 427 s of them iterations, 35 s the
+first iteration's compile)."""
+
+
+def measured_points(task: str, root: Path = ROOT, record: Path | None = None) -> list[dict]:
+    """Every GPU measurement of `task`'s iteration time: the record's rows (bench/iteration_time.py) and
+    each finished GPU run folder's summary.json (results/<task>-gpu*/...); each a dict of method, seeds,
+    s_per_iteration, first_iteration_s, flags ("default" or "deterministic") and source."""
+    import json
+
+    record = record or root / "bench" / RECORD.name
+    points = []
+    if record.exists():
+        for r in json.loads(record.read_text())["rows"]:
+            if r["task"] == task:
+                points.append({k: r[k] for k in ("method", "seeds", "s_per_iteration", "first_iteration_s", "flags")}
+                              | {"source": record.name})
+    for summary in sorted((root / "results").glob(f"{task}-gpu*/seeds*/*/summary.json")):
+        d = json.loads(summary.read_text())
+        if d.get("task") != task or not d.get("env_steps_per_s") or str(d.get("device", "cpu")).lower() == "cpu":
+            continue
+        cfg = d["config"]
+        points.append({"method": d["method"], "seeds": d["seeds"], "first_iteration_s": d["first_iteration_s"],
+                       "s_per_iteration": cfg["num_envs"] * cfg["unroll_length"] * d["seeds"] / d["env_steps_per_s"],
+                       "flags": "deterministic" if cfg.get("deterministic") else "default",
+                       "source": str(summary.parent.relative_to(root))})
+    return points
+
+
+@dataclass(frozen=True)
+class Fit:
+    """Seconds per iteration at n vmapped seeds, t(n) = intercept + slope * n, from the slowest measured
+    method at each measured seed count (default XLA flags only), from `low` seeds up; with a single
+    measured count k, t(n) = t(k) n / k (the batch already fills the card). Below `low`, t(low) bounds it
+    (fewer seeds are never slower)."""
+
+    intercept: float
+    slope: float
+    low: int
+    first_iteration_s: float
+
+    def seconds(self, seeds: int, iterations: int) -> float:
+        """The whole command: two compiles (training and evaluation programs), the iterations, setup."""
+        return SETUP_S + 2 * self.first_iteration_s + iterations * (self.intercept + self.slope * max(seeds, self.low))
+
+
+def fit(points: list[dict], methods: tuple[str, ...]) -> Fit | None:
+    """`Fit` of the points of `methods` (None where some method has no default-flag measurement)."""
+    pts = [p for p in points if p["flags"] == "default" and p["method"] in methods]
+    if not pts or {p["method"] for p in pts} != set(methods):
+        return None
+    slowest = {}
+    for p in pts:
+        slowest[p["seeds"]] = max(slowest.get(p["seeds"], 0.0), p["s_per_iteration"])
+    first = max(p["first_iteration_s"] for p in pts)
+    counts = sorted(slowest)
+    if len(counts) == 1:
+        k = counts[0]
+        return Fit(0.0, slowest[k] / k, k, first)
+    n = len(counts)
+    mx, my = sum(counts) / n, sum(slowest.values()) / n
+    slope = sum((c - mx) * (slowest[c] - my) for c in counts) / sum((c - mx) ** 2 for c in counts)
+    intercept = my - slope * mx
+    if intercept < 0:  # never below proportional
+        intercept, slope = 0.0, max(slowest[c] / c for c in counts)
+    return Fit(intercept, slope, counts[0], first)
+
+
+def group_size(f: Fit | None, iterations: int, most: int) -> int:
+    """The most seeds (at most `most`) whose command fits `BUDGET_S` by `f`; 0 if none does or `f` is
+    None (the task must be measured first)."""
+    if f is None:
+        return 0
+    return max((n for n in range(1, most + 1) if f.seconds(n, iterations) <= BUDGET_S), default=0)
+
+
+@dataclass(frozen=True)
+class Measure:
+    """The seconds per iteration of `methods` on `task` at 1 and 3 vmapped seeds, default XLA flags
+    (bench/iteration_time.py into bench/iteration_gpu.json): what a `Series` is sized from."""
+
+    index: int
+    task: str
+    methods: tuple[str, ...]
+
+    def commands(self) -> dict[str, str]:
+        return {RECORD.name + f" ({s} seed{'s' * (s > 1)})": f"python bench/iteration_time.py --tasks {self.task} "
+                f"--methods {','.join(self.methods)} --seeds {s} --out bench/{RECORD.name}" for s in (1, 3)}
+
+    def done(self, root: Path = ROOT) -> bool:
+        got = {(p["method"], p["seeds"]) for p in measured_points(self.task, root) if p["flags"] == "default"}
+        return {(m, s) for m in self.methods for s in (1, 3)} <= got
+
+    def describe(self) -> str:
+        return f"#{self.index} {self.task}: measure seconds per iteration of {', '.join(self.methods)} at 1 and 3 seeds"
+
+    folder = "bench"
+
+
+@dataclass(frozen=True)
+class TooLong:
+    """A `Series` step that cannot run: one seed of its budget takes `seconds` by the measurements, more
+    than one command's `BUDGET_S` (the queue goes on past it)."""
+
+    series: "Series"
+    seconds: float
+
+
+@dataclass(frozen=True)
+class Series:
+    """`methods` on seeds 0..seeds-1 of `task` at `iterations`, in seed groups of as many vmapped seeds as
+    one command fits (`group_size`, from the measured seconds per iteration), one command a method and
+    group. A group folder that exists (from an earlier entry or size) is finished as it is; the next
+    group starts at the first seed no group folder holds. Its step is a `Measure` while the task's
+    methods lack a measurement, else an `Entry`."""
+
+    index: int
+    task: str
+    iterations: int
+    seeds: int
+    methods: tuple[str, ...]
+    num_envs: int
+    keep_best: bool = False
+
+    @property
+    def budget_folder(self) -> str:
+        return f"results/{self.task}-gpu{self.num_envs}-{self.iterations}"
+
+    @property
+    def folder(self) -> str:
+        return self.budget_folder
+
+    def groups(self, root: Path = ROOT) -> list[tuple[int, ...]]:
+        """The seed groups that have a folder, in seed order."""
+        found = []
+        for d in (root / self.budget_folder).glob("seeds*"):
+            a, _, b = d.name.removeprefix("seeds").partition("-")
+            if a.isdigit() and (not b or b.isdigit()):
+                found.append(tuple(range(int(a), int(b or a) + 1)))
+        return sorted(found)
+
+    def step(self, root: Path = ROOT) -> Entry | Measure | None:
+        """What runs next: a missing method of an existing group, the next group's first method, the
+        measurement it needs, or None when every seed has every method."""
+        from symrl.compare.runner import run_finished
+
+        groups = self.groups(root)
+        for g in groups:
+            if g[0] >= self.seeds:
+                continue
+            for m in self.methods:
+                e = Entry(self.index, self.task, self.iterations, g, (m,), self.num_envs, self.keep_best)
+                if not run_finished(root / e.folder / m, self.iterations):
+                    return e
+        held = {s for g in groups for s in g}
+        free = [s for s in range(self.seeds) if s not in held]
+        if not free:
+            return None
+        start = free[0]
+        most = next((s for s in range(start, self.seeds) if s in held), self.seeds) - start
+        f = fit(measured_points(self.task, root), self.methods)
+        n = group_size(f, self.iterations, most)
+        if n == 0:
+            return TooLong(self, f.seconds(1, self.iterations)) if f and f.low == 1 else \
+                Measure(self.index, self.task, self.methods)
+        return Entry(self.index, self.task, self.iterations, tuple(range(start, start + n)), (self.methods[0],),
+                     self.num_envs, self.keep_best)
+
+    def done(self, root: Path = ROOT) -> bool:
+        return self.step(root) is None
+
+    def describe(self, root: Path = ROOT) -> str:
+        head = f"#{self.index} {self.task} {self.iterations} it., seeds 0-{self.seeds - 1}: {', '.join(self.methods)}"
+        step = self.step(root)
+        if step is None:
+            return head
+        if isinstance(step, TooLong):
+            return f"{head}; skipped: one seed needs ~{step.seconds:.0f} s, over one command's {BUDGET_S} s"
+        if isinstance(step, Measure):
+            return f"{head}; next: measure seconds per iteration"
+        return f"{head}; next: {step.methods[0]} on seeds {_span(step.seeds)}"
+
+
 def load_queue(path: Path = QUEUE) -> list[Entry | Bench | Sim]:
     """The entries of `path`; one line naming the entry and field on a malformed one (ValueError)."""
     from symrl.symmetry import load_spec
@@ -159,9 +351,6 @@ def load_queue(path: Path = QUEUE) -> list[Entry | Bench | Sim]:
             load_spec(raw["task"], warn=False)
             entries.append(Bench(i, raw["task"], tuple(raw.get("methods", ())), tuple(raw.get("profile", ()))))
             continue
-        seeds = tuple(raw.get("seeds", ()))
-        if not seeds or list(seeds) != list(range(seeds[0], seeds[0] + len(seeds))):
-            raise ValueError(f"{where}: seeds must be consecutive integers, got {list(seeds)}")
         methods = tuple(raw.get("methods", ()))
         bad = [m for m in methods if m not in METHOD_NAMES]
         if bad or not methods:
@@ -169,17 +358,37 @@ def load_queue(path: Path = QUEUE) -> list[Entry | Bench | Sim]:
         spec = load_spec(raw["task"], warn=False)
         if not isinstance(raw.get("keep_best", False), bool):
             raise ValueError(f"{where}: keep_best must be true or false, got {raw['keep_best']!r}")
+        seeds = raw.get("seeds", ())
+        if isinstance(seeds, int) and not isinstance(seeds, bool):
+            if seeds < 1:
+                raise ValueError(f"{where}: seeds must be a positive count or a list, got {seeds}")
+            entries.append(Series(i, raw["task"], int(raw["iterations"]), seeds, methods,
+                                  int(spec.train["num_envs"]), raw.get("keep_best", False)))
+            continue
+        seeds = tuple(seeds)
+        if not seeds or list(seeds) != list(range(seeds[0], seeds[0] + len(seeds))):
+            raise ValueError(f"{where}: seeds must be consecutive integers, got {list(seeds)}")
         entries.append(Entry(i, raw["task"], int(raw["iterations"]), seeds, methods, int(spec.train["num_envs"]),
                              raw.get("keep_best", False)))
     for e in (e for e in entries if isinstance(e, Entry)):  # a group folder: ppo must be trained there first
         first = next(f for f in entries if f.folder == e.folder)
         if "ppo" not in first.methods:
             raise ValueError(f"{path.name}: run #{first.index}: the first entry of {first.folder} must train ppo")
+    for e in (e for e in entries if isinstance(e, Series)):  # a series that opens groups trains ppo in them first
+        first = next(f for f in entries if isinstance(f, Series) and f.budget_folder == e.budget_folder)
+        if first.methods[0] != "ppo" or e.seeds > first.seeds and e.methods[0] != "ppo":
+            raise ValueError(f"{path.name}: run #{e.index}: a series opening seed groups of {e.budget_folder} must "
+                             "train ppo first")
     return entries
 
 
 def next_entry(entries: list, root: Path = ROOT):
-    return next((e for e in entries if not e.done(root)), None)
+    """The first open entry, a `Series` as its next step (an `Entry` or a `Measure`)."""
+    for e in entries:
+        step = e.step(root) if isinstance(e, Series) else (None if e.done(root) else e)
+        if step is not None and not isinstance(step, TooLong):
+            return step
+    return None
 
 
 def archive_name(entry: Entry) -> str:
@@ -208,11 +417,25 @@ def run_bench(entry: Bench | Sim, out: Path) -> int:
     return rc
 
 
+def run_measure(entry: Measure, out: Path) -> int:
+    """Both of the entry's measurements into the repository's record, then the record into ``out/bench/``."""
+    (out / "bench").mkdir(parents=True, exist_ok=True)
+    rc = 0
+    for command in entry.commands().values():
+        rc = subprocess.call([sys.executable, *command.split()[1:]], cwd=ROOT) or rc
+    for f in (RECORD, RECORD.with_suffix(".md")):
+        if f.exists():
+            shutil.copyfile(f, out / "bench" / f.name)
+    return rc
+
+
 def run(entry, out: Path) -> int:
-    """Run `entry`: a bench entry's commands, or a training entry (one `symrl compare` call a method),
-    packing the folder after each method."""
+    """Run `entry`: a bench entry's commands, a measurement, or a training entry (one `symrl compare`
+    call a method), packing the folder after each method."""
     out.mkdir(parents=True, exist_ok=True)
     print(f"gpu queue: running {entry.describe()}", flush=True)
+    if isinstance(entry, Measure):
+        return run_measure(entry, out)
     if isinstance(entry, (Bench, Sim)):
         return run_bench(entry, out)
     from symrl.compare.runner import run_finished
@@ -239,6 +462,23 @@ def unpack(src: Path, root: Path = ROOT) -> list[str]:
     from symrl.compare.runner import CompareFolderError, pool
 
     written = []
+    if (src / "bench" / RECORD.name).exists():  # the measurements: rows merged into the record here
+        import json
+
+        mine = root / "bench" / RECORD.name
+        theirs = json.loads((src / "bench" / RECORD.name).read_text())
+        if mine.exists():
+            key = lambda r: (r["task"], r["method"], r["seeds"], r["flags"])  # noqa: E731
+            new = {key(r) for r in theirs["rows"]}
+            ours = json.loads(mine.read_text())
+            theirs["rows"] = [r for r in ours["rows"] if key(r) not in new] + theirs["rows"]
+            theirs["commands"] = list(dict.fromkeys(ours.get("commands", []) + theirs.get("commands", [])))
+        mine.write_text(json.dumps(theirs, indent=2))
+        sys.path.insert(0, str(ROOT / "bench"))
+        from iteration_time import markdown
+
+        mine.with_suffix(".md").write_text(markdown(theirs))
+        written.append(f"bench/{RECORD.name}")
     for table in sorted((src / "bench").glob("*_gpu_*.md")) + sorted((src / "bench").glob("*_gpu_*.json")):
         shutil.copyfile(table, root / "bench" / table.name)
         written.append(f"bench/{table.name}")
@@ -272,6 +512,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("list")
+    sub.add_parser("sizes")
     sub.add_parser("next")
     r = sub.add_parser("run")
     r.add_argument("--out", type=Path, required=True)
@@ -286,6 +527,14 @@ def main(argv=None) -> int:
     if args.cmd == "list":
         for e in entries:
             print(f"{'done' if e.done() else 'open'}  {e.describe()}  -> {e.folder}")
+        return 0
+    if args.cmd == "sizes":  # what each series' groups are sized from
+        for e in (e for e in entries if isinstance(e, Series)):
+            f = fit(measured_points(e.task), e.methods)
+            n = group_size(f, e.iterations, e.seeds)
+            print(f"#{e.index} {e.task} {e.iterations} it. ({', '.join(e.methods)}): " + (
+                f"t(n) = {f.intercept:.3f} + {f.slope:.3f} n s/iteration from {f.low} seeds up; {n} seed(s) a "
+                f"command, ~{f.seconds(n, e.iterations):.0f} s" if f and n else "not measured enough: measure first"))
         return 0
     if args.cmd == "unpack":
         for w in unpack(args.src):

@@ -16,38 +16,120 @@ sys.modules["gpu_queue"] = gpu_queue
 spec.loader.exec_module(gpu_queue)
 
 
-def test_the_shipped_queue_parses_and_each_group_trains_ppo_first():
+def test_the_shipped_queue_parses_and_leads_with_the_papers_robots():
     bench, sim, *rest = gpu_queue.load_queue()
     sims = [e for e in rest if isinstance(e, gpu_queue.Sim)]
-    entries = [e for e in rest if not isinstance(e, gpu_queue.Sim)]
+    entries = [e for e in rest if isinstance(e, gpu_queue.Entry)]
+    series = [e for e in rest if isinstance(e, gpu_queue.Series)]
     assert isinstance(bench, gpu_queue.Bench) and bench.task == "humanoid-run"
     assert isinstance(sim, gpu_queue.Sim) and sim.tasks[0] == "humanoid-run" and sim.num_envs == 4096
     assert sim.commands() == {"bench/sim_gpu_paper-robots_4096.md": (
         "python bench/sim_throughput.py --tasks " + ",".join(sim.tasks)
         + " --num-envs 4096 --steps 32 --repeats 3 --out bench/sim_gpu_paper-robots_4096.md")}
-    # a robot's training entries come after the sim entry that measures it
-    assert all(e.index > sim.index for e in entries if e.task.split("-")[0] in ("cg", "op3", "a1"))
     bidex = {t for s in sims for t in s.tasks if t.startswith("bidex-")}
     assert bidex == {"bidex-lift-underarm", "bidex-two-catch-underarm", "bidex-catch-underarm", "bidex-catch-abreast",
                      "bidex-door-open-inward", "bidex-block-stack", "bidex-grasp-and-place"}
     assert all(s.num_envs == 2048 for s in sims)
-    assert all(e.index > max(s.index for s in sims) for e in entries if e.task.startswith("bidex-"))
-    assert entries[0].task == "humanoid-run" and entries[0].methods == ("ppo",)
+    # the explicit entries are humanoid-run's finished seed groups; every series comes after them
+    assert {e.task for e in entries} == {"humanoid-run"} and max(e.index for e in entries) < series[0].index
     assert entries[0].folder == "results/humanoid-run-gpu4096-1000/seeds0-1"
-    # every task and budget covers seeds 0-4 for each of its methods, each seed once
-    cover = {}
-    for e in entries:
-        for m in e.methods:
-            cover.setdefault((e.task, e.iterations, m), []).extend(e.seeds)
-    assert all(sorted(s) == [0, 1, 2, 3, 4] for s in cover.values()), cover
-    assert {t for t, _, _ in cover} == {"humanoid-run", "quadruped-locomotion", "humanoid-backflip",
-                                         "cg-humanoid-run", "a1-locomotion", "op3-locomotion",
-                                         "bidex-lift-underarm", "bidex-catch-underarm"}
-    assert {(t, it, m) for t, it, m in cover if t.startswith("bidex-")} == {
-        (t, 750, m) for t in ("bidex-lift-underarm", "bidex-catch-underarm") for m in ("ppo", "sym")}
-    paper = {(t, it, m) for t, it, m in cover if t.split("-")[0] in ("cg", "op3", "a1")}
-    assert paper == {(t, it, m) for t, it in (("cg-humanoid-run", 1000), ("a1-locomotion", 1000),
-                                              ("op3-locomotion", 1500)) for m in ("ppo", "sym", "marl")}
+    # the paper's Table 3 robots first, at the paper's budgets, 5 seeds of ppo, sym and marl
+    assert [(s.task, s.iterations, s.seeds, s.methods) for s in series[:4]] == [
+        ("cg-humanoid-run", 1000, 5, ("ppo", "sym", "marl")), ("op3-locomotion", 1500, 5, ("ppo", "sym", "marl")),
+        ("a1-locomotion", 1000, 5, ("ppo", "sym", "marl")), ("humanoid-run", 1000, 5, ("ppo", "sym", "marl"))]
+    # then aug and emlp on the three robots, then mirror; the dm_control stand-ins' entries are gone
+    assert [(s.task, s.methods) for s in series[4:10]] == [
+        (t, m) for m in (("aug", "emlp"), ("mirror",)) for t in ("cg-humanoid-run", "op3-locomotion", "a1-locomotion")]
+    assert not {"quadruped-locomotion", "humanoid-backflip"} & {e.task for e in rest if hasattr(e, "task")}
+    assert [(s.task, s.iterations) for s in series[10:13]] == [
+        ("cg-humanoid-backflip", 3000), ("op3-pickup-box", 5000), ("a1-handstand", 1000)]
+    assert all(s.task.startswith("bidex-") and s.iterations == 750 for s in series[13:15])
+
+
+def _record(root: Path, rows) -> None:
+    """bench/iteration_gpu.json under `root` with rows (method, seeds, s/iteration[, flags])."""
+    (root / "bench").mkdir(parents=True, exist_ok=True)
+    (root / "bench" / "iteration_gpu.json").write_text(json.dumps({"rows": [
+        {"task": "op3-locomotion", "method": m, "seeds": n, "s_per_iteration": t, "first_iteration_s": 40.0,
+         "flags": flags, "num_envs": 4096} for m, n, t, *f in rows for flags in [f[0] if f else "default"]]}))
+
+
+def test_the_fit_and_the_group_size_are_the_measured_lines():
+    pts = lambda rows: [{"method": m, "seeds": n, "s_per_iteration": t, "first_iteration_s": 40.0,  # noqa: E731
+                         "flags": f[0] if f else "default"} for m, n, t, *f in rows]
+    # two seed counts: the line through the slowest method at each (sym at 1, ppo at 3)
+    f = gpu_queue.fit(pts([("ppo", 1, 0.20), ("sym", 1, 0.25), ("ppo", 3, 0.65), ("sym", 3, 0.61)]), ("ppo", "sym"))
+    assert (f.intercept, f.slope, f.low) == pytest.approx((0.05, 0.20, 1))
+    assert f.seconds(2, 1000) == pytest.approx(30 + 80 + 1000 * 0.45)
+    assert f.seconds(1, 1000) == pytest.approx(360)
+    assert gpu_queue.group_size(f, 1000, 5) == 1  # 560 s at 2 seeds is over 540
+    assert gpu_queue.group_size(f, 500, 5) == 4 and gpu_queue.group_size(f, 500, 2) == 2  # 535 s at 4, 635 at 5
+    # one count: proportional from it, and its value bounds fewer seeds
+    f = gpu_queue.fit(pts([("ppo", 3, 0.6)]), ("ppo",))
+    assert (f.intercept, f.slope, f.low) == pytest.approx((0.0, 0.2, 3))
+    assert f.seconds(1, 100) == f.seconds(3, 100) == pytest.approx(30 + 80 + 60)
+    assert f.seconds(5, 100) == pytest.approx(30 + 80 + 100)
+    # deterministic rows do not size default runs; a method without a measurement leaves no fit
+    assert gpu_queue.fit(pts([("ppo", 3, 0.6, "deterministic")]), ("ppo",)) is None
+    assert gpu_queue.fit(pts([("ppo", 3, 0.6)]), ("ppo", "marl")) is None
+    assert gpu_queue.group_size(None, 1000, 5) == 0
+
+
+def test_a_series_measures_then_fills_its_groups_and_skips_what_cannot_fit(tmp_path):
+    s = gpu_queue.Series(1, "op3-locomotion", 100, 5, ("ppo", "sym"), 4096)
+    step = s.step(tmp_path)
+    assert isinstance(step, gpu_queue.Measure) and step.methods == ("ppo", "sym")
+    assert list(step.commands().values()) == [
+        f"python bench/iteration_time.py --tasks op3-locomotion --methods ppo,sym --seeds {n} "
+        "--out bench/iteration_gpu.json" for n in (1, 3)]
+    # 100 iterations: t(n) = 0.5 + 0.5 n -> 110 + 100 (0.5 + 0.5 n) <= 540 for n <= 7, capped at 5 seeds
+    _record(tmp_path, [("ppo", 1, 0.9), ("sym", 1, 1.0), ("ppo", 3, 2.0), ("sym", 3, 2.0)])
+    assert step.done(tmp_path)
+    step = s.step(tmp_path)
+    assert isinstance(step, gpu_queue.Entry) and (step.seeds, step.methods) == ((0, 1, 2, 3, 4), ("ppo",))
+    # a group that exists is finished as it is, method by method, then the next group opens after it
+    _finish(tmp_path, f"{s.budget_folder}/seeds0-1", "ppo", 100)
+    assert s.step(tmp_path) == gpu_queue.Entry(1, "op3-locomotion", 100, (0, 1), ("sym",), 4096)
+    _finish(tmp_path, f"{s.budget_folder}/seeds0-1", "sym", 100)
+    _finish(tmp_path, f"{s.budget_folder}/seeds4", "ppo", 100)
+    assert s.step(tmp_path) == gpu_queue.Entry(1, "op3-locomotion", 100, (4,), ("sym",), 4096)
+    _finish(tmp_path, f"{s.budget_folder}/seeds4", "sym", 100)
+    assert s.step(tmp_path).seeds == (2, 3)  # up to the next seed a group holds
+    for m in ("ppo", "sym"):
+        _finish(tmp_path, f"{s.budget_folder}/seeds2-3", m, 100)
+    assert s.step(tmp_path) is None and s.done(tmp_path)
+    # a budget whose one seed is over one command is skipped; the queue goes on to the next entry
+    long = gpu_queue.Series(2, "op3-locomotion", 5000, 5, ("ppo", "sym"), 4096)
+    other = gpu_queue.Series(3, "op3-locomotion", 50, 5, ("ppo", "sym"), 4096)
+    assert isinstance(long.step(tmp_path), gpu_queue.TooLong) and not long.done(tmp_path)
+    assert "skipped: one seed needs ~5110 s" in long.describe(tmp_path)
+    assert gpu_queue.next_entry([long, other], tmp_path) == gpu_queue.Entry(3, "op3-locomotion", 50, (0, 1, 2, 3, 4),
+                                                                             ("ppo",), 4096)
+
+
+def test_finished_gpu_runs_are_measurements_too(tmp_path):
+    d = tmp_path / "results" / "op3-locomotion-gpu4096-1500" / "seeds0" / "sym"
+    d.mkdir(parents=True)
+    d.joinpath("summary.json").write_text(json.dumps({
+        "task": "op3-locomotion", "method": "sym", "seeds": 1, "first_iteration_s": 35.0, "device": "NVIDIA H200",
+        "env_steps_per_s": 4096 * 32 / 0.25, "config": {"num_envs": 4096, "unroll_length": 32}}))
+    cpu = tmp_path / "results" / "op3-locomotion-gpu4096-1500" / "seeds1" / "sym"
+    cpu.mkdir(parents=True)
+    cpu.joinpath("summary.json").write_text(d.joinpath("summary.json").read_text().replace("NVIDIA H200", "cpu"))
+    (p,) = gpu_queue.measured_points("op3-locomotion", tmp_path)
+    assert p == {"method": "sym", "seeds": 1, "s_per_iteration": pytest.approx(0.25), "first_iteration_s": 35.0,
+                 "flags": "default", "source": "results/op3-locomotion-gpu4096-1500/seeds0/sym"}
+
+
+def test_unpack_merges_the_measurements_into_the_record(tmp_path):
+    src, dest = tmp_path / "out", tmp_path / "dest"
+    _record(dest, [("ppo", 1, 0.9), ("ppo", 3, 2.0)])
+    _record(src, [("ppo", 3, 1.5), ("sym", 3, 1.6)])
+    assert gpu_queue.unpack(src, dest) == ["bench/iteration_gpu.json"]
+    rows = json.loads((dest / "bench" / "iteration_gpu.json").read_text())["rows"]
+    assert sorted((r["method"], r["seeds"], r["s_per_iteration"]) for r in rows) == [
+        ("ppo", 1, 0.9), ("ppo", 3, 1.5), ("sym", 3, 1.6)]
+    assert "| op3-locomotion | sym | 3 |" in (dest / "bench" / "iteration_gpu.md").read_text()
 
 
 def _finish(root: Path, folder: str, method: str, iterations: int) -> None:
@@ -60,7 +142,7 @@ def _finish(root: Path, folder: str, method: str, iterations: int) -> None:
 def test_next_entry_follows_the_finished_runs_and_pack_unpack_round_trip(tmp_path):
     bench, sim, *rest = gpu_queue.load_queue()
     sims = [e for e in rest if isinstance(e, gpu_queue.Sim)]
-    entries = [e for e in rest if not isinstance(e, gpu_queue.Sim)]
+    entries = [e for e in rest if isinstance(e, gpu_queue.Entry)]
     assert gpu_queue.next_entry([bench, sim, *rest], tmp_path) is bench
     (tmp_path / "bench").mkdir()
     for f, command in bench.commands().items():  # a table of another command leaves the entry open
@@ -81,7 +163,7 @@ def test_next_entry_follows_the_finished_runs_and_pack_unpack_round_trip(tmp_pat
     _finish(tmp_path, entries[0].folder, "ppo", 1000)
     assert gpu_queue.next_entry(entries, tmp_path) is entries[1]
     # a two-method entry is done only with both
-    two = next(e for e in entries if len(e.methods) == 2)
+    two = gpu_queue.Entry(99, "humanoid-run", 10, (7,), ("ppo", "sym"), 4096)
     _finish(tmp_path, two.folder, two.methods[0], two.iterations)
     assert not two.done(tmp_path)
 

@@ -71,3 +71,30 @@ def test_merge_methods_and_percent():
                                          "symrl compare t --methods marl --seeds 2 --seed 2 --out r/s2-3",
                                          "symrl summary --pool r/s0-1 r/s2-3 --out r"]
     assert [pages._percent(f) for f in (1.0, 0.15, 0.153, 0.015, 0.0012)] == ["100%", "15%", "15%", "1.5%", "0.12%"]
+
+
+def test_a_robot_task_shows_its_table_from_three_seeds_and_leads_the_page(tmp_path):
+    """op3-locomotion's GPU folder with one seed: listed as in progress, no table; the robots come first."""
+    src = ROOT / "results" / "op3-locomotion-gpu4096-1500"
+    shutil.copytree(src, tmp_path / "results" / src.name)
+    _budget(tmp_path)
+    run, op3 = sorted(pages.load_results(tmp_path / "results"), key=lambda b: b.task)
+    assert pages.is_robot("op3-locomotion") and pages.is_robot("bidex-lift-underarm") and not pages.is_robot(run.task)
+    assert pages.seed_count(op3) == 1 and pages.largest([op3], op3.task, min_seeds=3) is None
+    assert [b.task for b in pages.load_results(tmp_path / "results")] == ["op3-locomotion", "humanoid-run"]
+    text = pages.render_results([op3, run], tmp_path)
+    section = text.split("## op3-locomotion\n", 1)[1].split("## humanoid-run\n", 1)[0]
+    assert "In progress: [op3-locomotion-gpu4096-1500]" in section and "seeds so far (PPO 1, Sym 1)" in section
+    assert "| PPO |" not in section and "| PPO |" in text.split("## humanoid-run\n", 1)[1]
+
+
+def test_the_readme_shows_the_first_task_with_ppo_sym_and_marl_on_five_seeds(tmp_path, monkeypatch):
+    (b,) = pages.load_results(_budget(tmp_path).parent)  # humanoid-run: ppo and sym on 5 seeds, no marl
+    monkeypatch.setattr(pages, "README_TASKS", ("humanoid-run", "toy-reach"))
+    assert pages.readme_budget([b]) is None  # not qualified, and the fallback has no GPU table
+    monkeypatch.setattr(pages, "README_METHODS", ("ppo", "sym"))
+    assert pages.readme_budget([b]) is b
+    monkeypatch.setattr(pages, "README_SEEDS", 6)
+    assert pages.readme_budget([b]) is None
+    monkeypatch.setattr(pages, "README_TASKS", ("cg-humanoid-run", "humanoid-run"))
+    assert pages.readme_budget([b]) is b  # the fallback
