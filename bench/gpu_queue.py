@@ -258,13 +258,8 @@ class Series:
     num_envs: int
     keep_best: bool = False
 
-    @property
-    def budget_folder(self) -> str:
-        return f"results/{self.task}-gpu{self.num_envs}-{self.iterations}"
-
-    @property
-    def folder(self) -> str:
-        return self.budget_folder
+    budget_folder = Entry.budget_folder
+    folder = Entry.budget_folder
 
     def groups(self, root: Path = ROOT) -> list[tuple[int, ...]]:
         """The seed groups that have a folder, in seed order."""
