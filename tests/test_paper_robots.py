@@ -6,6 +6,8 @@ Reference (bench/learn_cpu_paper-robots.md, 30 iterations, 2-core CPU): the mean
 iterations 1-3 and of iterations 10-12 is 92 and 158 on cg-humanoid-run, 34 and 48 on
 op3-locomotion, 9.5 and 15 on a1-locomotion (falling early earns the alive bonus for fewer steps;
 staying up longer and moving earns more). The test asks for a rise of 25% over 12 iterations.
+The cg-humanoid-run numbers are of its former brax running reward; with IsaacGymEnvs' Humanoid reward
+(2.6 a step upright against 5) this test's 12 iterations gave 30.7 (iterations 1-3) and 44.8 (10-12).
 
 Each task compiles one trainer (about 1.5 min on 2 cores); tasks whose model files are not at hand
 (tests/conftest.py points $MENAGERIE_ROOT and $SYMRL_ISAACGYMENVS at ../shared) are skipped.

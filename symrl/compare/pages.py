@@ -543,7 +543,9 @@ stands for, the card and the commands that wrote it, then what agrees with the p
 not, computed from the numbers. Highest reward is normalised by PPO's (PPO = 1), steps-to-threshold
 are fractions of the budget (1 = never reached), ± is the standard deviation over seeds and the 95%
 CIs are bootstrap intervals of the mean. The paper's rows are over five seeds at its full budget.
-The paper's own robots come first; their tables stand here from three seeds of a method on. No GPU
+The paper's own robots come first; their tables stand here from three seeds of a method on.
+`cg-humanoid-run` has IsaacGymEnvs' Humanoid reward and termination (the task the paper trained on
+that model), `humanoid-run` brax's humanoid running reward (`symrl/envs/humanoid.py`). No GPU
 folder is bit-reproducible: XLA's deterministic GPU ops cost more than double the time an iteration
 ([bench/iteration_gpu.md](../bench/iteration_gpu.md)), so a rerun of a recorded command agrees within
 seed-to-seed noise, not bit for bit; a CPU folder's rerun is identical on a CPU of the same vector
