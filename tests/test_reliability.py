@@ -1,6 +1,7 @@
 """Reliability: a diverged run stops (exit 4) and compare marks it; bad input gets one line and exit 2;
 checkpoints are verified; one writer per run folder; files replaced whole; SIGTERM at any point
-after the first iteration is exit 3 with a checkpoint; a resumed run compiles its step once."""
+after the first iteration is exit 3 with a checkpoint, and so are SIGTERM and Ctrl-C during a compile
+that they make fail; a resumed run compiles its step once."""
 
 from __future__ import annotations
 
@@ -348,6 +349,137 @@ def test_sigterm_at_any_point_after_the_first_iteration_is_exit_3_with_a_checkpo
         assert [r["iteration"] for r in rows] == [1, 2, 3]
         assert [r["iteration"] for r in read_jsonl(out / "eval.jsonl")] == [3]
         assert json.loads((out / "summary.json").read_text())["iterations"] == 3
+
+
+# --- a stop signal that kills a compile (GPU: ptxas dies of it) -----------------------------------
+
+def test_ctrl_c_sets_the_stop_request_and_a_second_one_raises_keyboardinterrupt():
+    """SIGINT, like SIGTERM, only sets the flag while a run is active (nested requests share it); Ctrl-C
+    again is the previous handler's KeyboardInterrupt; an ignored SIGINT (a background job's) stays
+    ignored; the handlers from before are back afterwards."""
+    from symrl.train.loop import stop_on_signals
+
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)  # a terminal's foreground process
+    try:
+        term = signal.getsignal(signal.SIGTERM)
+        with stop_on_signals() as outer:
+            os.kill(os.getpid(), signal.SIGINT)
+            assert outer.signalled() and (outer.reason, outer.signals) == ("SIGINT", 1)
+            with stop_on_signals() as inner:
+                assert inner.is_set() and inner.reason == "SIGINT"
+                with pytest.raises(KeyboardInterrupt):
+                    os.kill(os.getpid(), signal.SIGINT)
+                    inner.signalled()  # the handler has run by here
+                os.kill(os.getpid(), signal.SIGTERM)
+                assert inner.signalled() and (outer.reason, outer.signals, inner.signals) == ("SIGINT", 2, 1)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        assert signal.getsignal(signal.SIGTERM) is term
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        with stop_on_signals() as stop:
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+            os.kill(os.getpid(), signal.SIGINT)
+            assert not stop.signalled()
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
+def test_a_set_up_that_failed_with_a_stop_signal_is_done_again_once_per_signal():
+    from symrl.train.loop import StopRequest, _again_after_signals
+
+    stop, calls = StopRequest(), []
+
+    def fails(*errors):
+        def fn():
+            calls.append(1)
+            if len(calls) <= len(errors):
+                signalled, message = errors[len(calls) - 1]
+                if signalled:
+                    stop.request("SIGTERM")
+                raise RuntimeError(message)
+            return "state"
+        return fn
+
+    with pytest.raises(RuntimeError, match="genuine"):  # no signal: surfaces at once
+        _again_after_signals(stop, fails((False, "genuine")))
+    assert len(calls) == 1
+    calls.clear()
+    assert _again_after_signals(stop, fails((True, "ptxas"), (True, "ptxas"))) == "state" and len(calls) == 3
+    calls.clear()
+    with pytest.raises(RuntimeError, match="again"):  # a second failure with no new signal: surfaces
+        _again_after_signals(stop, fails((False, "ptxas"), (False, "again")))
+    assert len(calls) == 2
+
+
+@pytest.mark.slow
+def test_a_stop_signal_that_kills_a_compile_is_exit_3_and_resume_continues(tmp_path):
+    """On GPU, `timeout` and Ctrl-C signal the whole process group: XLA's ptxas dies of the signal and
+    the compile in progress raises (JaxRuntimeError) before the loop sees the flag, which ended in a
+    traceback. Each such error is the stop: SIGTERM or SIGINT at the compile of the initial state, of
+    the first iteration, of an evaluation and of the final one is exit 3, one line, a checkpoint of
+    the last completed iteration, and each --resume continues (an evaluation the stop cut short is done
+    first); the same error without a signal surfaces as itself and changes nothing. One run folder,
+    stopped and resumed in turn, keeps it to 6 processes."""
+    from symrl.train.checkpoint import CHECKPOINT, read_checkpoint
+    from symrl.train.logging import read_jsonl, read_metrics
+
+    out = tmp_path / "run"
+    argv = ["train", "toy-reach", "--method", "ppo", *SHORT, "--set", "eval_every=2", "--out", str(out)]
+
+    def run(*options):  # [signal option] POINT [--resume]
+        resume = ["--resume"] if options[-1] == "--resume" else []
+        return subprocess.run([sys.executable, SIGTERM_AT, *options[:len(options) - len(resume)], *argv, *resume],
+                              capture_output=True, text=True, timeout=600)
+
+    evals = lambda: [r["iteration"] for r in read_jsonl(out / "eval.jsonl")]
+    for options, iteration, evaluated, reason in (
+            (["--signal", "TERM", "init compile"], 0, [], "SIGTERM"),  # fresh: the set-up is done again
+            (["--signal", "INT", "step compile", "--resume"], 0, [], "SIGINT"),
+            (["--signal", "TERM", "evaluation compile", "--resume"], 2, [], "SIGTERM"),  # eval at 2 due
+            (["--no-signal", "evaluation compile", "--resume"], 2, [], None),  # the control: its redo fails
+            (["--signal", "INT", "final evaluation compile", "--resume"], 3, [2], "SIGINT")):
+        p = run(*options)
+        lines = _err_lines(p.stderr)
+        if reason is None:
+            assert p.returncode == 1 and "Traceback" in p.stderr, p.stderr
+            assert lines[-1].startswith("jax.errors.JaxRuntimeError: INTERNAL: ptxas exited with non-zero error "
+                                        "code 15"), lines[-3:]
+            assert not [ln for ln in lines if ln.startswith("symrl train:")], lines  # no stop reported
+        else:
+            assert p.returncode == 3 and len(lines) == 1, (options, p.stderr)
+            assert f"stopped at iteration {iteration}/3 ({reason}); checkpoint written" in lines[0], lines
+        meta = read_checkpoint(out / CHECKPOINT)["meta"]
+        assert meta["iteration"] == iteration and meta.get("eval_due", False) is (iteration == 2), (options, meta)
+        assert evals() == evaluated and not (out / "summary.json").exists()
+    p = subprocess.run([str(Path(sys.executable).with_name("symrl")), *argv, "--resume"], capture_output=True,
+                       text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert [r["iteration"] for r in read_metrics(out / "metrics.csv")] == [1, 2, 3]
+    assert evals() == [2, 3] and json.loads((out / "summary.json").read_text())["iterations"] == 3
+
+
+@pytest.mark.slow
+def test_a_stop_signal_that_kills_a_later_methods_compile_stops_the_compare_with_exit_3(tmp_path):
+    """`timeout` stopping a compare while its second method compiles (the error the signal gives
+    there, on GPU): exit 3 with the report of the curves so far and that method's checkpoint; the
+    same command then finishes it."""
+    from symrl.train.checkpoint import CHECKPOINT, read_meta
+
+    out = tmp_path / "cmp"
+    argv = ["compare", "toy-reach", "--methods", "ppo,sym", "--seeds", "1", "--iterations", "2", "--num-envs", "16",
+            "--set", "unroll_length=16", "--set", "num_minibatches=2", "--set", "num_epochs=1",
+            "--env", "episode_length=16", "--no-progress", "--out", str(out)]
+    p = subprocess.run([sys.executable, SIGTERM_AT, "later method compile", *argv], capture_output=True, text=True,
+                       timeout=600)
+    assert p.returncode == 3, p.stderr
+    assert "Traceback" not in p.stderr, p.stderr
+    assert "stopped before the end (ppo 2/2, sym 0/2)" in p.stderr, p.stderr
+    assert read_meta(out / "sym" / CHECKPOINT)["iteration"] == 0
+    assert not json.loads((out / "compare.json").read_text())["complete"]
+    p = _symrl(*argv)
+    _, err = p.communicate(timeout=600)
+    assert p.returncode == 0, err
+    assert json.loads((out / "compare.json").read_text())["complete"] and (out / "sym" / "summary.json").exists()
 
 
 # --- a resumed run compiles its step once ---------------------------------------------------------

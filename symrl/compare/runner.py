@@ -87,11 +87,12 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     `env`: overrides of the task's ``[env]`` parameters (e.g. a shorter ``episode_length``).
 
     The call holds `out_dir`'s writer lock (`symrl.train.runfolder.run_lock`) throughout, and each
-    method's run holds its folder's. SIGTERM stops the running method with a checkpoint (or, between
-    methods, starts no other), then the report is written; the result's ``stopped`` is then
-    ``"SIGTERM"`` (else None). In a multi-process run (`symrl.train.distributed`) every process
-    trains and only process 0 locks and writes `out_dir` (its result's ``files`` are the others' too,
-    who get none).
+    method's run holds its folder's. SIGTERM or Ctrl-C (`symrl.train.loop.stop_on_signals`), during a
+    method's compile too, stops the running method with a checkpoint (or, between methods, starts no
+    other), then the report is written; the result's ``stopped`` is then the signal's name,
+    ``"SIGTERM"`` or ``"SIGINT"`` (else None). In a multi-process run (`symrl.train.distributed`)
+    every process trains and only process 0 locks and writes `out_dir` (its result's ``files`` are
+    the others' too, who get none).
 
     Raises:
         CompareFolderError: `out_dir` holds a method trained with other seeds or settings (only
@@ -110,7 +111,7 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     """
     import contextlib
 
-    from symrl.train.loop import stop_on_sigterm
+    from symrl.train.loop import stop_on_signals
     from symrl.train.sharding import is_writer
 
     from symrl.envs import load
@@ -122,14 +123,14 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     env_obj = load(task, **env_overrides)
     methods = methods_for(env_obj.spec, methods)
     configs = {m: TrainConfig.from_spec(env_obj.spec, {**(overrides or {}), "method": m}) for m in methods}
-    with run_lock(out) if is_writer() else contextlib.nullcontext(), stop_on_sigterm() as sigterm:
+    with run_lock(out) if is_writer() else contextlib.nullcontext(), stop_on_signals() as stop:
         return _run_compare(task, methods, configs, seeds=seeds, out=out, overrides=overrides, env=env_obj,
                             env_overrides=env_overrides, seed=seed, progress=progress, command=command,
-                            time_limit=time_limit, sigterm=sigterm)
+                            time_limit=time_limit, stop=stop)
 
 
 def _run_compare(task: str, methods: Sequence[str], configs: dict, *, seeds: int, out: Path, overrides, env,
-                 env_overrides: dict, seed: int, progress: bool, command, time_limit, sigterm) -> dict:
+                 env_overrides: dict, seed: int, progress: bool, command, time_limit, stop) -> dict:
     import jax
 
     from symrl.train.checkpoint import CHECKPOINT
@@ -155,7 +156,7 @@ def _run_compare(task: str, methods: Sequence[str], configs: dict, *, seeds: int
     for m, config in configs.items():
         budget = config.iterations
         run_dir = out / m
-        if any_process(sigterm.is_set()):  # between two methods: no process starts the next one
+        if any_process(stop.is_set()):  # between two methods: no process starts the next one
             break
         summary = None
         if not run_finished(run_dir, config.iterations):
@@ -165,7 +166,7 @@ def _run_compare(task: str, methods: Sequence[str], configs: dict, *, seeds: int
                                        resume=(run_dir / CHECKPOINT).exists(), progress=progress, task=task,
                                        time_limit=left).summary
             except Stopped as e:
-                done[m], cards[m], cpus[m] = e.iteration, here, host
+                done[m], cards[m], cpus[m] = e.iteration or 0, here, host
                 break
             except Diverged as e:  # reported as diverged, not ranked; the other methods still train
                 done[m], cards[m], cpus[m] = e.iteration, here, host
@@ -187,7 +188,7 @@ def _run_compare(task: str, methods: Sequence[str], configs: dict, *, seeds: int
                 into[m] = before[key][m]
         commands[m] = (before.get("commands") or {}).get(m, before.get("command"))
     methods = kept + methods
-    stopped = "SIGTERM" if sigterm.is_set() else None
+    stopped = stop.reason if stop.is_set() else None
     meta = {
         "task": task, "methods": methods, "seeds": seeds, "seed": seed, "iterations": budget,
         "complete": all(done.get(m) == budget for m in methods), "done": done,
@@ -198,8 +199,8 @@ def _run_compare(task: str, methods: Sequence[str], configs: dict, *, seeds: int
         "versions": _versions(), "python": platform.python_version(),
     }
     result = _report(out, meta) if is_writer() else {"rows": [], "files": {}, "meta": meta}
-    # SIGTERM while the report was written (or after the last method): the report is whole, the call stopped
-    result["stopped"] = "SIGTERM" if sigterm.is_set() else stopped
+    # a stop signal while the report was written (or after the last method): the report is whole, the call stopped
+    result["stopped"] = stop.reason if stop.is_set() else stopped
     return result
 
 

@@ -21,8 +21,9 @@ def register(sub) -> None:
         description="Train METHOD on TASK with the task's [train] defaults. Runs the static symmetry audit "
                     "first and refuses a failing spec (exit 1) unless --no-audit. Exit 2 on bad input, or when "
                     "another process is writing the run folder (one line names its PID; the lock a killed process "
-                    "left is taken over); exit 3 when stopped by --time-limit, Ctrl-C or SIGTERM (SIGTERM at any "
-                    "point, after the last iteration too: a checkpoint is written; --resume continues); exit 4 "
+                    "left is taken over); exit 3 when stopped by --time-limit, Ctrl-C or SIGTERM (SIGTERM or "
+                    "Ctrl-C at any point, during a compile and after the last iteration too: a checkpoint is "
+                    "written; --resume continues); exit 4 "
                     "when it diverged (a non-finite loss, gradient or parameter: one line names the iteration and "
                     "the quantity; the checkpoint of the last finite iteration is kept); exit 5 in a "
                     "multi-process run when another process dies or stops answering (one line; the last "
@@ -148,7 +149,7 @@ def run(args) -> int:
 
     out = Path(args.out or Path("runs") / f"{args.task}-{args.method}")
     from symrl.train.checkpoint import CHECKPOINT
-    from symrl.train.loop import stop_on_sigterm
+    from symrl.train.loop import stop_on_signals
     from symrl.train.runfolder import FolderLocked, run_lock
     from symrl.train.sharding import is_writer
 
@@ -166,27 +167,32 @@ def run(args) -> int:
             raise UsageError(f"symrl train: --out {out}: cannot write its lock file ({e.strerror or e})") from None
         if not args.resume and (out / CHECKPOINT).exists():
             raise UsageError(f"symrl train: {out} already holds a run; pass --resume or another --out")
-        sigterm = stack.enter_context(stop_on_sigterm())
-        return _train(args, config, env, out, sigterm)
+        stop = stack.enter_context(stop_on_signals())
+        return _train(args, config, env, out, stop)
 
 
-def _train(args, config, env, out: Path, sigterm) -> int:
-    """The audits, then the run in `out` (whose lock the caller holds); exit status. SIGTERM from the
-    first iteration on is exit 3 with the checkpoint written, also when it arrives after the run's
-    last file (summary.json) was written."""
+def _train(args, config, env, out: Path, stop) -> int:
+    """The audits, then the run in `out` (whose lock the caller holds); exit status. SIGTERM or Ctrl-C
+    (`stop`, `symrl.train.loop.stop_on_signals`) from here on is exit 3 with the checkpoint written, also
+    when it arrives after the run's last file (summary.json) was written."""
     from symrl.cli import UsageError
     from symrl.train.config import ConfigError
     from symrl.train.loop import Diverged, PeerLost, ResumeError, Stopped, run_training
     from symrl.train.sharding import is_writer
 
     if not args.no_audit:
-        status = _audit(args.task)
+        try:
+            status = _audit(args.task)
+            if status is None and args.audit:
+                status = _rollout_audit(args.task)
+        except Exception:
+            if not stop.signalled():
+                raise
+            # the stop signal killed a compile's child (run_training): the run only checkpoints and stops,
+            # and its --resume audits again
+            status = None
         if status is not None:
             return status
-        if args.audit:
-            status = _rollout_audit(args.task)
-            if status is not None:
-                return status
     progress_fn, finish = _wandb(args.wandb, out, args) if args.wandb and is_writer() else (None, None)
     try:
         result = run_training(config, env, out, seeds=args.seeds, seed=args.seed, resume=args.resume,
@@ -207,8 +213,8 @@ def _train(args, config, env, out: Path, sigterm) -> int:
         if finish is not None:
             finish()
     rets = ", ".join(f"{r:.2f}" for r in result.eval_return)
-    if sigterm.is_set():  # after summary.json: the run is complete, the signal still says stop
-        print(f"symrl train: {out}: SIGTERM after the last iteration; the run is complete (checkpoint and "
+    if stop.is_set():  # after summary.json: the run is complete, the signal still says stop
+        print(f"symrl train: {out}: {stop.reason} after the last iteration; the run is complete (checkpoint and "
               f"summary written), deterministic eval return per seed [{rets}]", file=sys.stderr)
         return 3
     print(f"{args.task} {args.method}: deterministic eval return per seed [{rets}]; run folder {out}")

@@ -44,13 +44,21 @@ class ResumeError(ValueError):
 
 
 class Stopped(Exception):
-    """The run stopped before `config.iterations` (its time limit, or Ctrl-C) after writing a
-    checkpoint of the last completed iteration; ``--resume`` continues it."""
+    """The run stopped before `config.iterations` (its time limit, Ctrl-C, SIGTERM) after writing a
+    checkpoint of the last completed iteration; ``--resume`` continues it.
 
-    def __init__(self, out_dir: Path, iteration: int, total: int, reason: str):
-        super().__init__(f"{out_dir}: stopped at iteration {iteration}/{total} ({reason}); "
-                         f"checkpoint written, --resume continues")
-        self.out_dir, self.iteration, self.total, self.reason = out_dir, iteration, total, reason
+    ``written`` False: a run of several processes stopped by a signal that an error came with (see
+    `run_training`) writes nothing; `iteration` is then its last checkpoint's (None: none yet)."""
+
+    def __init__(self, out_dir: Path, iteration: int | None, total: int, reason: str, written: bool = True):
+        if written:
+            what = f"stopped at iteration {iteration}/{total} ({reason}); checkpoint written, --resume continues"
+        elif iteration is not None:
+            what = f"stopped ({reason}); the checkpoint of iteration {iteration}/{total} is kept, --resume continues"
+        else:
+            what = f"stopped ({reason}) before its first checkpoint; the same command without --resume starts it"
+        super().__init__(f"{out_dir}: {what}")
+        self.out_dir, self.iteration, self.total, self.reason, self.written = out_dir, iteration, total, reason, written
 
 
 class PeerLost(Exception):
@@ -123,21 +131,32 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     `progress_fn(env_steps, metrics)`: called after every iteration and evaluation with the seeds'
     mean of each logged scalar (`RunLogger`), e.g. to log to an experiment tracker (`--wandb`).
 
+    Stopping: SIGTERM and Ctrl-C (SIGINT) while the run is active (`stop_on_signals`) stop it at the
+    next iteration boundary, or before summary.json once the last iteration is done, with the
+    checkpoint of the last completed iteration. An exception raised once such a signal has arrived is
+    that stop, not a failure: `timeout` and a terminal's Ctrl-C signal the whole process group, so the
+    signal also kills the compiler's child processes (on GPU, XLA's ptxas: `jax.errors.JaxRuntimeError`
+    "ptxas exited with non-zero error code 15") and the compile in progress (the first iteration, an
+    evaluation) raises before this loop sees the flag. Such a failure before the first iteration (the
+    trainer's set-up and initial state) is done again, as the signal has passed, so that even then a
+    checkpoint (of iteration 0) is written. Without a signal, an error surfaces as itself.
+
     Raises:
         Stopped: the time limit passed or KeyboardInterrupt arrived before the last iteration, or
-            SIGTERM arrived at any point before summary.json was written (after the last iteration
-            too: during the final checkpoint, evaluation or plot); the checkpoint of the last completed
-            iteration has been written.
+            SIGTERM or SIGINT arrived at any point before summary.json was written (after the last
+            iteration too: during the final checkpoint, evaluation or plot), whether or not an error
+            came with it; the checkpoint of the last completed iteration has been written (several
+            processes stopped by an error that came with a signal write nothing: the last checkpoint stands).
         Diverged: an iteration gave a non-finite loss, gradient norm or parameter (any seed); the
             checkpoint of the iteration before it has been written, the diverged one is not logged.
         FolderLocked: another process is writing `out_dir`.
         PeerLost: (several processes) another process of the run died or stopped answering.
     """
     out = Path(out_dir)
-    with run_lock(out) if is_writer() else contextlib.nullcontext(), stop_on_sigterm() as sigterm:
+    with run_lock(out) if is_writer() else contextlib.nullcontext(), stop_on_signals() as stop:
         try:
             return _run(config, env, out, seeds=seeds, seed=seed, resume=resume, progress=progress, trainer=trainer,
-                        task=task, time_limit=time_limit, progress_fn=progress_fn, sigterm=sigterm)
+                        task=task, time_limit=time_limit, progress_fn=progress_fn, stop=stop)
         except jax.errors.JaxRuntimeError as e:
             if jax.process_count() == 1:
                 raise
@@ -170,20 +189,22 @@ class _NoLogger:
 
 
 def _run(config: TrainConfig, env, out: Path, *, seeds, seed, resume, progress, trainer, task, time_limit,
-         progress_fn, sigterm: threading.Event) -> RunResult:
+         progress_fn, stop: StopRequest) -> RunResult:
     stop_at = None if time_limit is None else time.monotonic() + time_limit
     task = task or getattr(env, "spec_name", type(env).__name__)
-    trainer = trainer or make_train(config, env)
     meta = run_meta(config, env, task=task, seeds=seeds, seed=seed)
-
     writer = is_writer()
-    state = trainer.init_seeds(np.asarray(seed_keys(seed, seeds)))  # numpy: the same value on every process
-    start = 0
     # timed iterations and their seconds over every segment of the run on this device (a segment's first
     # iteration, which compiles, left out): the throughput of a run that stopped and resumed is the whole run's
     device, timed_n, timed_s = jax.devices()[0].device_kind, 0, 0.0
     ckpt = out / CHECKPOINT
-    if resume:
+
+    def setup():  # -> (state, start, the checkpoint's meta or None)
+        nonlocal trainer
+        trainer = trainer or make_train(config, env)
+        state = trainer.init_seeds(np.asarray(seed_keys(seed, seeds)))  # numpy: the same value on every process
+        if not resume:
+            return state, 0, None
         if not ckpt.exists():
             raise ResumeError(f"--resume: no checkpoint at {ckpt}")
         try:
@@ -193,19 +214,25 @@ def _run(config: TrainConfig, env, out: Path, *, seeds, seed, resume, progress, 
             restored, _ = load_checkpoint(ckpt, template)
         except CheckpointError as e:
             raise ResumeError(f"--resume: {e}") from None
-        start = int(np.asarray(restored.iteration).reshape(-1)[0])
         placed = placed_like(restored, template)
         # without saved envs, the envs start new episodes from their initial reset
         state = placed if saved.get("envs_saved", True) else placed.replace(env=state.env)
-        if saved.get("timed", {}).get("device") == device:  # the throughput tally goes on across resumes
-            timed_n, timed_s = saved["timed"]["iterations"], saved["timed"]["seconds"]
+        return state, int(np.asarray(restored.iteration).reshape(-1)[0]), saved
+
+    state, start, saved = _again_after_signals(stop, setup)
+    total = config.iterations
+    # the periodic evaluation of the checkpoint's iteration, which a stop interrupted: this run does it first
+    evaluating = bool(saved and saved.get("eval_due")) and start < total
+    if saved is not None and saved.get("timed", {}).get("device") == device:  # the tally goes on across resumes
+        timed_n, timed_s = saved["timed"]["iterations"], saved["timed"]["seconds"]
     if writer:
         write_json(out / CONFIG_JSON, meta)
 
-    total = config.iterations
-    # a run stopped after its final checkpoint repeats its final evaluation: the one it may have logged goes
+    # a run stopped after its final checkpoint repeats its final evaluation, one stopped during a periodic one
+    # that: the one it may have logged goes
+    redo = resume and (start == total or evaluating)
     logger = RunLogger(out, resume_from=start if resume else None, progress_fn=progress_fn,
-                       evals_through=start - 1 if resume and start == total else None) if writer else _NoLogger()
+                       evals_through=start - 1 if redo else None) if writer else _NoLogger()
     eval_key = np.asarray(jax.random.PRNGKey(seed + 1_000_003))  # the same evaluation episodes at every evaluation
     per_iter = trainer.env_steps_per_iteration
     bar = None
@@ -219,14 +246,36 @@ def _run(config: TrainConfig, env, out: Path, *, seeds, seed, resume, progress, 
     compiles = _compile_counter(trainer.step_seeds)
     recompiles = 0  # compiles of the step after this segment's first iteration (none expected)
 
-    def meta_at(iteration: int) -> dict:  # a checkpoint's meta, with the throughput tally so far
-        return {**meta, "iteration": iteration, "timed": {"iterations": timed_n, "seconds": timed_s, "device": device}}
+    def meta_at(iteration: int, eval_due: bool = False) -> dict:  # a checkpoint's meta, with the throughput so far
+        timed = {"iterations": timed_n, "seconds": timed_s, "device": device}
+        return {**meta, "iteration": iteration, "timed": timed, **({"eval_due": True} if eval_due else {})}
+
+    def periodic_eval(iteration: int) -> None:
+        nonlocal evaluating
+        evaluating = True  # until best.msgpack has it: a stop before then checkpoints it as due
+        returns = _evaluate(trainer, state, eval_key, logger, iteration, per_iter)
+        _save_best(out / BEST, state, returns, iteration, meta)
+        evaluating = False
+
+    def signal_stop(iteration: int, written: bool = False):
+        """An error once a stop signal had arrived (`StopRequest.signalled`): the stop, with the checkpoint of
+        `iteration` (`state`; `written`: it is on disk already)."""
+        if jax.process_count() > 1:
+            # no collective (the checkpoint's gather): another process may be in another one, or gone
+            logger.close()
+            raise Stopped(out, _checkpoint_iteration(ckpt), total, stop.reason, written=False)
+        if written:
+            logger.close()
+            raise Stopped(out, iteration, total, stop.reason)
+        _stop(ckpt, state, meta_at(iteration, evaluating), config, logger, Stopped(out, iteration, total, stop.reason))
 
     try:
+        if evaluating:
+            periodic_eval(start)
         for it in range(start, total):
             timed_out = stop_at is not None and time.monotonic() >= stop_at
-            if any_process(sigterm.is_set() or timed_out):  # every process stops at the same iteration
-                reason = "SIGTERM" if sigterm.is_set() else "time limit"
+            if any_process(stop.is_set() or timed_out):  # every process stops at the same iteration
+                reason = stop.reason if stop.is_set() else "time limit"
                 _stop(ckpt, state, meta_at(done), config, logger, Stopped(out, done, total, reason))
             before = compiles()
             t0 = time.perf_counter()
@@ -253,8 +302,7 @@ def _run(config: TrainConfig, env, out: Path, *, seeds, seed, resume, progress, 
             else:
                 timed_n, timed_s = timed_n + 1, timed_s + dt
             if config.eval_every and (it + 1) % config.eval_every == 0 and it + 1 < total:
-                returns = _evaluate(trainer, state, eval_key, logger, it + 1, per_iter)
-                _save_best(out / BEST, state, returns, it + 1, meta)
+                periodic_eval(it + 1)
             if config.checkpoint_every and (it + 1) % config.checkpoint_every == 0 and it + 1 < total:
                 _save(ckpt, state, meta_at(it + 1), config)
             if bar is not None:
@@ -264,37 +312,66 @@ def _run(config: TrainConfig, env, out: Path, *, seeds, seed, resume, progress, 
                 bar.set_postfix_str(f"{sps:,.0f} env-steps/s, return {ret}")
                 bar.update(1)
     except KeyboardInterrupt:
-        _stop(ckpt, state, meta_at(done), config, logger, Stopped(out, done, total, "interrupted"))
+        _stop(ckpt, state, meta_at(done, evaluating), config, logger, Stopped(out, done, total, "interrupted"))
+    except (Stopped, Diverged):
+        raise
+    except Exception:
+        if not stop.signalled():
+            raise
+        signal_stop(done)
     finally:
         if bar is not None:
             bar.close()
-    # the last iteration is done: from here on the checkpoint of `total` stands, and SIGTERM (checked
+
+    # the last iteration is done: from here on the checkpoint of `total` stands, and a stop signal (checked
     # between the steps; the handler only sets the flag) stops before summary.json marks the run finished
-    _save(ckpt, state, meta_at(total), config)
-
-    def check_sigterm():  # every process passes the same checks: all stop, or none
-        if any_process(sigterm.is_set()):
+    def check_stop():  # every process passes the same checks: all stop, or none
+        if any_process(stop.is_set()):
             logger.close()
-            raise Stopped(out, total, total, "SIGTERM")
+            raise Stopped(out, total, total, stop.reason)
 
-    check_sigterm()
-    returns = _evaluate(trainer, state, eval_key, logger, total, per_iter)
-    check_sigterm()
-    _save_best(out / BEST, state, returns, total, meta)
-    logger.close()
-    check_sigterm()
-    if writer:
-        plot_rewards(out, title=f"{task}: {config.method}, {seeds} seed(s)")
-    summary = {
-        **meta, "iterations": total, "env_steps_per_seed": total * per_iter,
-        "first_iteration_s": first_time, "env_steps_per_s": (per_iter * seeds * timed_n / timed_s) if timed_n else None,
-        "timed_iterations": timed_n, "step_recompiles": recompiles, "eval_return": returns, "device": device,
-        "cpu": cpu_description(),
-    }
-    check_sigterm()
-    if writer:
-        write_json(out / SUMMARY_JSON, summary)
+    final_written = False
+    try:
+        _save(ckpt, state, meta_at(total), config)
+        final_written = True
+        check_stop()
+        returns = _evaluate(trainer, state, eval_key, logger, total, per_iter)
+        check_stop()
+        _save_best(out / BEST, state, returns, total, meta)
+        logger.close()
+        check_stop()
+        if writer:
+            plot_rewards(out, title=f"{task}: {config.method}, {seeds} seed(s)")
+        summary = {
+            **meta, "iterations": total, "env_steps_per_seed": total * per_iter, "first_iteration_s": first_time,
+            "env_steps_per_s": (per_iter * seeds * timed_n / timed_s) if timed_n else None,
+            "timed_iterations": timed_n, "step_recompiles": recompiles, "eval_return": returns, "device": device,
+            "cpu": cpu_description(),
+        }
+        check_stop()
+        if writer:
+            write_json(out / SUMMARY_JSON, summary)
+    except Stopped:
+        raise
+    except Exception:
+        if not stop.signalled():
+            raise
+        signal_stop(total, written=final_written)
     return RunResult(out, state, returns, summary)
+
+
+def _again_after_signals(stop: StopRequest, fn):
+    """`fn()`, done again while each failure came with a new stop signal (`StopRequest.signalled`): the signal
+    has passed, and the caller then stops at its first check with what `fn` gave. Without one, or when
+    a second try fails with no new signal, the error surfaces."""
+    seen = None
+    while True:
+        try:
+            return fn()
+        except Exception:
+            if not stop.signalled() or stop.signals == seen:
+                raise
+            seen = stop.signals
 
 
 def placed_like(restored, template):
@@ -353,42 +430,89 @@ def cpu_description() -> str:
         f" (XLA capped at {cap.group(1)})" if cap else "")
 
 
-# one event per active `stop_on_sigterm`, innermost last: SIGTERM sets them all
-_SIGTERM_WATCHES: list[threading.Event] = []
-_SIGTERM_PREVIOUS = None
+class StopRequest(threading.Event):
+    """Set by the first stop signal while `stop_on_signals` is active."""
+
+    def __init__(self):
+        super().__init__()
+        self.reason: str | None = None
+        """The first signal's name: ``"SIGTERM"`` or ``"SIGINT"``."""
+        self.signals = 0
+        """How many stop signals arrived (a second SIGINT is not one: it raises KeyboardInterrupt)."""
+
+    def request(self, reason: str) -> None:
+        self.reason = self.reason or reason
+        self.signals += 1
+        self.set()
+
+    def signalled(self) -> bool:
+        """Whether a stop signal has arrived, asked once an exception was raised (`run_training`: the
+        signal that stops a run also reaches the compiler's child processes, and a compile that lost
+        one raises). The signal reaches this process in the same ``kill(2)``, before the child's death
+        can be noticed; its Python handler (which sets the flag) runs only between bytecodes of the
+        main thread, perhaps not yet when the error leaves XLA's C++, but at the latest on entering a
+        Python function: this one."""
+        return self.is_set()
+
+
+_STOP_SIGNALS = {signal.SIGTERM: "SIGTERM", signal.SIGINT: "SIGINT"}
+# one request per active `stop_on_signals`, innermost last: a signal sets them all
+_WATCHES: list[StopRequest] = []
+_PREVIOUS: dict[int, Any] = {}  # the handlers that `stop_on_signals` replaced, back when the outermost ends
 
 
 @contextlib.contextmanager
-def stop_on_sigterm():
-    """While active, SIGTERM (``kill``, ``timeout``, a job scheduler's limit) sets the yielded
-    event instead of ending the process; the training loop stops at the next iteration boundary
-    with a checkpoint, as the time limit does, or, once the last iteration is done, before writing
-    summary.json. A background (``nohup ... &``) run ignores SIGINT, so this is how one is stopped
-    cleanly. Nested uses (the CLI, then `run_training`) share one handler: a signal sets every
-    active event, and a new one starts set if an enclosing one is. Main thread only (elsewhere the
-    event never fires); the previous handler is back when the outermost ends."""
-    global _SIGTERM_PREVIOUS
-    hit = threading.Event()
+def stop_on_signals():
+    """While active, SIGTERM (``kill``, ``timeout``, a job scheduler's limit) and SIGINT (Ctrl-C)
+    set the yielded `StopRequest` instead of ending the process or raising KeyboardInterrupt; the
+    training loop stops at the next iteration boundary with a checkpoint, as the time limit does,
+    or, once the last iteration is done, before writing summary.json (and an error raised once a
+    signal has arrived is that stop: `run_training`).
+
+    SIGINT too, rather than KeyboardInterrupt: that is raised at whatever bytecode the main thread
+    is at (inside jax, the logger, a checkpoint's write), only once a compile or a step running in
+    C++ returns, and races an error from a compile whose ptxas the same Ctrl-C killed; a flag
+    stops the same way at every point. A second Ctrl-C, once a stop is requested, is the previous
+    handler's (KeyboardInterrupt, as without this). A SIGINT that is ignored stays ignored (a
+    background ``nohup ... &`` run: SIGTERM stops it).
+
+    Nested uses (the CLI, then `run_training`) share one handler: a signal sets every active
+    request, and a new one starts set if an enclosing one is. Main thread only (elsewhere the
+    request never fires); the previous handlers are back when the outermost ends."""
+    hit = StopRequest()
     if threading.current_thread() is not threading.main_thread():
         yield hit
         return
-    if any(w.is_set() for w in _SIGTERM_WATCHES):
-        hit.set()
-    if not _SIGTERM_WATCHES:
-        _SIGTERM_PREVIOUS = signal.signal(signal.SIGTERM, _on_sigterm)
-    _SIGTERM_WATCHES.append(hit)
+    for w in _WATCHES:
+        if w.is_set():
+            hit.reason = w.reason
+            hit.set()
+            break
+    if not _WATCHES:
+        for sig in _STOP_SIGNALS:
+            if sig == signal.SIGINT and signal.getsignal(sig) is signal.SIG_IGN:
+                continue
+            _PREVIOUS[sig] = signal.signal(sig, _on_signal)
+    _WATCHES.append(hit)
     try:
         yield hit
     finally:
-        _SIGTERM_WATCHES.remove(hit)
-        if not _SIGTERM_WATCHES:
-            # None: a handler that C code installed, which Python cannot reinstall
-            signal.signal(signal.SIGTERM, signal.SIG_DFL if _SIGTERM_PREVIOUS is None else _SIGTERM_PREVIOUS)
+        if len(_WATCHES) == 1:  # the outermost: its handlers go back before its request goes
+            for sig, previous in _PREVIOUS.items():
+                # None: a handler that C code installed, which Python cannot reinstall
+                signal.signal(sig, signal.SIG_DFL if previous is None else previous)
+            _PREVIOUS.clear()
+        _WATCHES.remove(hit)
 
 
-def _on_sigterm(signum, frame):
-    for w in _SIGTERM_WATCHES:
-        w.set()
+def _on_signal(signum, frame):
+    if signum == signal.SIGINT and any(w.is_set() for w in _WATCHES):  # Ctrl-C again: the previous handler's
+        previous = _PREVIOUS.get(signum)
+        if callable(previous):
+            return previous(signum, frame)
+        raise KeyboardInterrupt
+    for w in _WATCHES:
+        w.request(_STOP_SIGNALS[signum])
 
 
 def envs_checkpointed(state, config: TrainConfig) -> bool:
