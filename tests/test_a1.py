@@ -165,7 +165,8 @@ def test_printed_table29_agrees_with_the_kinematics_but_for_the_names(task):
     printed = load_spec(ROOT / "tasks" / "paper" / f"{task}.toml", warn=False)
     row = kinematics_check(printed, model)
     assert not row.passed and {w for w, _ in row.worst} == {
-        f"{j.name}: not an actuator of the model" for j in printed.joints}
+        f"{j.name}: not an actuator of the model" for j in printed.joints} | {
+        "actuators of the model that no joint row names: " + ", ".join(model.actuator(a).name for a in range(model.nu))}
     assert len(joint_table_mismatches(printed, model)) == 1  # the one line on the names, no per-row line
 
     def actuator(name):  # fl_hip_joint -> FL_hip

@@ -153,3 +153,43 @@ def test_train_audit_refuses_a_spec_failing_the_rollout_audit(sym_run, tmp_path,
     # told otherwise, it trains (on the planted spec)
     assert main([*TRAIN, "--audit", "--no-audit", "--out", str(out)]) == 0
     assert (out / "checkpoint.msgpack").exists()
+
+
+# --- a joint table the kinematics contradict (issue 64) ----------------------------------------------
+
+def _swap_sides(text: str) -> str:
+    swap = {"L": "R", "R": "L"}
+    return re.sub(r'^side = "([LR])"$', lambda m: f'side = "{swap[m.group(1)]}"', text, flags=re.M)
+
+
+def test_audit_fails_where_the_env_refuses_and_fix_restores_the_derived_table(tmp_path, monkeypatch, capsys):
+    """a1-locomotion with every side swapped (partners and flips right; the static audit passes):
+    the env refuses to build, so nothing is sampled, and the audit FAILS (exit 1), naming each row
+    in spec_vs_kinematics; `--fix` writes the derived rows, which are the shipped file's, and says
+    which rows it changed. No rollouts: the env's refusal comes before any compile."""
+    from pathlib import Path
+
+    from symrl.symmetry import load_spec
+
+    shipped = Path(load_spec("a1-locomotion", warn=False).path)
+    tasks = tmp_path / "tasks"
+    tasks.mkdir()
+    (tasks / "a1-locomotion.toml").write_text(_swap_sides(shipped.read_text()))
+    monkeypatch.setenv("SYMRL_TASKS", str(tasks))  # the env reads its task's spec: plant it there
+    legs = {"FL": "L", "FR": "R", "RL": "L", "RR": "R"}
+    rows = [f"{leg}_{link}" for leg in legs for link in ("hip", "thigh", "calf")]
+    assert main(["audit", "a1-locomotion", "--samples", "16", "--fix"]) == 1
+    out = capsys.readouterr().out
+    table = {ln.split()[0]: ln for ln in out.splitlines() if ln.startswith("  ") and len(ln.split()) > 1}
+    assert "FAIL" in table["spec_vs_kinematics"] and "FAIL" in table["env_builds"]
+    opposite = {"L": "R", "R": "L"}
+    for name in rows:
+        side = legs[name[:2]]
+        assert f"{name}: spec side={opposite[side]}, kinematics side={side}" in table["spec_vs_kinematics"]
+        assert f"    joint {name}: side {opposite[side]!r} -> {side!r}" in out.splitlines()
+    assert "no rollouts: the env refuses this spec (joint table: 12 rows disagree" in table["env_builds"]
+    assert "obs_symmetry" not in table and out.rstrip().endswith("0/1 specs pass; failing: a1-locomotion")
+    fixed = tasks / "a1-locomotion.fixed.toml"
+    assert f"wrote {fixed} (12 rows changed: {', '.join('joint ' + r for r in rows)})" in out
+    assert load_spec(str(fixed), warn=False).joints == load_spec(str(shipped), warn=False).joints
+    assert fixed.read_text() == shipped.read_text()

@@ -1,8 +1,11 @@
-"""The CLI's JAX compilation cache: on by default, in $SYMRL_JAX_CACHE, off when that is empty."""
+"""The CLI's JAX compilation cache: on by default, in $SYMRL_JAX_CACHE, off when that is empty; bad input
+found while building a task's env (a spec it refuses, a model file MuJoCo cannot parse): one line, exit 2."""
 
 import os
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -54,3 +57,94 @@ def test_mjx_import_prints_no_warp_lines():
         shown = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                                env={**env, "SYMRL_SHOW_WARP": "1"})
         assert "Failed to import warp" in shown.stdout
+
+
+# --- a spec the env refuses, a model MuJoCo cannot parse: one line, exit 2 (issue 64) -------------
+
+def _one_line_exit_2(argv, capsys) -> str:
+    from symrl.cli import main
+
+    capsys.readouterr()
+    assert main(argv) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and len(err.strip().splitlines()) == 1, err
+    return err.strip()
+
+
+TRAIN_A1 = ["train", "a1-locomotion", "--method", "ppo", "--iterations", "1", "--num-envs", "8", "--no-progress"]
+
+
+def test_train_on_a_spec_the_env_refuses_is_one_line_exit_2(tmp_path, monkeypatch, capsys):
+    """a1-locomotion's spec with its two front legs' sides swapped: the env's refusal (a SpecError)
+    names the spec, its first rows and the fix, in one line; no run folder is written."""
+    from symrl.symmetry import load_spec
+
+    text = Path(load_spec("a1-locomotion", warn=False).path).read_text()
+    for name, old, new in (("FL", "L", "R"), ("FR", "R", "L")):
+        for link in ("hip", "thigh", "calf"):
+            text = text.replace(f'name = "{name}_{link}"\nside = "{old}"', f'name = "{name}_{link}"\nside = "{new}"')
+    tasks = tmp_path / "tasks"
+    tasks.mkdir()
+    (tasks / "a1-locomotion.toml").write_text(text)
+    monkeypatch.setenv("SYMRL_TASKS", str(tasks))
+    line = (f"error: {tasks / 'a1-locomotion.toml'}: joints: 6 rows disagree with the model's kinematics "
+            "(FL_hip: spec side=R, kinematics side=L; FL_thigh: spec side=R, kinematics side=L; FL_calf: "
+            "spec side=R, kinematics side=L; and 3 more); `symrl audit a1-locomotion --fix` writes the "
+            "derived table")
+    assert _one_line_exit_2([*TRAIN_A1, "--out", str(tmp_path / "run")], capsys) == line
+    assert not (tmp_path / "run").exists()
+    compare = ["compare", "a1-locomotion", "--methods", "ppo", "--seeds", "1", "--iterations", "1", "--num-envs", "8",
+               "--no-progress", "--out", str(tmp_path / "cmp")]
+    assert _one_line_exit_2(compare, capsys) == line  # compare's ValueError handler must not take it (exit 1)
+
+
+def test_a_model_file_mujoco_cannot_parse_is_one_line_naming_file_and_line(tmp_path, monkeypatch, capsys):
+    """Menagerie's unitree_a1/a1.xml cut off inside line 77 (a copy under a temporary
+    MENAGERIE_ROOT): `symrl audit` and `symrl train` say the file and the line, in one line (MuJoCo's
+    own message names only scene.xml's include, over four lines)."""
+    import shutil
+
+    from symrl.envs import a1
+
+    root = tmp_path / "menagerie"
+    shutil.copytree(Path(os.environ["MENAGERIE_ROOT"]) / "unitree_a1", root / "unitree_a1")
+    xml = root / "unitree_a1" / "a1.xml"
+    xml.write_text(xml.read_text()[:3000])
+    assert xml.read_text().count("\n") == 76
+    monkeypatch.setenv("MENAGERIE_ROOT", str(root))
+    a1.make_model.cache_clear()  # built from the shipped files by an earlier test of this process
+    try:
+        want = (f"error: {xml}: line 77: MuJoCo cannot parse it: XML syntax error XML_ERROR_PARSING_ATTRIBUTE in "
+                f"element 'geom' (included from {root / 'unitree_a1' / 'scene.xml'} line 2)")
+        assert _one_line_exit_2(["audit", "a1-locomotion", "--samples", "16"], capsys) == want
+        assert _one_line_exit_2([*TRAIN_A1, "--out", str(tmp_path / "run")], capsys) == want
+    finally:
+        a1.make_model.cache_clear()
+
+
+def test_parse_errors_in_an_included_file_name_it_and_its_line(tmp_path):
+    """MuJoCo reports a schema or value error in an included file at "line 0" of no file: the
+    loader finds the included file and the line (of a1.xml, included by scene.xml)."""
+    import shutil
+
+    from symrl.envs.assets import ModelParseError, mjcf_spec
+    from symrl.symmetry import SpecError
+
+    src = Path(os.environ["MENAGERIE_ROOT"]) / "unitree_a1"
+    cases = [  # (edit of a1.xml, the line, the problem)
+        (lambda t: t.replace("<geom ", '<geom foo="1" ', 1), 8, "Schema violation: unrecognized attribute: 'foo'"),
+        (lambda t: t.replace('name="FR_hip"', 'name="FL_hip"', 1), 109, "repeated name 'FL_hip' in body"),
+    ]
+    for k, (edit, line, problem) in enumerate(cases):
+        d = tmp_path / str(k)
+        shutil.copytree(src, d)
+        (d / "a1.xml").write_text(edit((d / "a1.xml").read_text()))
+        with pytest.raises(ModelParseError) as e:
+            mjcf_spec(d / "scene.xml")
+        assert isinstance(e.value, SpecError) and "\n" not in str(e.value)
+        assert str(e.value).startswith(f"{d / 'a1.xml'}: line {line}: MuJoCo cannot parse it: ") and problem in str(
+            e.value), str(e.value)
+    (d / "a1.xml").unlink()  # an include that names no file: the include's own line
+    with pytest.raises(ModelParseError, match=re.escape(f"{d / 'scene.xml'}: line 2: MuJoCo cannot parse it: "
+                                                        f"cannot open the included file {d / 'a1.xml'}")):
+        mjcf_spec(d / "scene.xml")

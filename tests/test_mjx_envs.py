@@ -214,6 +214,121 @@ def test_derived_quadruped_table_has_table29_pattern():
         assert row.side == ("L" if leg.endswith("left") else "R")
 
 
+# --- sides in the robot's own frame; the one comparison of a spec's joint table -------------------
+
+LEG = """<body name="{s}_leg" pos="0 {y} 0"><joint name="{s}_hip" axis="1 0 0"/>
+      <geom type="capsule" fromto="0 0 0 0 0 -0.2" size="0.02" mass="0.1"/>
+      <body name="{s}_shin" pos="0 0 -0.2"><joint name="{s}_knee" axis="0 1 0"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.2" size="0.02" mass="0.1"/></body></body>"""
+ROBOTS = {  # (robot MJCF, expected side of the left leg's rows)
+    # one root on the plane, its frame upright, yawed by a half-turn (as ANYmal C's base faces -x) or
+    # upside down: its legs at +y in its own frame are its left ones, wherever they are in the world
+    **{turn: (f"""<body name="base" pos="0 0 0.5" quat="{quat}"><freejoint/>
+      <geom type="box" size="0.2 0.1 0.05" mass="1"/>{LEG.format(s="left", y=0.1)}{LEG.format(s="right", y=-0.1)}
+      </body>""", "L") for turn, quat in (("upright", "1 0 0 0"), ("yawed", "0 0 0 1"), ("upside-down", "0 1 0 0"))},
+    # two roots off the plane, both yawed by a half-turn (two arms on mirrored bases): the world's frame
+    "two-yawed-bases": ("".join(f"""<body name="{s}_base" pos="0 {y} 0.5" quat="0 0 0 1">
+      <geom type="box" size="0.05 0.05 0.05" mass="1"/>{LEG.format(s=s, y=0)}</body>"""
+                                for s, y in (("left", 0.3), ("right", -0.3))), "L"),
+}
+
+
+def _robot(body: str):
+    import mujoco
+
+    motors = "".join(f'<motor name="{s}_{j}" joint="{s}_{j}"/>' for s in ("left", "right") for j in ("hip", "knee"))
+    xml = f"<mujoco><worldbody>{body}</worldbody><actuator>{motors}</actuator></mujoco>"
+    return mujoco.MjModel.from_xml_string(xml)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_sides_are_read_in_the_root_frame_at_qpos0(robot):
+    """A root yawed by 180 degrees (or turned upside down) keeps its left legs left: sides come
+    from the anchors' y in the root body's frame, not the world's (which called them "R"); roots off
+    the plane (two mirrored bases) read the world's. Partners and flips do not depend on the frame."""
+    from symrl.envs.mirror import MirrorRow, derive_actuator_table
+
+    body, left = ROBOTS[robot]
+    right = {"L": "R", "R": "L"}[left]
+    want = {f"{s}_{j}": MirrorRow(f"{s}_{j}", f"{o}_{j}", -1 if j == "hip" else 1, side)
+            for s, o, side in (("left", "right", left), ("right", "left", right)) for j in ("hip", "knee")}
+    assert derive_actuator_table(_robot(body)) == want
+
+
+def test_anymal_c_facing_minus_x_has_its_left_legs_left():
+    """MuJoCo Menagerie's ANYmal C (the mesh-free copy in ../shared: its README's loading, meshes
+    stripped) has its base at quat 0 0 0 1: read in the world's frame its LF/LH legs were "R"."""
+    import os
+    from pathlib import Path
+
+    from symrl.envs import assets
+    from symrl.envs.mirror import derive_actuator_table
+
+    path = Path(os.environ.get("MENAGERIE_ROOT", "")) / "anybotics_anymal_c" / "scene_mjx.xml"
+    if not path.is_file():
+        pytest.skip("no anybotics_anymal_c under $MENAGERIE_ROOT")
+    spec = assets.mjcf_spec(path)
+    assets.strip_meshes(spec)
+    table = derive_actuator_table(spec.compile())
+    assert len(table) == 12
+    for name, row in table.items():  # LF_HAA <-> RF_HAA, ...; abduction (HAA) axes along x: F = -1
+        other = {"L": "R", "R": "L"}[name[0]]
+        assert (row.side, row.partner, row.flip) == (name[0], other + name[1:], -1 if name.endswith("HAA") else 1)
+
+
+# the planted joint table of a1-locomotion: FL/FR hip flips, a swap of the rear thigh/calf partners
+# (each flip +1) and the sides of the front legs; the rows the comparison must name, with their columns
+A1_PLANTED = ([dict(kind="joint", name=n, field="flip", old=-1, new=1) for n in ("FL_hip", "FR_hip")]
+              + [dict(kind="joint", name=a, field="to", old="", new=b) for a, b in (
+                  ("RL_thigh", "RR_calf"), ("RR_calf", "RL_thigh"), ("RL_calf", "RR_thigh"), ("RR_thigh", "RL_calf"))]
+              + [dict(kind="joint", name=f"{leg}_{link}", field="side", old="", new=side)
+                 for leg, side in (("FL", "R"), ("FR", "L")) for link in ("hip", "thigh", "calf")])
+A1_DISAGREE = [("FL_hip", ("flip", "side")), ("FL_thigh", ("side",)), ("FL_calf", ("side",)),
+               ("FR_hip", ("flip", "side")), ("FR_thigh", ("side",)), ("FR_calf", ("side",)),
+               ("RL_thigh", ("to",)), ("RL_calf", ("to",)), ("RR_thigh", ("to",)), ("RR_calf", ("to",))]
+
+
+def test_env_refusal_and_audit_row_read_one_comparison_of_every_column(tmp_path, monkeypatch):
+    """A joint table wrong in each column (to, flip, side), planted in a1-locomotion's spec: the
+    comparison names exactly those rows and columns; the env refuses the spec with a `SpecError`
+    of one line naming the file, the first rows and `symrl audit a1-locomotion --fix`; the rollout
+    audit's spec_vs_kinematics row names the same rows; and the derived rows, written back into
+    the text, restore the shipped table. No rollouts: the model and the derived table only."""
+    from pathlib import Path
+
+    from symrl.audit.rollout import fixed_toml, kinematics_changes, kinematics_check
+    from symrl.envs.mirror import JointTableError, joint_table_disagreements
+    from symrl.symmetry import SpecError
+
+    good = load_spec("a1-locomotion", warn=False)
+    text = Path(good.path).read_text()
+    tasks = tmp_path / "tasks"
+    tasks.mkdir()
+    planted = tasks / "a1-locomotion.toml"
+    planted.write_text(fixed_toml(text, A1_PLANTED))
+    monkeypatch.setenv("SYMRL_TASKS", str(tasks))
+    spec = load_spec("a1-locomotion", warn=False)
+    assert spec.path == str(planted)
+    with pytest.raises(JointTableError) as e:
+        make_env("a1-locomotion")
+    assert isinstance(e.value, SpecError)
+    model = e.value.model
+    rows = joint_table_disagreements(spec, model)
+    assert [(r.name, r.fields) for r in rows] == [(r.name, r.fields) for r in e.value.rows] == A1_DISAGREE
+    assert str(rows[0]) == "FL_hip: spec flip=+1 side=R, kinematics flip=-1 side=L"
+    assert str(rows[6]) == "RL_thigh: spec to=RR_calf, kinematics to=RR_thigh"
+    msg = str(e.value)
+    assert "\n" not in msg and msg == (
+        f"{planted}: joints: 10 rows disagree with the model's kinematics ({rows[0]}; {rows[1]}; {rows[2]}; and 7 "
+        f"more); `symrl audit a1-locomotion --fix` writes the derived table")
+    row = kinematics_check(spec, model)
+    assert not row.passed and row.residual == 10 and [w for w, _ in row.worst] == [str(r) for r in rows]
+    fixed = tmp_path / "fixed.toml"
+    fixed.write_text(fixed_toml(planted.read_text(), kinematics_changes(spec, rows)))
+    assert load_spec(str(fixed), warn=False).joints == good.joints
+    assert joint_table_disagreements(good, model) == [] and kinematics_check(good, model).passed
+
+
 @pytest.mark.parametrize("task", ["humanoid-run", "quadruped-locomotion"])
 def test_randomisation_is_mirror_symmetric(task):
     env = make_env(task, randomize=True)

@@ -22,7 +22,8 @@ def register(sub) -> None:
                    help="rollout audit: sample this registered task instead of the one each spec names "
                         "(e.g. a paper transcription against the runnable task)")
     p.add_argument("--fix", action="store_true",
-                   help="write the nearest symmetric operator as <name>.fixed.toml beside a failing spec")
+                   help="write the nearest symmetric operator as <name>.fixed.toml beside a failing spec (an MJX "
+                        "task's joint rows: the table derived from the model's kinematics)")
     p.add_argument("--json", action="store_true", help="print the reports as JSON instead of tables")
     p.set_defaults(func=run)
 
@@ -56,6 +57,7 @@ def _rollout(args, targets, audits) -> int:
     from symrl.audit.rollout import rollout_audit
     from symrl.cli import UsageError
     from symrl.envs import UnknownEnvError, names
+    from symrl.symmetry import SpecError
 
     if args.samples < 8:
         raise UsageError(f"symrl audit: --samples must be at least 8, got {args.samples}")
@@ -71,6 +73,8 @@ def _rollout(args, targets, audits) -> int:
             r = rollout_audit(t, samples=args.samples, policy=args.policy, seed=args.seed, env=args.env)
         except UnknownEnvError as e:
             raise UsageError(f"symrl audit: {e}") from None
+        except SpecError:  # a model file MuJoCo cannot parse: its own one line
+            raise
         except ValueError as e:  # a checkpoint that does not fit the task
             raise UsageError(f"symrl audit: {e}") from None
         results.append((a, r))
@@ -81,7 +85,9 @@ def _rollout(args, targets, audits) -> int:
                 src = Path(r.spec.path)
                 dst = src.with_name(src.stem + ".fixed.toml")
                 dst.write_text(r.fixed_toml)
-                written.append(str(dst))
+                rows = list(dict.fromkeys(f"{'block' if c['kind'] == 'obs' else 'joint'} {c['name']}"
+                                          for c in r.changed))
+                written.append(f"{dst} ({len(rows)} rows changed: {', '.join(rows)})")
     if args.json:
         print(json.dumps([{"static": a.to_dict(), "rollout": r.to_dict()} for a, r in results], indent=2),
               file=args.stdout)

@@ -17,6 +17,12 @@ critic_invariance   V(M_s s) vs V(s)                                       float
 ratio_invariance    π'/π at (M_s s, M_a a) vs at (s, a), π' = perturbed π  float32 rounding
 =================== ====================================================== =====================
 
+Before sampling, an MJX task's joint table is compared with the model's kinematics
+(``spec_vs_kinematics``: every row whose ``to``, ``flip`` or ``side`` differs, through the
+comparison the env refuses a spec by, `symrl.envs.mirror.joint_table_disagreements`); where the
+env refuses to build, nothing is sampled and the failing ``env_builds`` row says so: such an
+audit never passes. ``--fix`` writes the derived joint rows (`kinematics_changes`).
+
 The side one-hot (§2.5) is compared after `swap_onehot` (the env always emits (1, 0); M_s swaps
 it). In ``asymmetric`` mode (eq. 9) the extrinsic blocks are not claimed to mirror physically: the
 physical checks skip them, the reward check is informational (an asymmetric task's reward may
@@ -104,7 +110,9 @@ class RolloutAudit:
     rows: list
     samples: int
     changed: list = dataclasses.field(default_factory=list)
-    """Spec rows the nearest operator changes: dicts (kind "joint"/"obs", name, field, old, new)."""
+    """Spec rows the fix changes: dicts (kind "joint"/"obs", name, field, old, new, source): source
+    "qp" for the nearest operator's, "kinematics" for the joint rows derived from the model (which
+    replace the operator's joint rows: `kinematics_changes`)."""
     fixed_toml: str | None = None
     qp: dict | None = None
     notes: list = dataclasses.field(default_factory=list)
@@ -151,10 +159,13 @@ class RolloutAudit:
         widths = [max(len(t[i]) for t in table) for i in range(7)]
         lines = [head] + [("  " + "  ".join(t[i].ljust(widths[i]) for i in range(7)) + "  " + t[7]).rstrip()
                           for t in table]
-        if self.changed:
-            lines.append("  nearest symmetric operator differs from the spec:")
-            lines += [f"    {'block' if c['kind'] == 'obs' else 'joint'} {c['name']}: {c['field']} {c['old']!r} -> "
-                      f"{c['new']!r}" for c in self.changed]
+        for source, title in (("qp", "nearest symmetric operator differs from the spec:"),
+                              ("kinematics", "the joint rows the model's kinematics give differ from the spec:")):
+            changed = [c for c in self.changed if c.get("source", "qp") == source]
+            if changed:
+                lines.append(f"  {title}")
+                lines += [f"    {'block' if c['kind'] == 'obs' else 'joint'} {c['name']}: {c['field']} {c['old']!r} -> "
+                          f"{c['new']!r}" for c in changed]
         lines += [f"  note: {n}" for n in self.notes]
         return "\n".join(lines)
 
@@ -258,7 +269,7 @@ def _registered_env(name: str):
     copies of one task, audited one after another, share the env and its sampling program).
 
     Raises:
-        UnknownEnvError: `name` is not registered. ValueError: the env refuses its spec.
+        UnknownEnvError: `name` is not registered. JointTableError: the env refuses its spec.
     """
     from symrl.envs import load, names
 
@@ -562,7 +573,7 @@ def fixed_toml(text: str, changes: list[dict]) -> str:
         if start is None:
             raise ValueError(f"row {c['kind']} {c['name']!r} not found in the spec text")
         new = c["new"]
-        if c["field"] == "to":
+        if c["field"] in ("to", "side"):
             value = f'"{new}"'
             if c["kind"] == "obs" and new == c["name"]:
                 value = None  # a block mapping to itself has no `to`
@@ -588,41 +599,39 @@ def fixed_toml(text: str, changes: list[dict]) -> str:
 
 # --- the audit -----------------------------------------------------------------------------------
 
-def _mjx_model(spec: Spec):
-    """Build the MJX task's mujoco model without building the env (which refuses a spec that
-    disagrees with the kinematics)."""
-    import importlib
+def kinematics_check(spec: Spec, model, rows=None) -> RolloutRow:
+    """``spec_vs_kinematics``: one worst entry per disagreement of the joint table with the model
+    (`symrl.envs.mirror.joint_table_disagreements`, the comparison the env refuses a spec by: a
+    row whose ``to``, ``flip`` or ``side`` differs, a row naming no actuator), and one naming the
+    actuators no row names. `rows`: those disagreements, when already computed."""
+    from symrl.envs.mirror import joint_table_disagreements, rows_disagree
 
-    from symrl.envs.base import params_from_dict
-    from symrl.envs.registry import REGISTRY
-
-    factory = REGISTRY[spec.name]
-    m = re.match(r"lazy\((.+)\.(\w+)\)$", getattr(factory, "__qualname__", ""))
-    cls = getattr(importlib.import_module(m.group(1)), m.group(2)) if m else factory
-    if not hasattr(cls, "build_model"):
-        return None
-    params = params_from_dict(cls.params_cls, dict(spec.env), spec.name)
-    return cls.build_model(params)
-
-
-def kinematics_check(spec: Spec, model) -> RolloutRow:
-    """``spec_vs_kinematics``: one worst entry per joint whose (to, flip, side) differs."""
-    from symrl.envs.mirror import derive_actuator_table
-
-    derived = derive_actuator_table(model)
-    worst = []
-    for j in spec.joints:
-        d = derived.get(j.name)
-        if d is None:
-            worst.append((f"{j.name}: not an actuator of the model", 1.0))
-            continue
-        sp = (spec.joints[j.to].name, j.flip)
-        if sp != (d.partner, d.flip):
-            worst.append((f"{j.name}: spec to={sp[0]} flip={sp[1]:+d}, "
-                          f"kinematics to={d.partner} flip={d.flip:+d}", 1.0))
-    n = len(worst)
+    rows = joint_table_disagreements(spec, model) if rows is None else rows
+    worst = [(str(r), 1.0) for r in rows if r.spec is not None]
+    missing = [r.name for r in rows if r.spec is None]
+    if missing:
+        worst.append((f"actuators of the model that no joint row names: {', '.join(missing)}", 1.0))
+    n = len(rows)
+    detail = f"joint table: {rows_disagree(n)} with the model's kinematics" if n else ""
     return RolloutRow("spec_vs_kinematics", float(n), 0.0, n == 0, float(n), float(n) / max(len(spec.joints), 1),
-                      float(n), tuple(worst), f"{n} joint rows disagree with the model's kinematics" if n else "")
+                      float(n), tuple(worst), detail)
+
+
+def kinematics_changes(spec: Spec, rows) -> list[dict]:
+    """The spec edits (`fixed_toml` changes, source "kinematics") that make the joint table the
+    derived one: ``to``, ``flip`` and ``side`` of every disagreeing row (`rows`, from
+    `joint_table_disagreements`). Empty where a row names no actuator or an actuator has no row:
+    rows are not renamed, added or removed."""
+    if any(r.spec is None or r.model is None for r in rows):
+        return []
+    changes = []
+    for r in rows:
+        want = dict(zip(("to", "flip", "side"), (r.model.partner, r.model.flip, r.model.side)))
+        for field, old in zip(("to", "flip", "side"), r.spec):
+            if field in r.fields:
+                changes.append(dict(kind="joint", name=r.name, field=field, old=old, new=want[field],
+                                    source="kinematics"))
+    return changes
 
 
 INIT_GRID = 1e-6
@@ -655,6 +664,7 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
     spec = load_spec(task_or_path, warn=False)
     ops = spec.operators()
     params = stats = None
+    from symrl.envs.mirror import JointTableError, joint_table_disagreements, rows_disagree
     from symrl.policy import net_kwargs
 
     net = net_kwargs(spec.train)
@@ -662,23 +672,27 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
         params, stats, net = load_policy(policy, spec)
     names = list(v.obs_names(spec.path))
     audit = RolloutAudit(spec, [], samples)
+    refused = None
     try:
         if env is None or isinstance(env, str):
             env = _registered_env(env or spec.name)
-    except ValueError as e:
-        if "kinematics" not in str(e):
-            raise
-        env = None
-        audit.notes.append(f"the env refuses to build: {e}")
+    except JointTableError as e:  # the env's own spec (this one, or the file its task reads)
+        refused, env = e, None
     mjx = env is None or getattr(env, "backend", "jax") == "mjx"
+    joint_fix = []
     if mjx:
-        model = env.mj_model if env is not None else _mjx_model_from_error(spec)
-        if model is not None:
-            audit.rows.append(kinematics_check(spec, model))
-        if env is None:
-            if model is None:
-                audit.rows.append(_fail("spec_vs_kinematics", "the env refused the spec's joint table"))
-            return audit
+        disagree = joint_table_disagreements(spec, env.mj_model if env is not None else refused.model)
+        audit.rows.append(kinematics_check(spec, None, disagree))
+        joint_fix = kinematics_changes(spec, disagree)
+    if refused is not None:  # nothing was sampled: the audit fails, whatever the rows above say
+        own = Path(refused.spec.path).resolve() == Path(spec.path).resolve()
+        which = "this spec" if own else refused.spec.path
+        audit.rows.append(_fail("env_builds", f"no rollouts: the env refuses {which} (joint table: "
+                                f"{rows_disagree(len(refused.rows))} with the model's kinematics)"))
+        if joint_fix:
+            audit.changed = joint_fix
+            audit.fixed_toml = fixed_toml(Path(spec.path).read_text(), joint_fix)
+        return audit
     if (env.observation_size, env.action_size) != (ops.obs_dim, ops.act_dim):
         audit.rows.append(_fail("spec_vs_env_size", f"the spec has {ops.obs_dim} observation and {ops.act_dim} action "
                                 f"entries, the env {env.observation_size} and {env.action_size}"))
@@ -752,21 +766,17 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
             changes = [c for c in changes
                        if not (c["kind"] == "obs"
                                and spec.obs[[b.name for b in spec.obs].index(c["name"])].kind == "extrinsic")]
-        audit.changed = changes
-        if changes:
-            audit.fixed_toml = fixed_toml(Path(spec.path).read_text(), changes)
+        audit.changed = [dict(c, source="qp") for c in changes]
+    if joint_fix:  # the joint rows the model determines replace the operator fit's reading of them
+        audit.changed = [c for c in audit.changed if c["kind"] != "joint"] + joint_fix
+        audit.notes = [n for n in audit.notes if not n.startswith("joint ")]  # `_joint_rows`' notes
+    if audit.changed:
+        audit.fixed_toml = fixed_toml(Path(spec.path).read_text(), audit.changed)
     return audit
 
 
 def _mirror_np(x, ops):
     return np.asarray(x)[..., ops.obs_perm] * ops.obs_sign
-
-
-def _mjx_model_from_error(spec):
-    try:
-        return _mjx_model(spec)
-    except Exception:  # noqa: BLE001 - best effort: the failing row below says what is known
-        return None
 
 
 def _eq8_probe(audit, spec, ops, d, res, names, v, seed):

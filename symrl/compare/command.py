@@ -83,6 +83,7 @@ def run(args) -> int:
     except ConfigError as e:
         raise UsageError(f"symrl compare: {e}") from None
     from symrl.compare.runner import CompareFolderError, run_compare
+    from symrl.symmetry import SpecError
     from symrl.train.runfolder import FolderLocked
 
     out_dir = Path(args.out or Path("results") / args.task)
@@ -101,6 +102,8 @@ def run(args) -> int:
                              time_limit=args.time_limit)
     except (ConfigError, EnvParamError, CompareFolderError, UnknownEnvError, FolderLocked) as e:
         raise UsageError(f"symrl compare: {e}") from None
+    except SpecError:  # a spec the env refuses, a model MuJoCo cannot parse: one line, exit 2 (symrl.cli)
+        raise
     except ValueError as e:  # e.g. no PPO episode finished within the budget: nothing to normalise by
         print(f"error: symrl compare: {e}", file=sys.stderr)
         return 1

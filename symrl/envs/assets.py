@@ -5,20 +5,97 @@ its import pulls in rendering libraries) or, where dm_control is not installed (
 machine), through the environment variable ``SYMRL_DM_CONTROL_SUITE`` pointing at a copy
 (``.assets/dm_control_suite`` made by ``shared/gpu/prepare.sh``). The MJCF files are never
 copied into this repository; every edit (removed bodies, sensors, contacts) happens on a
-``mujoco.MjSpec`` in memory.
+``mujoco.MjSpec`` in memory. Every file is read by `mjcf_spec`, which turns MuJoCo's parse error
+into one line naming the file and the line (`ModelParseError`).
 """
 
 from __future__ import annotations
 
 import importlib.util
 import os
+import re
 from pathlib import Path
 from typing import Iterable, Sequence
 
 import mujoco
 import numpy as np
 
+from symrl.symmetry import SpecError
+
 SUITE_ENV = "SYMRL_DM_CONTROL_SUITE"
+
+
+class ModelParseError(SpecError):
+    """An MJCF file MuJoCo cannot parse: one line ``<file>: line <n>: <problem>`` naming the file
+    the error is in (an included one where it is there; MuJoCo's message names neither it nor,
+    for a schema error in it, the line). A `SpecError`, so every command reports it as bad input
+    (one line, exit 2)."""
+
+
+def mjcf_spec(path: str | os.PathLike) -> mujoco.MjSpec:
+    """``mujoco.MjSpec.from_file(path)``, a parse error raised as `ModelParseError`."""
+    try:
+        return mujoco.MjSpec.from_file(str(path))
+    except ValueError as e:
+        raise _parse_error(Path(path), str(e)) from None
+
+
+_INCLUDE = re.compile(r"""<include\s+file\s*=\s*["']([^"']+)["']""")
+_TINYXML = re.compile(r"Error=(\w+).*?Line number=(\d+)(?::\s*XMLElement name=(\S+))?", re.S)
+_ELEMENT = re.compile(r"Element '([^']*)', line (\d+)")
+
+
+def _parse_error(path: Path, message: str, depth: int = 0) -> ModelParseError:
+    """Where MuJoCo's parse error `message` for the file `path` is, as one line. Its forms: an XML
+    syntax error (tinyxml's, with the line), in the file or, as an "Include error", in the file an
+    ``<include>`` names (the line given is the include's); a schema or value error ("Element
+    'geom', line 19"), whose line is 0 when the element is in an included file: then each included
+    file is parsed alone, and the one that fails with the same problem gives the line."""
+    first = " ".join(re.sub(r"^XML Error:\s*", "", message.strip()).split("\n")[0].split())
+    tiny = _TINYXML.search(message)
+    elements = _ELEMENT.findall(message)
+    lines = _lines(path)
+    if elements and elements[-1][0] == "include" and int(elements[-1][1]) > 0:
+        n = int(elements[-1][1])
+        inc = _INCLUDE.search(lines[n - 1]) if n <= len(lines) else None
+        target = path.parent / inc.group(1) if inc else None
+        if target is not None and tiny:
+            return _located(target, tiny.group(2), _tiny_problem(tiny) + f" (included from {path} line {n})")
+        if target is not None and not target.is_file():
+            return _located(path, n, f"cannot open the included file {target}")
+        return _located(path, n, first)
+    if tiny:
+        return _located(path, tiny.group(2), _tiny_problem(tiny))
+    problem = first + (f" (element {elements[-1][0]!r})" if elements else "")
+    if elements and int(elements[-1][1]) > 0:
+        return _located(path, elements[-1][1], problem)
+    for inc in (_INCLUDE.search(ln) for ln in lines) if depth < 8 else ():
+        target = path.parent / inc.group(1) if inc else None
+        if target is None or not target.is_file():
+            continue
+        try:
+            mujoco.MjSpec.from_file(str(target))
+        except ValueError as e:
+            inner = _parse_error(target, str(e), depth + 1)
+            if first in inner.problem:
+                return ModelParseError(inner.file, inner.field, f"{inner.problem} (included from {path})")
+    where = "; the element is in a file it includes (MuJoCo names no line)" if elements else ""
+    return ModelParseError(path, "model", f"MuJoCo cannot parse it: {problem}{where}")
+
+
+def _lines(path: Path) -> list[str]:
+    try:
+        return path.read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError:
+        return []
+
+
+def _tiny_problem(m: re.Match) -> str:
+    return f"XML syntax error {m.group(1)}" + (f" in element {m.group(3)!r}" if m.group(3) else "")
+
+
+def _located(path: Path, line, problem: str) -> ModelParseError:
+    return ModelParseError(path, f"line {line}", f"MuJoCo cannot parse it: {problem}")
 
 
 def suite_dir() -> Path:
@@ -44,7 +121,7 @@ def suite_spec(name: str) -> mujoco.MjSpec:
     path = suite_dir() / f"{name}.xml"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such dm_control suite model")
-    return mujoco.MjSpec.from_file(str(path))
+    return mjcf_spec(path)
 
 
 def delete_named(spec: mujoco.MjSpec, kind: str, names: Iterable[str]) -> None:
@@ -130,7 +207,7 @@ def menagerie_spec(name: str, entry: str = "scene") -> mujoco.MjSpec:
     """
     import mujoco_menagerie
 
-    spec = mujoco_menagerie.get(name).spec(entry)
+    spec = mjcf_spec(mujoco_menagerie.get(name).xml(entry))  # the package's .spec(entry), read by mjcf_spec
     strip_meshes(spec)
     return spec
 
@@ -165,7 +242,7 @@ def isaacgymenvs_humanoid_spec() -> mujoco.MjSpec:
     path = Path(env).expanduser() / "nv_humanoid.xml"
     if not path.is_file():
         raise FileNotFoundError(f"{ISAACGYMENVS_ENV}={env}: no nv_humanoid.xml there (download: {ISAACGYMENVS_URL})")
-    spec = mujoco.MjSpec.from_file(str(path))
+    spec = mjcf_spec(path)
     have = {m.name for m in spec.materials}
     for name, rgba in (("self", (0.7, 0.5, 0.3, 1.0)), ("grid", (0.2, 0.3, 0.4, 1.0))):
         if name not in have:

@@ -17,8 +17,12 @@ image (a body mapping to itself, or two balls swapping).
 Joint tables are **derived from the model's kinematics** in its default pose (``qpos0``), never
 typed in: ``derive_hinge_table`` matches every hinge's mirrored anchor and axis against all
 hinges; ``derive_actuator_table`` carries that through each actuator's transmission (a joint, or
-a fixed tendon whose mirrored coefficient list must match another tendon's). The task specs in
-``tasks/`` must agree with these tables (tests/test_mjx_envs.py checks it).
+a fixed tendon whose mirrored coefficient list must match another tendon's). A joint's side is
+the sign of its anchor's y in the robot's own frame (`side_frame_y`): its root body's, so that a
+root yawed by a half-turn (MuJoCo Menagerie's ANYmal C faces -x) still has its left legs on the
+left. The task specs in ``tasks/`` must agree with these tables: `joint_table_disagreements` is
+the one comparison, which the env's refusal (`JointTableError`) and the rollout audit's
+``spec_vs_kinematics`` row both read (tests/test_mjx_envs.py checks the shipped specs).
 
 ``DataMirror`` applies the mirror to an ``mjx.Data``: the state that defines the next step
 (qpos, qvel, act, ctrl, warm start) and the derived fields that observations and rewards read
@@ -33,6 +37,8 @@ from typing import Mapping
 
 import mujoco
 import numpy as np
+
+from symrl.symmetry import SpecError
 
 S = np.diag([1.0, -1.0, 1.0])
 POLAR = np.array([1.0, -1.0, 1.0])   # sign pattern of a mirrored polar vector
@@ -71,6 +77,7 @@ def mirror_free_qvel(v):
 
 
 def side_of(y: float, tol: float) -> str:
+    """The side of a point whose y in the robot's frame is `y` (`side_frame_y`)."""
     return "L" if y > tol else ("R" if y < -tol else "L+R")
 
 
@@ -84,12 +91,29 @@ def _default_kinematics(model: mujoco.MjModel) -> mujoco.MjData:
     return data
 
 
+def side_frame_y(model: mujoco.MjModel, data: mujoco.MjData, points: np.ndarray, bodies: np.ndarray,
+                 tol: float = 1e-6) -> np.ndarray:
+    """[n] y of world `points` [n, 3] (each fixed on one of `bodies` [n]) in the frame their side
+    is read in, at the pose of `data`: the frame of the body's root (the world body's child above
+    it) where that root is its own mirror image (on the plane y = 0, its frame S R S = R: upright,
+    turned by a half-turn about z, as ANYmal C's base, or upside down), so that a yawed robot's
+    left is its own left; else the world's (a root off the plane, e.g. one of two arms on
+    mirrored bases, whose common frame is the world's)."""
+    root = model.body_rootid[np.asarray(bodies, int)]
+    pos, mat = data.xpos[root], data.xmat[root].reshape(-1, 3, 3)
+    own = (np.abs(pos[:, 1]) < tol) & np.all(np.abs(mat * np.outer(POLAR, POLAR) - mat) < 1e-6, axis=(1, 2))
+    local = np.einsum("nji,nj->ni", mat, points - pos)[:, 1]  # R^T (p - p_root)
+    return np.where(own, local, points[:, 1])
+
+
 def _match(points: np.ndarray, target: np.ndarray, tol: float) -> np.ndarray:
     return np.nonzero(np.linalg.norm(points - target, axis=-1) < tol)[0]
 
 
 def derive_hinge_table(model: mujoco.MjModel, tol: float = 1e-6) -> dict[str, MirrorRow]:
     """Partner and sign of every hinge and slide joint, from anchors and axes in the default pose.
+
+    A joint's side is read from its anchor in the robot's frame (`side_frame_y`).
 
     Raises ValueError naming the joint if a joint has no mirror image (the model is not
     left-right symmetric about y = 0).
@@ -98,6 +122,7 @@ def derive_hinge_table(model: mujoco.MjModel, tol: float = 1e-6) -> dict[str, Mi
     kinds = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     joints = [j for j in range(model.njnt) if int(model.jnt_type[j]) in kinds]
     anchors = data.xanchor[joints]
+    side_y = side_frame_y(model, data, anchors, model.jnt_bodyid[joints], tol) if joints else []
     axes = data.xaxis[joints] / np.linalg.norm(data.xaxis[joints], axis=1, keepdims=True)
     types = model.jnt_type[joints]
     rows = {}
@@ -115,7 +140,7 @@ def derive_hinge_table(model: mujoco.MjModel, tol: float = 1e-6) -> dict[str, Mi
                              f"{m_anchor.round(4)} with axis ±{m_axis.round(4)} (need exactly one)")
         c, flip = found[0]
         partner = model.joint(joints[c]).name
-        rows[name] = MirrorRow(name, partner, flip, "L+R" if partner == name else side_of(anchors[k][1], tol))
+        rows[name] = MirrorRow(name, partner, flip, "L+R" if partner == name else side_of(side_y[k], tol))
     return rows
 
 
@@ -444,26 +469,109 @@ def partner_classes(perm: np.ndarray) -> np.ndarray:
     return np.minimum(np.arange(len(perm)), perm).astype(np.int32)
 
 
-def joint_table_mismatches(spec, model: mujoco.MjModel) -> list[str]:
-    """Rows of ``spec``'s joint table that disagree with the table derived from ``model``.
+# --- the spec's joint table against the kinematics ----------------------------------------------
 
-    Each spec row names an actuator of the model (for a joint-driven actuator its name is also
-    the joint's). Returns one line per disagreement (empty when the spec matches the kinematics).
-    """
-    derived = derive_actuator_table(model)
+COLUMNS = ("to", "flip", "side")
+"""The joint table's columns that the kinematics determine (spec.md's ``to``, ``flip``, ``side``)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TableDisagreement:
+    """One row of a spec's joint table that the table derived from the model contradicts, or an
+    actuator of the model that no row names (`joint_table_disagreements`)."""
+
+    name: str
+    """The spec row's name, or the actuator's."""
+    spec: tuple | None
+    """The spec row's (to, flip, side), ``to`` by name; None for an actuator no row names."""
+    model: MirrorRow | None
+    """The derived row; None for a spec row that names no actuator of the model."""
+
+    @property
+    def fields(self) -> tuple[str, ...]:
+        """The columns (of `COLUMNS`) in which the spec row differs; empty for a missing row."""
+        if self.spec is None or self.model is None:
+            return ()
+        want = (self.model.partner, self.model.flip, self.model.side)
+        return tuple(f for f, a, b in zip(COLUMNS, self.spec, want) if a != b)
+
+    def __str__(self) -> str:
+        if self.model is None:
+            return f"{self.name}: not an actuator of the model"
+        if self.spec is None:
+            return f"{self.name}: an actuator of the model that no joint row names"
+        want = dict(zip(COLUMNS, (self.model.partner, self.model.flip, self.model.side)))
+        got = dict(zip(COLUMNS, self.spec))
+
+        def show(row):
+            return " ".join(f"{f}={row[f]:+d}" if f == "flip" else f"{f}={row[f]}" for f in self.fields)
+
+        return f"{self.name}: spec {show(got)}, kinematics {show(want)}"
+
+
+def joint_table_disagreements(spec, model: mujoco.MjModel,
+                              derived: Mapping[str, MirrorRow] | None = None) -> list[TableDisagreement]:
+    """Where ``spec``'s joint table and the table derived from ``model`` (`derive_actuator_table`,
+    or `derived`) disagree: each spec row whose ``to``, ``flip`` or ``side`` differs or that names no
+    actuator (spec order), then each actuator that no row names (model order). Each spec row names
+    an actuator of the model (for a joint-driven actuator its name is also the joint's). The one
+    comparison: the env refuses a spec with any (`JointTableError`), the rollout audit's
+    ``spec_vs_kinematics`` row names them all and ``--fix`` writes the derived rows."""
+    derived = derive_actuator_table(model) if derived is None else derived
     out = []
-    names = [j.name for j in spec.joints]
-    if sorted(names) != sorted(derived):
-        out.append(f"joints: spec rows {sorted(set(names) ^ set(derived))} are not exactly the model's actuators")
     for j in spec.joints:
         d = derived.get(j.name)
-        if d is None:
-            continue
-        got = (spec.joints[j.to].name, j.flip, j.side)
-        want = (d.partner, d.flip, d.side)
-        if got != want:
-            out.append(f"joint {j.name!r}: spec (to, flip, side) = {got}, kinematics give {want}")
+        row = TableDisagreement(j.name, (spec.joints[j.to].name, j.flip, j.side), d)
+        if d is None or row.fields:
+            out.append(row)
+    named = {j.name for j in spec.joints}
+    out += [TableDisagreement(n, None, d) for n, d in derived.items() if n not in named]
     return out
+
+
+def joint_table_mismatches(spec, model: mujoco.MjModel) -> list[str]:
+    """`joint_table_disagreements` as lines: one for the rows and actuators that do not pair up by
+    name, then one per row that differs (empty when the spec matches the kinematics)."""
+    rows = joint_table_disagreements(spec, model)
+    unpaired = sorted(r.name for r in rows if r.spec is None or r.model is None)
+    out = [f"joints: spec rows {unpaired} are not exactly the model's actuators"] if unpaired else []
+    return out + [str(r) for r in rows if r.fields]
+
+
+def rows_disagree(n: int) -> str:
+    """``"1 row disagrees"``, ``"3 rows disagree"``."""
+    return f"{n} row disagrees" if n == 1 else f"{n} rows disagree"
+
+
+class JointTableError(SpecError):
+    """A spec whose joint table the model's kinematics contradict (`joint_table_disagreements`):
+    the env refuses to build. One line naming the spec file, the first rows and the command that
+    writes the derived table; `rows` holds every disagreement, `model` the model. A `SpecError`,
+    so every command reports it as bad input (one line, exit 2)."""
+
+    SHOWN = 3
+    """Rows named in the message."""
+
+    def __init__(self, spec, model: mujoco.MjModel, rows: list[TableDisagreement]):
+        self.spec, self.model, self.rows = spec, model, list(rows)
+        shown = "; ".join(str(r) for r in rows[:self.SHOWN])
+        more = f"; and {len(rows) - self.SHOWN} more" if len(rows) > self.SHOWN else ""
+        super().__init__(spec.path, "joints", f"{rows_disagree(len(rows))} with the model's kinematics "
+                         f"({shown}{more}); `symrl audit {_audit_target(spec)} --fix` writes the derived table")
+
+
+def _audit_target(spec) -> str:
+    """How `symrl audit` names this spec: its task name where that resolves to its file, else the path."""
+    from pathlib import Path
+
+    from symrl.symmetry import resolve_spec_path
+
+    try:
+        if Path(resolve_spec_path(spec.name)).resolve() == Path(spec.path).resolve():
+            return spec.name
+    except (SpecError, OSError):
+        pass
+    return str(spec.path)
 
 
 # The MJX env base that used to live here is `symrl.envs.mjx_env`; its names still resolve here.

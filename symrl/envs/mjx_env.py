@@ -27,7 +27,7 @@ from brax.envs.base import PipelineEnv, State
 from mujoco import mjx
 
 from symrl.envs.base import REWARD_PREFIX, SymEnv, params_from_dict, sum_reward_terms
-from symrl.envs.mirror import DataMirror, joint_table_mismatches, partner_classes
+from symrl.envs.mirror import DataMirror, JointTableError, joint_table_disagreements, partner_classes
 
 
 FLOOR_STEP = 10.0
@@ -142,11 +142,12 @@ class MjxSpecEnv(SymEnv):
         each joint-table row).
 
         Raises:
-            ValueError: naming the spec file, for a joint table the kinematics contradict.
+            JointTableError: a `SpecError` naming the spec file and its first rows, for a joint
+                table the kinematics contradict (`joint_table_disagreements`).
         """
-        bad = joint_table_mismatches(self.spec, mj)
+        bad = joint_table_disagreements(self.spec, mj)
         if bad:
-            raise ValueError(f"{self.spec.path}: joint table does not match the model's kinematics: " + "; ".join(bad))
+            raise JointTableError(self.spec, mj, bad)
         self.mj_model = mj
         self.ops = self.spec.operators()
         self.mirror_tables = DataMirror.build(mj)
