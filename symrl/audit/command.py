@@ -69,6 +69,9 @@ def _rollout(args, targets, audits) -> int:
     audits = [a for a in audits if a.spec.name in names()] if args.all else audits
     results = []
     for t, a in zip(targets, audits):
+        from symrl.audit.model import with_model_check  # the model's own symmetry (docs/audits/model-symmetry.md)
+
+        a = with_model_check(a)
         try:
             r = rollout_audit(t, samples=args.samples, policy=args.policy, seed=args.seed, env=args.env)
         except UnknownEnvError as e:
