@@ -218,3 +218,65 @@ def test_grasp_and_place_cube_rests_in_the_cup_and_the_reward_is_bi_dexhands(bid
                                    [np.exp(-10 * d_r), np.exp(-10 * d_l),
                                     2 * np.exp(-10 * np.linalg.norm(d.qpos[cube:cube + 3] - target))], rtol=1e-5)
         assert float(done) == float(max(d_r, d_l) >= 1.5)
+
+
+def test_grasp_and_place_contacts_are_its_pairs_and_mjx_keeps_the_deepest_64(bidex):
+    """The contact structure that sets grasp-and-place's MJX cost, pinned: 113 explicit pairs (2
+    box-plane: the cube and the cup's base on the table, 29 box-box, 80 capsule-box, 2 sphere-box),
+    no geom colliding outside them, 286 candidate contacts in MJX (box-box and box-plane 4 each,
+    capsule-box 2), of which MJX keeps the 64 deepest (`GraspAndPlaceParams.max_contacts`).
+    Why pinned: MJX's Newton solve with an elliptic cone builds a dense [nefc, nefc] matrix for
+    every Hessian; with all 302 contacts it had (the cup's walls, at MuJoCo's default contype 1, also
+    met the table: 16 more), it stepped 30x slower than catch abreast on CPU and 40x on an H200."""
+    import collections
+    import dataclasses
+
+    from mujoco.mjx._src.collision_driver import make_condim
+
+    cls = bidex.GraspAndPlace
+    m = model(bidex, "bidex-grasp-and-place")
+    assert m.npair == 113
+    assert not (m.geom_contype | m.geom_conaffinity).any()
+    kind = lambda g: mujoco.mjtGeom(m.geom_type[g]).name[7:].lower()  # noqa: E731
+    pairs = collections.Counter(tuple(sorted((kind(a), kind(b)))) for a, b in zip(m.pair_geom1, m.pair_geom2))
+    assert pairs == {("box", "plane"): 2, ("box", "box"): 29, ("box", "capsule"): 80, ("box", "sphere"): 2}
+    uncapped = bidex._build(cls, dataclasses.replace(cls.params_cls(), max_contacts=1000))
+    assert make_condim(uncapped).size == 286
+    assert make_condim(m).size == cls.params_cls().max_contacts == 64
+
+
+def test_grasp_and_place_cube_is_graspable_within_the_contact_cap(bidex):
+    """CPU MuJoCo (all contacts, no cap): at rest (the hands' mid targets, one second) the cube and
+    the cup stay on the table; then the right hand, lowered onto the cube with its fingers open
+    and then closed halfway, lifts it off the table; meanwhile at most 40 contacts touch (native
+    box-box makes up to 8 where MJX makes 4), below the 64 MJX keeps."""
+    from symrl.envs import load
+
+    env = load("bidex-grasp-and-place")
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.qpos0
+    cube, cup = (int(m.joint(n).qposadr[0]) for n in ("cube", "cup"))
+    d.qpos[cube:cube + 3] = [0.11, -0.12, 0.425]
+    d.qpos[cup:cup + 3] = [0.11, 0.12, 0.40]
+    aid, mid, half = np.asarray(env._aid), np.asarray(env._mid), np.asarray(env._half)
+    names = [m.actuator(i).name for i in aid]
+    d.ctrl[aid] = mid
+    for _ in range(240):
+        mujoco.mj_step(m, d)
+    np.testing.assert_allclose(d.qpos[cube:cube + 3], [0.11, -0.12, bidex.TABLE_Z + bidex.BLOCK_HALF], atol=2e-3)
+    np.testing.assert_allclose(d.qpos[cup:cup + 3], [0.11, 0.12, bidex.TABLE_Z], atol=2e-3)
+    most = 0
+    for t in range(240):
+        a = np.zeros(len(names))
+        for k, n in enumerate(names):
+            if "base_z" in n:
+                a[k] = -0.6 if t < 120 else 0.3
+            elif "_A_base" not in n and "WR" not in n:
+                a[k] = 0.5 if t > 60 else -1.0
+        d.ctrl[aid] = mid + half * a
+        for _ in range(4):
+            mujoco.mj_step(m, d)
+        most = max(most, d.ncon)
+    assert d.qpos[cube + 2] > bidex.TABLE_Z + 0.2
+    assert most <= 40 < env.params.max_contacts

@@ -152,7 +152,7 @@ def test_next_entry_follows_the_finished_runs_and_pack_unpack_round_trip(tmp_pat
         (tmp_path / f).write_text(f"Command: `{command}`\n\n| table |\n")
     assert bench.done(tmp_path)
     assert gpu_queue.next_entry([bench, sim, *rest], tmp_path) is sim
-    for s in (sim, *sims):
+    for s in (sim, *(s for s in sims if s.index < entries[0].index)):
         assert gpu_queue.next_entry([bench, sim, *rest], tmp_path) is s
         for f, command in s.commands().items():
             (tmp_path / f).write_text(f"Command: `{command}`\n")

@@ -859,6 +859,16 @@ class GraspAndPlaceParams(TableAbreastParams):
     solver_iterations: int = 4
     """Two more than the other tasks: at 2, fingertips pressed into the cup's walls resolved
     differently from their mirror image (the rollout audit's dynamics_symmetry, 15 of 256)."""
+    max_contacts: int = 64
+    """Contacts MJX keeps per physics step: the deepest of the 286 its pairs can make (its
+    ``max_contact_points`` numeric; MuJoCo's own engine ignores it). MJX's Newton solver with an
+    elliptic cone builds a dense [nefc, nefc] matrix for every Hessian, so a step costs about
+    nefc^2 (and worse past the caches): the 302 contacts grasp-and-place once had (nefc 1014) ran
+    30x slower than catch abreast's 36 (nefc 216) on CPU, 40x on an H200. With 64 (nefc 300)
+    nothing is dropped while at most 64 touch; without the cap, MJX rollouts touched 12 at most
+    under random actions and 36 with both hands closing on their objects (and native MuJoCo lifts
+    the cube within 40: `tests/test_bidex.py`). The pick is by depth, not by the contacts' order,
+    so a state and its mirror image keep mirror-image contacts."""
     cube_mass: float = 0.1
     cup_mass: float = 0.2
     lost_dist: float = 1.5
@@ -875,7 +885,11 @@ class GraspAndPlace(BidexEnv):
     mirror image, and a reset puts the cup at y = +BLOCK_Y, the cube at -BLOCK_Y. Pairs: the cube with
     the table, the cup's five walls and both hands' contact geoms (`contact_geoms`); the cup's base
     with the table; the cup's walls with each hand's two palm boxes and five fingertip capsules (a
-    cup is pushed and held, not grasped between finger links): 113 pairs. Extrinsic observation
+    cup is pushed and held, not grasped between finger links): 113 pairs, up to 286 contacts in
+    MJX (box-box 4 each, capsule-box 2, box-plane 4), of which MJX keeps the ``max_contacts``
+    deepest. The objects' geoms collide through these pairs only (contype = conaffinity = 0): with
+    MuJoCo's default 1 the cup's four walls also met the table, 16 contacts more, redundant with
+    the base's 4 at the same corners. Extrinsic observation
     (Table 34): cube position, quaternion, linear velocity, 0.2 x angular velocity, the same of the
     cup (its origin: the centre of its base's underside).
 
@@ -909,6 +923,9 @@ class GraspAndPlace(BidexEnv):
         add_pairs(scene, ["cube"], list(walls) + hands)
         tips = ("palm", "ffdistal", "mfdistal", "rfdistal", "lfdistal", "thdistal")
         add_pairs(scene, list(walls), [g for side in SIDES for g in contact_geoms(scene, side, tips)])
+        for g in (table, "cube", *walls):  # the explicit pairs only (`_build` turned the hands' geoms off)
+            scene.geom(g).contype = scene.geom(g).conaffinity = 0
+        scene.add_numeric(name="max_contact_points", data=[params.max_contacts])
 
     def __init__(self, params=None, **overrides):
         super().__init__(params, **overrides)
