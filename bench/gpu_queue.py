@@ -147,8 +147,9 @@ def measured_points(task: str, root: Path = ROOT, record: Path | None = None) ->
     record = record or root / "bench" / RECORD.name
     points = []
     if record.exists():
-        for r in json.loads(record.read_text())["rows"]:
-            if r["task"] == task:
+        data = json.loads(record.read_text())
+        for r in data["rows"]:  # a row measured on a CPU (a smoke test of the script) sizes nothing
+            if r["task"] == task and str(r.get("device", data.get("device", ""))).lower() != "cpu":
                 points.append({k: r[k] for k in ("method", "seeds", "s_per_iteration", "first_iteration_s", "flags")}
                               | {"source": record.name})
     for summary in sorted((root / "results").glob(f"{task}-gpu*/seeds*/*/summary.json")):
@@ -463,7 +464,7 @@ def unpack(src: Path, root: Path = ROOT) -> list[str]:
         mine = root / "bench" / RECORD.name
         theirs = json.loads((src / "bench" / RECORD.name).read_text())
         if mine.exists():
-            key = lambda r: (r["task"], r["method"], r["seeds"], r["flags"])  # noqa: E731
+            key = lambda r: (r["task"], r["method"], r["seeds"], r["flags"], r.get("device"))  # noqa: E731
             new = {key(r) for r in theirs["rows"]}
             ours = json.loads(mine.read_text())
             theirs["rows"] = [r for r in ours["rows"] if key(r) not in new] + theirs["rows"]

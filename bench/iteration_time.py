@@ -41,18 +41,18 @@ def markdown(record: dict) -> str:
     """The rows as one table a (task, method, seeds), both flag settings side by side."""
     by: dict[tuple, dict] = {}
     for r in record["rows"]:
-        by.setdefault((r["task"], r["method"], r["seeds"]), {})[r["flags"]] = r
+        by.setdefault((r["task"], r["method"], r["seeds"], r.get("device", record.get("device", "?"))), {})[r["flags"]] = r
     lines = [f"Commands: {'; '.join(f'`{c}`' for c in record.get('commands', []))}", "",
-             f"Device: {record.get('device', '?')}; jax {record.get('jax', '?')}.", "",
-             "| task | method | seeds | envs/seed | s / iteration (default) | s / iteration (deterministic) "
+             f"Last run: {record.get('device', '?')}; jax {record.get('jax', '?')}. Each row names its card.", "",
+             "| task | method | seeds | card | envs/seed | s / iteration (default) | s / iteration (deterministic) "
              "| deterministic cost | env-steps/s (deterministic) | first iteration [s] |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
-    for (task, method, seeds), f in sorted(by.items()):
+             "|---|---|---:|---|---:|---:|---:|---:|---:|---:|"]
+    for (task, method, seeds, card), f in sorted(by.items()):
         d, x = f.get("default"), f.get("deterministic")
         r = x or d
         cell = lambda row, fmt: fmt.format(row) if row else "-"  # noqa: E731
         cost = f"{x['s_per_iteration'] / d['s_per_iteration'] - 1:+.1%}" if d and x else "-"
-        lines.append(f"| {task} | {method} | {seeds} | {r['num_envs']} | "
+        lines.append(f"| {task} | {method} | {seeds} | {card} | {r['num_envs']} | "
                      f"{cell(d and d['s_per_iteration'], '{:.3f}')} | {cell(x and x['s_per_iteration'], '{:.3f}')} | "
                      f"{cost} | {cell(x and x['env_steps_per_s'], '{:,.0f}')} | {r['first_iteration_s']:.1f} |")
     return "\n".join(lines) + "\n"
@@ -87,9 +87,10 @@ def main(argv=None):
             except Exception as e:  # one failure must not lose the other rows
                 print(f"{task} {method} failed: {type(e).__name__}: {e}", flush=True)
                 continue
-            r.update(task=task, method=method, flags=flags_key())
-            record["rows"] = [x for x in record["rows"] if (x["task"], x["method"], x["seeds"], x["flags"])
-                              != (task, method, args.seeds, r["flags"])] + [r]
+            r.update(task=task, method=method, flags=flags_key(), device=record["device"])
+            key = (task, method, args.seeds, r["flags"], r["device"])
+            record["rows"] = [x for x in record["rows"] if (x["task"], x["method"], x["seeds"], x["flags"],
+                                                            x.get("device")) != key] + [r]
             print(f"{task} {method} {args.seeds} seeds [{r['flags']}]: {r['s_per_iteration']:.3f} s/iteration, "
                   f"first {r['first_iteration_s']:.1f} s", flush=True)
             out.write_text(json.dumps(record, indent=2))

@@ -116,6 +116,10 @@ def test_finished_gpu_runs_are_measurements_too(tmp_path):
     cpu = tmp_path / "results" / "op3-locomotion-gpu4096-1500" / "seeds1" / "sym"
     cpu.mkdir(parents=True)
     cpu.joinpath("summary.json").write_text(d.joinpath("summary.json").read_text().replace("NVIDIA H200", "cpu"))
+    _record(tmp_path, [("ppo", 1, 0.1)])  # a smoke test of bench/iteration_time.py on a CPU sizes nothing
+    rows = json.loads((tmp_path / "bench" / "iteration_gpu.json").read_text())
+    rows["rows"][0]["device"] = "cpu"
+    (tmp_path / "bench" / "iteration_gpu.json").write_text(json.dumps(rows))
     (p,) = gpu_queue.measured_points("op3-locomotion", tmp_path)
     assert p == {"method": "sym", "seeds": 1, "s_per_iteration": pytest.approx(0.25), "first_iteration_s": 35.0,
                  "flags": "default", "source": "results/op3-locomotion-gpu4096-1500/seeds0/sym"}
