@@ -14,16 +14,26 @@ Tolerances (float32):
   steps are two runs of the contact solver (1-2 Newton iterations, not converged, with
   data-dependent line-search exits) on mirror-image problems; they agree to rounding, amplified
   a little by contact stiffness.
+
+Both mirror checks follow the rollout audit's outlier rule (`assert_mirror_close`): every sample of
+the two rollouts within its tolerance but at most `allowed_outliers(n)` of the n = 2T samples, the
+audit's binomial allowance. Exact agreement cannot hold at a contact event: the mirrored state
+differs from the exact mirror in its last bits, a contact's onset is a threshold, so one of the two
+float32 simulations can open a foot contact a step before the other (reward mismatches up to 0.23
+at lift-off and touch-down, seen on ANYmal C at a 2 ms step and 6 solver iterations).
 """
 
 import functools
 import importlib
+import math
+from fractions import Fraction
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from symrl.audit.rollout import allowed_outliers
 from symrl.envs.base import reward_terms
 from symrl.symmetry import load_spec, mirror_act, mirror_obs, swap_onehot
 
@@ -79,6 +89,42 @@ def _program(env):
     return jax.jit(run, compiler_options=FAST_COMPILE)
 
 
+def assert_mirror_close(actual, desired, atol, rtol, labels=None, what="mirror check"):
+    """`|actual - desired| <= atol + rtol * |desired|` (numpy's `assert_allclose` bound, the audit's
+    `tol + rtol·|b|`) on every sample but the audit's outliers: at most `allowed_outliers(n)` of the
+    n samples (axis 0) may have an entry over it (NaN counts as over).
+
+    Args:
+        actual, desired: `[n, ...]` paired samples (the mirrored run's and the original's).
+        labels: n sample names for the message (default: the sample index).
+    Returns:
+        (samples over tolerance, allowed).
+    Raises:
+        AssertionError: naming every sample over tolerance (its worst entry and excess) and the allowance.
+    """
+    a, b = np.asarray(actual, np.float64), np.asarray(desired, np.float64)
+    assert a.shape == b.shape, (a.shape, b.shape)
+    n = len(a)
+    excess = (np.abs(a - b) - (atol + rtol * np.abs(b))).reshape(n, -1)
+    excess = np.where(np.isnan(excess), np.inf, excess)
+    over = np.flatnonzero((excess > 0).any(axis=1))
+    allowed = allowed_outliers(n)
+    if len(over) > allowed:
+        labels = [str(i) for i in range(n)] if labels is None else labels
+        worst = excess.argmax(axis=1)
+        named = ", ".join(f"{labels[i]} [{worst[i]}] +{excess[i, worst[i]]:.3g}" for i in over)
+        raise AssertionError(
+            f"{what}: {len(over)} of {n} samples over atol {atol:g} + rtol {rtol:g}·|desired|, allowed "
+            f"{allowed} (the rollout audit's outlier rule, symrl.audit.rollout.allowed_outliers): {named}")
+    return len(over), allowed
+
+
+def _pooled(key, *outs):
+    """`key` of the rollouts `outs` (name, rollout) stacked into one `[n, ...]` sample set, with labels."""
+    values = np.concatenate([out[key] for _, out in outs])
+    return values, [f"{name} step {t}" for name, out in outs for t in range(len(out[key]))]
+
+
 @functools.lru_cache(maxsize=None)
 def rollouts(task):
     """(env, zero-action rollout, random-action rollout, rollout from a state whose first joint
@@ -108,9 +154,10 @@ def test_smoke_dims_and_finite(task):
 @pytest.mark.parametrize("task", TASKS)
 def test_mirror_state_obs_matches_spec_operator(task):
     env, zero, rand, _ = rollouts(task)
-    for out in (zero, rand):
-        want = np.asarray(swap_onehot(jnp.asarray(mirror_obs(out["obs"], env.ops)), env.ops))
-        np.testing.assert_allclose(out["mirror_obs"], want, atol=1e-4, rtol=1e-5)
+    got, labels = _pooled("mirror_obs", ("zero", zero), ("rand", rand))
+    obs, _ = _pooled("obs", ("zero", zero), ("rand", rand))
+    want = np.asarray(swap_onehot(jnp.asarray(mirror_obs(obs, env.ops)), env.ops))
+    assert_mirror_close(got, want, atol=1e-4, rtol=1e-5, labels=labels, what=f"{task} obs(g·x) vs M_s obs(x)")
     # the rollout left the initial pose: the check ran on states that are not mirror-symmetric
     assert np.abs(rand["obs"][-1] - np.asarray(mirror_obs(rand["obs"][-1], env.ops))).max() > 1e-2
 
@@ -118,10 +165,57 @@ def test_mirror_state_obs_matches_spec_operator(task):
 @pytest.mark.parametrize("task", TASKS)
 def test_reward_invariant_under_mirror(task):
     _, zero, rand, _ = rollouts(task)
+    r, labels = _pooled("reward", ("zero", zero), ("rand", rand))
+    assert_mirror_close(r[:, 1], r[:, 0], atol=1e-3, rtol=1e-4, labels=labels,
+                        what=f"{task} reward(g·x, M_a a) vs reward(x, a)")
     for out in (zero, rand):
-        r = out["reward"]
-        np.testing.assert_allclose(r[:, 1], r[:, 0], atol=1e-3, rtol=1e-4)
         np.testing.assert_array_equal(out["done"][:, 1], out["done"][:, 0])
+
+
+def _binomial_allowance(n, rate=Fraction(1, 100), alpha=Fraction(1, 100)):
+    """Reference for `allowed_outliers`, exact: the smallest m with P(X > m) <= alpha, X ~ Binomial(n, rate)."""
+    tail = Fraction(1)
+    for m in range(n + 1):
+        tail -= math.comb(n, m) * rate**m * (1 - rate) ** (n - m)
+        if tail <= alpha:
+            return m
+    return n
+
+
+@pytest.mark.parametrize("n", [2 * T, 256, 2000])
+def test_mirror_check_allows_the_audits_outliers_at_contact_events(n):
+    """A foot contact that opens in one of the two mirrored simulations a step before the other: k
+    rewards off by 0.23 (lift-off and touch-down, as on ANYmal C) among n within tolerance. The mirror
+    checks' helper passes k <= allowed(n) and fails at allowed(n) + 1 naming the samples and the
+    allowance; allowed(n) is the audit's, pinned against the binomial formula computed here."""
+    from symrl.audit.rollout import ALPHA, OUTLIER_RATE
+
+    assert OUTLIER_RATE == ALPHA == 0.01
+    allowed = _binomial_allowance(n)
+    assert allowed_outliers(n) == allowed == {2 * T: 6, 256: 7, 2000: 31}[n]
+    rng = np.random.default_rng(n)
+    r = rng.uniform(-2.0, 2.0, n).astype(np.float32)
+    mirrored = r + rng.uniform(-1e-4, 1e-4, n).astype(np.float32)  # rounding, within atol 1e-3
+    assert assert_mirror_close(mirrored, r, atol=1e-3, rtol=1e-4) == (0, allowed)
+    events = rng.choice(n, allowed + 1, replace=False)
+    for k, i in enumerate(events[:allowed]):
+        mirrored[i] += 0.23 if k % 2 else -0.23
+        assert assert_mirror_close(mirrored, r, atol=1e-3, rtol=1e-4) == (k + 1, allowed)
+    mirrored[events[allowed]] += 0.23
+    labels = [f"step {t}" for t in range(n)]
+    with pytest.raises(AssertionError) as e:
+        assert_mirror_close(mirrored, r, atol=1e-3, rtol=1e-4, labels=labels, what="reward")
+    msg = str(e.value)
+    assert msg.startswith(f"reward: {allowed + 1} of {n} samples over atol 0.001 + rtol 0.0001·|desired|, "
+                          f"allowed {allowed} ")
+    assert all(f"step {i} [0] +0.229" in msg for i in events)
+    # the per-sample tolerance is unchanged: just over it counts as over, as a 0.23 excess does
+    mirrored[events[allowed]] = r[events[allowed]] + np.float32(1e-3 + 1e-4 * abs(r[events[allowed]]) + 1e-5)
+    with pytest.raises(AssertionError, match=f"{allowed + 1} of {n} samples"):
+        assert_mirror_close(mirrored, r, atol=1e-3, rtol=1e-4)
+    mirrored[events[allowed]] = np.nan
+    with pytest.raises(AssertionError, match=f"{allowed + 1} of {n} samples"):
+        assert_mirror_close(mirrored, r, atol=1e-3, rtol=1e-4)
 
 
 @pytest.mark.parametrize("task", TASKS)

@@ -31,8 +31,9 @@ operator) and runs the initial-state check with that operator; it fails when no 
 the extrinsic blocks is a symmetry of the task (the eq. 9 case). Informational rows (``info``)
 are reported with their outcome and do not count towards `RolloutAudit.passed`.
 
-The paired checks tolerate rare outliers (`OUTLIER_RATE`, docs/spec.md): each failing row names
-every failing entry, by block; tolerated excesses are reported as outliers with their samples.
+The paired checks tolerate rare outliers (`OUTLIER_RATE`, docs/spec.md; `allowed_outliers(N)` of N
+samples): each failing row names every failing entry, by block; tolerated excesses are reported as
+outliers with their samples.
 
 The nearest signed permutation (``nearest_operator``) fitted to the pairs (obs(s), obs(g·s)) of
 the walkers' states after each step gives the corrected operator; `fixed_toml` writes it back
@@ -174,6 +175,17 @@ def _native():
     from symrl.audit.static import _native as native  # RuntimeError when the module is not built
 
     return native()
+
+
+def allowed_outliers(n: int, max_rate: float = OUTLIER_RATE, alpha: float = ALPHA) -> int:
+    """The most of `n` paired samples over tolerance that the paired checks tolerate: the smallest
+    `m` with `P(X > m) <= alpha`, `X ~ Binomial(n, max_rate)` (4 at n = 100, 7 at 256, 31 at 2000).
+
+    Read from the verifier itself (Rust's `OutlierRule::allowed`, through a paired check of `n`
+    equal samples), so that checks outside the audit (the env tests' mirror checks) apply the
+    audit's rule, not a copy of it."""
+    z = np.zeros((int(n), 1))
+    return int(_native().paired_check("allowed_outliers", z, z, 0.0, max_rate=max_rate, alpha=alpha).allowed)
 
 
 def _row(c, rtol=0.0, names=None, blocks=None) -> RolloutRow:
