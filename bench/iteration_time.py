@@ -41,7 +41,8 @@ def markdown(record: dict) -> str:
     """The rows as one table a (task, method, seeds), both flag settings side by side."""
     by: dict[tuple, dict] = {}
     for r in record["rows"]:
-        by.setdefault((r["task"], r["method"], r["seeds"], r.get("device", record.get("device", "?"))), {})[r["flags"]] = r
+        card = r.get("device", record.get("device", "?"))
+        by.setdefault((r["task"], r["method"], r["seeds"], card), {})[r["flags"]] = r
     lines = [f"Commands: {'; '.join(f'`{c}`' for c in record.get('commands', []))}", "",
              f"Last run: {record.get('device', '?')}; jax {record.get('jax', '?')}. Each row names its card.", "",
              "| task | method | seeds | card | envs/seed | s / iteration (default) | s / iteration (deterministic) "

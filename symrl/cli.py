@@ -18,6 +18,10 @@ import sys
 COMMANDS = ("symrl.audit.command", "symrl.train.command", "symrl.compare.command", "symrl.policy.command",
             "symrl.envs.command")
 
+IMPORT_VAR = "SYMRL_IMPORT"
+"""Modules (dotted names or ``.py`` files, comma-separated) every command imports first: a task of
+your own registers itself there (`symrl.envs.register`), and every command then finds it by name."""
+
 
 class UsageError(Exception):
     """Bad input from the user: printed as one line, exit status 2."""
@@ -31,7 +35,9 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     from symrl import __version__
 
-    parser = _Parser(prog="symrl", description="Morphological-symmetry-aware deep RL.")
+    parser = _Parser(prog="symrl", description="Morphological-symmetry-aware deep RL.",
+                     epilog=f"{IMPORT_VAR}=MODULE[,FILE.py,...]: modules every command imports first, e.g. one that "
+                            "registers a task of your own (symrl.envs.register; docs/add_a_task.md).")
     parser.add_argument("--version", action="version", version=f"symrl {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name in COMMANDS:
@@ -63,6 +69,29 @@ def compile_cache() -> str | None:
     return os.environ.get("JAX_COMPILATION_CACHE_DIR") or None
 
 
+def import_user_modules() -> list[str]:
+    """Import what `IMPORT_VAR` names; returns the names. One line (UsageError) on one that fails."""
+    import importlib.util
+
+    done = []
+    for item in filter(None, (x.strip() for x in os.environ.get(IMPORT_VAR, "").split(","))):
+        try:
+            if item.endswith(".py"):
+                path = os.path.abspath(item)
+                spec = importlib.util.spec_from_file_location(os.path.splitext(os.path.basename(path))[0], path)
+                if spec is None or not os.path.isfile(path):
+                    raise FileNotFoundError(f"no file {item}")
+                mod = importlib.util.module_from_spec(spec)
+                sys.modules[spec.name] = mod
+                spec.loader.exec_module(mod)
+            else:
+                importlib.import_module(item)
+        except Exception as e:  # the user's module: its error is theirs, in one line
+            raise UsageError(f"{IMPORT_VAR}: {item}: {type(e).__name__}: {e}") from None
+        done.append(item)
+    return done
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one sub-command. Its function prints its results to ``args.stdout``; under ``--json``
     that is the only thing on stdout: everything else printed meanwhile goes to stderr (e.g. a
@@ -72,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         compile_cache()
+        import_user_modules()
         args.stdout = sys.stdout
         json_only = getattr(args, "json", False)
         with contextlib.redirect_stdout(sys.stderr) if json_only else contextlib.nullcontext():

@@ -1,6 +1,8 @@
 """The CLI's JAX compilation cache: on by default, in $SYMRL_JAX_CACHE, off when that is empty; bad input
-found while building a task's env (a spec it refuses, a model file MuJoCo cannot parse): one line, exit 2."""
+found while building a task's env (a spec it refuses, a model file MuJoCo cannot parse): one line, exit 2;
+a task of your own reached through SYMRL_IMPORT."""
 
+import json
 import os
 import re
 import subprocess
@@ -9,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+ROOT = Path(__file__).resolve().parents[1]
 PROBE = ("from symrl.cli import compile_cache; used = compile_cache(); import jax; "
          "print(used, jax.config.jax_compilation_cache_dir)")
 
@@ -148,3 +151,32 @@ def test_parse_errors_in_an_included_file_name_it_and_its_line(tmp_path):
     with pytest.raises(ModelParseError, match=re.escape(f"{d / 'scene.xml'}: line 2: MuJoCo cannot parse it: "
                                                         f"cannot open the included file {d / 'a1.xml'}")):
         mjcf_spec(d / "scene.xml")
+
+
+def test_a_task_of_your_own_reaches_every_command_through_symrl_import(tmp_path, monkeypatch, capsys):
+    """A spec outside tasks/ and an env class with `spec_path`, registered by a module that
+    SYMRL_IMPORT names: `symrl audit NAME` and `symrl train NAME` find both by the task's name."""
+    from symrl.cli import main
+    from symrl.envs import REGISTRY
+    from symrl.symmetry.spec import REGISTERED_SPECS
+
+    spec = tmp_path / "my-reach.toml"
+    toy = (ROOT / "tasks" / "toy-reach.toml").read_text()
+    spec.write_text(toy.replace('name = "toy-reach"', 'name = "my-reach"', 1))
+    module = tmp_path / "my_reach.py"
+    module.write_text(f"from symrl.envs import register\nfrom symrl.envs.toy import ToyReach\n\n\n"
+                      f"class MyReach(ToyReach):\n    spec_name = 'my-reach'\n    spec_path = {str(spec)!r}\n\n\n"
+                      "register('my-reach', MyReach)\n")
+    monkeypatch.setenv("SYMRL_IMPORT", str(module))
+    monkeypatch.setitem(REGISTRY, "my-reach", None)  # undone after the test, as is what the module adds
+    monkeypatch.setitem(REGISTERED_SPECS, "my-reach", spec)
+    assert main(["audit", "my-reach", "--static"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"my-reach ({spec}): symmetric") and out.endswith("1/1 specs pass\n")
+    assert main(["train", "my-reach", "--method", "sym", "--iterations", "1", "--num-envs", "8", "--no-progress",
+                 "--out", str(tmp_path / "run")]) == 0
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["task"] == "my-reach"
+    monkeypatch.setenv("SYMRL_IMPORT", str(tmp_path / "missing.py"))
+    err = _one_line_exit_2(["audit", "my-reach", "--static"], capsys)
+    missing = tmp_path / "missing.py"
+    assert err == f"error: SYMRL_IMPORT: {missing}: FileNotFoundError: no file {missing}"

@@ -206,9 +206,20 @@ def main(argv=None) -> int:
     p.add_argument("--anymal", action="store_true", help="also MuJoCo Menagerie's ANYmal C, before and after")
     p.add_argument("--only-failing", action="store_true", help="per quantity, only failing rows (or the worst)")
     args = p.parse_args(argv)
+    from symrl.cli import UsageError, import_user_modules
+    from symrl.envs.registry import UnknownEnvError
+    from symrl.symmetry import SpecError
+
     ok = True
-    for t in args.tasks:
-        rows = check_model(task_model(t))
+    for i, t in enumerate(args.tasks):
+        try:
+            if i == 0:
+                import_user_modules()  # SYMRL_IMPORT: a task of your own, as for every symrl command
+            model = task_model(t)
+        except (UsageError, SpecError, UnknownEnvError) as e:
+            print(f"error: {e.args[0] if isinstance(e, KeyError) else e}", file=sys.stderr)
+            return 2
+        rows = check_model(model)
         ok &= all(r.passed for r in rows)
         print(render(rows, f"{t}", args.only_failing), end="\n\n")
     if args.anymal:

@@ -9,6 +9,7 @@ import (MJX), so that listing names stays cheap::
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
 if TYPE_CHECKING:
@@ -90,8 +91,17 @@ REGISTRY: dict[str, Callable[..., "SymEnv"]] = {
 
 def register(name: str, factory: Callable[..., "SymEnv"]) -> None:
     """Register a task of your own (e.g. an env class defined in a notebook) under `name`, so that
-    `load`, `symrl audit` and `symrl train` find it. An existing name is replaced."""
+    `load`, `symrl audit` and `symrl train` find it, and `load_spec(name)` its class's ``spec_path``.
+    An existing name is replaced. From the shell, ``SYMRL_IMPORT`` names the module that calls this
+    (`symrl.cli`)."""
+    from symrl.symmetry.spec import REGISTERED_SPECS
+
     REGISTRY[name] = factory
+    path = getattr(factory, "spec_path", None)
+    if path:
+        REGISTERED_SPECS[name] = Path(path)
+    else:
+        REGISTERED_SPECS.pop(name, None)
 
 
 def names() -> list[str]:

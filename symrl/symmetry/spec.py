@@ -138,15 +138,23 @@ def spec_files() -> list[Path]:
     return sorted(root.glob("*.toml")) + sorted((root / "paper").glob("*.toml"))
 
 
+REGISTERED_SPECS: dict[str, Path] = {}
+"""Task name -> spec file of tasks outside ``tasks/`` (`symrl.envs.register` fills it from an env
+class's ``spec_path``), so that a task name finds its spec as a shipped one's does."""
+
+
 def resolve_spec_path(task_or_path: str | os.PathLike) -> Path:
-    """A path to an existing file, or a task name looked up in ``tasks/`` and ``tasks/paper/``."""
+    """A path to an existing file, or a task name: a registered task's spec (`REGISTERED_SPECS`),
+    else one looked up in ``tasks/`` and ``tasks/paper/``."""
     p = Path(task_or_path)
     if p.suffix == ".toml" or p.exists():
         return p
+    if str(task_or_path) in REGISTERED_SPECS:
+        return REGISTERED_SPECS[str(task_or_path)]
     for cand in (tasks_dir() / f"{p}.toml", tasks_dir() / "paper" / f"{p}.toml"):
         if cand.exists():
             return cand
-    names = ", ".join(f.stem for f in spec_files())
+    names = ", ".join(sorted({f.stem for f in spec_files()} | set(REGISTERED_SPECS)))
     raise SpecError(str(task_or_path), "task", f"no spec named {str(task_or_path)!r}; valid: {names}")
 
 
