@@ -179,6 +179,36 @@ def derive_tendon_table(model: mujoco.MjModel, hinge: Mapping[str, MirrorRow] | 
     return rows
 
 
+def actuator_partners(model: mujoco.MjModel,
+                      hinge: Mapping[str, MirrorRow]) -> list[tuple[int | None, MirrorRow | None]]:
+    """Per actuator, the actuator that drives the mirror image of its transmission and the mirror row
+    of that transmission (a hinge of `hinge` or a fixed tendon); ``(None, None)`` for an actuator
+    with another transmission, or a joint `hinge` does not hold.
+
+    Raises:
+        ValueError: an actuator whose transmission's mirror image no actuator drives.
+    """
+    tendon = derive_tendon_table(model, hinge) if model.ntendon else {}
+    by_trn = {(int(model.actuator_trntype[u]), int(model.actuator_trnid[u, 0])): u for u in range(model.nu)}
+    out = []
+    for u in range(model.nu):
+        typ, obj = int(model.actuator_trntype[u]), int(model.actuator_trnid[u, 0])
+        if typ == mujoco.mjtTrn.mjTRN_JOINT and model.joint(obj).name in hinge:
+            r = hinge[model.joint(obj).name]
+            key = (typ, model.joint(r.partner).id)
+        elif typ == mujoco.mjtTrn.mjTRN_TENDON:
+            r = tendon[model.tendon(obj).name]
+            key = (typ, model.tendon(r.partner).id)
+        else:
+            out.append((None, None))
+            continue
+        if key not in by_trn:
+            name = model.actuator(u).name
+            raise ValueError(f"actuator {name!r}: no actuator drives its mirror image {r.partner!r}")
+        out.append((by_trn[key], r))
+    return out
+
+
 def derive_actuator_table(model: mujoco.MjModel, tol: float = 1e-6) -> dict[str, MirrorRow]:
     """Partner and sign of every actuator, through its transmission (hinge joint or fixed tendon).
 
@@ -186,26 +216,12 @@ def derive_actuator_table(model: mujoco.MjModel, tol: float = 1e-6) -> dict[str,
     parameters, and control ranges that map onto each other (``-reversed`` for F = -1). A
     control mapped to itself with F = -1 must have a range symmetric about 0.
     """
-    hinge = derive_hinge_table(model)
-    tendon = derive_tendon_table(model, hinge) if model.ntendon else {}
-    by_trn = {}
-    for a in range(model.nu):
-        by_trn[(int(model.actuator_trntype[a]), int(model.actuator_trnid[a, 0]))] = a
     rows = {}
-    for a in range(model.nu):
+    for a, (b, r) in enumerate(actuator_partners(model, derive_hinge_table(model))):
         name = model.actuator(a).name
-        typ, obj = int(model.actuator_trntype[a]), int(model.actuator_trnid[a, 0])
-        if typ == mujoco.mjtTrn.mjTRN_JOINT:
-            r = hinge[model.joint(obj).name]
-            key = (typ, model.joint(r.partner).id)
-        elif typ == mujoco.mjtTrn.mjTRN_TENDON:
-            r = tendon[model.tendon(obj).name]
-            key = (typ, model.tendon(r.partner).id)
-        else:
-            raise ValueError(f"actuator {name!r}: transmission type {typ} not supported")
-        if key not in by_trn:
-            raise ValueError(f"actuator {name!r}: no actuator drives its mirror image {r.partner!r}")
-        b = by_trn[key]
+        if b is None:
+            raise ValueError(f"actuator {name!r}: transmission type {model.actuator_trntype[a]} (or a joint without "
+                             "a mirror row) not supported")
         for field in ("actuator_gear", "actuator_gainprm", "actuator_biasprm", "actuator_dynprm",
                       "actuator_dyntype", "actuator_gaintype", "actuator_biastype"):
             if not np.allclose(getattr(model, field)[a], getattr(model, field)[b], atol=tol):

@@ -29,7 +29,7 @@ import dataclasses
 import mujoco
 import numpy as np
 
-from symrl.envs.mirror import S, derive_body_partners, derive_hinge_table, derive_tendon_table
+from symrl.envs.mirror import S, actuator_partners, derive_body_partners, derive_hinge_table
 
 EXACT = 1e-12
 """Relative difference below which `symmetrize` leaves a pair's values as they are (rounding of
@@ -101,21 +101,9 @@ def partner_pairs(model: mujoco.MjModel, data: mujoco.MjData | None = None) -> l
         a, b = model.joint(r.name).id, model.joint(r.partner).id
         if a <= b:
             pairs.append(Pair("joint", a, b, r.flip))
-    tendon = derive_tendon_table(model, hinge) if model.ntendon else {}
-    by_trn = {(int(model.actuator_trntype[u]), int(model.actuator_trnid[u, 0])): u for u in range(model.nu)}
-    for u in range(model.nu):
-        typ, obj = int(model.actuator_trntype[u]), int(model.actuator_trnid[u, 0])
-        if typ == mujoco.mjtTrn.mjTRN_JOINT and model.joint(obj).name in hinge:
-            r = hinge[model.joint(obj).name]
-            key = (typ, model.joint(r.partner).id)
-        elif typ == mujoco.mjtTrn.mjTRN_TENDON:
-            r = tendon[model.tendon(obj).name]
-            key = (typ, model.tendon(r.partner).id)
-        else:
-            continue
-        v = by_trn.get(key)
+    for u, (v, r) in enumerate(actuator_partners(model, hinge)):
         if v is None:
-            raise ValueError(f"actuator {model.actuator(u).name!r}: no actuator drives its mirror image {r.partner!r}")
+            continue
         if u <= v:
             pairs.append(Pair("actuator", u, v, r.flip))
     geoms = geom_partners(model, body_perm, data)
