@@ -10,7 +10,7 @@ no Rust panic, within the case's time limit.
     .venv/bin/python tests/probe_inputs.py            # every case, then the table
     .venv/bin/python tests/probe_inputs.py spec flag  # only the cases of these groups
 
-Not collected by pytest (no ``test_`` prefix); tests/test_bad_inputs.py runs its quick cases.
+Not collected by pytest (no ``test_`` prefix) and run by no test: run it by hand after a change to how input is read.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""The trainer: one jit-compiled PPO iteration over vmapped envs, for the five methods.
+"""The trainer: one jit-compiled PPO iteration over vmapped envs, for all six methods (the paper's
+five and rsl_rl's mirror loss).
 
     from symrl.envs import load
     from symrl.train import TrainConfig, make_train
