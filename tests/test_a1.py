@@ -157,7 +157,7 @@ def test_printed_table29_agrees_with_the_kinematics_but_for_the_names(task):
     by name (the audit's spec_vs_kinematics). Mapped onto the actuators (fl_hip_joint -> FL_hip),
     every side, flip and partner equals the derived table, and so does the runnable spec."""
     from symrl.audit.rollout import kinematics_check
-    from symrl.envs.mirror import derive_actuator_table, joint_table_mismatches
+    from symrl.envs.mirror import derive_actuator_table, joint_table_disagreements
 
     a1, _ = _a1()
     model = a1.make_model()
@@ -167,7 +167,8 @@ def test_printed_table29_agrees_with_the_kinematics_but_for_the_names(task):
     assert not row.passed and {w for w, _ in row.worst} == {
         f"{j.name}: not an actuator of the model" for j in printed.joints} | {
         "actuators of the model that no joint row names: " + ", ".join(model.actuator(a).name for a in range(model.nu))}
-    assert len(joint_table_mismatches(printed, model)) == 1  # the one line on the names, no per-row line
+    rows = joint_table_disagreements(printed, model)  # rows and actuators unpaired by name, no row that differs
+    assert rows and not any(r.fields for r in rows) and all(r.spec is None or r.model is None for r in rows)
 
     def actuator(name):  # fl_hip_joint -> FL_hip
         leg, link, _ = name.split("_")

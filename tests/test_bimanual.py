@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 
 from symrl.envs import bimanual
-from symrl.envs.mirror import derive_actuator_table, joint_table_mismatches
+from symrl.envs.mirror import derive_actuator_table, joint_table_disagreements
 from symrl.symmetry import load_spec, mirror_act, mirror_obs, swap_onehot
 
 TASKS = bimanual.TASKS
@@ -115,7 +115,7 @@ def test_smoke(task):
 def test_spec_joint_table_is_derived_from_kinematics(task):
     spec = load_spec(task)
     mj = bimanual.make_model(task)
-    assert joint_table_mismatches(spec, mj) == []
+    assert joint_table_disagreements(spec, mj) == []
     derived = derive_actuator_table(mj)
     assert [(j.name, j.side, j.flip, spec.joints[j.to].name) for j in spec.joints] == \
         [(n, derived[n].side, derived[n].flip, derived[n].partner) for n in (j.name for j in spec.joints)]

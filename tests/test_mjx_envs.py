@@ -255,10 +255,10 @@ def test_pruned_contacts_hold_the_body_above_the_floor(task):
 
 @pytest.mark.parametrize("task", TASKS)
 def test_spec_joint_table_is_the_kinematics_derived_one(task):
-    from symrl.envs.mirror import joint_table_mismatches
+    from symrl.envs.mirror import joint_table_disagreements
 
     env = make_env(task)
-    assert joint_table_mismatches(load_spec(task, warn=False), env.mj_model) == []
+    assert joint_table_disagreements(load_spec(task, warn=False), env.mj_model) == []
 
 
 def test_derived_humanoid_table_differs_from_printed_table9_only_in_the_shoulders():

@@ -45,7 +45,8 @@ import sys
 import mujoco
 import numpy as np
 
-from symrl.envs.symmetrize import _kinematics, mirrored_values, partner_pairs, relative_difference, symmetrize
+from symrl.envs.mirror import default_kinematics
+from symrl.envs.symmetrize import mirrored_values, partner_pairs, relative_difference, symmetrize
 
 STRICT = False
 """Whether a model asymmetry fails `symrl audit` (see the module docstring); else a warning."""
@@ -102,7 +103,7 @@ def check_model(model: mujoco.MjModel) -> list[ModelRow]:
     Raises:
         ValueError: the kinematics have no mirror image (`partner_pairs`).
     """
-    data = _kinematics(model)
+    data = default_kinematics(model)
     rows = []
     for pair in partner_pairs(model, data):
         name, partner = _name(model, pair.kind, pair.a), _name(model, pair.kind, pair.b)

@@ -83,7 +83,8 @@ def side_of(y: float, tol: float) -> str:
 
 # --- derivation from the model -------------------------------------------------------------------
 
-def _default_kinematics(model: mujoco.MjModel) -> mujoco.MjData:
+def default_kinematics(model: mujoco.MjModel) -> mujoco.MjData:
+    """An ``MjData`` at ``qpos0`` with its kinematics (and centre-of-mass frames) computed."""
     data = mujoco.MjData(model)
     data.qpos[:] = model.qpos0
     mujoco.mj_kinematics(model, data)
@@ -118,7 +119,7 @@ def derive_hinge_table(model: mujoco.MjModel, tol: float = 1e-6) -> dict[str, Mi
     Raises ValueError naming the joint if a joint has no mirror image (the model is not
     left-right symmetric about y = 0).
     """
-    data = _default_kinematics(model)
+    data = default_kinematics(model)
     kinds = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     joints = [j for j in range(model.njnt) if int(model.jnt_type[j]) in kinds]
     anchors = data.xanchor[joints]
@@ -263,7 +264,7 @@ def derive_body_partners(model: mujoco.MjModel, tol: float = 1e-6) -> np.ndarray
     child of its parent's partner, whose frame is the mirrored frame S R S or that turned by a
     half-turn about one of its axes (`body_frame_turns`); among several, the one with the exact
     mirrored frame. Bodies are visited parents first (MuJoCo's body order)."""
-    data = _default_kinematics(model)
+    data = default_kinematics(model)
     mat = data.xmat.reshape(-1, 3, 3)
     perm = np.arange(model.nbody)
     for b in range(1, model.nbody):
@@ -284,7 +285,7 @@ def body_frame_turns(model: mujoco.MjModel, perm: np.ndarray, inertial: bool = F
     frames) in the default pose, P the partners (`derive_body_partners`): the identity for a
     mirrored frame, a half-turn for one turned (identity or diagonal ±1 entries). Rigid bodies
     keep the relation in every pose, so the mirrored frame of b is S R_P(b) S T_b."""
-    data = _default_kinematics(model)
+    data = default_kinematics(model)
     mat = (data.ximat if inertial else data.xmat).reshape(-1, 3, 3)
     out = np.stack([(S @ mat[perm[b]] @ S).T @ mat[b] for b in range(model.nbody)])
     bad = [model.body(b).name for b in range(model.nbody) if not _half_turn(out[b])]
@@ -312,7 +313,7 @@ def derive_sensor_map(model: mujoco.MjModel, tol: float = 1e-6) -> tuple[np.ndar
     mirrored site, in that site's (mirrored) frame (force, torque, gyro, velocimeter,
     accelerometer); each subtree sensor (centre of mass, its velocity, angular momentum; world
     frame) to the same-type sensor of the mirrored body."""
-    data = _default_kinematics(model)
+    data = default_kinematics(model)
     sensor_sites = sorted({int(model.sensor_objid[s]) for s in range(model.nsensor)
                            if model.sensor_objtype[s] == mujoco.mjtObj.mjOBJ_SITE})
     site_partner = _frame_partners(data.site_xpos, data.site_xmat,
@@ -543,15 +544,6 @@ def joint_table_disagreements(spec, model: mujoco.MjModel,
     named = {j.name for j in spec.joints}
     out += [TableDisagreement(n, None, d) for n, d in derived.items() if n not in named]
     return out
-
-
-def joint_table_mismatches(spec, model: mujoco.MjModel) -> list[str]:
-    """`joint_table_disagreements` as lines: one for the rows and actuators that do not pair up by
-    name, then one per row that differs (empty when the spec matches the kinematics)."""
-    rows = joint_table_disagreements(spec, model)
-    unpaired = sorted(r.name for r in rows if r.spec is None or r.model is None)
-    out = [f"joints: spec rows {unpaired} are not exactly the model's actuators"] if unpaired else []
-    return out + [str(r) for r in rows if r.fields]
 
 
 def rows_disagree(n: int) -> str:

@@ -29,7 +29,7 @@ import dataclasses
 import mujoco
 import numpy as np
 
-from symrl.envs.mirror import S, actuator_partners, derive_body_partners, derive_hinge_table
+from symrl.envs.mirror import S, actuator_partners, default_kinematics, derive_body_partners, derive_hinge_table
 
 EXACT = 1e-12
 """Relative difference below which `symmetrize` leaves a pair's values as they are (rounding of
@@ -53,19 +53,12 @@ class Pair:
     """F of a joint or actuator pair (+1 otherwise)."""
 
 
-def _kinematics(model: mujoco.MjModel) -> mujoco.MjData:
-    data = mujoco.MjData(model)
-    data.qpos[:] = model.qpos0
-    mujoco.mj_kinematics(model, data)
-    return data
-
-
 def geom_partners(model: mujoco.MjModel, body_perm: np.ndarray, data: mujoco.MjData | None = None,
                   tol: float = 1e-4) -> dict[int, int]:
     """Partner geom of each geom that has one: among the partner body's geoms of the same type,
     the one nearest the geom's mirrored world position at ``qpos0`` (within `tol` m, so that a
     slightly asymmetric model still pairs), each taken once, in the body's geom order."""
-    data = _kinematics(model) if data is None else data
+    data = default_kinematics(model) if data is None else data
     out = {}
     for b in range(model.nbody):
         p = int(body_perm[b])
@@ -93,7 +86,7 @@ def partner_pairs(model: mujoco.MjModel, data: mujoco.MjData | None = None) -> l
     Raises:
         ValueError: naming the element, where the kinematics have no mirror image (the mirror's).
     """
-    data = _kinematics(model) if data is None else data
+    data = default_kinematics(model) if data is None else data
     body_perm = derive_body_partners(model)
     pairs = [Pair("body", b, int(body_perm[b])) for b in range(1, model.nbody) if body_perm[b] >= b]
     hinge = derive_hinge_table(model)
@@ -207,7 +200,7 @@ def symmetrize(model: mujoco.MjModel) -> mujoco.MjModel:
     Raises:
         ValueError: the kinematics have no mirror image (`partner_pairs`).
     """
-    data = _kinematics(model)
+    data = default_kinematics(model)
     m = model
     for pair in partner_pairs(m, data):
         a, b, f = pair.a, pair.b, pair.flip
