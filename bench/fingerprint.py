@@ -108,8 +108,9 @@ def main(argv=None) -> int:
     if not args.compare:
         return 0
     before = json.loads(Path(args.compare).read_text())
-    diff = [f"{part}/{k}: {before[part].get(k)} -> {out[part].get(k)}" for part in out
-            for k in sorted(set(out[part]) | set(before[part])) if before[part].get(k) != out[part].get(k)]
+    # only what this run fingerprinted (--tasks, --no-train leave the rest out)
+    diff = [f"{part}/{k}: {before[part].get(k)} -> {v}" for part in out for k, v in sorted(out[part].items())
+            if before[part].get(k) != v]
     print("\n".join(diff) if diff else "identical: " + ", ".join(f"{len(v)} {k}" for k, v in out.items()))
     return 1 if diff else 0
 
