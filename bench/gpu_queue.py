@@ -4,18 +4,19 @@
     python bench/gpu_queue.py sizes                # each series' seconds-per-iteration fit and seed groups
     python bench/gpu_queue.py next                 # the next open entry (exit 1: none left)
     python bench/gpu_queue.py run --out DIR        # run the next open entry, write what it made into DIR
-    python bench/gpu_queue.py unpack DIR           # what came back: into results/ and bench/, pool, pages
+    python bench/gpu_queue.py unpack DIR           # what came back: into results/ and bench/records/, pool, pages
 
 `run` is what `bash bench/gpu_run.sh next` calls on the GPU machine. A training entry trains each of
 its methods with `symrl compare` (one call a method, seeds vmapped) and after each finished method
 writes ``<task>-gpu<envs>-<iterations>.seeds<a>-<b>.tar.gz`` (the seed group's folder without
 checkpoints or TensorBoard logs; with each method's best.msgpack where the entry says
 keep_best) into DIR, so whatever finished comes back even if the command is
-cut short. A bench entry writes DIR/bench/: bench/profile_iteration.py's and
+cut short. A bench entry writes DIR/bench/records/: bench/profile_iteration.py's and
 bench/train_throughput.py's tables, and the card they ran on; a sim entry bench/sim_throughput.py's.
 A training entry is done when its folder holds every method finished at the entry's iterations, a
-bench or sim entry when its tables are in bench/ with the entry's commands; committing what `unpack`
-wrote marks it so.
+bench or sim entry when its tables are in bench/records/ with the entry's commands; committing what
+`unpack` wrote marks it so. The records' folder is `RECORDS` (bench/records_index.py, which writes
+its index); this script reads no other path in it but `RECORD`'s.
 """
 
 from __future__ import annotations
@@ -28,6 +29,10 @@ import tarfile
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the scripts beside this one
+
+from records_index import RECORDS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 QUEUE = ROOT / "bench" / "gpu_queue.toml"
@@ -45,12 +50,13 @@ class Bench:
     profile: tuple[str, ...]
 
     def commands(self) -> dict[str, str]:
-        """bench/ file -> the command that writes it (as the file records it)."""
+        """Record (bench/records/ file) -> the command that writes it (as the file records it)."""
         t = self.task
-        return {f"bench/profile_gpu_{t}.md": f"python bench/profile_iteration.py --task {t} --methods "
-                                              f"{','.join(self.profile)} --out bench/profile_gpu_{t}.md",
-                f"bench/train_gpu_{t}.md": f"python bench/train_throughput.py --task {t} --iterations 5 --methods "
-                                           f"{','.join(self.methods)} --seeds 5 --out bench/train_gpu_{t}.md"}
+        profile, train = f"{RECORDS}/profile_gpu_{t}.md", f"{RECORDS}/train_gpu_{t}.md"
+        return {profile: f"python bench/profile_iteration.py --task {t} --methods {','.join(self.profile)} "
+                         f"--out {profile}",
+                train: f"python bench/train_throughput.py --task {t} --iterations 5 --methods "
+                       f"{','.join(self.methods)} --seeds 5 --out {train}"}
 
     def done(self, root: Path = ROOT) -> bool:
         return all((root / f).exists() and c in (root / f).read_text() for f, c in self.commands().items())
@@ -61,7 +67,7 @@ class Bench:
 
     @property
     def folder(self) -> str:
-        return "bench"
+        return RECORDS
 
 
 @dataclass(frozen=True)
@@ -75,7 +81,7 @@ class Sim:
     name: str
 
     def commands(self) -> dict[str, str]:
-        f = f"bench/sim_gpu_{self.name}_{self.num_envs}.md"
+        f = f"{RECORDS}/sim_gpu_{self.name}_{self.num_envs}.md"
         return {f: f"python bench/sim_throughput.py --tasks {','.join(self.tasks)} --num-envs {self.num_envs} "
                    f"--steps 32 --repeats 3 --out {f}"}
 
@@ -86,7 +92,7 @@ class Sim:
 
     @property
     def folder(self) -> str:
-        return "bench"
+        return RECORDS
 
 
 @dataclass(frozen=True)
@@ -126,7 +132,7 @@ def _span(seeds) -> str:
     return f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else str(seeds[0])
 
 
-RECORD = ROOT / "bench" / "iteration_gpu.json"
+RECORD = ROOT / RECORDS / "iteration_gpu.json"
 """Seconds per iteration measured on a GPU (bench/iteration_time.py), the sizes of `Series` groups."""
 
 BUDGET_S = 540
@@ -144,7 +150,7 @@ def measured_points(task: str, root: Path = ROOT, record: Path | None = None) ->
     s_per_iteration, first_iteration_s, flags ("default" or "deterministic") and source."""
     import json
 
-    record = record or root / "bench" / RECORD.name
+    record = record or root / RECORDS / RECORD.name
     points = []
     if record.exists():
         data = json.loads(record.read_text())
@@ -214,7 +220,7 @@ def group_size(f: Fit | None, iterations: int, most: int) -> int:
 @dataclass(frozen=True)
 class Measure:
     """The seconds per iteration of `methods` on `task` at 1 and 3 vmapped seeds, default XLA flags
-    (bench/iteration_time.py into bench/iteration_gpu.json): what a `Series` is sized from."""
+    (bench/iteration_time.py into bench/records/iteration_gpu.json): what a `Series` is sized from."""
 
     index: int
     task: str
@@ -222,7 +228,7 @@ class Measure:
 
     def commands(self) -> dict[str, str]:
         return {RECORD.name + f" ({s} seed{'s' * (s > 1)})": f"python bench/iteration_time.py --tasks {self.task} "
-                f"--methods {','.join(self.methods)} --seeds {s} --out bench/{RECORD.name}" for s in (1, 3)}
+                f"--methods {','.join(self.methods)} --seeds {s} --out {RECORDS}/{RECORD.name}" for s in (1, 3)}
 
     def done(self, root: Path = ROOT) -> bool:
         got = {(p["method"], p["seeds"]) for p in measured_points(self.task, root) if p["flags"] == "default"}
@@ -231,7 +237,7 @@ class Measure:
     def describe(self) -> str:
         return f"#{self.index} {self.task}: measure seconds per iteration of {', '.join(self.methods)} at 1 and 3 seeds"
 
-    folder = "bench"
+    folder = RECORDS
 
 
 @dataclass(frozen=True)
@@ -315,8 +321,8 @@ class Series:
 
 def load_queue(path: Path = QUEUE) -> list[Entry | Bench | Sim]:
     """The entries of `path`; one line naming the entry and field on a malformed one (ValueError)."""
+    from symrl.methods import METHOD_NAMES
     from symrl.symmetry import load_spec
-    from symrl.train.command import METHOD_NAMES
 
     data = tomllib.loads(path.read_text())
     entries = []
@@ -403,8 +409,8 @@ def pack(entry: Entry, out: Path, root: Path = ROOT) -> Path:
 
 
 def run_bench(entry: Bench | Sim, out: Path) -> int:
-    """Each of the entry's commands, writing under ``out/bench/`` (a failure does not stop the next)."""
-    (out / "bench").mkdir(parents=True, exist_ok=True)
+    """Each of the entry's commands, writing under ``out/bench/records/`` (a failure does not stop the next)."""
+    (out / RECORDS).mkdir(parents=True, exist_ok=True)
     rc = 0
     for f, command in entry.commands().items():
         args = command.split()[1:]  # "python" -> this interpreter
@@ -414,14 +420,15 @@ def run_bench(entry: Bench | Sim, out: Path) -> int:
 
 
 def run_measure(entry: Measure, out: Path) -> int:
-    """Both of the entry's measurements into the repository's record, then the record into ``out/bench/``."""
-    (out / "bench").mkdir(parents=True, exist_ok=True)
+    """Both of the entry's measurements into the repository's record, then the record into
+    ``out/bench/records/``."""
+    (out / RECORDS).mkdir(parents=True, exist_ok=True)
     rc = 0
     for command in entry.commands().values():
         rc = subprocess.call([sys.executable, *command.split()[1:]], cwd=ROOT) or rc
     for f in (RECORD, RECORD.with_suffix(".md")):
         if f.exists():
-            shutil.copyfile(f, out / "bench" / f.name)
+            shutil.copyfile(f, out / RECORDS / f.name)
     return rc
 
 
@@ -451,18 +458,21 @@ def run(entry, out: Path) -> int:
 
 
 def unpack(src: Path, root: Path = ROOT) -> list[str]:
-    """Copy the bench tables in ``src/bench/`` into ``root/bench/`` (with ``card.txt`` beside the
-    training-throughput table as ``<name>_card.txt``), extract every archive `run` wrote in `src`
-    into `root`, then pool each budget folder's finished seed groups into its summary
+    """Copy the bench tables in ``src/bench/records/`` into ``root/bench/records/`` (with ``card.txt``
+    beside the training-throughput table as ``<name>_card.txt``), extract every archive `run` wrote in
+    `src` into `root`, then pool each budget folder's finished seed groups into its summary
     (``symrl summary --pool``); returns the files and folders written."""
     from symrl.compare.runner import CompareFolderError, pool
 
     written = []
-    if (src / "bench" / RECORD.name).exists():  # the measurements: rows merged into the record here
+    got = src / RECORDS if (src / RECORDS).is_dir() else src / "bench"  # src/bench/: a run from before the move
+    if got.is_dir():
+        (root / RECORDS).mkdir(parents=True, exist_ok=True)
+    if (got / RECORD.name).exists():  # the measurements: rows merged into the record here
         import json
 
-        mine = root / "bench" / RECORD.name
-        theirs = json.loads((src / "bench" / RECORD.name).read_text())
+        mine = root / RECORDS / RECORD.name
+        theirs = json.loads((got / RECORD.name).read_text())
         if mine.exists():
             key = lambda r: (r["task"], r["method"], r["seeds"], r["flags"], r.get("device"))  # noqa: E731
             new = {key(r) for r in theirs["rows"]}
@@ -470,16 +480,15 @@ def unpack(src: Path, root: Path = ROOT) -> list[str]:
             theirs["rows"] = [r for r in ours["rows"] if key(r) not in new] + theirs["rows"]
             theirs["commands"] = list(dict.fromkeys(ours.get("commands", []) + theirs.get("commands", [])))
         mine.write_text(json.dumps(theirs, indent=2))
-        sys.path.insert(0, str(ROOT / "bench"))
         from iteration_time import markdown
 
         mine.with_suffix(".md").write_text(markdown(theirs))
-        written.append(f"bench/{RECORD.name}")
-    for table in sorted((src / "bench").glob("*_gpu_*.md")) + sorted((src / "bench").glob("*_gpu_*.json")):
-        shutil.copyfile(table, root / "bench" / table.name)
-        written.append(f"bench/{table.name}")
-        if table.name.startswith("train_gpu_") and table.suffix == ".md" and (src / "bench" / "card.txt").exists():
-            shutil.copyfile(src / "bench" / "card.txt", root / "bench" / f"{table.stem}_card.txt")
+        written.append(f"{RECORDS}/{RECORD.name}")
+    for table in sorted(got.glob("*_gpu_*.md")) + sorted(got.glob("*_gpu_*.json")):
+        shutil.copyfile(table, root / RECORDS / table.name)
+        written.append(f"{RECORDS}/{table.name}")
+        if table.name.startswith("train_gpu_") and table.suffix == ".md" and (got / "card.txt").exists():
+            shutil.copyfile(got / "card.txt", root / RECORDS / f"{table.stem}_card.txt")
     for archive in sorted(src.glob("*.tar.gz")):
         with tarfile.open(archive) as tar:
             names = tar.getnames()
@@ -498,10 +507,13 @@ def unpack(src: Path, root: Path = ROOT) -> list[str]:
 
 
 def refresh_pages() -> int:
-    """docs/results.md, results/README.md and the README's results block, from the folders."""
+    """docs/results.md, results/README.md and the README's results block, from the folders; the index of
+    bench/records/."""
+    import records_index
     from symrl.compare import pages
 
-    return pages.main([])
+    rc = pages.main([])
+    return records_index.main([]) or rc
 
 
 def main(argv=None) -> int:

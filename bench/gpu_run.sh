@@ -14,8 +14,8 @@
 # symrl/_verify.abi3.so; $OUT an empty folder whose files are what comes back. Nothing is left
 # to resume on the machine: an entry of the queue trains its methods to the end, and each finished
 # method's folder is packed into $OUT at once (bench/gpu_queue.py unpack puts it into results/).
-# The benchmark writes $OUT/bench/card.txt and $OUT/bench/<name>.md/.json; `python bench/gpu_queue.py
-# unpack DIR` copies them into bench/, as it does for a queue entry.
+# The benchmark writes $OUT/bench/records/card.txt and $OUT/bench/records/<name>.md/.json; `python
+# bench/gpu_queue.py unpack DIR` copies them into bench/records/, as it does for a queue entry.
 set -u
 mode=${1:?usage: bash bench/gpu_run.sh next | bench TASK}
 python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site \
@@ -24,11 +24,14 @@ export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 SYMRL_DM_CONTROL_SUITE=$PWD/
   MENAGERIE_ROOT=$PWD/.assets/menagerie SYMRL_ISAACGYMENVS=$PWD/.assets/isaacgymenvs
 # XLA's compilation cache: kept on a warm machine between commands (an ignored folder of the tree)
 export JAX_COMPILATION_CACHE_DIR=$PWD/.jaxcache
-mkdir -p "$OUT/bench"
+REC=$OUT/bench/records  # as bench/records/ of the repository, where unpack puts them
+mkdir -p "$REC"
 { nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader
   python3 -c "import jax,flax,optax,mujoco,brax;print('jax',jax.__version__,'flax',flax.__version__,
     'optax',optax.__version__,'mujoco',mujoco.__version__,'brax',brax.__version__)" 2>/dev/null
-} > "$OUT/bench/card.txt" 2>&1
+  echo "Command: \`bash bench/gpu_run.sh $*\`"
+  echo "Date: $(date -u +%F)"
+} > "$REC/card.txt" 2>&1
 if [ "$mode" = next ]; then
   python3 bench/gpu_queue.py run --out "$OUT" 2>&1 | grep -v "Warning\|Failed to import"
   rc=${PIPESTATUS[0]}
@@ -38,13 +41,13 @@ fi
 task=${2:?usage: bash bench/gpu_run.sh bench TASK}
 for n in ${SIM_ENVS:-}; do
   python3 bench/sim_throughput.py --tasks "$task" --num-envs "$n" --steps 32 --repeats 3 \
-    --out "$OUT/bench/sim_gpu_${task}_$n.md" 2>&1 | grep "^| $task" | tail -1
+    --out "$REC/sim_gpu_${task}_$n.md" 2>&1 | grep "^| $task" | tail -1
 done
 [ -n "${PROFILE_METHODS:-}" ] && timeout "${PROFILE_LIMIT:-200}" python3 bench/profile_iteration.py --task "$task" \
   --methods "$PROFILE_METHODS" \
-  --out "$OUT/bench/${PROFILE_NAME:-profile_gpu_$task}.md" 2>&1 | grep -v Warning | tail -30
+  --out "$REC/${PROFILE_NAME:-profile_gpu_$task}.md" 2>&1 | grep -v Warning | tail -30
 [ "${BENCH_METHODS:-x}" = - ] || timeout "${BENCH_LIMIT:-400}" python3 bench/train_throughput.py --task "$task" \
   --iterations 5 \
   --methods "${BENCH_METHODS:-ppo,sym,sym:fuse_mirror=off,aug,marl,emlp,mirror}" --seeds 5 ${BENCH_ARGS:-} \
-  --out "$OUT/bench/${BENCH_NAME:-train_gpu_$task}.md" 2>&1 | grep -v Warning | tail -30
-ls -la "$OUT/bench"
+  --out "$REC/${BENCH_NAME:-train_gpu_$task}.md" 2>&1 | grep -v Warning | tail -30
+ls -la "$REC"

@@ -9,7 +9,7 @@ Markdown beside it (same name, .md) shows them side by side.
 
 Usage (repository root):
     python bench/iteration_time.py --tasks op3-locomotion,a1-locomotion --methods ppo,sym --seeds 3 \\
-        --out bench/iteration_gpu.json
+        --out bench/records/iteration_gpu.json
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from records_index import RECORDS, today  # noqa: E402
 
 DETERMINISTIC = "--xla_gpu_deterministic_ops=true"
 FLAGS = os.environ.get("XLA_FLAGS", "")  # as given, before `import symrl` adds its CPU flag
@@ -44,6 +46,7 @@ def markdown(record: dict) -> str:
         card = r.get("device", record.get("device", "?"))
         by.setdefault((r["task"], r["method"], r["seeds"], card), {})[r["flags"]] = r
     lines = [f"Commands: {'; '.join(f'`{c}`' for c in record.get('commands', []))}", "",
+             *([f"Date: {record['date']} (the last run).", ""] if record.get("date") else []),
              f"Last run: {record.get('device', '?')}; jax {record.get('jax', '?')}. Each row names its card.", "",
              "| task | method | seeds | card | envs/seed | s / iteration (default) | s / iteration (deterministic) "
              "| deterministic cost | env-steps/s (deterministic) | first iteration [s] |",
@@ -75,8 +78,9 @@ def main(argv=None):
     out = Path(args.out)
     record = load(out)
     dev = jax.devices()[0]
-    record.update(device=getattr(dev, "device_kind", dev.platform), jax=jax.__version__, host=platform.machine())
-    given = [a if a != args.out else f"bench/{out.name}" for a in (argv if argv is not None else sys.argv[1:])]
+    record.update(device=getattr(dev, "device_kind", dev.platform), jax=jax.__version__, host=platform.machine(),
+                  date=today())
+    given = [a if a != args.out else f"{RECORDS}/{out.name}" for a in (argv if argv is not None else sys.argv[1:])]
     command = (f"XLA_FLAGS={FLAGS} " if FLAGS else "") + " ".join(["python", "bench/" + Path(__file__).name, *given])
     record["commands"] = [c for c in record.get("commands", []) if c != command] + [command]
     for task in args.tasks.split(","):

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Mutation testing of the core (bench/mutation.md): mutmut 2's mutants of the Python modules, each run against
+# Mutation testing of the core (bench/records/mutation.md): mutmut 2's mutants of the Python modules, each run against
 # the fast tests that cover its module (bench/mutation_run.py), and cargo-mutants on the verifier's checks.
 #
 #   bench/mutation.sh [module ...]            # default: every module of bench/mutation_run.py's TESTS

@@ -10,7 +10,8 @@ traced device time: launches, host work and idle gaps.
 
 Usage (repository root; on a GPU machine the device plane's "XLA Ops" line is read, on CPU the host
 threads' ops, which may overlap):
-    python bench/profile_iteration.py --task humanoid-run --methods ppo,sym --out bench/profile_gpu_humanoid-run.md
+    python bench/profile_iteration.py --task humanoid-run --methods ppo,sym \\
+        --out bench/records/profile_gpu_humanoid-run.md
 On a GPU, XLA groups ops into command buffers, which the trace does not break down: the table then says so,
 and `XLA_FLAGS=--xla_gpu_enable_command_buffer=` gives every op its part.
 """
@@ -31,6 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import jax  # noqa: E402
+from records_index import today  # noqa: E402
 
 # the trainer's scopes, most specific first (an op inside rollout/reset counts as reset)
 SCOPES = ("policy", "env_step", "reset", "rollout", "gae", "update", "obs_stats")
@@ -153,7 +155,7 @@ def profile(task: str, method: str, iterations: int, num_envs: int | None) -> di
 def markdown(task: str, rows: list[dict], command: str) -> str:
     dev = jax.devices()[0]
     order = ["rollout/env_step", "rollout/reset", "rollout/policy", "rollout", "gae", "update", "obs_stats", "other"]
-    lines = [f"Command: `{command}`", "",
+    lines = [f"Command: `{command}`", "", f"Date: {today()}.", "",
              f"Device: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}. Task {task}, one seed, "
              f"{rows[0]['num_envs']} envs x {rows[0]['unroll']} steps an iteration. Milliseconds per iteration "
              "(share of the wall time).", "",

@@ -7,7 +7,7 @@ valid states. Compile time is measured separately (lower + compile), then the co
 ``--repeats`` times; the best run is reported.
 
 Usage (from the repository root):
-    python bench/sim_throughput.py --num-envs 64 --steps 100 --out bench/sim_cpu.md
+    python bench/sim_throughput.py --num-envs 64 --steps 100 --out bench/records/sim_cpu.md
     python bench/sim_throughput.py --num-envs 4096 --tasks humanoid-run,quadruped-locomotion
     python bench/sim_throughput.py --env contacts=body --tasks humanoid-run
 """
@@ -25,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
+from records_index import RECORDS, today  # noqa: E402
 
 TASKS = ("humanoid-run", "humanoid-backflip", "quadruped-locomotion", "quadruped-handstand")
 
@@ -81,6 +82,8 @@ def markdown(rows: list[dict], command: str) -> str:
     lines = [
         f"Command: `{command}`",
         "",
+        f"Date: {today()}.",
+        "",
         f"Device: {dev.platform} ({getattr(dev, 'device_kind', '')}), {jax.device_count()} device(s); host "
         f"{platform.processor() or platform.machine()}, jax {jax.__version__}, mujoco {mujoco.__version__}.",
         "",
@@ -95,11 +98,11 @@ def markdown(rows: list[dict], command: str) -> str:
 
 
 def bench_command(script: str, argv, out: str | None) -> str:
-    """The command line that regenerates a report, with `out` shown as ``bench/<name>``: gpu_run.sh
-    writes under the GPU machine's $OUT and `bench/gpu_queue.py unpack` puts the file in bench/."""
+    """The command line that regenerates a report, with `out` shown as ``bench/records/<name>``: gpu_run.sh
+    writes under the GPU machine's $OUT and `bench/gpu_queue.py unpack` puts the file in bench/records/."""
     given = list(argv if argv is not None else sys.argv[1:])
     if out and out in given:
-        given[given.index(out)] = f"bench/{Path(out).name}"
+        given[given.index(out)] = f"{RECORDS}/{Path(out).name}"
     return f"python bench/{script} " + shlex.join(given)
 
 

@@ -1,6 +1,6 @@
 """Smoke learning check: a short ppo run per task on this machine, and whether its return rises.
 
-    python bench/smoke_learn.py --tasks cg-humanoid-run,a1-locomotion --iterations 30 --out bench/learn_cpu.md
+    python bench/smoke_learn.py --tasks cg-humanoid-run,a1-locomotion --iterations 30 --out bench/records/learn_cpu.md
 
 Each task trains `--iterations` iterations of ppo at `--num-envs` envs x its spec's unroll length
 (one seed, the task's other [train] defaults). The table reports the mean per-step reward of the
@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from records_index import today
 
 WINDOW = 5
 """Iterations averaged at the start and at the end of a run."""
@@ -54,7 +55,7 @@ def smoke(task: str, iterations: int, num_envs: int, out: Path) -> dict:
 def markdown(rows: list[dict], command: str) -> str:
     import jax
 
-    lines = [f"Command: `{command}`", "",
+    lines = [f"Command: `{command}`", "", f"Date: {today()}.", "",
              f"Device: {jax.devices()[0].platform}, host {platform.processor() or platform.machine()}, "
              f"jax {jax.__version__}. ppo, one seed. Reward per step: the mean over every env step of an "
              f"iteration's rollout, averaged over the first and the last {WINDOW} iterations; it rises where the "

@@ -1,6 +1,6 @@
 """Training throughput of every method on toy-reach on this machine's CPU.
 
-    PYTHONPATH=. python bench/toy_cpu.py [--iterations 20] [--repeats 3] [--out bench/toy_cpu.md]
+    PYTHONPATH=. python bench/toy_cpu.py [--iterations 20] [--repeats 3] [--out bench/records/toy_cpu.md]
 
 For each XLA flag set (XLA's defaults, and the faster-compiling ``--xla_cpu_use_fusion_emitters=false``
 that tests/conftest.py uses) a fresh process builds every method's trainer with toy-reach's default
@@ -21,6 +21,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+from records_index import RECORDS, today
 
 METHODS = ("ppo", "aug", "emlp", "marl", "sym")
 FLAG_SETS = {"default": "", "fast-compile": "--xla_cpu_use_fusion_emitters=false"}
@@ -149,7 +151,7 @@ def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--iterations", type=int, default=20)
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--out", default="bench/toy_cpu.md")
+    p.add_argument("--out", default=f"{RECORDS}/toy_cpu.md")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--learn-worker", help=argparse.SUPPRESS)
     args = p.parse_args()
@@ -187,6 +189,8 @@ def main() -> int:
         "```bash",
         f"PYTHONPATH=. python bench/toy_cpu.py --iterations {args.iterations} --repeats {args.repeats}",
         "```",
+        "",
+        f"Date: {today()}.",
         "",
         f"Machine: {_machine()}. Load average before/after: {load_before[0]:.1f} / {load_after[0]:.1f} "
         "(the machine was shared with other jobs; throughput is the fastest of the repeats).",

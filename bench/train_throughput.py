@@ -14,7 +14,7 @@ ceiling at the same batch, in one process on one card (ARCHITECTURE.md, "Perform
 - sim-only: bench/sim_throughput.py's scan of env.step with random actions, `unroll` steps.
 
 Usage (repository root):
-    python bench/train_throughput.py --task humanoid-run --num-envs 4096 --unroll 32 --out bench/train_gpu.md
+    python bench/train_throughput.py --task humanoid-run --num-envs 4096 --unroll 32 --out bench/records/train_gpu.md
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import jax  # noqa: E402
+from records_index import today  # noqa: E402
 
 
 def bench_ours(task: str, method: str, num_envs: int, unroll: int, iterations: int, seeds: int) -> dict:
@@ -97,7 +98,7 @@ def markdown(task, rows, ceilings, num_envs, command) -> str:
     dev = jax.devices()[0]
     sim = ceilings[num_envs]
     lines = [
-        f"Command: `{command}`", "",
+        f"Command: `{command}`", "", f"Date: {today()}.", "",
         f"Device: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}; host {platform.machine()}.", "",
         f"Task {task}. Sim-only ceiling at the same batch: **{sim['env_steps_per_s']:,.0f}** env-steps/s "
         f"({sim['num_envs']} envs, {sim['steps']}-step scan, compile {sim['compile_s']:.1f} s).", "",
@@ -166,8 +167,10 @@ def main(argv=None):
     def save():  # after every row: what finished survives a failure or a kill of what follows
         if args.out:
             Path(args.out).write_text(markdown(args.task, rows, ceilings, args.num_envs, command.strip()))
+            dev = jax.devices()[0]
             Path(args.out).with_suffix(".json").write_text(json.dumps(
-                {"sim": ceilings[args.num_envs], "ceilings": ceilings, "rows": rows}, indent=2, default=str))
+                {"command": command.strip(), "device": getattr(dev, "device_kind", dev.platform), "date": today(),
+                 "sim": ceilings[args.num_envs], "ceilings": ceilings, "rows": rows}, indent=2, default=str))
 
     # one seed of each method, brax, then the vmapped seeds (and those of --scaling-envs): a kill loses the last
     per_seed = [args.num_envs] + ([args.scaling_envs] if args.scaling_envs else [])

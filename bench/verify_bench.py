@@ -1,6 +1,6 @@
 """The Rust verifier's rollout checks and its nearest-operator QP against Python baselines.
 
-    PYTHONPATH=. python bench/verify_bench.py [--repeats 3] [--out bench/verify_cpu.md]
+    PYTHONPATH=. python bench/verify_bench.py [--repeats 3] [--out bench/records/verify_cpu.md]
 
 Needs cvxpy for the QP baseline (a benchmark-only dependency: ``pip install -e '.[bench]'``).
 
@@ -39,6 +39,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from records_index import RECORDS, today
 
 ROOT = Path(__file__).resolve().parents[1]
 N_CHECK = 100_000
@@ -167,7 +168,7 @@ def wide_spec_text():
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--out", default=str(ROOT / "bench" / "verify_cpu.md"))
+    ap.add_argument("--out", default=str(ROOT / RECORDS / "verify_cpu.md"))
     ap.add_argument("--skip-wide-cvxpy", action="store_true", help="skip cvxpy on the 100-entry group")
     args = ap.parse_args(argv)
 
@@ -301,6 +302,8 @@ def main(argv=None) -> int:
         "```bash",
         f"PYTHONPATH=. .venv/bin/python bench/verify_bench.py --repeats {args.repeats}",
         "```",
+        "",
+        f"Date: {today()}.",
         "",
         f"Machine: {cpu}, {os.cpu_count()} logical cores, Python {platform.python_version()}, numpy "
         f"{np.__version__}, scipy {scipy.__version__}, cvxpy {cv_version}, clarabel (Python) "

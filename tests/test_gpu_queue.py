@@ -1,5 +1,6 @@
 """bench/gpu_queue.py: the queue file parses, names its folders by task, envs and budget, finds the
-next open entry from the finished runs, and packs and unpacks a seed group's folder."""
+next open entry from the finished runs, and packs and unpacks a seed group's folder and the records
+(bench/records/, the one folder it reads and writes records in)."""
 
 import importlib.util
 import json
@@ -23,9 +24,9 @@ def test_the_shipped_queue_parses_and_leads_with_the_papers_robots():
     series = [e for e in rest if isinstance(e, gpu_queue.Series)]
     assert isinstance(bench, gpu_queue.Bench) and bench.task == "humanoid-run"
     assert isinstance(sim, gpu_queue.Sim) and sim.tasks[0] == "humanoid-run" and sim.num_envs == 4096
-    assert sim.commands() == {"bench/sim_gpu_paper-robots_4096.md": (
+    assert sim.commands() == {"bench/records/sim_gpu_paper-robots_4096.md": (
         "python bench/sim_throughput.py --tasks " + ",".join(sim.tasks)
-        + " --num-envs 4096 --steps 32 --repeats 3 --out bench/sim_gpu_paper-robots_4096.md")}
+        + " --num-envs 4096 --steps 32 --repeats 3 --out bench/records/sim_gpu_paper-robots_4096.md")}
     bidex = {t for s in sims for t in s.tasks if t.startswith("bidex-")}
     assert bidex == {"bidex-lift-underarm", "bidex-two-catch-underarm", "bidex-catch-underarm", "bidex-catch-abreast",
                      "bidex-door-open-inward", "bidex-block-stack", "bidex-grasp-and-place"}
@@ -46,10 +47,22 @@ def test_the_shipped_queue_parses_and_leads_with_the_papers_robots():
     assert all(s.task.startswith("bidex-") and s.iterations == 750 for s in series[13:15])
 
 
+def test_every_record_the_queue_names_is_in_the_records_folder_and_the_run_ones_are_committed():
+    entries = gpu_queue.load_queue()
+    named = {f: c for e in entries if isinstance(e, (gpu_queue.Bench, gpu_queue.Sim)) for f, c in e.commands().items()}
+    assert gpu_queue.RECORDS == "bench/records" and gpu_queue.RECORD.parent == ROOT / "bench" / "records"
+    # each entry's record is where its command writes it: --out the record itself, under bench/records/
+    assert all(f.startswith("bench/records/") and c.endswith(f" --out {f}") for f, c in named.items())
+    assert {e.folder for e in entries if not isinstance(e, (gpu_queue.Entry, gpu_queue.Series))} == {"bench/records"}
+    # the throughput and sim-only entries that ran (#1-#5) are done by the committed records
+    bench, *sims = entries[:5]
+    assert bench.done() and all(isinstance(s, gpu_queue.Sim) and s.done() for s in sims)
+
+
 def _record(root: Path, rows) -> None:
-    """bench/iteration_gpu.json under `root` with rows (method, seeds, s/iteration[, flags])."""
-    (root / "bench").mkdir(parents=True, exist_ok=True)
-    (root / "bench" / "iteration_gpu.json").write_text(json.dumps({"rows": [
+    """bench/records/iteration_gpu.json under `root` with rows (method, seeds, s/iteration[, flags])."""
+    (root / "bench" / "records").mkdir(parents=True, exist_ok=True)
+    (root / "bench" / "records" / "iteration_gpu.json").write_text(json.dumps({"rows": [
         {"task": "op3-locomotion", "method": m, "seeds": n, "s_per_iteration": t, "first_iteration_s": 40.0,
          "flags": flags, "num_envs": 4096} for m, n, t, *f in rows for flags in [f[0] if f else "default"]]}))
 
@@ -81,7 +94,7 @@ def test_a_series_measures_then_fills_its_groups_and_skips_what_cannot_fit(tmp_p
     assert isinstance(step, gpu_queue.Measure) and step.methods == ("ppo", "sym")
     assert list(step.commands().values()) == [
         f"python bench/iteration_time.py --tasks op3-locomotion --methods ppo,sym --seeds {n} "
-        "--out bench/iteration_gpu.json" for n in (1, 3)]
+        "--out bench/records/iteration_gpu.json" for n in (1, 3)]
     # 100 iterations: t(n) = 0.5 + 0.5 n -> 110 + 100 (0.5 + 0.5 n) <= 540 for n <= 7, capped at 5 seeds
     _record(tmp_path, [("ppo", 1, 0.9), ("sym", 1, 1.0), ("ppo", 3, 2.0), ("sym", 3, 2.0)])
     assert step.done(tmp_path)
@@ -117,9 +130,9 @@ def test_finished_gpu_runs_are_measurements_too(tmp_path):
     cpu.mkdir(parents=True)
     cpu.joinpath("summary.json").write_text(d.joinpath("summary.json").read_text().replace("NVIDIA H200", "cpu"))
     _record(tmp_path, [("ppo", 1, 0.1)])  # a smoke test of bench/iteration_time.py on a CPU sizes nothing
-    rows = json.loads((tmp_path / "bench" / "iteration_gpu.json").read_text())
+    rows = json.loads((tmp_path / "bench" / "records" / "iteration_gpu.json").read_text())
     rows["rows"][0]["device"] = "cpu"
-    (tmp_path / "bench" / "iteration_gpu.json").write_text(json.dumps(rows))
+    (tmp_path / "bench" / "records" / "iteration_gpu.json").write_text(json.dumps(rows))
     (p,) = gpu_queue.measured_points("op3-locomotion", tmp_path)
     assert p == {"method": "sym", "seeds": 1, "s_per_iteration": pytest.approx(0.25), "first_iteration_s": 35.0,
                  "flags": "default", "source": "results/op3-locomotion-gpu4096-1500/seeds0/sym"}
@@ -129,11 +142,16 @@ def test_unpack_merges_the_measurements_into_the_record(tmp_path):
     src, dest = tmp_path / "out", tmp_path / "dest"
     _record(dest, [("ppo", 1, 0.9), ("ppo", 3, 2.0)])
     _record(src, [("ppo", 3, 1.5), ("sym", 3, 1.6)])
-    assert gpu_queue.unpack(src, dest) == ["bench/iteration_gpu.json"]
-    rows = json.loads((dest / "bench" / "iteration_gpu.json").read_text())["rows"]
+    assert gpu_queue.unpack(src, dest) == ["bench/records/iteration_gpu.json"]
+    rows = json.loads((dest / "bench" / "records" / "iteration_gpu.json").read_text())["rows"]
     assert sorted((r["method"], r["seeds"], r["s_per_iteration"]) for r in rows) == [
         ("ppo", 1, 0.9), ("ppo", 3, 1.5), ("sym", 3, 1.6)]
-    assert "| op3-locomotion | sym | 3 |" in (dest / "bench" / "iteration_gpu.md").read_text()
+    assert "| op3-locomotion | sym | 3 |" in (dest / "bench" / "records" / "iteration_gpu.md").read_text()
+    # what a run from before bench/records/ left in DIR/bench/ is unpacked into bench/records/ all the same
+    old = tmp_path / "old"
+    (old / "bench").mkdir(parents=True)
+    (src / "bench" / "records" / "iteration_gpu.json").rename(old / "bench" / "iteration_gpu.json")
+    assert gpu_queue.unpack(old, dest) == ["bench/records/iteration_gpu.json"]
 
 
 def _finish(root: Path, folder: str, method: str, iterations: int) -> None:
@@ -148,7 +166,7 @@ def test_next_entry_follows_the_finished_runs_and_pack_unpack_round_trip(tmp_pat
     sims = [e for e in rest if isinstance(e, gpu_queue.Sim)]
     entries = [e for e in rest if isinstance(e, gpu_queue.Entry)]
     assert gpu_queue.next_entry([bench, sim, *rest], tmp_path) is bench
-    (tmp_path / "bench").mkdir()
+    (tmp_path / "bench" / "records").mkdir(parents=True)
     for f, command in bench.commands().items():  # a table of another command leaves the entry open
         (tmp_path / f).write_text(f"Command: `{command.replace('ppo,sym', 'ppo')}`\n")
     assert not bench.done(tmp_path)
@@ -172,18 +190,19 @@ def test_next_entry_follows_the_finished_runs_and_pack_unpack_round_trip(tmp_pat
     assert not two.done(tmp_path)
 
     out, dest = tmp_path / "out", tmp_path / "dest"
-    (out / "bench").mkdir(parents=True)
-    (dest / "bench").mkdir(parents=True)
+    (out / "bench" / "records").mkdir(parents=True)
     archive = gpu_queue.pack(entries[0], out, tmp_path)
     assert archive.name == "humanoid-run-gpu4096-1000.seeds0-1.tar.gz"
     for f in bench.commands():
         (out / f).write_text((tmp_path / f).read_text())
-    (out / "bench" / "card.txt").write_text("NVIDIA H100 80GB HBM3\n")
-    assert gpu_queue.unpack(out, dest) == ["bench/profile_gpu_humanoid-run.md", "bench/train_gpu_humanoid-run.md",
+    (out / "bench" / "records" / "card.txt").write_text("NVIDIA H100 80GB HBM3\n")
+    assert gpu_queue.unpack(out, dest) == ["bench/records/profile_gpu_humanoid-run.md",
+                                           "bench/records/train_gpu_humanoid-run.md",
                                            "results/humanoid-run-gpu4096-1000"]
     assert entries[0].done(dest) and not (dest / entries[0].folder / "ppo" / "checkpoint.msgpack").exists()
     assert not (dest / entries[0].folder / "ppo" / "best.msgpack").exists()
-    assert bench.done(dest) and (dest / "bench" / "train_gpu_humanoid-run_card.txt").read_text().startswith("NVIDIA")
+    card = dest / "bench" / "records" / "train_gpu_humanoid-run_card.txt"
+    assert bench.done(dest) and card.read_text().startswith("NVIDIA")
     # an entry with keep_best brings its best checkpoint back, never the last one
     keep = next(e for e in entries if e.keep_best)
     _finish(tmp_path, keep.folder, keep.methods[0], keep.iterations)
