@@ -27,7 +27,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from records_index import RECORDS, today  # noqa: E402
 
 DETERMINISTIC = "--xla_gpu_deterministic_ops=true"
-FLAGS = os.environ.get("XLA_FLAGS", "")  # as given, before `import symrl` adds its CPU flag
+# as given, without the CPU flag `import symrl` adds (a parent that imported symrl, as gpu_queue.py does, passes
+# it on): it changes nothing on a GPU and is no part of the command a user types
+FLAGS = " ".join(f for f in os.environ.get("XLA_FLAGS", "").split()
+                 if not f.startswith("--xla_cpu_enable_concurrency_optimized_scheduler"))
 
 
 def flags_key() -> str:
