@@ -1,8 +1,9 @@
 """Fuzzing the Python spec reader (hypothesis), and the two readers against each other.
 
 Whatever the bytes, `load_spec` returns a `Spec` or raises `SpecError` with one line naming the
-file; nothing else escapes. On TOML documents over the spec's vocabulary and on shipped specs with a
-number replaced, the Python and Rust readers accept the same files and build the same operators.
+file; nothing else escapes. On TOML documents over the spec's vocabulary (robots and `use` rows
+included) and on shipped specs and robot files with a number replaced, the Python and Rust readers
+accept the same files and build the same operators.
 
 Examples per property: ``SYMRL_FUZZ_CASES``, by default 1,000 (bytes), 300 (TOML: hypothesis draws these slowly),
 800 (valid-looking specs) and 200 (shipped specs, 4-20 KB each): 2,300 in all. The longer run:
@@ -15,6 +16,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -39,6 +41,45 @@ def fuzz(default: int):
 
 _verify = pytest.importorskip("symrl._verify")
 _DIR = tempfile.mkdtemp(prefix="symrl-fuzz-")
+# fuzz.toml's robots: the shipped ones (for the shipped specs), `a` over the fuzzer's words and `q`,
+# whose file says it is robot `a`
+shutil.copytree(ROOT / "tasks" / "robots", Path(_DIR) / "robots")
+(Path(_DIR) / "robots" / "a.toml").write_text("""[robot]
+name = "a"
+[[joints]]
+name = "a"
+side = "L+R"
+flip = -1
+to = "a"
+[[joints]]
+name = "b"
+side = "L"
+flip = 1
+to = "c"
+[[joints]]
+name = "c"
+side = "R"
+flip = 1
+to = "b"
+[[obs]]
+name = "q"
+dim = 3
+kind = "intrinsic"
+joints = true
+[[obs]]
+name = "b"
+dim = 2
+kind = "intrinsic"
+flip = [1]
+to = "c"
+[[obs]]
+name = "c"
+dim = 2
+kind = "intrinsic"
+flip = [1]
+to = "b"
+""")
+(Path(_DIR) / "robots" / "q.toml").write_text((Path(_DIR) / "robots" / "a.toml").read_text())
 
 
 def _file(data: bytes) -> Path:
@@ -52,8 +93,8 @@ def _python(path: Path):
     try:
         return load_spec(path, warn=False)
     except SpecError as e:
-        msg = str(e)
-        assert "\n" not in msg and msg.startswith(str(path)), msg
+        msg = str(e)  # naming the spec, or a robot file of the spec's robots/ folder
+        assert "\n" not in msg and msg.startswith((str(path), str(path.parent / "robots"))), msg
         return msg
 
 
@@ -61,8 +102,8 @@ def _rust(path: Path):
     try:
         return _verify.dense_operators(str(path))
     except _verify.SpecError as e:
-        msg = str(e)
-        assert "\n" not in msg and msg.startswith(str(path)), msg
+        msg = str(e)  # naming the spec, or a robot file of the spec's robots/ folder
+        assert "\n" not in msg and msg.startswith((str(path), str(path.parent / "robots"))), msg
         return msg
 
 
@@ -119,9 +160,9 @@ def _row(keys):
 
 @st.composite
 def documents(draw) -> str:
-    task = draw(_row(["name", "mode", "side_onehot", "total_obs", "total_act", "description", "x"]))
+    task = draw(_row(["name", "mode", "side_onehot", "total_obs", "total_act", "description", "robot", "x"]))
     joints = draw(st.lists(_row(["name", "side", "flip", "to", "x"]), max_size=5))
-    obs = draw(st.lists(_row(["name", "dim", "kind", "joints", "flip", "flip_period", "to", "x"]), max_size=5))
+    obs = draw(st.lists(_row(["name", "dim", "kind", "joints", "flip", "flip_period", "to", "use", "x"]), max_size=5))
     known = draw(st.lists(_row(["field", "printed", "used", "note"]), max_size=2))
     lines = ["[task]"] + [f'"{k}" = {_toml_value(v)}' for k, v in task.items()]
     for name, rows in (("joints", joints), ("obs", obs), ("known_inconsistencies", known)):
@@ -141,13 +182,17 @@ def valid_looking(draw) -> str:
     """Specs that get past the field checks often: n joints and a few blocks with random targets."""
     n = draw(st.integers(1, 4))
     names = [f"j{i}" for i in range(n)]
+    robot = draw(st.sampled_from([None, None, "a", "a", "q"]))  # robots/a.toml: 3 joints, blocks q, b, c
     lines = ['[task]', 'name = "t"', f'mode = "{draw(st.sampled_from(["symmetric", "asymmetric"]))}"',
-             f"side_onehot = {_toml_value(draw(st.booleans()))}"]
-    for i in range(n):
+             f"side_onehot = {_toml_value(draw(st.booleans()))}"] + ([f'robot = "{robot}"'] if robot else [])
+    n = 3 if robot else n
+    for i in range(0 if robot else n):
         lines += ["[[joints]]", f'name = "{names[i]}"', f'side = "{draw(st.sampled_from(["L", "R", "L+R"]))}"',
                   f"flip = {draw(st.sampled_from([1, -1, 1, -1, 0]))}", f'to = "{draw(st.sampled_from(names))}"']
+    for name in (draw(st.lists(st.sampled_from(["q", "b", "c", "d"]), max_size=3)) if robot else []):
+        lines += ["[[obs]]", f'use = "{name}"']
     blocks = draw(st.integers(1, 4))
-    bnames = [f"b{i}" for i in range(blocks)]
+    bnames = [f"b{i}" for i in range(blocks)] + (["b", "c"] if robot else [])
     for i in range(blocks):
         lines += ["[[obs]]", f'name = "{bnames[i]}"', f'kind = "{draw(st.sampled_from(["intrinsic", "extrinsic"]))}"']
         if draw(st.booleans()):
@@ -172,6 +217,9 @@ def test_valid_looking_specs_readers_agree(doc):
 
 SHIPPED = [p.read_text() for p in spec_files()]
 NUMBER = re.compile(r"(?<![A-Za-z0-9_.])\d+")
+# each shipped robot file and a shipped spec that names it
+ROBOTS = sorted({s.robot_file: s.path for s in reversed([load_spec(p, warn=False) for p in spec_files()])
+                 if s.robot_file}.items())
 
 
 @fuzz(200)
@@ -183,6 +231,26 @@ def test_shipped_specs_with_a_number_replaced_readers_agree(k, which, new):
     spans = [m.span() for m in NUMBER.finditer(text)]
     a, b = spans[which % len(spans)]
     _agree((text[:a] + new + text[b:]).encode())
+
+
+@fuzz(200)
+@given(st.integers(0, len(ROBOTS) - 1), st.integers(0, 10**6),
+       st.sampled_from(["0", "-1", "2", "4095", "1000000000000", "99999999999999999999", "nan", "3", "7"]))
+def test_shipped_robot_files_with_a_number_replaced_readers_agree(k, which, new):
+    """A number of a robot file changed, read through a spec that names it (in a folder of their own)."""
+    robot, spec = (Path(f) for f in ROBOTS[k])
+    text = robot.read_text()
+    spans = [m.span() for m in NUMBER.finditer(text)]
+    a, b = spans[which % len(spans)]
+    d = Path(_DIR) / "robot-fuzz"
+    (d / "robots").mkdir(parents=True, exist_ok=True)
+    (d / "robots" / robot.name).write_text(text[:a] + new + text[b:])
+    (d / spec.name).write_text(spec.read_text())
+    py, rs = _python(d / spec.name), _rust(d / spec.name)
+    assert isinstance(py, str) == isinstance(rs, str), (py if isinstance(py, str) else "accepted", rs)
+    if not isinstance(py, str):
+        for key, m in py.operators().dense().items():
+            np.testing.assert_array_equal(m, rs[key], err_msg=key)
 
 
 def test_regression_files_give_one_line():

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from symrl.symmetry import (
-    SpecError, SpecWarning, load_spec, merge_action, mirror_act, mirror_obs, spec_files, split_action, swap_onehot,
+    SpecError, SpecWarning, load_spec, merge_action, mirror_act, mirror_obs, spec_files, split_action, standalone_text,
+    swap_onehot,
 )
 
 SPECS = spec_files()
@@ -87,8 +88,7 @@ def test_split_merge_and_central_joint():
 
 
 def test_asymmetric_mode_does_not_permute_extrinsic(tmp_path):
-    text = load_spec("toy-reach").path
-    src = open(text).read().replace('mode = "symmetric"', 'mode = "asymmetric"')
+    src = standalone_text("toy-reach").replace('mode = "symmetric"', 'mode = "asymmetric"')
     p = tmp_path / "asym.toml"
     p.write_text(src)
     spec = load_spec(p)
@@ -142,3 +142,270 @@ def test_empty_obs_list_is_rejected_by_both_readers(tmp_path):
     _verify = pytest.importorskip("symrl._verify", reason="native module not built")
     with pytest.raises(_verify.SpecError, match="^" + re.escape(f"{p}: obs: ")):
         _verify.static_audit(str(p))
+
+
+# --- robot files (tasks/robots/<robot>.toml) ---------------------------------------------------------------
+
+DATA = Path(__file__).parent / "data"
+TWIN_JOINTS = """
+[[joints]]
+to = "waist"
+name = "waist"
+flip = -1
+side = "L+R"
+[[joints]]
+to = "r_hip"
+name = "l_hip"
+flip = 1
+side = "L"
+[[joints]]
+to = "l_hip"
+name = "r_hip"
+flip = 1
+side = "R"
+[[joints]]
+to = "r_knee"
+name = "l_knee"
+flip = -1
+side = "L"
+[[joints]]
+to = "l_knee"
+name = "r_knee"
+flip = -1
+side = "R"
+"""
+# The two specs of tests/data/robots/twin.toml as they would be written without it, by hand.
+TWIN_INLINE = {
+    "twin-walk": '[task]\nname = "twin-walk"\nmode = "symmetric"\ntotal_obs = 29\ntotal_act = 5\n' + TWIN_JOINTS + """
+[[obs]]
+name = "q"
+kind = "intrinsic"
+dim = 5
+joints = true
+[[obs]]
+name = "qdot"
+kind = "intrinsic"
+dim = 5
+joints = true
+[[obs]]
+name = "omega"
+kind = "intrinsic"
+dim = 3
+flip = [0, 2]
+[[obs]]
+name = "goal"
+kind = "extrinsic"
+dim = 2
+flip = [1]
+[[obs]]
+name = "f_l"
+kind = "intrinsic"
+dim = 6
+flip = [1]
+flip_period = 3
+to = "f_r"
+[[obs]]
+name = "f_r"
+kind = "intrinsic"
+dim = 6
+flip = [1]
+flip_period = 3
+to = "f_l"
+[[obs]]
+name = "cmd_l"
+kind = "extrinsic"
+dim = 1
+to = "cmd_r"
+[[obs]]
+name = "cmd_r"
+kind = "extrinsic"
+dim = 1
+to = "cmd_l"
+[train]
+num_envs = 8
+""",
+    "twin-carry": '[task]\nname = "twin-carry"\nmode = "asymmetric"\nside_onehot = false\ntotal_obs = 24\n'
+    + TWIN_JOINTS + """
+[[obs]]
+name = "box"
+kind = "extrinsic"
+dim = 3
+flip = [1]
+[[obs]]
+name = "f_r"
+kind = "intrinsic"
+dim = 6
+flip = [1]
+flip_period = 3
+to = "f_l"
+[[obs]]
+name = "f_l"
+kind = "intrinsic"
+dim = 6
+flip = [1]
+flip_period = 3
+to = "f_r"
+[[obs]]
+name = "q"
+kind = "intrinsic"
+dim = 5
+joints = true
+[[obs]]
+name = "a_prev"
+kind = "intrinsic"
+dim = 5
+joints = true
+[[known_inconsistencies]]
+field = "task.total_obs"
+printed = 24
+used = 25
+note = "a printed total kept as printed"
+""",
+}
+
+
+def _same_content(a, b):
+    for f in ("name", "mode", "side_onehot", "joints", "obs", "train", "env", "task"):
+        assert getattr(a, f) == getattr(b, f), f
+    assert [w.split(": ", 1)[1] for w in a.warnings] == [w.split(": ", 1)[1] for w in b.warnings]
+
+
+@pytest.mark.parametrize("task", sorted(TWIN_INLINE))
+def test_a_robot_file_shared_by_two_specs_gives_the_inline_operators(task, tmp_path):
+    """twin-walk and twin-carry take the joints and blocks of tests/data/robots/twin.toml, in orders of
+    their own: each reads as the spec written out by hand, and builds the same operators in both readers."""
+    inline = tmp_path / f"{task}.toml"
+    inline.write_text(TWIN_INLINE[task])
+    spec, want = load_spec(DATA / f"{task}.toml", warn=False), load_spec(inline, warn=False)
+    _same_content(spec, want)
+    assert (spec.robot, spec.robot_file, want.robot) == ("twin", str(DATA / "robots" / "twin.toml"), None)
+    assert "robot" not in spec.task
+    ops, dense = spec.operators(), spec.operators().dense()
+    for k, m in want.operators().dense().items():
+        np.testing.assert_array_equal(dense[k], m, err_msg=k)
+    # pinned: waist on the plane (F = -1, both halves), hips swap (F = +1), knees swap (F = -1)
+    np.testing.assert_array_equal(ops.act_perm, [0, 2, 1, 4, 3])
+    np.testing.assert_array_equal(ops.act_sign, [-1, 1, 1, -1, -1])
+    np.testing.assert_array_equal(ops.left, [0, 1, 3])
+    np.testing.assert_array_equal(ops.right, [0, 2, 4])
+    fl, fr = spec.block_slice("f_l"), spec.block_slice("f_r")
+    np.testing.assert_array_equal(ops.obs_perm[fl], np.arange(fr.start, fr.stop))
+    np.testing.assert_array_equal(ops.obs_sign[fl], [1, -1, 1, 1, -1, 1])
+    q = spec.block_slice("q")
+    np.testing.assert_array_equal(ops.obs_perm[q] - q.start, [0, 2, 1, 4, 3])
+    assert [b.name for b in spec.obs][:2] == (["q", "qdot"] if task == "twin-walk" else ["box", "f_r"])
+    _verify = pytest.importorskip("symrl._verify", reason="native module not built")
+    rs = _verify.dense_operators(str(DATA / f"{task}.toml"))
+    for k, m in dense.items():
+        np.testing.assert_array_equal(np.asarray(rs[k]), m, err_msg=k)
+    # written out, the spec needs no robot file and reads the same
+    text = standalone_text(DATA / f"{task}.toml")
+    assert "robot =" not in text and "use =" not in text
+    alone = tmp_path / "alone" / f"{task}.toml"
+    alone.parent.mkdir()
+    alone.write_text(text)
+    _same_content(load_spec(alone, warn=False), want)
+
+
+def _twin(tmp_path, spec_edit=None, robot_edit=None, name="twin-walk"):
+    """A copy of tests/data's twin-walk (or `name`) and its robot in tmp_path, each edited by a function."""
+    (tmp_path / "robots").mkdir(exist_ok=True)
+    robot = (DATA / "robots" / "twin.toml").read_text()
+    (tmp_path / "robots" / "twin.toml").write_text(robot_edit(robot) if robot_edit else robot)
+    spec = (DATA / f"{name}.toml").read_text()
+    p = tmp_path / f"{name}.toml"
+    p.write_text(spec_edit(spec) if spec_edit else spec)
+    return p, tmp_path / "robots" / "twin.toml"
+
+
+_BLOCKS = "q, qdot, omega, f_l, f_r, a_prev"
+ROBOT_ERRORS = {  # case: (spec edit, robot edit, which file the line names, field, problem with {robot} for its path)
+    "missing robot file": (lambda s: s.replace('robot = "twin"', 'robot = "nope"'), None, "spec", "task.robot",
+                           "robot file {robots}/nope.toml not found; robots there: twin"),
+    "not a robot name": (lambda s: s.replace('robot = "twin"', 'robot = "../twin"'), None, "spec", "task.robot",
+                         "'../twin' is not a robot name (letters, digits, '_', '-' and '.', not starting with '.': "
+                         "the stem of robots/<name>.toml)"),
+    "robot.name of another robot": (None, lambda r: r.replace('name = "twin"', 'name = "triplet"'), "spec",
+                                    "task.robot", "{robot} is robot 'triplet' (its robot.name), not 'twin'"),
+    "unknown block": (lambda s: s.replace('use = "omega"', 'use = "omega2"'), None, "spec", "obs[2].use",
+                      f"no block 'omega2' in {{robot}} (its blocks: {_BLOCKS})"),
+    "block taken twice": (lambda s: s.replace('use = "qdot"', 'use = "q"'), None, "spec", "obs[1].use",
+                          "block 'q' of {robot} is already obs[0]"),
+    "a field beside use": (lambda s: s.replace('use = "omega"', 'use = "omega"\ndim = 3'), None, "spec", "obs[2].dim",
+                           "not allowed beside use (the row is the robot's block, as the robot file defines it)"),
+    "partner not taken": (lambda s: s.replace('[[obs]]\nuse = "f_r"\n', ''), None, "spec", "obs[4].use",
+                          "block 'f_l' of {robot} maps to 'f_r', which the spec does not take "
+                          "(add an [[obs]] row use = 'f_r')"),
+    "own block named like the robot's": (lambda s: s.replace('name = "goal"', 'name = "a_prev"'), None, "spec",
+                                         "obs[3].name", "'a_prev' is a block of {robot}: take it with use = 'a_prev', "
+                                                        "or name this one otherwise"),
+    "use without a robot": (lambda s: s.replace('robot = "twin"\n', '') + TWIN_JOINTS, None, "spec", "obs[0].use",
+                            "the spec names no robot (task.robot) to take block 'q' from"),
+    "the spec also defines joints": (lambda s: s + '\n[[joints]]\nname = "waist"\nside = "L+R"\nflip = -1\n'
+                                                   'to = "waist"\n', None, "spec", "joints",
+                                     "the joint table is the robot's, in {robot}: a spec that names a robot "
+                                     "(task.robot) lists no [[joints]]"),
+    "malformed robot file: a flip": (None, lambda r: r.replace('flip = 1\nto = "r_hip"', 'flip = 2\nto = "r_hip"'),
+                                     "robot", "joints[1].flip", "must be 1 or -1, got 2"),
+    "malformed robot file: an unknown table": (None, lambda r: r.replace("[robot]\n", "[model]\n"), "robot",
+                                               "model", "unknown table; a robot file holds [robot], [[joints]] and "
+                                                        "[[obs]]"),
+    "malformed robot file: no [robot]": (None, lambda r: r.split("[robot]")[0] + r[r.index("[[joints]]"):], "robot",
+                                         "robot", "missing table [robot]"),
+    "malformed robot file: a block's partner": (None, lambda r: r.replace('to = "f_l"', 'to = "q"'), "robot",
+                                                "obs[4].to", "block 'q' has dim 5, 'f_r' has dim 6"),
+    "malformed robot file: a joint-indexed dim": (None, lambda r: r.replace("dim = 5\nkind = \"intrinsic\"\njoints = "
+                                                                          "true\n\n[[obs]]\nname = \"qdot\"",
+                                                                          "dim = 4\nkind = \"intrinsic\"\njoints = "
+                                                                          "true\n\n[[obs]]\nname = \"qdot\""),
+                                                  "robot", "obs[0].dim", "joint-indexed block has dim 4 but the joint "
+                                                  "list has 5 entries (a robot file lists no known_inconsistencies)"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(ROBOT_ERRORS))
+def test_a_bad_robot_or_use_is_one_line_naming_the_files_in_both_readers(case, tmp_path):
+    spec_edit, robot_edit, named, field, problem = ROBOT_ERRORS[case]
+    p, robot = _twin(tmp_path, spec_edit, robot_edit)
+    want = f"{p if named == 'spec' else robot}: {field}: " + problem.format(robot=robot, robots=robot.parent)
+    with pytest.raises(SpecError) as e:
+        load_spec(p, warn=False)
+    assert str(e.value) == want
+    _verify = pytest.importorskip("symrl._verify", reason="native module not built")
+    with pytest.raises(_verify.SpecError) as e:
+        _verify.static_audit(str(p))
+    assert str(e.value) == want
+
+
+def test_malformed_robot_toml_and_a_robot_file_read_as_a_spec_name_the_robot_file(tmp_path):
+    p, robot = _twin(tmp_path, robot_edit=lambda r: r.replace("[[obs]]", "[[obs]", 1))
+    _verify = pytest.importorskip("symrl._verify", reason="native module not built")
+    for read, error in ((lambda f: load_spec(f, warn=False), SpecError), (_verify.static_audit, _verify.SpecError)):
+        with pytest.raises(error, match="^" + re.escape(f"{robot}: toml: ")) as e:
+            read(str(p))
+        assert "\n" not in str(e.value)
+        with pytest.raises(error) as e:
+            read(str(DATA / "robots" / "twin.toml"))
+        assert str(e.value) == (f"{DATA / 'robots' / 'twin.toml'}: task: missing: this is a robot file ([robot]), "
+                                "which a spec names in task.robot")
+
+
+def test_shipped_robots_are_written_once_and_shared():
+    """Each robot file in tasks/robots/ is named after itself and used by two or more shipped specs; a
+    spec with a robot written out stands alone and reads the same (the paper's transcriptions name none)."""
+    robots = sorted((SPECS[0].parent / "robots").glob("*.toml"))
+    assert {r.stem for r in robots} >= {"shadow-hands", "a1", "op3", "toy-arms"}
+    assert not any(p.parent.name == "robots" for p in SPECS)
+    users: dict[str, list[str]] = {}
+    for path in SPECS:
+        spec = load_spec(path, warn=False)
+        if spec.robot is None:
+            assert standalone_text(path) == path.read_text()
+            continue
+        assert path.parent.name != "paper", path
+        users.setdefault(spec.robot_file, []).append(spec.name)
+        text = standalone_text(path)
+        assert "\nrobot = " not in text and "\nuse = " not in text
+    assert sorted(users) == [str(r) for r in robots]
+    assert all(len(u) >= 2 for u in users.values()), users
+    assert len(users[str(robots[0].parent / "shadow-hands.toml")]) == 7

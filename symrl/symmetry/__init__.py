@@ -19,12 +19,14 @@ from symrl.symmetry.spec import (
     SpecWarning,
     load_spec,
     resolve_spec_path,
+    robot_file,
     spec_files,
+    standalone_text,
     tasks_dir,
 )
 
 __all__ = [
     "Joint", "ObsBlock", "Operators", "Spec", "SpecError", "SpecWarning", "build_operators", "left_to_right",
-    "load_spec", "merge_action", "mirror_act", "mirror_obs", "resolve_spec_path", "right_to_left", "spec_files",
-    "split_action", "swap_onehot", "tasks_dir",
+    "load_spec", "merge_action", "mirror_act", "mirror_obs", "resolve_spec_path", "right_to_left", "robot_file",
+    "spec_files", "split_action", "standalone_text", "swap_onehot", "tasks_dir",
 ]

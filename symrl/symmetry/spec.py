@@ -5,12 +5,18 @@ same operators. Every problem with the file raises `SpecError` with one line:
 ``<file>: <field>: <problem>``. Both readers bound the sizes before building anything from them: a
 regular file of at most `MAX_FILE_BYTES` of UTF-8 text, at most `MAX_JOINTS` joints and an
 observation of at most `MAX_OBS_DIM` entries (the one-hot included).
+
+A spec may name its robot (``task.robot``): the joint table and the observation blocks several
+tasks share are then read from ``robots/<robot>.toml`` beside the spec, and the spec takes those
+blocks by name (``[[obs]] use = "q"``) where they go in its own observation order. The parsed
+`Spec` is the one the same spec with the robot's rows written in gives (`standalone_text`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import stat
 import tomllib
 import warnings
@@ -22,7 +28,12 @@ KINDS = ("intrinsic", "extrinsic")
 MODES = ("symmetric", "asymmetric")
 _JOINT_FIELDS = {"name", "side", "flip", "to"}
 _OBS_FIELDS = {"name", "dim", "kind", "joints", "flip", "flip_period", "to"}
-_TASK_FIELDS = {"name", "description", "platform", "source", "mode", "side_onehot", "total_obs", "total_act"}
+_TASK_FIELDS = {"name", "description", "platform", "source", "mode", "side_onehot", "total_obs", "total_act",
+                "robot"}
+_ROBOT_FIELDS = {"name", "description", "model"}
+_ROBOT_TABLES = ("robot", "joints", "obs")
+ROBOT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+"""A robot's name, the stem of its file ``robots/<name>.toml`` (no path separators, no leading dot)."""
 _KNOWN_FIELDS = {"field", "printed", "used", "note"}
 # the bounds of the Rust reader (verify/src/spec.rs)
 MAX_FILE_BYTES = 4 << 20
@@ -90,6 +101,11 @@ class Spec:
     train: dict[str, Any]
     env: dict[str, Any]
     task: dict[str, Any]
+    """The ``[task]`` table as written, less ``robot``."""
+    robot: str | None = None
+    """The robot the spec names (``task.robot``), or None for a spec with its own joint table."""
+    robot_file: str | None = None
+    """The robot's file (``robots/<robot>.toml`` beside the spec) the joints and `use` blocks come from."""
 
     @property
     def act_dim(self) -> int:
@@ -169,7 +185,14 @@ def load_spec(task_or_path: str | os.PathLike, *, warn: bool = True) -> Spec:
         SpecError: with one line ``<file>: <field>: <problem>``.
     """
     path = resolve_spec_path(task_or_path)
-    text = _read_text(path)
+    spec = _parse(str(path), _read_toml(path, _read_text(path)))
+    if warn:
+        for w in spec.warnings:
+            warnings.warn(w, SpecWarning, stacklevel=2)
+    return spec
+
+
+def _read_toml(path: Path, text: str) -> dict:
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -177,11 +200,7 @@ def load_spec(task_or_path: str | os.PathLike, *, warn: bool = True) -> Spec:
     except RecursionError:
         raise SpecError(path, "toml", "nested too deeply") from None
     _check_integers(raw, str(path))
-    spec = _parse(str(path), raw)
-    if warn:
-        for w in spec.warnings:
-            warnings.warn(w, SpecWarning, stacklevel=2)
-    return spec
+    return raw
 
 
 def _read_text(path: Path) -> str:
@@ -253,37 +272,94 @@ def _index_rows(rows: list, section: str, what: str, allowed: set, file: str) ->
     return index
 
 
-def _parse(file: str, raw: dict) -> Spec:
-    task = _get(raw, "task", dict, "task", file)
-    _check_unknown(task, _TASK_FIELDS, "task", file)
-    name = _get(task, "name", str, "task.name", file)
-    mode = _get(task, "mode", str, "task.mode", file)
-    if mode not in MODES:
-        raise SpecError(file, "task.mode", f"must be one of {', '.join(MODES)}, got {mode!r}")
-    onehot = _get(task, "side_onehot", bool, "task.side_onehot", file, True)
+def robot_file(spec_file: str | os.PathLike, robot: str) -> Path:
+    """The file of the robot a spec names: ``robots/<robot>.toml`` in the spec's folder."""
+    return Path(spec_file).parent / "robots" / f"{robot}.toml"
 
-    known: dict[str, dict] = {}
-    for i, k in enumerate(_get(raw, "known_inconsistencies", list, "known_inconsistencies", file, [])):
-        where = f"known_inconsistencies[{i}]"
-        if not isinstance(k, dict):
-            raise SpecError(file, where, "expected a table")
-        _check_unknown(k, _KNOWN_FIELDS, where, file)
-        field = _get(k, "field", str, f"{where}.field", file)
-        _get(k, "printed", int, f"{where}.printed", file)
-        _get(k, "used", int, f"{where}.used", file)
-        known[field] = {**k, "_index": i}
-    warns: list[str] = []
 
-    def mismatch(field: str, where: str, printed: int, actual: int, what: str):
-        k = known.get(field)
-        if k is None:
-            raise SpecError(file, where, f"{what} (not listed in known_inconsistencies)")
-        if k["printed"] != printed or k["used"] != actual:
-            raise SpecError(file, where,
-                            f"{what}, but known_inconsistencies lists printed {k['printed']}, used {k['used']}")
-        warns.append(f"{file}: {field}: printed {printed}, using {actual} ({k.get('note', 'printed inconsistency')})")
+@dataclasses.dataclass(frozen=True)
+class _Robot:
+    """A robot file, validated on its own: its joint table and the raw rows of its blocks."""
 
-    rows = _get(raw, "joints", list, "joints", file)
+    path: str
+    joints: tuple[Joint, ...]
+    blocks: dict[str, dict]
+
+
+def _load_robot(file: str, name: str) -> _Robot:
+    """The robot `name` of the spec `file`; a problem inside the robot file names that file."""
+    if not ROBOT_NAME.fullmatch(name):
+        raise SpecError(file, "task.robot", f"{name!r} is not a robot name (letters, digits, '_', '-' and '.', "
+                                            "not starting with '.': the stem of robots/<name>.toml)")
+    path = robot_file(file, name)
+    try:
+        text = _read_text(path)
+    except SpecError as e:
+        if e.problem != "not found":
+            raise
+        there = sorted(f.stem for f in path.parent.glob("*.toml")) if path.parent.is_dir() else []
+        raise SpecError(file, "task.robot", f"robot file {path} not found"
+                        + (f"; robots there: {', '.join(there)}" if there else "")) from None
+    rf = str(path)
+    raw = _read_toml(path, text)
+    extra = sorted(set(raw) - set(_ROBOT_TABLES))
+    if extra:
+        raise SpecError(rf, extra[0], "unknown table; a robot file holds [robot], [[joints]] and [[obs]]")
+    if "robot" not in raw:
+        raise SpecError(rf, "robot", "missing table [robot]")
+    head = _get(raw, "robot", dict, "robot", rf)
+    _check_unknown(head, _ROBOT_FIELDS, "robot", rf)
+    own = _get(head, "name", str, "robot.name", rf)
+    for k in ("description", "model"):
+        _get(head, k, str, f"robot.{k}", rf, None)
+    if own != name:
+        raise SpecError(file, "task.robot", f"{rf} is robot {own!r} (its robot.name), not {name!r}")
+    joints = _parse_joints(rf, _get(raw, "joints", list, "joints", rf))
+    brows = _get(raw, "obs", list, "obs", rf, [])
+
+    def inconsistent(field: str, where: str, printed: int, actual: int, what: str):
+        raise SpecError(rf, where, f"{what} (a robot file lists no known_inconsistencies)")
+
+    _parse_blocks(rf, brows, len(joints), {}, inconsistent)
+    return _Robot(rf, joints, {r["name"]: r for r in brows})
+
+
+def _take_robot_blocks(file: str, brows: list, robot: _Robot | None) -> list:
+    """The observation rows with each ``use`` row replaced by the robot's block of that name."""
+    out, taken = [], {}
+    for i, r in enumerate(brows):
+        if not (isinstance(r, dict) and "use" in r):
+            out.append(r)
+            continue
+        extra = sorted(set(r) - {"use"})
+        if extra:
+            raise SpecError(file, f"obs[{i}].{extra[0]}", "not allowed beside use (the row is the robot's block, "
+                                                          "as the robot file defines it)")
+        name = _get(r, "use", str, f"obs[{i}].use", file)
+        if robot is None:
+            raise SpecError(file, f"obs[{i}].use", f"the spec names no robot (task.robot) to take block {name!r} from")
+        if name not in robot.blocks:
+            have = f"its blocks: {', '.join(robot.blocks)}" if robot.blocks else "it defines no [[obs]] blocks"
+            raise SpecError(file, f"obs[{i}].use", f"no block {name!r} in {robot.path} ({have})")
+        if name in taken:
+            raise SpecError(file, f"obs[{i}].use", f"block {name!r} of {robot.path} is already obs[{taken[name]}]")
+        taken[name] = i
+        out.append(robot.blocks[name])
+    if robot is None:
+        return out
+    for i, r in enumerate(brows):
+        if isinstance(r, dict) and "use" not in r and isinstance(r.get("name"), str) and r["name"] in robot.blocks:
+            raise SpecError(file, f"obs[{i}].name", f"{r['name']!r} is a block of {robot.path}: take it with "
+                                                    f"use = {r['name']!r}, or name this one otherwise")
+    for name, i in taken.items():  # a block's partner comes with it, or M_s would map it out of the spec
+        to = robot.blocks[name].get("to")
+        if to is not None and to not in taken:
+            raise SpecError(file, f"obs[{i}].use", f"block {name!r} of {robot.path} maps to {to!r}, which the spec "
+                                                   f"does not take (add an [[obs]] row use = {to!r})")
+    return out
+
+
+def _parse_joints(file: str, rows: list) -> tuple[Joint, ...]:
     if not rows:
         raise SpecError(file, "joints", "the joint list is empty")
     if len(rows) > MAX_JOINTS:
@@ -304,15 +380,12 @@ def _parse(file: str, raw: dict) -> Spec:
             raise SpecError(file, f"joints[{i}].to", f"{to!r} is already the target of joints[{targeted[to]}]")
         targeted[to] = i
         joints.append(Joint(r["name"], side, flip, names[to]))
+    return tuple(joints)
 
-    total_act = _get(task, "total_act", int, "task.total_act", file, None)
-    if total_act is not None and total_act != len(joints):
-        mismatch("task.total_act", "task.total_act", total_act, len(joints),
-                 f"printed {total_act} but the joint list has {len(joints)} entries")
 
-    brows = _get(raw, "obs", list, "obs", file)
-    if not brows:
-        raise SpecError(file, "obs", "the observation list is empty (no [[obs]] rows)")
+def _parse_blocks(file: str, brows: list, n: int, known: dict, mismatch) -> tuple[list[ObsBlock], list[int]]:
+    """The blocks of `brows` (``[[obs]]`` rows) and the dims used, over a joint table of `n` rows;
+    `mismatch` accepts a joint-indexed dim other than `n` that `known` lists, or raises."""
     bnames = _index_rows(brows, "obs", "block", _OBS_FIELDS, file)
     dims, total, raised = [], 0, []
     for i, r in enumerate(brows):
@@ -323,11 +396,11 @@ def _parse(file: str, raw: dict) -> Spec:
         if total > MAX_OBS_DIM - 2:
             raise SpecError(file, f"obs[{i}].dim", f"{d} brings the observation to {total} entries, more than the "
                                                    f"{MAX_OBS_DIM - 2} a spec may have")
-        if _get(r, "joints", bool, f"obs[{i}].joints", file, False) and d != len(joints):
-            mismatch(f"obs.{r['name']}.dim", f"obs[{i}].dim", d, len(joints),
-                     f"joint-indexed block has dim {d} but the joint list has {len(joints)} entries")
+        if _get(r, "joints", bool, f"obs[{i}].joints", file, False) and d != n:
+            mismatch(f"obs.{r['name']}.dim", f"obs[{i}].dim", d, n,
+                     f"joint-indexed block has dim {d} but the joint list has {n} entries")
             raised.append(known[f"obs.{r['name']}.dim"]["_index"])
-            d = len(joints)
+            d = n
         dims.append(d)
     if sum(dims) > MAX_OBS_DIM - 2:  # the dims used, through known_inconsistencies (as the Rust reader checks)
         raise SpecError(file, f"known_inconsistencies[{raised[0]}].used", f"the used dims bring the observation to "
@@ -371,6 +444,60 @@ def _parse(file: str, raw: dict) -> Spec:
                             f"{brows[to]['name']!r} is already the target of obs[{btargeted[to]}]")
         btargeted[to] = i
         blocks.append(ObsBlock(r["name"], dims[i], kind, bool(is_j), tuple(flip), period, to, r["dim"]))
+    return blocks, dims
+
+
+def _parse(file: str, raw: dict) -> Spec:
+    if "task" not in raw and "robot" in raw:
+        raise SpecError(file, "task", "missing: this is a robot file ([robot]), which a spec names in task.robot")
+    task = _get(raw, "task", dict, "task", file)
+    _check_unknown(task, _TASK_FIELDS, "task", file)
+    name = _get(task, "name", str, "task.name", file)
+    mode = _get(task, "mode", str, "task.mode", file)
+    if mode not in MODES:
+        raise SpecError(file, "task.mode", f"must be one of {', '.join(MODES)}, got {mode!r}")
+    onehot = _get(task, "side_onehot", bool, "task.side_onehot", file, True)
+
+    known: dict[str, dict] = {}
+    for i, k in enumerate(_get(raw, "known_inconsistencies", list, "known_inconsistencies", file, [])):
+        where = f"known_inconsistencies[{i}]"
+        if not isinstance(k, dict):
+            raise SpecError(file, where, "expected a table")
+        _check_unknown(k, _KNOWN_FIELDS, where, file)
+        field = _get(k, "field", str, f"{where}.field", file)
+        _get(k, "printed", int, f"{where}.printed", file)
+        _get(k, "used", int, f"{where}.used", file)
+        known[field] = {**k, "_index": i}
+    warns: list[str] = []
+
+    def mismatch(field: str, where: str, printed: int, actual: int, what: str):
+        k = known.get(field)
+        if k is None:
+            raise SpecError(file, where, f"{what} (not listed in known_inconsistencies)")
+        if k["printed"] != printed or k["used"] != actual:
+            raise SpecError(file, where,
+                            f"{what}, but known_inconsistencies lists printed {k['printed']}, used {k['used']}")
+        warns.append(f"{file}: {field}: printed {printed}, using {actual} ({k.get('note', 'printed inconsistency')})")
+
+    robot = None
+    if "robot" in task:
+        robot = _load_robot(file, _get(task, "robot", str, "task.robot", file))
+        if "joints" in raw:
+            raise SpecError(file, "joints", f"the joint table is the robot's, in {robot.path}: a spec that names a "
+                                            "robot (task.robot) lists no [[joints]]")
+        joints = robot.joints
+    else:
+        joints = _parse_joints(file, _get(raw, "joints", list, "joints", file))
+
+    total_act = _get(task, "total_act", int, "task.total_act", file, None)
+    if total_act is not None and total_act != len(joints):
+        mismatch("task.total_act", "task.total_act", total_act, len(joints),
+                 f"printed {total_act} but the joint list has {len(joints)} entries")
+
+    brows = _get(raw, "obs", list, "obs", file)
+    if not brows:
+        raise SpecError(file, "obs", "the observation list is empty (no [[obs]] rows)")
+    blocks, dims = _parse_blocks(file, _take_robot_blocks(file, brows, robot), len(joints), known, mismatch)
 
     total_obs = _get(task, "total_obs", int, "task.total_obs", file, None)
     if total_obs is not None and total_obs != sum(dims):
@@ -382,5 +509,87 @@ def _parse(file: str, raw: dict) -> Spec:
 
     return Spec(
         path=file, name=name, mode=mode, side_onehot=onehot, joints=tuple(joints), obs=tuple(blocks),
-        warnings=tuple(warns), train=dict(raw.get("train", {})), env=dict(raw.get("env", {})), task=dict(task),
+        warnings=tuple(warns), train=dict(raw.get("train", {})), env=dict(raw.get("env", {})),
+        task={k: v for k, v in task.items() if k != "robot"}, robot=task.get("robot"),
+        robot_file=robot.path if robot else None,
     )
+
+
+_HEADER = re.compile(r"^\s*\[")
+_KEY_LINE = {key: re.compile(rf"""^\s*{key}\s*=\s*(?:"([^"\\]*)"|'([^']*)')""") for key in ("name", "use", "robot")}
+
+
+def _tables(lines: list[str]) -> list[tuple[str, int, int]]:
+    """(header, first line, end) of each table of TOML text: its header line to its last key line
+    (the comments and blank lines after it go with what follows)."""
+    heads = [i for i, ln in enumerate(lines) if _HEADER.match(ln)]
+    out = []
+    for a, b in zip(heads, heads[1:] + [len(lines)]):
+        end = a + 1
+        for k in range(a + 1, b):
+            if lines[k].strip() and not lines[k].lstrip().startswith("#"):
+                end = k + 1
+        out.append((lines[a].split("#")[0].replace(" ", "").strip(), a, end))
+    return out
+
+
+def _key(lines: list[str], a: int, end: int, key: str) -> tuple[int, str] | None:
+    """The line and string value of ``key = "..."`` in the table at lines[a:end]."""
+    for k in range(a + 1, end):
+        m = _KEY_LINE[key].match(lines[k])
+        if m:
+            return k, m.group(1) if m.group(1) is not None else m.group(2)
+    return None
+
+
+def standalone_text(task_or_path: str | os.PathLike) -> str:
+    """The spec's text with its robot written in: the robot's joint rows before the first
+    ``[[obs]]`` row, each ``use`` row replaced by the robot's block (comments included), no
+    ``task.robot``. It parses to the same `Spec` (which is checked), needs no robot file, and is
+    what `symrl audit --fix` edits into ``<name>.fixed.toml``. A spec without a robot: its text.
+
+    Raises:
+        SpecError: the spec does not load, or (TOML this function does not follow, such as a
+            multi-line array opening a line with ``[``) its text cannot be written out so.
+    """
+    spec = load_spec(task_or_path, warn=False)
+    text = _read_text(Path(spec.path))
+    if spec.robot is None:
+        return text
+    rlines = _read_text(Path(spec.robot_file)).split("\n")
+    rtables = _tables(rlines)
+    joint_rows, blocks, prev = [], {}, 0
+    for header, a, end in rtables:
+        start = a  # with the comments right above the header (after the previous table)
+        while start > prev and rlines[start - 1].lstrip().startswith("#"):
+            start -= 1
+        if header == "[[joints]]":
+            joint_rows += ([""] if joint_rows else []) + rlines[start:end]
+        elif header == "[[obs]]" and (name := _key(rlines, a, end, "name")):
+            blocks[name[1]] = rlines[a:end]
+        prev = end
+    lines = text.split("\n")
+    first_obs = None
+    for header, a, end in reversed(_tables(lines)):  # from the end: a replacement leaves the rows above in place
+        if header == "[task]" and (robot := _key(lines, a, end, "robot")):
+            lines[robot[0]] = None  # dropped below, once the line numbers are no longer needed
+        elif header == "[[obs]]":
+            first_obs = a
+            use = _key(lines, a, end, "use")
+            if use and use[1] in blocks:
+                lines[a:end] = blocks[use[1]]
+    if first_obs is not None:  # the joint rows before the first block and the comments right above it
+        while first_obs > 0 and (lines[first_obs - 1] or "").lstrip().startswith("#"):
+            first_obs -= 1
+        note = f"# The joint table of robot {spec.robot!r} (robots/{spec.robot}.toml), written in."
+        lines[first_obs:first_obs] = [note, *joint_rows, ""]
+    out = "\n".join(ln for ln in lines if ln is not None)
+    try:
+        again = _parse(spec.path, _read_toml(Path(spec.path), out))
+    except SpecError as e:
+        again = e
+    fields = ("name", "mode", "side_onehot", "joints", "obs", "warnings", "train", "env", "task")
+    if isinstance(again, SpecError) or any(getattr(again, f) != getattr(spec, f) for f in fields):
+        raise SpecError(spec.path, "task.robot", f"cannot write the rows of {spec.robot_file} into the spec's text "
+                                                 f"({again if isinstance(again, SpecError) else 'it reads otherwise'})")
+    return out

@@ -10,10 +10,16 @@
 //! UTF-8, at most [`MAX_JOINTS`] joints and an observation of at most [`MAX_OBS_DIM`] entries (the
 //! checks build dense `obs_dim × obs_dim` matrices), counted with the printed dims and again with
 //! the dims used (`known_inconsistencies`). The Python reader bounds the printed dims the same way.
+//!
+//! A spec may name its robot (`task.robot`): the joint table and the blocks several tasks share
+//! are then read from `robots/<robot>.toml` in the spec's folder (see [`robot_file`]), checked on
+//! their own (a problem there names the robot file), and an `[[obs]]` row `use = "<block>"` takes
+//! the robot's block of that name at its place in the spec's observation order. The parsed spec is
+//! the one the same spec with the robot's rows written in gives.
 
 use std::collections::HashMap;
 use std::fmt;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use toml::{Table, Value};
 
@@ -77,6 +83,8 @@ pub struct Task {
     pub total_obs: Option<usize>,
     /// The printed number of joints, if given.
     pub total_act: Option<usize>,
+    /// The robot whose joint table (and shared blocks) the spec takes, if it names one.
+    pub robot: Option<String>,
 }
 
 /// One `[[joints]]` row (one action entry).
@@ -155,40 +163,54 @@ pub struct Spec {
     pub known_inconsistencies: Vec<KnownInconsistency>,
     /// One line per listed inconsistency: it is accepted, but reported.
     pub warnings: Vec<String>,
+    /// The robot file the joints and the `use` blocks come from (`task.robot`), as messages name it.
+    pub robot_file: Option<String>,
 }
 
 /// Reads and validates the spec at `path`; messages name the file as `path` is written.
 /// Only a regular file of at most [`MAX_FILE_BYTES`] is read (a FIFO or a device would block, a
 /// directory has no text).
 pub fn load(path: impl AsRef<Path>) -> Result<Spec> {
-    use std::io::Read;
-
     let path = path.as_ref();
     let file = path.display().to_string();
-    let io = |msg: String| VerifyError::Io {
-        file: file.clone(),
+    let meta = std::fs::metadata(path).map_err(|e| io_error(&file, format!("cannot read: {e}")))?;
+    let bytes = read_bounded(path, &file, &meta)?;
+    parse_bytes(&bytes, &file)
+}
+
+fn io_error(file: &str, msg: String) -> VerifyError {
+    VerifyError::Io {
+        file: file.to_owned(),
         msg: one_line(&msg),
-    };
-    let meta = std::fs::metadata(path).map_err(|e| io(format!("cannot read: {e}")))?;
+    }
+}
+
+/// The bytes of the regular file at `path` (`meta` its metadata), at most [`MAX_FILE_BYTES`].
+fn read_bounded(path: &Path, file: &str, meta: &std::fs::Metadata) -> Result<Vec<u8>> {
+    use std::io::Read;
+
     if !meta.is_file() {
         let what = if meta.is_dir() {
             "a directory"
         } else {
             "not a regular file"
         };
-        return Err(io(format!("cannot read: {what}")));
+        return Err(io_error(file, format!("cannot read: {what}")));
     }
     if meta.len() > MAX_FILE_BYTES {
-        return Err(io(format!(
-            "cannot read: {} bytes, more than the {MAX_FILE_BYTES} a spec may have",
-            meta.len()
-        )));
+        return Err(io_error(
+            file,
+            format!(
+                "cannot read: {} bytes, more than the {MAX_FILE_BYTES} a spec may have",
+                meta.len()
+            ),
+        ));
     }
     let mut bytes = Vec::new();
     std::fs::File::open(path)
         .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
-        .map_err(|e| io(format!("cannot read: {e}")))?;
-    parse_bytes(&bytes, &file)
+        .map_err(|e| io_error(file, format!("cannot read: {e}")))?;
+    Ok(bytes)
 }
 
 /// Parses and validates a spec file's bytes: UTF-8 text of at most [`MAX_FILE_BYTES`].
@@ -213,7 +235,8 @@ pub fn parse_bytes(bytes: &[u8], file: &str) -> Result<Spec> {
     }
 }
 
-/// Parses and validates spec text; `file` is only used in messages.
+/// Parses and validates spec text; `file` names the spec in messages and, for a spec that names a
+/// robot, locates its robot file ([`robot_file`]).
 pub fn parse(text: &str, file: &str) -> Result<Spec> {
     if text.len() as u64 > MAX_FILE_BYTES {
         return Err(VerifyError::spec(
@@ -225,6 +248,13 @@ pub fn parse(text: &str, file: &str) -> Result<Spec> {
     let root: Table = toml::from_str(text).map_err(|e| toml_error(text, file, &e))?;
 
     let task_t = match root.get("task") {
+        None if root.contains_key("robot") => {
+            return Err(VerifyError::spec(
+                file,
+                "task",
+                "missing: this is a robot file ([robot]), which a spec names in task.robot",
+            ))
+        }
         None => return Err(VerifyError::spec(file, "task", "missing table [task]")),
         Some(Value::Table(t)) => t,
         Some(v) => {
@@ -237,20 +267,28 @@ pub fn parse(text: &str, file: &str) -> Result<Spec> {
     };
     let task = parse_task(&Row::new(file, "task".into(), task_t))?;
 
-    let joint_rows = rows(file, &root, "joints", true)?;
-    if joint_rows.len() > MAX_JOINTS {
-        return Err(VerifyError::spec(
-            file,
-            "joints",
-            format!(
-                "{} rows, more than the {MAX_JOINTS} a spec may list",
-                joint_rows.len()
-            ),
-        ));
-    }
-    let joints = parse_joints(file, &joint_rows)?;
+    let robot = match &task.robot {
+        Some(name) => Some(load_robot(file, name)?),
+        None => None,
+    };
+    let joints = match &robot {
+        Some(r) if root.contains_key("joints") => {
+            return Err(VerifyError::spec(
+                file,
+                "joints",
+                format!(
+                    "the joint table is the robot's, in {}: a spec that names a robot \
+                     (task.robot) lists no [[joints]]",
+                    r.file
+                ),
+            ))
+        }
+        Some(r) => r.joints.clone(),
+        None => parse_joint_rows(file, &root)?,
+    };
 
     let obs_rows = rows(file, &root, "obs", true)?;
+    let obs_rows = take_robot_blocks(file, &obs_rows, robot.as_ref())?;
     let (mut obs, obs_to_names, block_index) = parse_obs(file, &obs_rows)?;
 
     let known_rows = rows(file, &root, "known_inconsistencies", false)?;
@@ -263,8 +301,9 @@ pub fn parse(text: &str, file: &str) -> Result<Spec> {
         obs: Vec::new(),
         known_inconsistencies: known,
         warnings: Vec::new(),
+        robot_file: robot.map(|r| r.file),
     };
-    resolve_dims(&mut spec, &mut obs)?;
+    resolve_dims(&mut spec, &mut obs, "not listed in known_inconsistencies")?;
     resolve_obs_to(file, &mut obs, &obs_to_names, &block_index)?;
     spec.obs = obs;
     check_totals(&spec)?;
@@ -455,6 +494,7 @@ fn parse_task(row: &Row) -> Result<Task> {
         "side_onehot",
         "total_obs",
         "total_act",
+        "robot",
     ])?;
     let name = row.required("name", row.string("name")?)?;
     if name.is_empty() {
@@ -479,6 +519,7 @@ fn parse_task(row: &Row) -> Result<Task> {
         side_onehot: row.bool("side_onehot")?.unwrap_or(true),
         total_obs: row.count("total_obs", 0)?,
         total_act: row.count("total_act", 0)?,
+        robot: row.string("robot")?,
     })
 }
 
@@ -568,6 +609,259 @@ fn parse_joints(file: &str, rows: &[&Table]) -> Result<Vec<Joint>> {
         });
     }
     Ok(joints)
+}
+
+/// The `[[joints]]` rows of a table (a spec's or a robot file's), at most [`MAX_JOINTS`].
+fn parse_joint_rows(file: &str, root: &Table) -> Result<Vec<Joint>> {
+    let joint_rows = rows(file, root, "joints", true)?;
+    if joint_rows.len() > MAX_JOINTS {
+        return Err(VerifyError::spec(
+            file,
+            "joints",
+            format!(
+                "{} rows, more than the {MAX_JOINTS} a spec may list",
+                joint_rows.len()
+            ),
+        ));
+    }
+    parse_joints(file, &joint_rows)
+}
+
+/// The file of the robot a spec names: `robots/<robot>.toml` in the spec's folder.
+pub fn robot_file(spec_file: impl AsRef<Path>, robot: &str) -> PathBuf {
+    spec_file
+        .as_ref()
+        .parent()
+        .unwrap_or(Path::new(""))
+        .join("robots")
+        .join(format!("{robot}.toml"))
+}
+
+/// A robot's name: the stem of its file, ASCII letters, digits, `_`, `-` and `.`, not starting
+/// with `.` (no path separators: the file stays in `robots/`).
+fn is_robot_name(name: &str) -> bool {
+    let mut chars = name.chars();
+    chars.next().is_some_and(|c| c.is_ascii_alphanumeric())
+        && chars.all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
+}
+
+/// A robot file, checked on its own: its joint table and the rows of its blocks, by name.
+struct Robot {
+    file: String,
+    joints: Vec<Joint>,
+    blocks: HashMap<String, Table>,
+    /// The block names in file order (for messages).
+    order: Vec<String>,
+}
+
+/// Reads the robot `name` of the spec `file`; a problem inside the robot file names that file.
+fn load_robot(file: &str, name: &str) -> Result<Robot> {
+    if !is_robot_name(name) {
+        return Err(VerifyError::spec(
+            file,
+            "task.robot",
+            format!(
+                "'{name}' is not a robot name (letters, digits, '_', '-' and '.', not starting \
+                 with '.': the stem of robots/<name>.toml)"
+            ),
+        ));
+    }
+    let path = robot_file(file, name);
+    let rf = path.display().to_string();
+    let meta = match std::fs::metadata(&path) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            let mut there: Vec<String> = std::fs::read_dir(path.parent().unwrap_or(Path::new("")))
+                .map(|d| {
+                    d.filter_map(|e| e.ok().map(|e| e.path()))
+                        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+                        .filter_map(|p| Some(p.file_stem()?.to_str()?.to_owned()))
+                        .filter(|s| !s.starts_with('.'))
+                        .collect()
+                })
+                .unwrap_or_default();
+            there.sort();
+            let listed = if there.is_empty() {
+                String::new()
+            } else {
+                format!("; robots there: {}", there.join(", "))
+            };
+            return Err(VerifyError::spec(
+                file,
+                "task.robot",
+                format!("robot file {rf} not found{listed}"),
+            ));
+        }
+        Err(e) => return Err(io_error(&rf, format!("cannot read: {e}"))),
+    };
+    let bytes = read_bounded(&path, &rf, &meta)?;
+    let text = std::str::from_utf8(&bytes).map_err(|e| {
+        VerifyError::spec(
+            &rf,
+            "file",
+            format!(
+                "not UTF-8 text (invalid byte at offset {})",
+                e.valid_up_to()
+            ),
+        )
+    })?;
+    let root: Table = toml::from_str(text).map_err(|e| toml_error(text, &rf, &e))?;
+    if let Some(key) = root
+        .keys()
+        .find(|k| !["robot", "joints", "obs"].contains(&k.as_str()))
+    {
+        return Err(VerifyError::spec(
+            &rf,
+            key.as_str(),
+            "unknown table; a robot file holds [robot], [[joints]] and [[obs]]",
+        ));
+    }
+    let head = match root.get("robot") {
+        None => return Err(VerifyError::spec(&rf, "robot", "missing table [robot]")),
+        Some(Value::Table(t)) => Row::new(&rf, "robot".into(), t),
+        Some(v) => {
+            return Err(VerifyError::spec(
+                &rf,
+                "robot",
+                format!("expected a table, got {}", describe(v)),
+            ))
+        }
+    };
+    head.deny_unknown(&["name", "description", "model"])?;
+    let own = head.required("name", head.string("name")?)?;
+    head.string("description")?;
+    head.string("model")?;
+    if own != name {
+        return Err(VerifyError::spec(
+            file,
+            "task.robot",
+            format!("{rf} is robot '{own}' (its robot.name), not '{name}'"),
+        ));
+    }
+    let joints = parse_joint_rows(&rf, &root)?;
+    let obs_rows = rows(&rf, &root, "obs", false)?;
+    let (mut obs, to_names, index) = parse_obs(&rf, &obs_rows)?;
+    // The blocks checked as a spec's would be, over the robot's joints and with no
+    // known_inconsistencies: a robot's blocks are consistent.
+    let mut alone = Spec {
+        file: rf.clone(),
+        task: Task {
+            name: name.to_owned(),
+            description: None,
+            platform: None,
+            source: None,
+            mode: Mode::Symmetric,
+            side_onehot: false,
+            total_obs: None,
+            total_act: None,
+            robot: None,
+        },
+        joints,
+        obs: Vec::new(),
+        known_inconsistencies: Vec::new(),
+        warnings: Vec::new(),
+        robot_file: None,
+    };
+    resolve_dims(
+        &mut alone,
+        &mut obs,
+        "a robot file lists no known_inconsistencies",
+    )?;
+    resolve_obs_to(&rf, &mut obs, &to_names, &index)?;
+    let order: Vec<String> = obs.iter().map(|b| b.name.clone()).collect();
+    let blocks = order
+        .iter()
+        .cloned()
+        .zip(obs_rows.into_iter().cloned())
+        .collect();
+    Ok(Robot {
+        file: rf,
+        joints: alone.joints,
+        blocks,
+        order,
+    })
+}
+
+/// The observation rows with each `use` row replaced by the robot's block of that name.
+fn take_robot_blocks<'a>(
+    file: &str,
+    rows: &[&'a Table],
+    robot: Option<&'a Robot>,
+) -> Result<Vec<&'a Table>> {
+    let mut out = Vec::with_capacity(rows.len());
+    // block name -> the row that takes it, in row order
+    let mut taken: Vec<(String, usize)> = Vec::new();
+    for (i, t) in rows.iter().enumerate() {
+        if !t.contains_key("use") {
+            out.push(*t);
+            continue;
+        }
+        let row = Row::new(file, format!("obs[{i}]"), t);
+        if let Some(key) = t.keys().find(|k| k.as_str() != "use") {
+            return Err(row.err(
+                key,
+                "not allowed beside use (the row is the robot's block, as the robot file defines it)",
+            ));
+        }
+        let name = row.required("use", row.string("use")?)?;
+        let Some(robot) = robot else {
+            return Err(row.err(
+                "use",
+                format!("the spec names no robot (task.robot) to take block '{name}' from"),
+            ));
+        };
+        let Some(block) = robot.blocks.get(&name) else {
+            let have = if robot.order.is_empty() {
+                "it defines no [[obs]] blocks".to_owned()
+            } else {
+                format!("its blocks: {}", robot.order.join(", "))
+            };
+            return Err(row.err(
+                "use",
+                format!("no block '{name}' in {} ({have})", robot.file),
+            ));
+        };
+        if let Some((_, j)) = taken.iter().find(|(n, _)| *n == name) {
+            return Err(row.err(
+                "use",
+                format!("block '{name}' of {} is already obs[{j}]", robot.file),
+            ));
+        }
+        taken.push((name, i));
+        out.push(block);
+    }
+    let Some(robot) = robot else { return Ok(out) };
+    for (i, t) in rows.iter().enumerate() {
+        if let (false, Some(Value::String(n))) = (t.contains_key("use"), t.get("name")) {
+            if robot.blocks.contains_key(n) {
+                return Err(VerifyError::spec(
+                    file,
+                    format!("obs[{i}].name"),
+                    format!(
+                        "'{n}' is a block of {}: take it with use = '{n}', or name this one otherwise",
+                        robot.file
+                    ),
+                ));
+            }
+        }
+    }
+    // A block's partner comes with it, or M_s would map it out of the spec.
+    for (name, i) in &taken {
+        if let Some(Value::String(to)) = robot.blocks[name].get("to") {
+            if !taken.iter().any(|(n, _)| n == to) {
+                return Err(VerifyError::spec(
+                    file,
+                    format!("obs[{i}].use"),
+                    format!(
+                        "block '{name}' of {} maps to '{to}', which the spec does not take \
+                         (add an [[obs]] row use = '{to}')",
+                        robot.file
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(out)
 }
 
 type ObsParse = (Vec<ObsBlock>, Vec<Option<String>>, HashMap<String, usize>);
@@ -707,7 +1001,8 @@ fn known_warning(file: &str, k: &KnownInconsistency) -> String {
 }
 
 /// Applies `obs.<block>.dim` entries, checks joint-indexed dims and flip indices.
-fn resolve_dims(spec: &mut Spec, obs: &mut [ObsBlock]) -> Result<()> {
+/// `unlisted`: why a joint-indexed dim other than the joint count is an error, in parentheses.
+fn resolve_dims(spec: &mut Spec, obs: &mut [ObsBlock], unlisted: &str) -> Result<()> {
     let file = spec.file.clone();
     let n = spec.joints.len();
     for (i, k) in spec.known_inconsistencies.iter().enumerate() {
@@ -770,8 +1065,7 @@ fn resolve_dims(spec: &mut Spec, obs: &mut [ObsBlock]) -> Result<()> {
                 &file,
                 format!("obs[{b}].dim"),
                 format!(
-                    "joint-indexed block has dim {} but the joint list has {n} entries \
-                     (not listed in known_inconsistencies)",
+                    "joint-indexed block has dim {} but the joint list has {n} entries ({unlisted})",
                     block.dim
                 ),
             ));

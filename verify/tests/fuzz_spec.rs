@@ -1,5 +1,6 @@
 //! Fuzzing the spec reader: arbitrary bytes, arbitrary TOML built from the spec's own vocabulary,
-//! and shipped specs with one value or line mutated. Whatever the input, `spec::parse_bytes` returns
+//! and shipped specs (read where they are, so that their robot files resolve) and robot files with
+//! one value or line mutated. Whatever the input, `spec::parse_bytes` returns
 //! a `Result` (never a panic, never an allocation sized by the input beyond the reader's bounds);
 //! an accepted spec builds operators and runs every static check without a panic.
 //!
@@ -35,13 +36,23 @@ fn runner() -> TestRunner {
 
 /// The whole pipeline a user's spec goes through: read, build, check.
 fn read_and_check(bytes: &[u8]) -> Result<(), TestCaseError> {
-    match spec::parse_bytes(bytes, "fuzz.toml") {
+    read_and_check_as(bytes, "fuzz.toml")
+}
+
+/// As [`read_and_check`], the bytes read as the spec `file` (its robot files beside it).
+fn read_and_check_as(bytes: &[u8], file: &str) -> Result<(), TestCaseError> {
+    match spec::parse_bytes(bytes, file) {
         Err(e) => {
             let msg = e.to_string();
             prop_assert!(!msg.contains('\n'), "a multi-line message: {msg:?}");
+            let robots = spec::robot_file(file, "")
+                .parent()
+                .unwrap()
+                .display()
+                .to_string();
             prop_assert!(
-                msg.starts_with("fuzz.toml: "),
-                "a message not naming the file: {msg:?}"
+                msg.starts_with(&format!("{file}: ")) || msg.starts_with(&robots),
+                "a message naming neither the file nor a robot file: {msg:?}"
             );
         }
         Ok(s) => {
@@ -108,6 +119,8 @@ const KEYS: &[&str] = &[
     "note",
     "train",
     "env",
+    "robot",
+    "use",
     "x",
 ];
 const WORDS: &[&str] = &[
@@ -263,7 +276,8 @@ fn shipped_specs_with_a_number_replaced_give_a_result() {
     let strategy = (0..specs.len(), any::<usize>(), with);
     runner()
         .run(&strategy, |(k, which, with)| {
-            read_and_check(replace_number(&specs[k].1, which, &with).as_bytes())
+            let file = specs[k].0.display().to_string();
+            read_and_check_as(replace_number(&specs[k].1, which, &with).as_bytes(), &file)
         })
         .unwrap();
 }
@@ -291,8 +305,58 @@ fn shipped_specs_with_a_line_dropped_or_doubled_give_a_result() {
                 let j = byte % bytes.len();
                 bytes[j] ^= 0x80; // often no longer UTF-8
             }
-            read_and_check(&bytes)
+            read_and_check_as(&bytes, &specs[k].0.display().to_string())
         })
+        .unwrap();
+}
+
+/// A shipped robot file with a number replaced, read through a shipped spec that names it, both
+/// copied to a folder of their own.
+#[test]
+fn shipped_robot_files_with_a_number_replaced_give_a_result() {
+    let mut pairs: Vec<(PathBuf, PathBuf)> = Vec::new(); // (robot file, a spec naming it)
+    for (path, _) in shipped() {
+        if let Ok(spec::Spec {
+            robot_file: Some(r),
+            ..
+        }) = spec::load(&path)
+        {
+            if !pairs.iter().any(|(q, _)| q.as_os_str() == r.as_str()) {
+                pairs.push((PathBuf::from(r), path));
+            }
+        }
+    }
+    assert!(
+        pairs.len() >= 2,
+        "the shipped specs name {} robots",
+        pairs.len()
+    );
+    let dir = std::env::temp_dir().join(format!("symrl-verify-robot-fuzz-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("robots")).unwrap();
+    let with = prop_oneof![
+        Just("0".to_owned()),
+        Just("-1".to_owned()),
+        Just("2".to_owned()),
+        Just("4097".to_owned()),
+        Just("99999999999999999999".to_owned()),
+        (0i64..70).prop_map(|i| i.to_string()),
+    ];
+    runner()
+        .run(
+            &(0..pairs.len(), any::<usize>(), with),
+            |(k, which, with)| {
+                let (robot, spec_path) = &pairs[k];
+                let text = std::fs::read_to_string(robot).unwrap();
+                let file = dir.join(spec_path.file_name().unwrap());
+                std::fs::write(
+                    dir.join("robots").join(robot.file_name().unwrap()),
+                    replace_number(&text, which, &with),
+                )
+                .unwrap();
+                let spec_text = std::fs::read(spec_path).unwrap();
+                read_and_check_as(&spec_text, &file.display().to_string())
+            },
+        )
         .unwrap();
 }
 
