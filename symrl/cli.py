@@ -2,7 +2,7 @@
 
 Each sub-command lives beside the code it drives (``symrl/<area>/command.py``) and exposes
 ``register(subparsers)``, which adds its parser and sets ``func(args) -> exit status``; ``func``
-prints its report to ``args.stdout`` (see `main`).
+prints its report to ``args.stdout`` (see `main`). `commands` lists them.
 Exit status: 0 success, 1 a check failed, 2 bad input (one line on stderr, no traceback).
 """
 
@@ -10,26 +10,36 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib
 import os
 import sys
+from collections.abc import Callable
 
-# sub-command modules, in the order `symrl --help` lists them
-COMMANDS = ("symrl.audit.command", "symrl.train.command", "symrl.compare.command", "symrl.policy.command",
-            "symrl.envs.command")
-
-IMPORT_VAR = "SYMRL_IMPORT"
-"""Modules (dotted names or ``.py`` files, comma-separated) every command imports first: a task of
-your own registers itself there (`symrl.envs.register`), and every command then finds it by name."""
-
-
-class UsageError(Exception):
-    """Bad input from the user: printed as one line, exit status 2."""
+from symrl.errors import UsageError
+from symrl.user_modules import IMPORT_VAR, import_user_modules
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2, as for every other bad input
         raise UsageError(f"{self.prog}: {message}")
+
+
+def commands() -> dict[str, Callable]:
+    """Each area's command module's ``register``, in the order `symrl --help` lists them. Imported
+    here, not at the top, so that importing this module stays cheap (`compile_cache` must run before
+    jax is imported)."""
+    from symrl.audit import command as audit
+    from symrl.compare import command as compare
+    from symrl.envs import command as envs
+    from symrl.policy import command as policy
+    from symrl.train import command as train
+
+    return {  # area: the sub-commands its register adds
+        "audit": audit.register,  # audit
+        "train": train.register,  # train
+        "compare": compare.register,  # compare, summary
+        "policy": policy.register,  # eval, export
+        "envs": envs.register,  # tasks
+    }
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,14 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
                             "registers a task of your own (symrl.envs.register; docs/add_a_task.md).")
     parser.add_argument("--version", action="version", version=f"symrl {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for name in COMMANDS:
-        try:
-            mod = importlib.import_module(name)
-        except ModuleNotFoundError as e:
-            if e.name == name:  # sub-command not built yet
-                continue
-            raise
-        mod.register(sub)
+    for register in commands().values():
+        register(sub)
     return parser
 
 
@@ -67,29 +71,6 @@ def compile_cache() -> str | None:
         path = os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", path)
         os.makedirs(path, exist_ok=True)
     return os.environ.get("JAX_COMPILATION_CACHE_DIR") or None
-
-
-def import_user_modules() -> list[str]:
-    """Import what `IMPORT_VAR` names; returns the names. One line (UsageError) on one that fails."""
-    import importlib.util
-
-    done = []
-    for item in filter(None, (x.strip() for x in os.environ.get(IMPORT_VAR, "").split(","))):
-        try:
-            if item.endswith(".py"):
-                path = os.path.abspath(item)
-                spec = importlib.util.spec_from_file_location(os.path.splitext(os.path.basename(path))[0], path)
-                if spec is None or not os.path.isfile(path):
-                    raise FileNotFoundError(f"no file {item}")
-                mod = importlib.util.module_from_spec(spec)
-                sys.modules[spec.name] = mod
-                spec.loader.exec_module(mod)
-            else:
-                importlib.import_module(item)
-        except Exception as e:  # the user's module: its error is theirs, in one line
-            raise UsageError(f"{IMPORT_VAR}: {item}: {type(e).__name__}: {e}") from None
-        done.append(item)
-    return done
 
 
 def main(argv: list[str] | None = None) -> int:

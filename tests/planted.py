@@ -85,13 +85,13 @@ def one_fix(task: str, kind: str, k: int, seed: int, samples: int, folder, audit
     from pathlib import Path
 
     from symrl.audit.rollout import fixed_toml, rollout_audit
-    from symrl.symmetry import load_spec
+    from symrl.symmetry import load_spec, standalone_text
 
     good = load_spec(task, warn=False)
     changes = plant(good, kind, k, seed)
     folder = Path(folder)
     path = folder / f"{task}-{kind}{k}-s{seed}.toml"
-    path.write_text(fixed_toml(Path(good.path).read_text(), changes))
+    path.write_text(fixed_toml(standalone_text(good.path), changes))
     broken = rollout_audit(str(path), samples, seed=audit_seed)
     if broken.fixed_toml is None:
         return changes, broken, None, False

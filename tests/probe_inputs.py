@@ -25,12 +25,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from symrl.symmetry import standalone_text
+
 ROOT = Path(__file__).resolve().parents[1]
 SYMRL = [str(Path(sys.executable).with_name("symrl"))]  # the entry point a user runs
 NOISE = ("Failed to import warp", "Failed to import mujoco_warp")
 # a short training run: 2 iterations of 16 envs x 8 steps
 SHORT = ["--iterations", "2", "--num-envs", "16", "--set", "unroll_length=8", "--no-progress", "--no-audit"]
-TOY = (ROOT / "tasks" / "toy-reach.toml").read_text()
+TOY = standalone_text("toy-reach")  # with its robot's rows: the copies stand alone
 NO_TOTALS = TOY.replace("total_obs = 16", "").replace("total_act = 4", "")
 
 

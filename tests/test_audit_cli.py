@@ -14,7 +14,7 @@ from symrl.cli import main
 
 pytest.importorskip("symrl._verify", reason="native module not built")
 
-GOOD = open(__import__("symrl.symmetry", fromlist=["x"]).load_spec("toy-reach", warn=False).path).read()
+GOOD = __import__("symrl.symmetry", fromlist=["x"]).standalone_text("toy-reach")  # with its robot's rows
 
 # (description, edit of the good spec, field the message must name, words it must contain)
 BAD = [
@@ -169,12 +169,12 @@ def test_audit_fails_where_the_env_refuses_and_fix_restores_the_derived_table(tm
     which rows it changed. No rollouts: the env's refusal comes before any compile."""
     from pathlib import Path
 
-    from symrl.symmetry import load_spec
+    from symrl.symmetry import load_spec, standalone_text
 
     shipped = Path(load_spec("a1-locomotion", warn=False).path)
     tasks = tmp_path / "tasks"
     tasks.mkdir()
-    (tasks / "a1-locomotion.toml").write_text(_swap_sides(shipped.read_text()))
+    (tasks / "a1-locomotion.toml").write_text(_swap_sides(standalone_text(shipped)))
     monkeypatch.setenv("SYMRL_TASKS", str(tasks))  # the env reads its task's spec: plant it there
     legs = {"FL": "L", "FR": "R", "RL": "L", "RR": "R"}
     rows = [f"{leg}_{link}" for leg in legs for link in ("hip", "thigh", "calf")]
@@ -192,4 +192,4 @@ def test_audit_fails_where_the_env_refuses_and_fix_restores_the_derived_table(tm
     fixed = tasks / "a1-locomotion.fixed.toml"
     assert f"wrote {fixed} (12 rows changed: {', '.join('joint ' + r for r in rows)})" in out
     assert load_spec(str(fixed), warn=False).joints == load_spec(str(shipped), warn=False).joints
-    assert fixed.read_text() == shipped.read_text()
+    assert fixed.read_text() == standalone_text(shipped)  # the shipped spec, its robot's rows written in

@@ -21,9 +21,9 @@ pytest.importorskip("symrl._verify", reason="native module not built")
 from planted import ERROR_CLASSES, one_fix, plant  # noqa: E402
 from symrl.audit.rollout import OUTLIER_RATE, fixed_toml, rollout_audit, spec_changes  # noqa: E402
 from symrl.envs.registry import REGISTRY  # noqa: E402
-from symrl.symmetry import load_spec  # noqa: E402
+from symrl.symmetry import load_spec, standalone_text  # noqa: E402
 
-# one task per robot model (env module); a robot added later must add its task here
+# one task per robot model (env folder); a robot added later must add its task here
 ROBOT_TASKS = {"symrl.envs.humanoid": "humanoid-run", "symrl.envs.quadruped": "quadruped-locomotion",
                "symrl.envs.bimanual": "bimanual-lift", "symrl.envs.a1": "a1-locomotion",
                "symrl.envs.op3": "op3-locomotion", "symrl.envs.bidex": "bidex-lift-underarm"}
@@ -35,7 +35,9 @@ AUDIT_SEED = 1
 
 
 def test_every_robot_has_a_task_in_the_property_test():
-    modules = {f.__qualname__[5:].rsplit(".", 1)[0] for f in REGISTRY.values() if f.__qualname__.startswith("lazy(")}
+    # the robot folder (symrl.envs.<robot>) of each lazily registered task module
+    modules = {".".join(f.__qualname__[5:].split(".")[:3]) for f in REGISTRY.values()
+               if f.__qualname__.startswith("lazy(")}
     assert modules - {"symrl.envs.toy"} == set(ROBOT_TASKS), "add the new robot's task to ROBOT_TASKS"
 
 
@@ -84,7 +86,7 @@ def test_a_block_that_cannot_tell_joint_rows_apart_does_not_break_the_joint_tabl
 
     good = load_spec("toy-reach", warn=False)
     path = tmp_path / "toy-reach-swap.toml"
-    path.write_text(fixed_toml(Path(good.path).read_text(), plant(good, "swap", 1, 0)))
+    path.write_text(fixed_toml(standalone_text(good.path), plant(good, "swap", 1, 0)))
     spec, truth = load_spec(str(path), warn=False), good.operators()
     assert spec.joints[0].to == 3  # left_shoulder <-> right_elbow
     q = spec.block_slice("qdot").start
@@ -122,7 +124,7 @@ def test_failing_row_names_a_small_angular_velocity_error(tmp_path):
     changes = [dict(kind="joint", name=n, field="flip", old=-1, new=1) for n in ("right_shoulder2", "left_shoulder2")]
     changes.append(dict(kind="obs", name="w_loc", field="flip", old=[0, 2], new=[0, 1, 2]))
     path = tmp_path / "humanoid-run.toml"
-    path.write_text(fixed_toml(Path(good.path).read_text(), changes))
+    path.write_text(fixed_toml(standalone_text(good.path), changes))
     a = rollout_audit(str(path), N)
     row = {r.name: r for r in a.rows}["obs_symmetry"]
     shoulders = (i("right_shoulder2"), i("left_shoulder2"))
@@ -145,7 +147,7 @@ def test_verdict_does_not_turn_with_the_sample_count(tmp_path):
     binomial quantile of docs/spec.md); a planted F sign error fails at both."""
     good = load_spec("humanoid-run", warn=False)
     broken = tmp_path / "humanoid-run.toml"
-    broken.write_text(fixed_toml(Path(good.path).read_text(), plant(good, "sign", 1, 0)))
+    broken.write_text(fixed_toml(standalone_text(good.path), plant(good, "sign", 1, 0)))
     for n, allowed in ((N, 3), (2000, 31)):
         a = rollout_audit("humanoid-run", n, qp=False)
         assert a.passed, a.render()

@@ -9,11 +9,11 @@ pytest.importorskip("symrl._verify", reason="native module not built")
 
 from symrl.audit.rollout import rollout_audit  # noqa: E402
 from symrl.cli import main  # noqa: E402
-from symrl.symmetry import load_spec  # noqa: E402
+from symrl.symmetry import load_spec, standalone_text  # noqa: E402
 from planted import flip_elbows, swap_targets_and_tips  # noqa: E402
 
 GOOD_SPEC = load_spec("toy-reach", warn=False)
-GOOD = open(GOOD_SPEC.path).read()
+GOOD = standalone_text(GOOD_SPEC.path)  # with its robot's rows, to plant errors in
 N = 64
 
 
@@ -78,7 +78,7 @@ def test_cli_exit_codes_and_fix(tmp_path, capsys):
 #
 # bimanual-place's extrinsic blocks (block and cup poses) have no `to`, so its eq. 8 and eq. 9
 # matrices are the same; what `mode = "symmetric"` adds is the claim that the task is symmetric,
-# and the audit then judges every entry. Physically (symrl/envs/bimanual.py) the arms, the mirror
+# and the audit then judges every entry. Physically (symrl/envs/bimanual/) the arms, the mirror
 # of each object and the dynamics are symmetric (mirrored model, elliptic cones), but
 # * the reward rewards the RIGHT hand's reach to the block (`reach_right`): r(g·x) pays the left
 #   hand's distance instead, which differs while the block sits near the right hand;
@@ -93,7 +93,7 @@ PHYSICAL = ("obs_symmetry", "reward_symmetry", "dynamics_symmetry", "initial_sym
 
 
 def test_bimanual_eq8_claim_fails_on_the_asymmetric_task_and_lift_passes(tmp_path):
-    src = open(load_spec("bimanual-place", warn=False).path).read()
+    src = standalone_text("bimanual-place")
     assert 'mode = "asymmetric"' in src
     p = tmp_path / "bimanual-place-eq8.toml"
     p.write_text(src.replace('mode = "asymmetric"', 'mode = "symmetric"'))

@@ -80,9 +80,9 @@ TRAIN_A1 = ["train", "a1-locomotion", "--method", "ppo", "--iterations", "1", "-
 def test_train_on_a_spec_the_env_refuses_is_one_line_exit_2(tmp_path, monkeypatch, capsys):
     """a1-locomotion's spec with its two front legs' sides swapped: the env's refusal (a SpecError)
     names the spec, its first rows and the fix, in one line; no run folder is written."""
-    from symrl.symmetry import load_spec
+    from symrl.symmetry import standalone_text
 
-    text = Path(load_spec("a1-locomotion", warn=False).path).read_text()
+    text = standalone_text("a1-locomotion")  # the robot's joint rows written in, to edit here
     for name, old, new in (("FL", "L", "R"), ("FR", "R", "L")):
         for link in ("hip", "thigh", "calf"):
             text = text.replace(f'name = "{name}_{link}"\nside = "{old}"', f'name = "{name}_{link}"\nside = "{new}"')
@@ -158,10 +158,10 @@ def test_a_task_of_your_own_reaches_every_command_through_symrl_import(tmp_path,
     SYMRL_IMPORT names: `symrl audit NAME` and `symrl train NAME` find both by the task's name."""
     from symrl.cli import main
     from symrl.envs import REGISTRY
-    from symrl.symmetry.spec import REGISTERED_SPECS
+    from symrl.symmetry.spec import REGISTERED_SPECS, standalone_text
 
     spec = tmp_path / "my-reach.toml"
-    toy = (ROOT / "tasks" / "toy-reach.toml").read_text()
+    toy = standalone_text("toy-reach")  # with the robot's rows: the spec stands alone in tmp_path
     spec.write_text(toy.replace('name = "toy-reach"', 'name = "my-reach"', 1))
     module = tmp_path / "my_reach.py"
     module.write_text(f"from symrl.envs import register\nfrom symrl.envs.toy import ToyReach\n\n\n"

@@ -7,12 +7,13 @@ import pytest
 from matplotlib.container import BarContainer
 
 from symrl.compare import (
-    Curves, Evaluation, Normaliser, bootstrap_ci, bootstrap_mean_ci, csv_header, highest_reward, markdown_table,
+    Curves, Evaluation, Normaliser, csv_header, highest_reward, markdown_table,
     mean_std, method_colors, normalised_highest_reward, plot_evaluation, plot_highest_reward, plot_reward_curves,
     plot_steps_to_threshold, reference_return, run_details, steps_to_threshold, summary_table, table_header, write_csv,
     write_markdown, write_report,
 )
 from symrl.compare.report import UNRECORDED_CPU, sources_details
+from symrl.stats import bootstrap_ci, bootstrap_mean_ci
 
 BUDGET = 100
 

@@ -1,4 +1,4 @@
-"""The core's numbers pinned against references written out independently (bench/mutation.md).
+"""The core's numbers pinned against references written out independently (bench/records/mutation.md).
 
 Each test recomputes a value in numpy from the parameters and toy-reach's M_s and M_a as literal index
 and sign arrays, never from the code's own operators, so a wrong formula that still satisfies an

@@ -265,17 +265,17 @@ def test_a_train_into_a_folder_with_a_stale_lock_takes_it_over(tmp_path, capsys)
 # --- files replaced whole ------------------------------------------------------------------------
 
 def test_write_atomic_keeps_the_old_file_when_the_write_fails(tmp_path, monkeypatch):
-    from symrl.train import runfolder
+    from symrl import files
 
-    path = runfolder.write_json(tmp_path / "summary.json", {"a": 1})
+    path = files.write_json(tmp_path / "summary.json", {"a": 1})
     assert json.loads(path.read_text()) == {"a": 1}
 
     def fail(*a):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(runfolder.os, "fsync", fail)
+    monkeypatch.setattr(files.os, "fsync", fail)
     with pytest.raises(OSError, match="No space"):
-        runfolder.write_json(path, {"a": 2})
+        files.write_json(path, {"a": 2})
     assert json.loads(path.read_text()) == {"a": 1}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.json"]  # no temporary file left
 
@@ -283,15 +283,15 @@ def test_write_atomic_keeps_the_old_file_when_the_write_fails(tmp_path, monkeypa
 def test_run_and_compare_json_files_are_written_whole(tmp_path, monkeypatch):
     """config.json, summary.json, checkpoints, the metrics a resume truncates, compare.json: each
     goes through `write_atomic` (fsync, os.replace)."""
+    from symrl import files
     from symrl.compare.runner import _report
     from symrl.envs import load
-    from symrl.train import runfolder
     from symrl.train.config import TrainConfig
     from symrl.train.loop import run_training
 
     replaced = []
-    real = runfolder.os.replace
-    monkeypatch.setattr(runfolder.os, "replace", lambda src, dst: (replaced.append(Path(dst).name), real(src, dst)))
+    real = files.os.replace
+    monkeypatch.setattr(files.os, "replace", lambda src, dst: (replaced.append(Path(dst).name), real(src, dst)))
     env = load("toy-reach")
     cfg = TrainConfig.from_spec(env.spec, {"method": "ppo", "iterations": 1, "num_envs": 16, "unroll_length": 8})
     run_training(cfg, env, tmp_path / "run", progress=False)

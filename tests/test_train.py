@@ -396,8 +396,7 @@ def test_resume_check_compares_parameters_as_the_checkpoint_stores_them(tmp_path
 
 
 def test_cli_method_names_match_the_registry():
-    from symrl.methods import METHODS
-    from symrl.train.command import METHOD_NAMES
+    from symrl.methods import METHODS, METHOD_NAMES
 
     assert tuple(METHODS) == METHOD_NAMES
 

@@ -30,7 +30,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from symrl.audit.static import audits_to_json, static_audit
-    from symrl.cli import UsageError
+    from symrl.errors import UsageError
     from symrl.symmetry import spec_files
 
     targets = [str(p) for p in spec_files()] if args.all else args.tasks
@@ -55,8 +55,8 @@ def _rollout(args, targets, audits) -> int:
     from pathlib import Path
 
     from symrl.audit.rollout import rollout_audit
-    from symrl.cli import UsageError
     from symrl.envs import UnknownEnvError, names
+    from symrl.errors import UsageError
     from symrl.symmetry import SpecError
 
     if args.samples < 8:

@@ -207,9 +207,10 @@ def main(argv=None) -> int:
     p.add_argument("--anymal", action="store_true", help="also MuJoCo Menagerie's ANYmal C, before and after")
     p.add_argument("--only-failing", action="store_true", help="per quantity, only failing rows (or the worst)")
     args = p.parse_args(argv)
-    from symrl.cli import UsageError, import_user_modules
     from symrl.envs.registry import UnknownEnvError
+    from symrl.errors import UsageError
     from symrl.symmetry import SpecError
+    from symrl.user_modules import import_user_modules
 
     ok = True
     for i, t in enumerate(args.tasks):

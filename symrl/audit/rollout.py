@@ -50,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from symrl.symmetry import Spec, SpecError, load_spec
+from symrl.symmetry import Spec, SpecError, load_spec, standalone_text
 
 # (atol, rtol) per check. Float32 simulation: the toy's mirror is exact, MJX steps are not
 # (1 solver iteration: a mirrored step diverges ~1e-2 relative), so MJX tasks use looser ones.
@@ -288,7 +288,7 @@ def _registered_env(name: str):
     if name not in names():
         return load(name)  # raises, listing the valid names
     try:
-        text = Path(load_spec(name, warn=False).path).read_text()
+        text = standalone_text(name)  # the robot file's rows included: an edited robot rebuilds too
     except SpecError:  # a task registered with a spec file of its own (`spec_path`): built each time
         return load(name)
     return _env_of_spec_text(name, text)
@@ -703,7 +703,7 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
                                 f"{rows_disagree(len(refused.rows))} with the model's kinematics)"))
         if joint_fix:
             audit.changed = joint_fix
-            audit.fixed_toml = fixed_toml(Path(spec.path).read_text(), joint_fix)
+            audit.fixed_toml = fixed_toml(standalone_text(spec.path), joint_fix)
         return audit
     if (env.observation_size, env.action_size) != (ops.obs_dim, ops.act_dim):
         audit.rows.append(_fail("spec_vs_env_size", f"the spec has {ops.obs_dim} observation and {ops.act_dim} action "
@@ -783,7 +783,7 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
         audit.changed = [c for c in audit.changed if c["kind"] != "joint"] + joint_fix
         audit.notes = [n for n in audit.notes if not n.startswith("joint ")]  # `_joint_rows`' notes
     if audit.changed:
-        audit.fixed_toml = fixed_toml(Path(spec.path).read_text(), audit.changed)
+        audit.fixed_toml = fixed_toml(standalone_text(spec.path), audit.changed)
     return audit
 
 

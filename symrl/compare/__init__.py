@@ -6,7 +6,6 @@ Metrics are plain numpy (no JAX); the runner that trains methods × seeds hands 
 
 from symrl.compare.metrics import (
     BASELINE,
-    METHODS,
     THRESHOLDS,
     Curves,
     Evaluation,
@@ -14,8 +13,6 @@ from symrl.compare.metrics import (
     Row,
     Stat,
     as_curves,
-    bootstrap_ci,
-    bootstrap_mean_ci,
     highest_reward,
     mean_std,
     method_order,
@@ -44,10 +41,9 @@ from symrl.compare.report import (
 )
 
 __all__ = [
-    "BASELINE", "METHODS", "METHOD_COLORS", "METHOD_LABELS", "THRESHOLDS", "Curves", "Evaluation", "Normaliser",
-    "Row", "Stat", "as_curves", "bootstrap_ci", "bootstrap_mean_ci", "csv_header", "curve_band", "highest_reward",
-    "markdown_table", "mean_std", "method_colors", "method_order", "normalised_highest_reward", "plot_evaluation",
-    "plot_highest_reward", "plot_reward_curves", "plot_steps_to_threshold", "reference_return", "run_details",
-    "steps_to_threshold", "steps_to_thresholds", "summary_table", "table_header", "write_csv", "write_markdown",
-    "write_report",
+    "BASELINE", "METHOD_COLORS", "METHOD_LABELS", "THRESHOLDS", "Curves", "Evaluation", "Normaliser", "Row", "Stat",
+    "as_curves", "csv_header", "curve_band", "highest_reward", "markdown_table", "mean_std", "method_colors",
+    "method_order", "normalised_highest_reward", "plot_evaluation", "plot_highest_reward", "plot_reward_curves",
+    "plot_steps_to_threshold", "reference_return", "run_details", "steps_to_threshold", "steps_to_thresholds",
+    "summary_table", "table_header", "write_csv", "write_markdown", "write_report",
 ]

@@ -62,10 +62,10 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from symrl.cli import UsageError
     from symrl.envs import EnvParamError, names
     from symrl.envs.registry import UnknownEnvError
-    from symrl.train.command import METHOD_NAMES
+    from symrl.errors import UsageError
+    from symrl.methods import METHOD_NAMES
     from symrl.train.config import ConfigError, cli_overrides, env_overrides
 
     if args.task not in names():
@@ -156,8 +156,8 @@ def _print_written(result: dict) -> None:
 
 
 def _report_only(task: str, out_dir: Path) -> int:
-    from symrl.cli import UsageError
     from symrl.compare.runner import CompareFolderError, rewrite_report
+    from symrl.errors import UsageError
 
     from symrl.train.runfolder import FolderLocked
 
@@ -176,8 +176,8 @@ def _report_only(task: str, out_dir: Path) -> int:
 
 
 def run_summary(args) -> int:
-    from symrl.cli import UsageError
     from symrl.compare.runner import CompareFolderError, pool, summarise
+    from symrl.errors import UsageError
 
     from symrl.train.runfolder import FolderLocked
 

@@ -545,9 +545,9 @@ are fractions of the budget (1 = never reached), ± is the standard deviation ov
 CIs are bootstrap intervals of the mean. The paper's rows are over five seeds at its full budget.
 The paper's own robots come first; their tables stand here from three seeds of a method on.
 `cg-humanoid-run` has IsaacGymEnvs' Humanoid reward and termination (the task the paper trained on
-that model), `humanoid-run` brax's humanoid running reward (`symrl/envs/humanoid.py`). No GPU
+that model), `humanoid-run` brax's humanoid running reward (`symrl/envs/humanoid/run.py`). No GPU
 folder is bit-reproducible: XLA's deterministic GPU ops cost more than double the time an iteration
-([bench/iteration_gpu.md](../bench/iteration_gpu.md)), so a rerun of a recorded command agrees within
+([bench/records/iteration_gpu.md](../bench/records/iteration_gpu.md)), so a rerun of a recorded command agrees within
 seed-to-seed noise, not bit for bit; a CPU folder's rerun is identical on a CPU of the same vector
 instruction set ([experiment_log.md](experiment_log.md), "Repeating a CPU run").
 Every folder is in [results/README.md](../results/README.md); how the results came about is in

@@ -18,11 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from symrl.compare.metrics import (
-    BASELINE, BOOTSTRAP_SEED, CI_LEVEL, N_RESAMPLES, CurvesLike, Normaliser, Row, as_curves, bootstrap_mean_ci,
-    method_order,
-)
-from symrl.train.runfolder import write_atomic
+from symrl.compare.metrics import BASELINE, CurvesLike, Normaliser, Row, as_curves, method_order
+from symrl.files import write_atomic
+from symrl.stats import BOOTSTRAP_SEED, CI_LEVEL, N_RESAMPLES, bootstrap_mean_ci
 
 METHOD_LABELS = {"ppo": "PPO", "aug": "Aug", "emlp": "EMLP", "marl": "MARL", "sym": "Sym", "mirror": "Mirror"}
 """Display names; ``sym`` is the paper's method (its "Ours")."""

@@ -18,8 +18,9 @@ import numpy as np
 
 from symrl.compare.metrics import Curves, Evaluation, summary_table
 from symrl.compare.report import method_hosts, run_details, sources_details, write_report
+from symrl.files import write_json
 from symrl.train.logging import EVAL_JSONL, metrics_file, pack_metrics, read_jsonl, read_metrics
-from symrl.train.runfolder import run_lock, write_json
+from symrl.train.runfolder import run_lock
 
 COMPARE_JSON = "compare.json"
 # what `summarise` and `pool` write beside their tables; a pooled one names the folders it pooled

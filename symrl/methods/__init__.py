@@ -1,42 +1,23 @@
 """The paper's five methods side by side, `ppo`, `aug`, `emlp`, `marl`, `sym`, and the `mirror`
 baseline (rsl_rl's mirror loss); see each module."""
 
-from __future__ import annotations
+import importlib
 
-from symrl.methods.aug import Aug, mirror_batch
-from symrl.methods.base import Batch, Method
-from symrl.methods.emlp import EMLP
-from symrl.methods.marl import MARL
-from symrl.methods.mirror import Mirror
-from symrl.methods.networks import MLP, Gaussian
-from symrl.methods.ppo import PPO
-from symrl.methods.sym import Sym
+METHOD_NAMES = ("ppo", "aug", "emlp", "marl", "sym", "mirror")
+"""The methods, in the order of tables, plots and ``symrl train --help``; the keys of `METHODS`
+(a test checks), kept here as plain strings for what must not import jax (the CLI's parser)."""
 
-METHODS: dict[str, type[Method]] = {m.name: m for m in (PPO, Aug, EMLP, MARL, Sym, Mirror)}
-
-
-class UnknownMethodError(KeyError):
-    def __str__(self) -> str:
-        return str(self.args[0])
+# Imported on first use (PEP 562): building the CLI's parser needs only METHOD_NAMES, and must not pay
+# for importing jax and flax (nor import jax before `symrl.cli.compile_cache` sets its cache folder).
+_EXPORTS = {
+    "Aug": "aug", "mirror_batch": "aug", "Batch": "base", "Method": "base", "EMLP": "emlp", "MARL": "marl",
+    "Mirror": "mirror", "MLP": "networks", "Gaussian": "networks", "PPO": "ppo", "Sym": "sym",
+    "METHODS": "registry", "UnknownMethodError": "registry", "make_method": "registry", "names": "registry",
+}
+__all__ = sorted([*_EXPORTS, "METHOD_NAMES"])
 
 
-def names() -> list[str]:
-    return list(METHODS)
-
-
-def make_method(name: str, ops, *, mirror_coef: float = 0.1, **net) -> Method:
-    """Build method `name` for the operators `ops`; `net` are `Method`'s network arguments,
-    `mirror_coef` the weight of `mirror`'s loss (ignored by the others).
-
-    Raises:
-        UnknownMethodError: the message lists the valid names.
-    """
-    try:
-        cls = METHODS[name]
-    except KeyError:
-        raise UnknownMethodError(f"unknown method {name!r}; valid: {', '.join(METHODS)}") from None
-    return cls(ops, mirror_coef=mirror_coef, **net) if cls is Mirror else cls(ops, **net)
-
-
-__all__ = ["METHODS", "MLP", "Aug", "Batch", "EMLP", "Gaussian", "MARL", "Method", "Mirror", "PPO", "Sym",
-           "UnknownMethodError", "make_method", "mirror_batch", "names"]
+def __getattr__(name):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f"symrl.methods.{_EXPORTS[name]}"), name)
+    raise AttributeError(f"module 'symrl.methods' has no attribute {name!r}")

@@ -60,7 +60,7 @@ class Method(abc.ABC):
         obs_clip: normalised observations are clipped to ±obs_clip.
         fuse_mirror: how `on_both` evaluates a network on s and M_s s: ``"on"`` one call on the
             two stacked, ``"off"`` two calls, ``"auto"`` on except on CPU (where two calls
-            measured faster, bench/toy_cpu.md).
+            measured faster, bench/records/toy_cpu.md).
     """
 
     name: ClassVar[str]

@@ -22,9 +22,10 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
-import jax
-import jax.numpy as jnp
 import numpy as np
+
+# jax is imported inside the functions that use it: `symrl --help` imports this package (for
+# symrl.policy.command), and must neither pay for jax nor import it before `symrl.cli.compile_cache`.
 
 CHECKPOINTS = {"last": "checkpoint.msgpack", "best": "best.msgpack"}
 """Which checkpoint of a run folder `load` reads: the last iteration's, or the best evaluation's."""
@@ -67,6 +68,8 @@ class Policy:
 
     def sample(self, obs, key):
         """An action drawn as the trainer draws it during rollouts. [..., obs_dim] -> [..., act_dim]."""
+        import jax.numpy as jnp
+
         dist = self.method.policy(self.params, self.obs_stats, obs)
         return jnp.clip(self.method.env_action(dist.sample(key)), -1.0, 1.0)
 
@@ -105,6 +108,8 @@ def load(path, seed: int = 0, checkpoint: str = "last", spec=None) -> Policy:
             than `spec`'s, a seed the run does not have, or parameters whose shapes do not fit the
             task's network.
     """
+    import jax
+    import jax.numpy as jnp
     from flax import serialization
 
     from symrl.methods import make_method

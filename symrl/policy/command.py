@@ -43,8 +43,8 @@ def register(sub) -> None:
 
 def _load(args, prog):
     """(policy, its task's env with the run's [env] parameters), or one line on bad input."""
-    from symrl.cli import UsageError
     from symrl.envs import UnknownEnvError
+    from symrl.errors import UsageError
     from symrl.policy import PolicyError, load
 
     try:
@@ -55,7 +55,7 @@ def _load(args, prog):
 
 
 def run_eval(args) -> int:
-    from symrl.cli import UsageError
+    from symrl.errors import UsageError
     from symrl.policy.evaluate import VIDEO_SUFFIXES  # imports no mujoco: MUJOCO_GL is set below
 
     if args.episodes < 1:
@@ -96,7 +96,7 @@ def run_eval(args) -> int:
 
 
 def run_export(args) -> int:
-    from symrl.cli import UsageError
+    from symrl.errors import UsageError
     from symrl.policy.export import ExportError, check, export_onnx
 
     pi, env = _load(args, "export")

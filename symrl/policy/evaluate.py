@@ -34,9 +34,9 @@ class Episodes:
     """Control step [s] (the video's frame interval)."""
 
     def summary(self, seed: int = 0) -> dict:
-        """Mean return with its bootstrap 95% interval (`symrl.compare.metrics.bootstrap_mean_ci`),
+        """Mean return with its bootstrap 95% interval (`symrl.stats.bootstrap_mean_ci`),
         standard deviation, and the episode lengths' mean."""
-        from symrl.compare.metrics import bootstrap_mean_ci
+        from symrl.stats import bootstrap_mean_ci
 
         lo, hi = bootstrap_mean_ci(self.returns, seed=seed)
         return {"episodes": int(self.returns.size), "return_mean": float(np.mean(self.returns)),

@@ -17,7 +17,7 @@ import jax
 import numpy as np
 from flax import serialization
 
-from symrl.train.runfolder import write_atomic
+from symrl.files import write_atomic
 
 
 class CheckpointError(ValueError):

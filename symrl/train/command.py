@@ -7,12 +7,8 @@ import math
 import sys
 from pathlib import Path
 
+from symrl.methods import METHOD_NAMES
 from symrl.train import distributed
-
-
-# The method names, kept here so that building the parser imports no jax (tests check that this
-# matches symrl.methods.METHODS).
-METHOD_NAMES = ("ppo", "aug", "emlp", "marl", "sym", "mirror")
 
 
 def register(sub) -> None:
@@ -61,7 +57,7 @@ def _wandb(project: str, out: Path, args):
     """(progress_fn, finish) logging to a Weights & Biases run named after the run folder in
     `project`, its files under ``<out>/wandb``; its config is the task, method and seeds (the run
     folder's config.json holds the rest)."""
-    from symrl.cli import UsageError
+    from symrl.errors import UsageError
 
     try:
         import wandb
@@ -116,8 +112,8 @@ def _rollout_audit(task: str) -> int | None:
 
 
 def run(args) -> int:
-    from symrl.cli import UsageError
     from symrl.envs import EnvParamError, UnknownEnvError, load, names
+    from symrl.errors import UsageError
     from symrl.train.config import ConfigError, TrainConfig, cli_overrides, env_overrides
 
     if args.task not in names():
@@ -175,7 +171,7 @@ def _train(args, config, env, out: Path, stop) -> int:
     """The audits, then the run in `out` (whose lock the caller holds); exit status. SIGTERM or Ctrl-C
     (`stop`, `symrl.train.loop.stop_on_signals`) from here on is exit 3 with the checkpoint written, also
     when it arrives after the run's last file (summary.json) was written."""
-    from symrl.cli import UsageError
+    from symrl.errors import UsageError
     from symrl.train.config import ConfigError
     from symrl.train.loop import Diverged, PeerLost, ResumeError, Stopped, run_training
     from symrl.train.sharding import is_writer

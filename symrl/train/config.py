@@ -113,10 +113,10 @@ class TrainConfig:
         return self.batch_size // self.num_minibatches
 
     def __post_init__(self):
-        from symrl.methods import METHODS
+        from symrl.methods import METHOD_NAMES
 
-        if self.method not in METHODS:
-            raise ConfigError(f"method: unknown method {self.method!r}; valid: {', '.join(METHODS)}")
+        if self.method not in METHOD_NAMES:
+            raise ConfigError(f"method: unknown method {self.method!r}; valid: {', '.join(METHOD_NAMES)}")
         if self.devices < 0:
             raise ConfigError(f"devices: must be 0 (all) or more, got {self.devices}")
         for name in ("num_envs", "unroll_length", "num_minibatches", "num_epochs", "eval_envs"):

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from symrl.train.runfolder import write_atomic
+from symrl.files import write_atomic
 
 METRICS_CSV = "metrics.csv"
 # a finished comparison's curves, packed (`pack_metrics`): 2.8x smaller in git and in what travels to the GPU machine

@@ -23,11 +23,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from symrl.files import write_json
 from symrl.train.checkpoint import (BEST, CHECKPOINT, CheckpointError, load_checkpoint, read_meta, save_best,
                                     save_checkpoint)
 from symrl.train.config import TrainConfig
 from symrl.train.logging import RunLogger, plot_rewards
-from symrl.train.runfolder import run_lock, write_json
+from symrl.train.runfolder import run_lock
 from symrl.train.sharding import any_process, is_writer, place_like, to_host
 from symrl.train.trainer import Trainer, make_train
 
@@ -116,7 +117,7 @@ def run_training(config: TrainConfig, env, out_dir: str | Path, *, seeds: int = 
     eval.jsonl, tb/ (TensorBoard), checkpoint.msgpack (every `checkpoint_every` iterations and at
     the end), best.msgpack (each seed's policy at its best evaluation: `save_best`), reward.png and,
     last, summary.json (whose presence marks the run finished). The JSON files and checkpoints are
-    replaced whole (`symrl.train.runfolder.write_atomic`). The run holds the folder's writer lock
+    replaced whole (`symrl.files.write_atomic`). The run holds the folder's writer lock
     (`run_lock`) throughout: a second writer gets `FolderLocked`. In a multi-process run
     (`symrl.train.distributed`) every process trains its share of the envs and only process 0 writes
     (and locks) `out_dir`; every process reads the same checkpoint on resume. summary.json's

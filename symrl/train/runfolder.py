@@ -1,5 +1,5 @@
-"""Writing into a run folder safely: one writer at a time (`run_lock`) and files replaced whole
-(`write_atomic`, `write_json`), so that a reader, a killed process or a full disk never leaves
+"""Writing into a run folder safely: one writer at a time (`run_lock`); files are replaced whole
+with `symrl.files.write_atomic`, so that a reader, a killed process or a full disk never leaves
 half a file where a whole one was.
 
 Train and compare hold a folder's lock for their whole life; checkpoints, config.json,
@@ -12,12 +12,11 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
-import json
 import os
 import sys
 import threading
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Iterator
 
 LOCK = ".symrl.lock"
 """The lock file inside a run or compare folder; while a writer holds it, it holds the writer's PID."""
@@ -31,30 +30,6 @@ class FolderLocked(Exception):
         super().__init__(f"{folder} is being written by another symrl process ({who}); wait for it to end, "
                          f"stop it (kill {pid if pid is not None else '<PID>'}: it checkpoints), or use another --out")
         self.folder, self.pid = folder, pid
-
-
-def write_atomic(path: str | os.PathLike, data: str | bytes) -> Path:
-    """Replace `path` by `data` whole: the bytes go to a temporary file in the same folder, are
-    fsynced, and the file then takes `path`'s name (os.replace), so a reader sees the old file or
-    the new one, never part of one. Text is written as UTF-8."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}.{threading.get_ident()}")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data.encode("utf-8") if isinstance(data, str) else data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
-
-
-def write_json(path: str | os.PathLike, obj: Any) -> Path:
-    """`obj` as indented JSON (and a final newline), written with `write_atomic`."""
-    return write_atomic(path, json.dumps(obj, indent=2) + "\n")
 
 
 # folder (resolved) -> [open lock file, depth]: this process's locks, so that nested holders (the CLI
