@@ -43,8 +43,10 @@ def spec_fingerprints() -> dict[str, str]:
     out = {}
     for path in list(spec_files()) + paper:
         spec = load_spec(path, warn=False)
-        content = repr((spec.name, spec.mode, spec.side_onehot, spec.joints, spec.obs, spec.warnings, spec.train,
-                        spec.env, spec.task))
+        # the warnings name the file by its path, which depends on the checkout
+        warnings = tuple(w.replace(str(spec.path), path.name) for w in spec.warnings)
+        content = repr((spec.name, spec.mode, spec.side_onehot, spec.joints, spec.obs, warnings, spec.train, spec.env,
+                        spec.task))
         ops = spec.operators()
         dense = ops.dense()
         out[f"{path.parent.name}/{path.stem}"] = hashlib.sha256(content.encode()).hexdigest()[:16] + ":" + digest(
