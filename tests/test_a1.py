@@ -1,4 +1,4 @@
-"""The Unitree A1 tasks (symrl/envs/a1.py): values pinned against independent references.
+"""The Unitree A1 tasks (symrl/envs/a1/): values pinned against independent references.
 
 tests/test_mjx_envs.py runs its generic checks on both tasks (its ``TASKS``: dims, mirror obs vs
 the spec's operator, reward invariance, named terms, divergence, pruned contacts, joint table vs

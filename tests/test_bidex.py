@@ -30,7 +30,7 @@ def bidex():
 
 def model(bidex, task):
     cls = getattr(bidex, TASKS[task])
-    return bidex._build(cls, cls.params_cls())
+    return cls.build_model(cls.params_cls())
 
 
 @pytest.mark.parametrize("task", TASKS)
@@ -51,14 +51,6 @@ def test_derived_joint_table_agrees_with_table_23_as_printed(bidex, task):
     # the literal pattern, independently of the print
     flips = [table[n].flip for n in names]
     assert flips[:40] == [1] * 40 and flips[40:] == [1, -1, 1, -1, 1, -1] * 2
-
-
-@pytest.mark.parametrize("task", TASKS)
-def test_spec_rows_and_hand_blocks_are_the_derived_ones(bidex, task):
-    m = model(bidex, task)
-    text = open(f"tasks/{task}.toml").read()
-    assert bidex.joint_table_toml(m) in text
-    assert bidex.hand_blocks_toml(m) in text
 
 
 def test_left_hand_frames_are_half_turned_mirror_frames(bidex):
@@ -84,6 +76,8 @@ def test_left_hand_frames_are_half_turned_mirror_frames(bidex):
 
 
 def test_mat_to_quat_matches_mujoco(bidex):
+    from symrl.envs.bidex.base import _mat_to_quat
+
     rng = np.random.default_rng(0)
     for _ in range(200):
         q = rng.normal(size=4)
@@ -91,7 +85,7 @@ def test_mat_to_quat_matches_mujoco(bidex):
         m = np.zeros(9)
         mujoco.mju_quat2Mat(m, q)
         want = q * np.sign(q[0])
-        np.testing.assert_allclose(np.asarray(bidex._mat_to_quat(m.reshape(3, 3))), want, atol=2e-6)
+        np.testing.assert_allclose(np.asarray(_mat_to_quat(m.reshape(3, 3))), want, atol=2e-6)
 
 
 def test_rotation_distance_and_random_rotation(bidex):
@@ -100,16 +94,21 @@ def test_rotation_distance_and_random_rotation(bidex):
     |angles| <= pi."""
     import jax
 
+    from symrl.envs.bidex.catch import _random_rotation, _rot_dist
+
     axis = np.array([1.0, 2.0, 2.0]) / 3.0
     q = np.concatenate([[np.cos(0.35)], np.sin(0.35) * axis])
-    assert abs(float(bidex._rot_dist(q, np.array([1.0, 0, 0, 0]))) - 0.7) < 1e-5
-    r = np.asarray(bidex._random_rotation(jax.random.PRNGKey(3)))
+    assert abs(float(_rot_dist(q, np.array([1.0, 0, 0, 0]))) - 0.7) < 1e-5
+    r = np.asarray(_random_rotation(jax.random.PRNGKey(3)))
     assert abs(np.linalg.norm(r) - 1) < 1e-6 and r[3] != 0  # x then y: a z component appears
 
 
 def test_scene_at_rest_holds_the_pot_and_the_hands(bidex):
     """Zero action for one second: the pot stays on the table, the hands (gravity compensated,
     their bases damped) stay within 2 cm of their default pose."""
+    from symrl.envs.bidex.lift_underarm import POT_HALF
+    from symrl.envs.bidex.model import TABLE_Z
+
     m = model(bidex, "bidex-lift-underarm")
     d = mujoco.MjData(m)
     lo, hi = m.actuator_ctrlrange.T
@@ -118,7 +117,7 @@ def test_scene_at_rest_holds_the_pot_and_the_hands(bidex):
     for _ in range(60 * 4):
         d.ctrl[:] = (lo + hi) / 2
         mujoco.mj_step(m, d)
-    assert abs(d.qpos[pot + 2] - (bidex.TABLE_Z + bidex.POT_HALF[2])) < 0.01
+    assert abs(d.qpos[pot + 2] - (TABLE_Z + POT_HALF[2])) < 0.01
     assert np.abs(d.qpos[base]).max() < 0.02
 
 
@@ -240,7 +239,7 @@ def test_grasp_and_place_contacts_are_its_pairs_and_mjx_keeps_the_deepest_64(bid
     kind = lambda g: mujoco.mjtGeom(m.geom_type[g]).name[7:].lower()  # noqa: E731
     pairs = collections.Counter(tuple(sorted((kind(a), kind(b)))) for a, b in zip(m.pair_geom1, m.pair_geom2))
     assert pairs == {("box", "plane"): 2, ("box", "box"): 29, ("box", "capsule"): 80, ("box", "sphere"): 2}
-    uncapped = bidex._build(cls, dataclasses.replace(cls.params_cls(), max_contacts=1000))
+    uncapped = cls.build_model(dataclasses.replace(cls.params_cls(), max_contacts=1000))
     assert make_condim(uncapped).size == 286
     assert make_condim(m).size == cls.params_cls().max_contacts == 64
 
@@ -251,6 +250,7 @@ def test_grasp_and_place_cube_is_graspable_within_the_contact_cap(bidex):
     and then closed halfway, lifts it off the table; meanwhile at most 40 contacts touch (native
     box-box makes up to 8 where MJX makes 4), below the 64 MJX keeps."""
     from symrl.envs import load
+    from symrl.envs.bidex.model import BLOCK_HALF, TABLE_Z
 
     env = load("bidex-grasp-and-place")
     m = env.mj_model
@@ -264,8 +264,8 @@ def test_grasp_and_place_cube_is_graspable_within_the_contact_cap(bidex):
     d.ctrl[aid] = mid
     for _ in range(240):
         mujoco.mj_step(m, d)
-    np.testing.assert_allclose(d.qpos[cube:cube + 3], [0.11, -0.12, bidex.TABLE_Z + bidex.BLOCK_HALF], atol=2e-3)
-    np.testing.assert_allclose(d.qpos[cup:cup + 3], [0.11, 0.12, bidex.TABLE_Z], atol=2e-3)
+    np.testing.assert_allclose(d.qpos[cube:cube + 3], [0.11, -0.12, TABLE_Z + BLOCK_HALF], atol=2e-3)
+    np.testing.assert_allclose(d.qpos[cup:cup + 3], [0.11, 0.12, TABLE_Z], atol=2e-3)
     most = 0
     for t in range(240):
         a = np.zeros(len(names))
@@ -278,5 +278,5 @@ def test_grasp_and_place_cube_is_graspable_within_the_contact_cap(bidex):
         for _ in range(4):
             mujoco.mj_step(m, d)
         most = max(most, d.ncon)
-    assert d.qpos[cube + 2] > bidex.TABLE_Z + 0.2
+    assert d.qpos[cube + 2] > TABLE_Z + 0.2
     assert most <= 40 < env.params.max_contacts

@@ -119,8 +119,6 @@ def test_spec_joint_table_is_derived_from_kinematics(task):
     derived = derive_actuator_table(mj)
     assert [(j.name, j.side, j.flip, spec.joints[j.to].name) for j in spec.joints] == \
         [(n, derived[n].side, derived[n].flip, derived[n].partner) for n in (j.name for j in spec.joints)]
-    # the shipped rows are verbatim what the generator prints
-    assert bimanual.joint_table_toml(task) in open(spec.path).read()
 
 
 def test_unmirrored_model_is_rejected():

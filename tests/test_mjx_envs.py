@@ -38,16 +38,16 @@ from symrl.envs.base import reward_terms
 from symrl.symmetry import load_spec, mirror_act, mirror_obs, swap_onehot
 
 TASKS = {
-    "humanoid-run": ("symrl.envs.humanoid", "HumanoidRun"),
-    "humanoid-backflip": ("symrl.envs.humanoid", "HumanoidBackflip"),
-    "cg-humanoid-run": ("symrl.envs.humanoid", "CgHumanoidRun"),
-    "quadruped-locomotion": ("symrl.envs.quadruped", "QuadrupedLocomotion"),
-    "quadruped-handstand": ("symrl.envs.quadruped", "QuadrupedHandstand"),
-    "op3-locomotion": ("symrl.envs.op3", "Op3Locomotion"),
-    "op3-pickup-box": ("symrl.envs.op3", "Op3PickupBox"),
-    "a1-locomotion": ("symrl.envs.a1", "A1Locomotion"),
-    "a1-handstand": ("symrl.envs.a1", "A1Handstand"),
-    "bidex-lift-underarm": ("symrl.envs.bidex", "LiftUnderarm"),
+    "humanoid-run": ("symrl.envs.humanoid.run", "HumanoidRun"),
+    "humanoid-backflip": ("symrl.envs.humanoid.backflip", "HumanoidBackflip"),
+    "cg-humanoid-run": ("symrl.envs.humanoid.cg_run", "CgHumanoidRun"),
+    "quadruped-locomotion": ("symrl.envs.quadruped.locomotion", "QuadrupedLocomotion"),
+    "quadruped-handstand": ("symrl.envs.quadruped.handstand", "QuadrupedHandstand"),
+    "op3-locomotion": ("symrl.envs.op3.locomotion", "Op3Locomotion"),
+    "op3-pickup-box": ("symrl.envs.op3.pickup", "Op3PickupBox"),
+    "a1-locomotion": ("symrl.envs.a1.locomotion", "A1Locomotion"),
+    "a1-handstand": ("symrl.envs.a1.handstand", "A1Handstand"),
+    "bidex-lift-underarm": ("symrl.envs.bidex.lift_underarm", "LiftUnderarm"),
 }
 T = 100
 # Compile for speed of compilation: these programs run 100 steps once or twice.
@@ -264,7 +264,7 @@ def test_spec_joint_table_is_the_kinematics_derived_one(task):
 def test_derived_humanoid_table_differs_from_printed_table9_only_in_the_shoulders():
     from pathlib import Path
 
-    from symrl.envs.humanoid import make_model
+    from symrl.envs.humanoid.model import make_model
     from symrl.envs.mirror import derive_actuator_table
 
     printed = Path(__file__).parents[1] / "tasks" / "paper" / "cg-humanoid-locomotion.toml"
@@ -298,7 +298,7 @@ def test_cg_humanoid_kinematics_give_printed_table9_row_for_row():
 
 def test_derived_quadruped_table_has_table29_pattern():
     from symrl.envs.mirror import derive_actuator_table
-    from symrl.envs.quadruped import make_model
+    from symrl.envs.quadruped.model import make_model
 
     derived = derive_actuator_table(make_model())
     for name, row in derived.items():
@@ -388,14 +388,12 @@ def test_env_refusal_and_audit_row_read_one_comparison_of_every_column(tmp_path,
     of one line naming the file, the first rows and `symrl audit a1-locomotion --fix`; the rollout
     audit's spec_vs_kinematics row names the same rows; and the derived rows, written back into
     the text, restore the shipped table. No rollouts: the model and the derived table only."""
-    from pathlib import Path
-
     from symrl.audit.rollout import fixed_toml, kinematics_changes, kinematics_check
     from symrl.envs.mirror import JointTableError, joint_table_disagreements
-    from symrl.symmetry import SpecError
+    from symrl.symmetry import SpecError, standalone_text
 
     good = load_spec("a1-locomotion", warn=False)
-    text = Path(good.path).read_text()
+    text = standalone_text(good.path)  # the robot's joint rows written in, to plant errors in
     tasks = tmp_path / "tasks"
     tasks.mkdir()
     planted = tasks / "a1-locomotion.toml"

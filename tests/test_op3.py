@@ -1,4 +1,4 @@
-"""ROBOTIS OP3 tasks (symrl/envs/op3.py): values pinned against references computed here, by hand,
+"""ROBOTIS OP3 tasks (symrl/envs/op3/): values pinned against references computed here, by hand,
 from Menagerie's op3.xml (read as XML text, not through the env) and the paper's printed tables.
 
 tests/test_mjx_envs.py runs its shared checks on both tasks (dims, mirror vs the spec's operator,
@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from symrl.symmetry import load_spec, mirror_act, mirror_obs, swap_onehot
+from symrl.symmetry import load_spec, mirror_act, mirror_obs, standalone_text, swap_onehot
 
 ROOT = Path(__file__).resolve().parents[1]
 T = 60
@@ -148,7 +148,7 @@ def test_a_spec_with_another_history_is_refused_naming_the_file(tmp_path):
     from symrl.envs import op3
 
     _model_or_skip()
-    paragraphs = (ROOT / "tasks" / "op3-locomotion.toml").read_text().split("\n\n")
+    paragraphs = standalone_text("op3-locomotion").split("\n\n")  # the robot's rows written in
     text = "\n\n".join(c for c in paragraphs if not (c.startswith("[[obs]]") and re.search(r'_t4"', c)))
     text = re.sub(r"^total_obs = .*$", "", text, flags=re.M)
     path = tmp_path / "op3-four-slices.toml"

@@ -2,7 +2,7 @@
 the GPU queue trains at the paper's budget) raises the episode return (ppo, 64 envs, the task's
 other [train] defaults).
 
-Reference (bench/learn_cpu_paper-robots.md, 30 iterations, 2-core CPU): the mean return of
+Reference (bench/records/learn_cpu_paper-robots.md, 30 iterations, 2-core CPU): the mean return of
 iterations 1-3 and of iterations 10-12 is 92 and 158 on cg-humanoid-run, 34 and 48 on
 op3-locomotion, 9.5 and 15 on a1-locomotion (falling early earns the alive bonus for fewer steps;
 staying up longer and moving earns more). The test asks for a rise of 25% over 12 iterations.

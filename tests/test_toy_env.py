@@ -9,7 +9,7 @@ import pytest
 from brax.envs.base import Env
 
 import symrl.envs as envs
-from symrl.symmetry import load_spec, mirror_act, mirror_obs, swap_onehot
+from symrl.symmetry import load_spec, mirror_act, mirror_obs, standalone_text, swap_onehot
 
 B = 256
 
@@ -158,7 +158,7 @@ def test_a_task_of_your_own_registers_with_its_spec_file(tmp_path):
     from symrl.envs.toy import ToyReach
     from symrl.symmetry import load_spec
 
-    text = Path(envs.load("toy-reach").spec.path).read_text().replace('name = "toy-reach"', 'name = "my-reach"', 1)
+    text = standalone_text(envs.load("toy-reach").spec.path).replace('name = "toy-reach"', 'name = "my-reach"', 1)
     (tmp_path / "my-reach.toml").write_text(text)
 
     class MyReach(ToyReach):

@@ -1,4 +1,11 @@
-"""Environments: brax-compatible, each tied to its symmetry spec (``tasks/<name>.toml``)."""
+"""Environments: brax-compatible, each tied to its symmetry spec (``tasks/<name>.toml``).
+
+What every task shares lives here: the env interface (`base`), the MJX env base (`mjx_env`), the
+kinematic mirror (`mirror`), the registry, model loading helpers (`assets`), the legged tasks
+(`legged`) and the model symmetriser (`symmetrize`). Each robot family has a folder: `toy`,
+`humanoid` (dm_control's and the paper's CG humanoid), `quadruped`, `a1`, `op3`, `bidex`,
+`bimanual`, each with its model, its base env, one module per task and its randomisation.
+"""
 
 import importlib
 

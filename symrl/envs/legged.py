@@ -1,9 +1,16 @@
 """What the quadruped tasks share whatever the robot (dm_control's quadruped, the Unitree A1; paper
-§7.6): the locomotion task's velocity command and reward terms (legged_gym's), and the handstand's
-reward terms. Each robot's module keeps its model, control, observation and episode end.
+§7.6): the locomotion task's velocity command and reward terms (legged_gym's), the handstand's
+reward terms, and the two tasks themselves (`Locomotion`, `Handstand`: mixins put before the
+robot's base env). Each robot's folder keeps its model, control, observation and episode end.
 
 The parameter classes are dataclass mixins: a task's parameters inherit from its robot's and from
 these (``class LocomotionParams(A1Params, VelocityCommand)``), so the spec's ``[env]`` sets them.
+
+A robot's base env provides what the tasks read: ``_base(data)`` -> (rotation [3, 3], base-frame
+linear velocity [3], base-frame angular velocity [3], gravity direction in the base frame [3]),
+``_intrinsic(data, info)`` (Table 30's blocks), ``_fallen(data)`` (its episode end),
+``_hind_clearance(data)`` ([2] the hind feet's height above the floor [m]) and
+``_height_metric(data)`` ({name: the body's height}, a diagnostic).
 """
 
 from __future__ import annotations
@@ -82,3 +89,54 @@ def handstand_terms(p, rot, v, w, hind_clearance, action, prev_action) -> dict:
     cost = (p.sway_cost * (jnp.sum(jnp.square(w)) + jnp.sum(jnp.square(v[:2])))
             + p.action_rate_cost * jnp.sum(jnp.square(action - prev_action)))
     return {"pitch": pitch, "feet": feet, "alive": jnp.float32(p.alive_bonus), "cost": -cost}
+
+
+class Locomotion:
+    """The locomotion task: track a commanded (vx, vy, yaw rate), sampled per episode
+    (``class A1Locomotion(Locomotion, A1Env)``).
+
+    Reward (`tracking_terms`): lin_vel_weight · exp(-|cmd_xy - v_xy|² / σ) + ang_vel_weight ·
+    exp(-(cmd_yaw - w_z)² / σ) - lin_vel_z_cost · v_z² - ang_vel_xy_cost · |w_xy|² - orientation_cost
+    · |g_xy|² - action_rate_cost · |a - a_prev|² (base-frame velocities). Each term is invariant when
+    state and command are mirrored: (v_y, cmd_y) and (w_z, cmd_yaw) flip together.
+    Ends when the robot has fallen (its base env's ``_fallen``) or its body is upside down.
+    """
+
+    def _reset_task(self, rng, data, info):
+        return data, {**info, "command": sample_command(self.params, rng)}
+
+    def _mirror_info(self, info):
+        return {**super()._mirror_info(info), "command": info["command"] * jnp.array(COMMAND_MIRROR)}
+
+    def _obs_parts(self, data, info):
+        return self._intrinsic(data, info) + [info["command"][0:2], info["command"][2:3]]
+
+    def _reward_terms(self, data0, data, info0, info, action):
+        rot, v, w, g = self._base(data)
+        terms = tracking_terms(self.params, v, w, g, info["command"], action, info0["prev_action"])
+        done = self._fallen(data) | (rot[2, 2] < 0.0)
+        metrics = {"vx": v[0], "vy": v[1], "yaw_rate": w[2]}
+        return terms, done.astype(jnp.float32), metrics
+
+
+class Handstand:
+    """The handstand task: balance on the forelegs, body pitched head-down, hind feet off the
+    ground, with little sway. No extrinsic state (§7.6.3). ``class A1Handstand(Handstand, A1Env)``.
+
+    Reward (`handstand_terms`): pitch_weight · (1 - x_b,z) / 2 (x_b the body's forward axis; 1 when
+    it points straight down) + feet_weight · mean hind-foot clearance score + alive_bonus
+    - sway_cost · (|w|² + |v_xy|²) - action_rate_cost · |a - a_prev|². The two hind feet swap
+    under the mirror and enter through their mean; every other term is invariant.
+    Ends when the robot has fallen (its base env's ``_fallen``).
+    """
+
+    def _obs_parts(self, data, info):
+        return self._intrinsic(data, info)
+
+    def _reward_terms(self, data0, data, info0, info, action):
+        rot, v, w, _ = self._base(data)
+        hind = self._hind_clearance(data)
+        terms = handstand_terms(self.params, rot, v, w, hind, action, info0["prev_action"])
+        done = self._fallen(data)
+        metrics = {"hind_clearance": jnp.mean(hind), **self._height_metric(data)}
+        return terms, done.astype(jnp.float32), metrics

@@ -580,15 +580,3 @@ def _audit_target(spec) -> str:
     except (SpecError, OSError):
         pass
     return str(spec.path)
-
-
-# The MJX env base that used to live here is `symrl.envs.mjx_env`; its names still resolve here.
-_MOVED = ("MjxParams", "MjxSymEnv", "quat_to_mat", "register_flax_serialization")
-
-
-def __getattr__(name):
-    if name in _MOVED:
-        from symrl.envs import mjx_env
-
-        return getattr(mjx_env, name)
-    raise AttributeError(f"module 'symrl.envs.mirror' has no attribute {name!r}")

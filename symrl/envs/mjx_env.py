@@ -1,13 +1,15 @@
 """The MJX env base: `MjxSymEnv`, a symmetric task on a MuJoCo model stepped with raw MJX.
 
-As MuJoCo Playground's ``mjx_env.py`` is to its robots, this is to ``symrl/envs/<family>.py``: a
-robot family's module builds its model (`MjxSymEnv.build_model`), says what it observes
-(`_obs_parts`) and how it is rewarded (`_reward_terms`: named, weighted terms, which the base
-adds up and reports as ``metrics["reward/<term>"]``); the base does the rest: parameters from the
-spec's ``[env]`` (`MjxParams`), the model upload, the initial pose on the floor, reset noise,
-action -> ctrl, the divergence guard, symmetric domain randomisation and pushes, and the state
-mirror (`symrl.envs.mirror.DataMirror`, derived from the model's kinematics). Each new robot
-family gets its own module (or folder, for one with several models) beside the others.
+As MuJoCo Playground's ``mjx_env.py`` is to its robots, this is to the robot folders
+``symrl/envs/<robot>/``: a robot's base env builds its model (`MjxSymEnv.build_model`, from its
+model module), its base env and tasks say what it observes (`_obs_parts`) and how it is rewarded
+(`_reward_terms`: named, weighted terms, which the base adds up and reports as
+``metrics["reward/<term>"]``); the base does the rest: parameters from the spec's ``[env]``
+(`MjxParams`), the model upload, the initial pose on the floor, reset noise, action -> ctrl, the
+divergence guard, symmetric domain randomisation and pushes, and the state mirror
+(`symrl.envs.mirror.DataMirror`, derived from the model's kinematics). Each new robot family gets
+its own folder beside the others: ``model.py`` (constants and model loading), ``base.py`` (the env
+its tasks share), one module per task, ``randomize.py`` where it randomises its own way.
 
 Actions follow the spec's joint table order; each row names an actuator. `actuator_qpos_adr` and
 `actuator_dof_adr` hold where each action's joint lives in ``qpos`` / ``qvel`` (joint-driven

@@ -3,7 +3,7 @@
 To add a task, add one line to `REGISTRY`. Use `lazy` for environments whose module is heavy to
 import (MJX), so that listing names stays cheap::
 
-    "humanoid-walk": lazy("symrl.envs.humanoid", "HumanoidWalk"),
+    "humanoid-walk": lazy("symrl.envs.humanoid.walk", "HumanoidWalk"),
 """
 
 from __future__ import annotations
@@ -61,29 +61,29 @@ class ModelFilesError(UnknownEnvError):
 
 
 REGISTRY: dict[str, Callable[..., "SymEnv"]] = {
-    "toy-reach": lazy("symrl.envs.toy", "ToyReach"),
-    "toy-reach-asym": lazy("symrl.envs.toy", "ToyReachAsym"),
-    "humanoid-run": lazy("symrl.envs.humanoid", "HumanoidRun"),
-    "humanoid-backflip": lazy("symrl.envs.humanoid", "HumanoidBackflip"),
-    "cg-humanoid-run": lazy("symrl.envs.humanoid", "CgHumanoidRun"),
-    "cg-humanoid-backflip": lazy("symrl.envs.humanoid", "CgHumanoidBackflip"),
-    "quadruped-locomotion": lazy("symrl.envs.quadruped", "QuadrupedLocomotion"),
-    "quadruped-handstand": lazy("symrl.envs.quadruped", "QuadrupedHandstand"),
-    "op3-locomotion": lazy("symrl.envs.op3", "Op3Locomotion"),
-    "op3-pickup-box": lazy("symrl.envs.op3", "Op3PickupBox"),
-    "a1-locomotion": lazy("symrl.envs.a1", "A1Locomotion"),
-    "a1-handstand": lazy("symrl.envs.a1", "A1Handstand"),
-    "bidex-lift-underarm": lazy("symrl.envs.bidex", "LiftUnderarm"),
-    "bidex-two-catch-underarm": lazy("symrl.envs.bidex", "TwoCatchUnderarm"),
-    "bidex-catch-underarm": lazy("symrl.envs.bidex", "CatchUnderarm"),
-    "bidex-catch-abreast": lazy("symrl.envs.bidex", "CatchAbreast"),
-    "bidex-door-open-inward": lazy("symrl.envs.bidex", "DoorOpenInward"),
-    "bidex-block-stack": lazy("symrl.envs.bidex", "BlockStack"),
-    "bidex-grasp-and-place": lazy("symrl.envs.bidex", "GraspAndPlace"),
+    "toy-reach": lazy("symrl.envs.toy.reach", "ToyReach"),
+    "toy-reach-asym": lazy("symrl.envs.toy.reach", "ToyReachAsym"),
+    "humanoid-run": lazy("symrl.envs.humanoid.run", "HumanoidRun"),
+    "humanoid-backflip": lazy("symrl.envs.humanoid.backflip", "HumanoidBackflip"),
+    "cg-humanoid-run": lazy("symrl.envs.humanoid.cg_run", "CgHumanoidRun"),
+    "cg-humanoid-backflip": lazy("symrl.envs.humanoid.backflip", "CgHumanoidBackflip"),
+    "quadruped-locomotion": lazy("symrl.envs.quadruped.locomotion", "QuadrupedLocomotion"),
+    "quadruped-handstand": lazy("symrl.envs.quadruped.handstand", "QuadrupedHandstand"),
+    "op3-locomotion": lazy("symrl.envs.op3.locomotion", "Op3Locomotion"),
+    "op3-pickup-box": lazy("symrl.envs.op3.pickup", "Op3PickupBox"),
+    "a1-locomotion": lazy("symrl.envs.a1.locomotion", "A1Locomotion"),
+    "a1-handstand": lazy("symrl.envs.a1.handstand", "A1Handstand"),
+    "bidex-lift-underarm": lazy("symrl.envs.bidex.lift_underarm", "LiftUnderarm"),
+    "bidex-two-catch-underarm": lazy("symrl.envs.bidex.catch", "TwoCatchUnderarm"),
+    "bidex-catch-underarm": lazy("symrl.envs.bidex.catch", "CatchUnderarm"),
+    "bidex-catch-abreast": lazy("symrl.envs.bidex.catch", "CatchAbreast"),
+    "bidex-door-open-inward": lazy("symrl.envs.bidex.door_open_inward", "DoorOpenInward"),
+    "bidex-block-stack": lazy("symrl.envs.bidex.block_stack", "BlockStack"),
+    "bidex-grasp-and-place": lazy("symrl.envs.bidex.grasp_and_place", "GraspAndPlace"),
     # the paper's upper-body robot (HIRO) has no public model: the bimanual tasks are its stand-in
-    "bimanual-lift": lazy("symrl.envs.bimanual", "BimanualLift"),
-    "bimanual-handover": lazy("symrl.envs.bimanual", "BimanualHandover"),
-    "bimanual-place": lazy("symrl.envs.bimanual", "BimanualPlace"),
+    "bimanual-lift": lazy("symrl.envs.bimanual.lift", "BimanualLift"),
+    "bimanual-handover": lazy("symrl.envs.bimanual.handover", "BimanualHandover"),
+    "bimanual-place": lazy("symrl.envs.bimanual.place", "BimanualPlace"),
     # MuJoCo Playground's HumanoidRun under a symrl spec (symrl.interop.playground; needs `playground`)
     "playground-humanoid-run": optional("symrl.interop.playground", "PlaygroundHumanoidRun", "playground"),
 }
