@@ -7,11 +7,9 @@ it) and one env (`symrl.audit.rollout._registered_env`); only the `sym` network'
 compiles per spec.
 """
 
-import importlib.util
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest

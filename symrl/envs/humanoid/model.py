@@ -18,7 +18,7 @@ What was pruned for MJX speed (and why):
 * Contacts: every geom has contype = conaffinity = 0; only explicit floor pairs exist. With
   ``contacts = "feet"`` (default) those are the four foot capsules (8 contacts); ``"body"`` adds
   every other body geom against the floor (35 contacts). No self-collisions in either. On an
-  H100 at 4096 envs (bench/sim_gpu_h100.md): 0.87M env-steps/s (2.6M physics steps/s) with the
+  H100 at 4096 envs (bench/records/sim_gpu_h100.md): 0.87M env-steps/s (2.6M physics steps/s) with the
   foot pairs, 0.62M with ``"body"``; shared/gpu/README.md measured 0.45M physics steps/s with
   the model's full contact set (self-collisions included). Falling bodies that would need the missing contacts
   end the episode instead (torso-height band, and any body but the feet within 0.15 m of the

@@ -18,7 +18,7 @@ What was pruned for MJX speed (and why):
   No self-collisions. An episode ends when the torso drops below ``min_height`` or turns over
   (locomotion), so a body that would need a pruned contact ends the episode instead.
 * Solver: Newton, 2 iterations, 4 line-search iterations; implicit joint damping kept (joint
-  damping is 30). On an H100 at 4096 envs (bench/sim_gpu_h100.md): 0.62M env-steps/s (2.5M
+  damping is 30). On an H100 at 4096 envs (bench/records/sim_gpu_h100.md): 0.62M env-steps/s (2.5M
   physics steps/s) with the toe pairs, 0.40M with ``"body"``.
 """
 
