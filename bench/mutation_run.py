@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 # module -> the fast tests that cover it (pytest arguments); files that do not exist are dropped
-M, C = "tests/test_methods.py", "tests/test_core_values.py"
+M, C = "tests/methods/test_methods.py", "tests/methods/test_core_values.py"
 TESTS = {
     "symrl/methods/losses.py": [C, M, "-k",
                                 "numpy or coupled_ratio or learning_rate or ppo_loss or ratio_is or batched_shapes"],
@@ -37,7 +37,7 @@ TESTS = {
     "symrl/methods/marl.py": [C, M, "-k", "marl or symmetric_statistics"],
     "symrl/methods/mirror.py": [C, M, "-k", "mirror or symmetric_statistics or network_shapes"],
     "symrl/methods/ppo.py": [C, M, "-k", "ppo or fused or symmetry_error or symmetric_statistics or network_shapes"],
-    "symrl/symmetry/operators.py": ["tests/test_symmetry.py", C, M, "-k",
+    "symrl/symmetry/operators.py": ["tests/symmetry/test_symmetry.py", C, M, "-k",
                                     "not (mirror_loss_drives or policy_equivariance or critic_invariance or fused)"],
     "symrl/methods/networks.py": [C, M, "-k",  # the networks and the normaliser
         "numpy or normaliser or critic or fused or mean or network_shapes or declared or mlp or sampling"],

@@ -42,7 +42,7 @@ NOT_RECORDED = "not recorded"
 HEAD = """# Benchmark records
 
 What the scripts in [bench/](..) measured, one file each; written by `python bench/records_index.py`
-from the records themselves (tests/test_bench_records.py fails when this page and the folder disagree).
+from the records themselves (tests/bench/test_bench_records.py fails when this page and the folder disagree).
 Each column is what the record states: its first heading (else the first sentence of the docstring of the
 script its command runs), its `Command:` line, its `Device:` or `Machine:` line and its `Date:` line.
 A data file (`.json`, `_card.txt`) states what it can and takes the rest from its report, the `.md` whose

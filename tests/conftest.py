@@ -13,17 +13,21 @@ On 2 cores with an empty cache the suite takes 13 min this way against 19 min in
 """
 
 import os
+import sys
 from pathlib import Path
 
 import jax
 import pytest
 
-# The paper's robot models (tests/test_paper_robots.py ...): MuJoCo Menagerie's text files and
+# The paper's robot models (tests/envs/test_paper_robots.py ...): MuJoCo Menagerie's text files and
 # IsaacGymEnvs' humanoid, in the folder ``shared/`` beside the repository unless set already.
 _SHARED = Path(__file__).resolve().parents[2] / "shared"
 for _var, _dir in (("MENAGERIE_ROOT", _SHARED / "menagerie"), ("SYMRL_ISAACGYMENVS", _SHARED / "isaacgymenvs")):
     if _var not in os.environ and _dir.is_dir():
         os.environ[_var] = str(_dir)
+
+# what several test folders import (planted specs, bad-input probes, child processes): tests/helpers/
+sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
 
 from symrl.cli import cache_dir
 

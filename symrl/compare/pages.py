@@ -11,7 +11,7 @@ seed group that ran as one ``symrl compare`` is a subfolder ``seeds<first>-<last
 ``seeds<k>/``); with two or more groups, ``symrl summary --pool`` writes their pooled table at the
 budget folder's top level. Everything here is read from the files the commands wrote (compare.json,
 compare.csv, summary.json, summary.csv, each run's config.json), never typed in, so the pages follow
-the folders. tests/test_results_pages.py checks that the committed pages equal a fresh generation.
+the folders. tests/compare/test_results_pages.py checks that the committed pages equal a fresh generation.
 """
 
 from __future__ import annotations
@@ -537,7 +537,7 @@ RESULTS_HEADER = f"""\
 # Results, task by task
 
 Generated from the folders under `results/` by `{COMMAND}`; do not edit by hand
-(`tests/test_results_pages.py` fails when this page and the folders disagree). Per task: the table at
+(`tests/compare/test_results_pages.py` fails when this page and the folders disagree). Per task: the table at
 its largest budget (env steps a seed) with all its seeds, beside the paper's rows for the task it
 stands for, the card and the commands that wrote it, then what agrees with the paper and what does
 not, computed from the numbers. Highest reward is normalised by PPO's (PPO = 1), steps-to-threshold

@@ -22,7 +22,7 @@ the sign of its anchor's y in the robot's own frame (`side_frame_y`): its root b
 root yawed by a half-turn (MuJoCo Menagerie's ANYmal C faces -x) still has its left legs on the
 left. The task specs in ``tasks/`` must agree with these tables: `joint_table_disagreements` is
 the one comparison, which the env's refusal (`JointTableError`) and the rollout audit's
-``spec_vs_kinematics`` row both read (tests/test_mjx_envs.py checks the shipped specs).
+``spec_vs_kinematics`` row both read (tests/envs/test_mjx_envs.py checks the shipped specs).
 
 ``DataMirror`` applies the mirror to an ``mjx.Data``: the state that defines the next step
 (qpos, qvel, act, ctrl, warm start) and the derived fields that observations and rewards read

@@ -14,7 +14,7 @@ partitioner to split the env axis over a 1-D `Mesh` (axis ``"data"``):
 Nothing depends on the device count but float summation order: the shuffle is one global
 permutation and jax's partitionable threefry draws the same random numbers however the arrays are
 split, so D devices reproduce 1 device with the same total batch to float32 rounding
-(tests/test_sharding.py states the tolerance).
+(tests/train/test_sharding.py states the tolerance).
 
 Several processes (hosts): `symrl.train.distributed.initialize` (``jax.distributed``) in every
 process before anything touches a device; `jax.devices()` then lists every process's devices and

@@ -33,7 +33,7 @@ class GraspAndPlaceParams(TableAbreastParams):
     30x slower than catch abreast's 36 (nefc 216) on CPU, 40x on an H200. With 64 (nefc 300)
     nothing is dropped while at most 64 touch; without the cap, MJX rollouts touched 12 at most
     under random actions and 36 with both hands closing on their objects (and native MuJoCo lifts
-    the cube within 40: `tests/test_bidex.py`). The pick is by depth, not by the contacts' order,
+    the cube within 40: `tests/envs/test_bidex.py`). The pick is by depth, not by the contacts' order,
     so a state and its mirror image keep mirror-image contacts."""
     cube_mass: float = 0.1
     cup_mass: float = 0.2

@@ -10,7 +10,7 @@ servo's ctrl (a PD loop: τ = kp (q~ - q) - damping · q̇, clipped to ±5 N·m)
 control step of 5 physics steps of 5 ms: 40 Hz. q~_prev is kept in ``info["qtilde"]`` (Table 14
 order) and mirrors through the joint table. An episode starts from `STANCE` (knees bent 0.8 rad,
 arms lowered 1.2 rad), lowered onto the floor, with q~_prev = that stance; the servos hold it, and
-with a = 0, while q~ relaxes to the T pose, the robot stays up (``tests/test_op3.py``: 1.5 s with
+with a = 0, while q~ relaxes to the T pose, the robot stays up (``tests/envs/test_op3.py``: 1.5 s with
 the randomisation on; 2 s seen without).
 
 Observation: five time slices, newest first (§7.3.1/7.3.3: "the intrinsic states (and the

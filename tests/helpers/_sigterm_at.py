@@ -1,8 +1,8 @@
 """`symrl ARGS...` that sends itself SIGTERM at one point of a training run, as a job scheduler or
-`kill` might: ``python tests/_sigterm_at.py [--kill | --signal INT | --no-signal] POINT train TASK ...
+`kill` might: ``python tests/helpers/_sigterm_at.py [--kill | --signal INT | --no-signal] POINT train TASK ...
 --iterations K ...`` (``--kill``: SIGKILL instead, which no process can handle: it leaves a stale lock;
 ``--signal INT``: SIGINT, as Ctrl-C in a terminal sends it). A child process of
-tests/test_reliability.py and tests/probe_inputs.py.
+tests/train/test_reliability.py and tests/helpers/probe_inputs.py.
 
 POINT: ``iteration 1`` or ``last iteration`` (after that iteration is logged), ``final checkpoint``
 (after it is written), ``final evaluation`` (after it), ``plot`` (after reward.png), ``summary.json``

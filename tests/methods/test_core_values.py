@@ -510,10 +510,10 @@ def test_a_spec_without_the_one_hot_has_none_and_swap_onehot_is_the_identity(tmp
 
     from symrl.symmetry import swap_onehot
 
-    text = (Path(__file__).parent / "data" / "central.toml").read_text()
+    text = (Path(__file__).resolve().parents[1] / "data" / "central.toml").read_text()
     p = tmp_path / "central.toml"
     p.write_text(text.replace('mode = "symmetric"\n', 'mode = "symmetric"\nside_onehot = false\n', 1))
-    with_onehot = load_spec(Path(__file__).parent / "data" / "central.toml", warn=False).operators()
+    with_onehot = load_spec(Path(__file__).resolve().parents[1] / "data" / "central.toml", warn=False).operators()
     ops = load_spec(p, warn=False).operators()
     assert ops.onehot is None and ops.obs_dim == with_onehot.obs_dim - 2
     s = jnp.arange(1.0, ops.obs_dim + 1)

@@ -15,7 +15,7 @@ from symrl.symmetry import (
 )
 
 SPECS = spec_files()
-CENTRAL_PATH = Path(__file__).parent / "data" / "central.toml"  # the Rust tests read it too
+CENTRAL_PATH = Path(__file__).resolve().parents[1] / "data" / "central.toml"  # the Rust tests read it too
 CENTRAL = CENTRAL_PATH.read_text()
 
 
@@ -146,7 +146,7 @@ def test_empty_obs_list_is_rejected_by_both_readers(tmp_path):
 
 # --- robot files (tasks/robots/<robot>.toml) ---------------------------------------------------------------
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 TWIN_JOINTS = """
 [[joints]]
 to = "waist"

@@ -7,7 +7,7 @@ accept the same files and build the same operators.
 
 Examples per property: ``SYMRL_FUZZ_CASES``, by default 1,000 (bytes), 300 (TOML: hypothesis draws these slowly),
 800 (valid-looking specs) and 200 (shipped specs, 4-20 KB each): 2,300 in all. The longer run:
-``SYMRL_FUZZ_CASES=50000 .venv/bin/python -m pytest -q tests/test_spec_fuzz.py``. The crashing inputs
+``SYMRL_FUZZ_CASES=50000 .venv/bin/python -m pytest -q tests/symmetry/test_spec_fuzz.py``. The crashing inputs
 found are kept in verify/tests/fuzz_regressions/ (read here and by verify/tests/fuzz_spec.rs).
 """
 
@@ -28,7 +28,7 @@ from hypothesis import strategies as st
 from symrl.symmetry import SpecError, load_spec, spec_files
 from symrl.symmetry.spec import MAX_OBS_DIM
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 REGRESSIONS = ROOT / "verify" / "tests" / "fuzz_regressions"
 _CASES = os.environ.get("SYMRL_FUZZ_CASES")
 

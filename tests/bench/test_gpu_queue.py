@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 spec = importlib.util.spec_from_file_location("gpu_queue", ROOT / "bench" / "gpu_queue.py")
 gpu_queue = importlib.util.module_from_spec(spec)
 sys.modules["gpu_queue"] = gpu_queue

@@ -1,7 +1,7 @@
 """ROBOTIS OP3 tasks (symrl/envs/op3/): values pinned against references computed here, by hand,
 from Menagerie's op3.xml (read as XML text, not through the env) and the paper's printed tables.
 
-tests/test_mjx_envs.py runs its shared checks on both tasks (dims, mirror vs the spec's operator,
+tests/envs/test_mjx_envs.py runs its shared checks on both tasks (dims, mirror vs the spec's operator,
 reward invariance, named terms, divergence, pruned contacts, joint table vs kinematics) with the
 randomisation off. This file compiles ONE physics program (~1 min on 2 cores): op3-locomotion with
 Table 5's randomisation on and pushes made frequent, T steps from reset mirroring the state at
@@ -22,7 +22,7 @@ import pytest
 
 from symrl.symmetry import load_spec, mirror_act, mirror_obs, standalone_text, swap_onehot
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 T = 60
 FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
 # hand-written from Table 14 (printed names) and op3.xml (Menagerie's names)

@@ -23,7 +23,7 @@ from symrl.train.ppo import adapt_learning_rate
 TOL = dict(rtol=1e-5, atol=1e-5)
 
 # A spec with a joint on the symmetry plane (L+R), so merge_action's mean is exercised (the Rust tests read it too).
-CENTRAL_SPEC = Path(__file__).parent / "data" / "central.toml"
+CENTRAL_SPEC = Path(__file__).resolve().parents[1] / "data" / "central.toml"
 
 
 @pytest.fixture(scope="module", params=["toy-reach", "central"])

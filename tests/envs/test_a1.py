@@ -1,6 +1,6 @@
 """The Unitree A1 tasks (symrl/envs/a1/): values pinned against independent references.
 
-tests/test_mjx_envs.py runs its generic checks on both tasks (its ``TASKS``: dims, mirror obs vs
+tests/envs/test_mjx_envs.py runs its generic checks on both tasks (its ``TASKS``: dims, mirror obs vs
 the spec's operator, reward invariance, named terms, divergence, pruned contacts, joint table vs
 kinematics); this file reuses its cached rollouts and adds what is A1-specific. The references
 are Menagerie's a1.xml, read here with ``xml.etree`` (not through MuJoCo), hand-worked geometry,
@@ -21,7 +21,7 @@ import pytest
 
 from symrl.symmetry import load_spec, mirror_act, mirror_obs, swap_onehot
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 ACTUATORS = [f"{leg}_{link}" for leg in ("FL", "FR", "RL", "RR") for link in ("hip", "thigh", "calf")]
 PARTNER_LEG = {"FL": "FR", "FR": "FL", "RL": "RR", "RR": "RL"}
 FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}

@@ -267,7 +267,7 @@ def test_derived_humanoid_table_differs_from_printed_table9_only_in_the_shoulder
     from symrl.envs.humanoid.model import make_model
     from symrl.envs.mirror import derive_actuator_table
 
-    printed = Path(__file__).parents[1] / "tasks" / "paper" / "cg-humanoid-locomotion.toml"
+    printed = Path(__file__).resolve().parents[2] / "tasks" / "paper" / "cg-humanoid-locomotion.toml"
     if not printed.exists():
         pytest.skip("paper transcription not present")
     paper = load_spec(printed, warn=False)
@@ -285,7 +285,8 @@ def test_cg_humanoid_kinematics_give_printed_table9_row_for_row():
 
     from symrl.envs.mirror import derive_actuator_table
 
-    printed = load_spec(Path(__file__).parents[1] / "tasks" / "paper" / "cg-humanoid-locomotion.toml", warn=False)
+    printed = load_spec(Path(__file__).resolve().parents[2] / "tasks" / "paper" / "cg-humanoid-locomotion.toml",
+                        warn=False)
     derived = derive_actuator_table(make_env("cg-humanoid-run").mj_model)
     assert len(derived) == len(printed.joints) == 21
     for j in printed.joints:

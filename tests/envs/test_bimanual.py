@@ -1,7 +1,7 @@
 """Bimanual MJX tasks: smoke, physical mirror vs the spec's M_s / M_a, the spec's joint table
 against the model's kinematics, objects resting on the table.
 
-XLA compile time dominates on CPU, so each task compiles ONE function (as tests/test_mjx_envs.py
+XLA compile time dominates on CPU, so each task compiles ONE function (as tests/envs/test_mjx_envs.py
 does): a vmapped reset of B envs, then a T-step `lax.scan` that at every step mirrors the current
 states x and steps (x, g·x) with (a, M_a a) in one vmapped call. Half of the batch takes uniform
 random actions, the other half zero actions (a = 0 holds the home pose: the resting test). Every

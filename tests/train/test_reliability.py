@@ -320,7 +320,8 @@ def test_a_resume_drops_a_row_cut_short_by_a_kill(tmp_path):
 
 # --- SIGTERM at any point after the first iteration ----------------------------------------------
 
-SIGTERM_AT = str(Path(__file__).with_name("_sigterm_at.py"))  # `symrl ...` that sends itself SIGTERM at a point
+# `symrl ...` that sends itself SIGTERM at a point
+SIGTERM_AT = str(Path(__file__).resolve().parents[1] / "helpers" / "_sigterm_at.py")
 
 
 @pytest.mark.slow

@@ -5,7 +5,7 @@ all-reduces over gloo (jax's CPU collectives), against one process with 4 device
 Tolerance: the two runs have the same mesh of 4 devices, the same total batch (16 envs) and seed;
 only the all-reduces' summation differs (gloo across processes against XLA's in-process one), so
 after 4 iterations of sym on toy-reach the parameters agree to 1e-5 absolute, as in
-tests/test_sharding.py (measured: 2.9e-7), the normaliser to 1e-5 relative (measured: 1.5e-7). A
+tests/train/test_sharding.py (measured: 2.9e-7), the normaliser to 1e-5 relative (measured: 1.5e-7). A
 run whose process 1 is killed after the checkpoint of iteration 2 ends process 0 with one line and
 exit 5 within PEER_TIMEOUT seconds (measured: under 0.1 s), and both processes resumed with
 --resume finish bit for bit where the uninterrupted run did. The file takes about 105 s on 2 cores
@@ -26,8 +26,8 @@ import pytest
 from symrl.cli import main
 from symrl.train.checkpoint import CHECKPOINT, read_checkpoint
 
-ROOT = Path(__file__).resolve().parents[1]
-CHILD = ROOT / "tests" / "_multihost_run.py"
+ROOT = Path(__file__).resolve().parents[2]
+CHILD = ROOT / "tests" / "helpers" / "_multihost_run.py"
 ARGS = ["train", "toy-reach", "--method", "sym", "--num-envs", "16", "--iterations", "4", "--set", "unroll_length=16",
         "--set", "num_minibatches=2", "--set", "num_epochs=2", "--set", "checkpoint_every=2", "--no-audit",
         "--no-progress"]
@@ -117,7 +117,7 @@ def test_two_processes_match_one_process_with_four_devices(runs):
     rel = max(float(np.max(np.abs(x.astype(np.float64) - y) / (1.0 + np.abs(y.astype(np.float64)))))
               for x, y in zip(_leaves(two["obs_stats"]), _leaves(one["obs_stats"])))
     print(f"multihost: normaliser relative difference {rel:.3g}")
-    assert rel < 1e-5  # its summed variance is in the thousands: relative, as in tests/test_sharding.py
+    assert rel < 1e-5  # its summed variance is in the thousands: relative, as in tests/train/test_sharding.py
 
 
 def test_only_process_zero_writes(runs):

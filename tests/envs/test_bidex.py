@@ -1,7 +1,7 @@
 """Bi-DexHands on MuJoCo Menagerie's Shadow Hands: the joint table derived from the two separate
 hand models against Table 23 as printed, the specs against the derivation, the half-turned body
 frames of the left hand, the quaternion and rotation-distance helpers against references, and the
-scene's physics at rest. (Mirror equivariance of observations and rewards: tests/test_mjx_envs.py.)
+scene's physics at rest. (Mirror equivariance of observations and rewards: tests/envs/test_mjx_envs.py.)
 
 CPU MuJoCo only (no MJX compile), so this file is fast."""
 

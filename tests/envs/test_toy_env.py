@@ -44,7 +44,7 @@ def test_every_registered_env_matches_its_spec(name):
 
 @pytest.mark.parametrize("name", [n for n in envs.names() if n.startswith("toy-")])
 def test_toy_envs_reset_step_and_mirror(name):
-    """(The MJX envs' dynamics are tested in tests/test_mjx_envs.py.)"""
+    """(The MJX envs' dynamics are tested in tests/envs/test_mjx_envs.py.)"""
     env = envs.load(name)
     spec = env.spec
     s = jax.jit(env.reset)(jax.random.PRNGKey(0))
@@ -116,7 +116,7 @@ def test_toy_reach_asym_targets_are_asymmetric_and_do_not_permute():
 
 
 def test_scripted_reacher_beats_random_actions():
-    """The reference points of the learning test's threshold (tests/test_train.py)."""
+    """The reference points of the learning test's threshold (tests/train/test_train.py)."""
     env = envs.load("toy-reach")
 
     def episode_return(policy, key):

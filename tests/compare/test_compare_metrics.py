@@ -442,7 +442,7 @@ def test_each_paper_task_names_a_printed_row_and_the_hyper_table_of_its_spec():
 
     from symrl.compare.paper import PAPER_TASKS
 
-    tasks = Path(__file__).resolve().parents[1] / "tasks"
+    tasks = Path(__file__).resolve().parents[2] / "tasks"
     robots = {p.stem for p in tasks.glob("*.toml") if p.stem.split("-")[0] in ("cg", "op3", "a1", "bidex")}
     assert len(robots) == 13 and robots <= set(PAPER_TASKS)
     for task, paper in PAPER_TASKS.items():

@@ -16,13 +16,13 @@ import pytest
 
 from symrl.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
 def sharded():
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4", "JAX_PLATFORMS": "cpu"}
-    out = subprocess.run([sys.executable, str(ROOT / "tests" / "_sharded_run.py"), "sym", "4"], env=env,
+    out = subprocess.run([sys.executable, str(ROOT / "tests" / "helpers" / "_sharded_run.py"), "sym", "4"], env=env,
                          capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert out.returncode == 0, out.stderr[-3000:]
     return json.loads(out.stdout.strip().splitlines()[-1])

@@ -7,8 +7,8 @@ exactly one line on stderr (the
 "Failed to import warp" lines that mujoco.mjx prints at import are not counted), no traceback,
 no Rust panic, within the case's time limit.
 
-    .venv/bin/python tests/probe_inputs.py            # every case, then the table
-    .venv/bin/python tests/probe_inputs.py spec flag  # only the cases of these groups
+    .venv/bin/python tests/helpers/probe_inputs.py            # every case, then the table
+    .venv/bin/python tests/helpers/probe_inputs.py spec flag  # only the cases of these groups
 
 Not collected by pytest (no ``test_`` prefix) and run by no test: run it by hand after a change to how input is read.
 """
@@ -27,7 +27,7 @@ from pathlib import Path
 
 from symrl.symmetry import standalone_text
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SYMRL = [str(Path(sys.executable).with_name("symrl"))]  # the entry point a user runs
 NOISE = ("Failed to import warp", "Failed to import mujoco_warp")
 # a short training run: 2 iterations of 16 envs x 8 steps
@@ -324,7 +324,7 @@ def diverge_cases() -> list[Case]:
 
 # --- one writer per run folder; SIGTERM ------------------------------------------------------------
 
-SIGTERM_AT = [sys.executable, str(ROOT / "tests" / "_sigterm_at.py")]  # `symrl ...` sending itself SIGTERM
+SIGTERM_AT = [sys.executable, str(ROOT / "tests" / "helpers" / "_sigterm_at.py")]  # `symrl ...` sending itself SIGTERM
 
 
 class _Writer:

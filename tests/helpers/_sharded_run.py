@@ -1,11 +1,11 @@
-"""Child process of tests/test_sharding.py: jax must see 4 CPU devices from its start, so this runs
+"""Child process of tests/train/test_sharding.py: jax must see 4 CPU devices from its start, so this runs
 with XLA_FLAGS=--xla_force_host_platform_device_count=4 and prints one JSON line."""
 
 import json
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import conftest  # noqa: E402,F401  (the JAX compile cache)
 import jax  # noqa: E402
 import numpy as np  # noqa: E402

@@ -1,4 +1,4 @@
-"""One process of a multi-process run for tests/test_multihost.py: ``python tests/_multihost_run.py
+"""One process of a multi-process run for tests/train/test_multihost.py: ``python tests/helpers/_multihost_run.py
 [--die-after-checkpoint K] symrl ARGS...``. With ``--die-after-checkpoint K`` this process sends
 itself SIGKILL (which nothing can handle, as a crashed host or the OOM killer) right after it has
 taken part in the checkpoint of iteration K and process 0 has written it (process 0 aborts as soon as

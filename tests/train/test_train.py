@@ -29,7 +29,7 @@ TASK = "toy-reach"
 _TRAINERS = {}
 
 # Learning threshold on the deterministic evaluation return (16 episodes of 50 steps). Reference
-# points on toy-reach (tests/test_toy_env.py): uniform random actions about -78, zero actions -76,
+# points on toy-reach (tests/envs/test_toy_env.py): uniform random actions about -78, zero actions -76,
 # the scripted analytic-IK reacher about +27 (both arms on target after ~10 steps and collecting
 # the success bonus). -10 closes two thirds of that gap: both fingertips must reach targets drawn
 # over a half-disc within the first ~20 steps, which no target-agnostic policy can. With the
