@@ -39,12 +39,15 @@ if _CACHE:
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
-# The fast tier, ``pytest -m "not slow"``: every test but the learning and end-to-end ones. These files are
-# slow as a whole (each compiles trainers, MJX tasks or CLI runs: tens of seconds to minutes per file on
-# 2 cores); a single slow test elsewhere carries ``@pytest.mark.slow``. The full suite stays CI's.
+# The fast tier, ``pytest -m "not slow"``: every test that compiles no MJX robot and runs no training
+# process: the spec readers, the methods' and trainer's numbers on the toy task, metrics, pages, docs.
+# These files are slow as a whole (each compiles MJX tasks, trainers or CLI runs: tens of seconds to
+# minutes per file on 2 cores); a single slow test elsewhere carries ``@pytest.mark.slow``. The full
+# suite stays CI's.
 SLOW_FILES = frozenset({
-    "test_audit_cli.py", "test_audit_fix.py", "test_audit_rollout.py", "test_bimanual.py", "test_compare_runner.py",
-    "test_mjx_envs.py", "test_multihost.py", "test_notebooks.py", "test_paper_robots.py", "test_policy.py",
+    "test_a1.py", "test_audit_cli.py", "test_audit_fix.py", "test_audit_rollout.py", "test_bidex.py",
+    "test_bimanual.py", "test_compare_runner.py", "test_mjx_envs.py", "test_multihost.py", "test_notebooks.py",
+    "test_op3.py", "test_paper_robots.py", "test_playground.py", "test_policy.py", "test_reliability.py",
     "test_sharding.py", "test_train.py", "test_xla_cpu.py",
 })
 

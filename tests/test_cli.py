@@ -153,6 +153,7 @@ def test_parse_errors_in_an_included_file_name_it_and_its_line(tmp_path):
         mjcf_spec(d / "scene.xml")
 
 
+@pytest.mark.slow  # a short training through the CLI
 def test_a_task_of_your_own_reaches_every_command_through_symrl_import(tmp_path, monkeypatch, capsys):
     """A spec outside tasks/ and an env class with `spec_path`, registered by a module that
     SYMRL_IMPORT names: `symrl audit NAME` and `symrl train NAME` find both by the task's name."""
