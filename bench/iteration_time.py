@@ -26,11 +26,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from records_index import RECORDS, today  # noqa: E402
 
+_GIVEN = os.environ.get("XLA_FLAGS", "")  # before `import symrl` adds its CPU flag
+
+from symrl import XLA_CPU_SCHEDULER_FLAG  # noqa: E402
+
 DETERMINISTIC = "--xla_gpu_deterministic_ops=true"
-# as given, without the CPU flag `import symrl` adds (a parent that imported symrl, as gpu_queue.py does, passes
-# it on): it changes nothing on a GPU and is no part of the command a user types
-FLAGS = " ".join(f for f in os.environ.get("XLA_FLAGS", "").split()
-                 if not f.startswith("--xla_cpu_enable_concurrency_optimized_scheduler"))
+# as given, without symrl's CPU flag, which a parent that imported symrl (gpu_queue.py) passes on: it changes
+# nothing on a GPU and is no part of the command a user types
+FLAGS = " ".join(f for f in _GIVEN.split() if not f.startswith(XLA_CPU_SCHEDULER_FLAG))
 
 
 def flags_key() -> str:
