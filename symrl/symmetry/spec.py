@@ -508,7 +508,7 @@ def _parse(file: str, raw: dict) -> Spec:
         raise SpecError(file, "known_inconsistencies", f"{unused[0]!r} is listed but the spec is consistent there")
 
     return Spec(
-        path=file, name=name, mode=mode, side_onehot=onehot, joints=tuple(joints), obs=tuple(blocks),
+        path=file, name=name, mode=mode, side_onehot=onehot, joints=joints, obs=tuple(blocks),
         warnings=tuple(warns), train=dict(raw.get("train", {})), env=dict(raw.get("env", {})),
         task={k: v for k, v in task.items() if k != "robot"}, robot=task.get("robot"),
         robot_file=robot.path if robot else None,
@@ -588,8 +588,8 @@ def standalone_text(task_or_path: str | os.PathLike) -> str:
         again = _parse(spec.path, _read_toml(Path(spec.path), out))
     except SpecError as e:
         again = e
-    fields = ("name", "mode", "side_onehot", "joints", "obs", "warnings", "train", "env", "task")
-    if isinstance(again, SpecError) or any(getattr(again, f) != getattr(spec, f) for f in fields):
+    # the same Spec but that it names no robot
+    if isinstance(again, SpecError) or dataclasses.replace(again, robot=spec.robot, robot_file=spec.robot_file) != spec:
         raise SpecError(spec.path, "task.robot", f"cannot write the rows of {spec.robot_file} into the spec's text "
                                                  f"({again if isinstance(again, SpecError) else 'it reads otherwise'})")
     return out
