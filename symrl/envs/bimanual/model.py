@@ -43,6 +43,8 @@ import functools
 import mujoco
 import numpy as np
 
+from symrl.envs.mirror import S  # the mirror across y = 0
+
 TASKS = ("bimanual-lift", "bimanual-handover", "bimanual-place")
 ARM_JOINTS = ("shoulder_yaw", "shoulder_pitch", "elbow", "wrist_pitch", "wrist_roll", "finger_a")
 """Actuated joints of one arm, in action order; MJCF names are ``left_<j>`` / ``right_<j>``."""
@@ -55,7 +57,6 @@ GRIP = (0.0, 0.0, -0.12)
 BAR_GRASP_Y = 0.18
 """The bar's grasp points are at y = +-BAR_GRASP_Y in the bar frame."""
 CONTACTS = ("objects", "table")
-S = np.diag([1.0, -1.0, 1.0])
 
 
 # --------------------------------------------------------------------------------------------
