@@ -10,8 +10,10 @@
 its methods with `symrl compare` (one call a method, seeds vmapped) and after each finished method
 writes ``<task>-gpu<envs>-<iterations>.seeds<a>-<b>.tar.gz`` (the seed group's folder without
 checkpoints or TensorBoard logs; with each method's best.msgpack where the entry says
-keep_best) into DIR, so whatever finished comes back even if the command is
-cut short. A bench entry writes DIR/bench/records/: bench/profile_iteration.py's and
+keep_best or names the method in export) into DIR, so whatever finished comes back even if the command is
+cut short. `unpack` then exports the best seed's policy of each method an entry names in export (ONNX
+and its sidecar, `export_policies`) into the budget folder's policies/, a few hundred kB that are committed.
+A bench entry writes DIR/bench/records/: bench/profile_iteration.py's and
 bench/train_throughput.py's tables, and the card they ran on; a sim entry bench/sim_throughput.py's.
 A training entry is done when its folder holds every method finished at the entry's iterations, a
 bench or sim entry when its tables are in bench/records/ with the entry's commands; committing what
@@ -105,6 +107,8 @@ class Entry:
     num_envs: int
     keep_best: bool = False
     """Whether the archive keeps each method's best.msgpack (git-ignored; e.g. for `symrl eval --video`)."""
+    export: tuple[str, ...] = ()
+    """Methods whose best.msgpack comes back for `export_policies` (the best seed's policy as ONNX)."""
 
     @property
     def budget_folder(self) -> str:
@@ -264,6 +268,7 @@ class Series:
     methods: tuple[str, ...]
     num_envs: int
     keep_best: bool = False
+    export: tuple[str, ...] = ()
 
     budget_folder = Entry.budget_folder
     folder = Entry.budget_folder
@@ -287,7 +292,8 @@ class Series:
             if g[0] >= self.seeds:
                 continue
             for m in self.methods:
-                e = Entry(self.index, self.task, self.iterations, g, (m,), self.num_envs, self.keep_best)
+                e = Entry(self.index, self.task, self.iterations, g, (m,), self.num_envs, self.keep_best,
+                          self.export)
                 if not run_finished(root / e.folder / m, self.iterations):
                     return e
         held = {s for g in groups for s in g}
@@ -302,7 +308,7 @@ class Series:
             return TooLong(self, f.seconds(1, self.iterations)) if f and f.low == 1 else \
                 Measure(self.index, self.task, self.methods)
         return Entry(self.index, self.task, self.iterations, tuple(range(start, start + n)), (self.methods[0],),
-                     self.num_envs, self.keep_best)
+                     self.num_envs, self.keep_best, self.export)
 
     def done(self, root: Path = ROOT) -> bool:
         return self.step(root) is None
@@ -329,7 +335,7 @@ def load_queue(path: Path = QUEUE) -> list[Entry | Bench | Sim]:
     for i, raw in enumerate(data.get("run", []), start=1):
         where = f"{path.name}: run #{i}"
         kind = raw.get("kind", "train")
-        fields = {"train": {"task", "iterations", "seeds", "methods", "keep_best"},
+        fields = {"train": {"task", "iterations", "seeds", "methods", "keep_best", "export"},
                   "bench": {"task", "methods", "profile"},
                   "sim": {"tasks", "num_envs", "name"}}
         if kind not in fields:
@@ -360,18 +366,22 @@ def load_queue(path: Path = QUEUE) -> list[Entry | Bench | Sim]:
         spec = load_spec(raw["task"], warn=False)
         if not isinstance(raw.get("keep_best", False), bool):
             raise ValueError(f"{where}: keep_best must be true or false, got {raw['keep_best']!r}")
+        export = tuple(raw.get("export", ()))
+        if not set(export) <= set(methods):
+            raise ValueError(f"{where}: export: {sorted(set(export) - set(methods))[0]!r} is not one of its "
+                             "methods")
         seeds = raw.get("seeds", ())
         if isinstance(seeds, int) and not isinstance(seeds, bool):
             if seeds < 1:
                 raise ValueError(f"{where}: seeds must be a positive count or a list, got {seeds}")
             entries.append(Series(i, raw["task"], int(raw["iterations"]), seeds, methods,
-                                  int(spec.train["num_envs"]), raw.get("keep_best", False)))
+                                  int(spec.train["num_envs"]), raw.get("keep_best", False), export))
             continue
         seeds = tuple(seeds)
         if not seeds or list(seeds) != list(range(seeds[0], seeds[0] + len(seeds))):
             raise ValueError(f"{where}: seeds must be consecutive integers, got {list(seeds)}")
         entries.append(Entry(i, raw["task"], int(raw["iterations"]), seeds, methods, int(spec.train["num_envs"]),
-                             raw.get("keep_best", False)))
+                             raw.get("keep_best", False), export))
     for e in (e for e in entries if isinstance(e, Entry)):  # a group folder: ppo must be trained there first
         first = next(f for f in entries if f.folder == e.folder)
         if "ppo" not in first.methods:
@@ -398,13 +408,20 @@ def archive_name(entry: Entry) -> str:
 
 
 def pack(entry: Entry, out: Path, root: Path = ROOT) -> Path:
-    """The entry's seed-group folder, without checkpoints (the last; the best unless `keep_best`) and
-    TensorBoard logs, as one archive in `out`."""
+    """The entry's seed-group folder, without checkpoints (the last; the best unless `keep_best` or
+    the method is in `export`) and TensorBoard logs, as one archive in `out`."""
     path = out / archive_name(entry)
-    skip = {"checkpoint.msgpack", "tb"} | (set() if entry.keep_best else {"best.msgpack"})
+    skip = {"checkpoint.msgpack", "tb"}
+
+    def keep(info):
+        name = Path(info.name)
+        if name.name in skip or name.name == "best.msgpack" and not (
+                entry.keep_best or name.parent.name in entry.export):
+            return None
+        return info
+
     with tarfile.open(path, "w:gz") as tar:
-        tar.add(root / entry.folder, arcname=entry.folder,
-                filter=lambda info: None if Path(info.name).name in skip else info)
+        tar.add(root / entry.folder, arcname=entry.folder, filter=keep)
     return path
 
 
@@ -506,6 +523,52 @@ def unpack(src: Path, root: Path = ROOT) -> list[str]:
     return written
 
 
+POLICIES = "policies"
+"""A budget folder's exported policies: ``<method>.onnx``, its sidecar ``<method>.json`` and
+``index.json`` (per method: the seed group, seed and best evaluation return the policy came from)."""
+
+
+def export_policies(budget: str, methods, root: Path = ROOT) -> list[str]:
+    """Per method of `methods`: the seed with the highest best-evaluation return among the seed
+    groups of `budget` (a folder relative to `root`) that hold its best.msgpack, exported with
+    `symrl.policy.export.export_onnx` into ``<budget>/policies/``, unless the policy there came from
+    a return as high or higher; returns the files written."""
+    import json
+    import math
+
+    from symrl.policy import load
+    from symrl.policy.export import export_onnx
+    from symrl.train.checkpoint import read_meta
+
+    out = root / budget / POLICIES
+    index_path = out / "index.json"
+    index = json.loads(index_path.read_text()) if index_path.exists() else {}
+    written = []
+    for m in methods:
+        best = None  # (return, group folder, seed index, the run's first seed)
+        for group in sorted((root / budget).glob("seeds*")):
+            if (group / m / "best.msgpack").is_file():
+                meta = read_meta(group / m / "best.msgpack")
+                for i, r in enumerate(meta["best_returns"]):
+                    if math.isfinite(r) and (best is None or r > best[0]):
+                        best = (float(r), group, i, int(meta.get("seed", 0)))
+        if best is None or m in index and index[m]["best_return"] >= best[0]:
+            continue
+        ret, group, i, first = best
+        pi = load(group / m, seed=i, checkpoint="best")
+        onnx, side = export_onnx(pi, out / f"{m}.onnx")
+        sidecar = json.loads(side.read_text())  # the checkpoint as the repository names it, not this machine
+        sidecar["checkpoint"] = str(Path(pi.checkpoint).resolve().relative_to(root.resolve()))
+        side.write_text(json.dumps(sidecar, indent=2) + "\n")
+        index[m] = {"group": group.name, "seed": first + i, "iteration": pi.iteration, "best_return": ret,
+                    "onnx_bytes": onnx.stat().st_size}
+        written += [str(onnx.relative_to(root)), str(side.relative_to(root))]
+    if written:
+        index_path.write_text(json.dumps(dict(sorted(index.items())), indent=2) + "\n")
+        written.append(str(index_path.relative_to(root)))
+    return written
+
+
 def refresh_pages() -> int:
     """docs/results.md, results/README.md and the README's results block, from the folders; the index of
     bench/records/."""
@@ -545,8 +608,13 @@ def main(argv=None) -> int:
                 f"command, ~{f.seconds(n, e.iterations):.0f} s" if f and n else "not measured enough: measure first"))
         return 0
     if args.cmd == "unpack":
-        for w in unpack(args.src):
+        written = unpack(args.src)
+        for w in written:
             print(f"unpacked into {w}")
+        for e in (e for e in entries if isinstance(e, (Entry, Series)) and e.export):
+            if e.budget_folder in written:
+                for w in export_policies(e.budget_folder, e.export):
+                    print(f"exported {w}")
         return refresh_pages()
     entry = next_entry(entries)
     if entry is None:

@@ -37,7 +37,7 @@ def commands() -> dict[str, Callable]:
         "audit": audit.register,  # audit
         "train": train.register,  # train
         "compare": compare.register,  # compare, summary
-        "policy": policy.register,  # eval, export
+        "policy": policy.register,  # eval, export, sim2sim
         "envs": envs.register,  # tasks
     }
 

@@ -48,7 +48,7 @@ SLOW_FILES = frozenset({
     "test_a1.py", "test_audit_cli.py", "test_audit_fix.py", "test_audit_rollout.py", "test_bidex.py",
     "test_bimanual.py", "test_compare_runner.py", "test_mjx_envs.py", "test_multihost.py", "test_notebooks.py",
     "test_op3.py", "test_paper_robots.py", "test_playground.py", "test_policy.py", "test_reliability.py",
-    "test_sharding.py", "test_train.py", "test_xla_cpu.py",
+    "test_sharding.py", "test_sim2sim.py", "test_train.py", "test_xla_cpu.py",
 })
 
 

@@ -31,7 +31,7 @@ LAYERS = [
     ("symrl.envs", "symrl.methods"),
     ("symrl.symmetry",),
     ("symrl.user_modules",),
-    ("symrl", "symrl._verify", "symrl.errors", "symrl.files", "symrl.stats"),
+    ("symrl", "symrl._verify", "symrl.errors", "symrl.files", "symrl.gait", "symrl.stats"),
 ]
 
 # Imports that break the rules and are on their way out, as (importing module, imported module). An
@@ -226,14 +226,15 @@ def test_no_circle_between_the_modules_of_a_package():
 
 def test_the_checks_catch_planted_imports():
     """Imports planted in symrl/train/gae.py: one of compare (up the layers, and a circle: compare
-    imports train), one of the loop (a circle inside symrl.train: the loop imports gae through the
+    imports policy, which imports train), one of the loop (a circle inside symrl.train: the loop imports gae through the
     trainer)."""
     edges = all_imports()
     up = imports_of("symrl.train.gae", MODULES["symrl.train.gae"], "def f():\n    from symrl.compare import metrics\n")
     assert layer_violations(up) == [
         "symrl/train/gae.py:2: symrl.train imports symrl.compare.metrics: symrl.compare is above it, in layer 2 "
         "(LAYERS)"]
-    assert find_cycle(node_graph(edges + up)) == ["symrl.train", "symrl.compare", "symrl.train"]
+    # the circle through the planted import: compare loads policies (its gait episodes), policy imports train
+    assert find_cycle(node_graph(edges + up)) == ["symrl.policy", "symrl.train", "symrl.compare", "symrl.policy"]
     assert find_cycle(node_graph(edges)) is None
     loop = imports_of("symrl.train.gae", MODULES["symrl.train.gae"], "import symrl.train.loop\n")
     assert module_cycle(edges + loop, KNOWN_CYCLE_EDGES) is not None

@@ -17,6 +17,9 @@ def register(sub) -> None:
                    help="only the algebraic checks of the operators (default: static, then the rollout audit)")
     p.add_argument("--samples", type=int, default=256, metavar="N", help="rollout audit: sampled states (default 256)")
     p.add_argument("--policy", metavar="CKPT", help="rollout audit: a `sym` checkpoint instead of random parameters")
+    p.add_argument("--allow-spec-change", action="store_true",
+                   help="rollout audit: use a --policy whose checkpoint records another hash of the spec (joint "
+                        "table, observation blocks) than the audited one; without it, exit 2")
     p.add_argument("--seed", type=int, default=0, help="rollout audit: PRNG seed (default 0)")
     p.add_argument("--env", metavar="TASK",
                    help="rollout audit: sample this registered task instead of the one each spec names "
@@ -73,7 +76,8 @@ def _rollout(args, targets, audits) -> int:
 
         a = with_model_check(a)
         try:
-            r = rollout_audit(t, samples=args.samples, policy=args.policy, seed=args.seed, env=args.env)
+            r = rollout_audit(t, samples=args.samples, policy=args.policy, seed=args.seed, env=args.env,
+                              allow_spec_change=args.allow_spec_change)
         except UnknownEnvError as e:
             raise UsageError(f"symrl audit: {e}") from None
         except SpecError:  # a model file MuJoCo cannot parse: its own one line

@@ -346,17 +346,18 @@ def policy_terms(ops, obs, act, params=None, obs_stats=None, seed: int = 0, nois
     return {k: np.asarray(v, np.float64).reshape(len(obs), -1) for k, v in out.items()}
 
 
-def load_policy(path, spec: Spec):
+def load_policy(path, spec: Spec, allow_spec_change: bool = False):
     """(params, obs_stats, net) of seed 0 of a `symrl train` checkpoint of the `sym` method on
-    `spec`'s task (`symrl.policy.load`); `net`: the network arguments of the run's saved config.
+    `spec`'s task (`symrl.policy.load`, which refuses a checkpoint trained under another spec hash
+    unless `allow_spec_change`); `net`: the network arguments of the run's saved config.
 
     Raises:
-        ValueError: one line naming the file: not a checkpoint, another task or method, or
+        ValueError: one line naming the file: not a checkpoint, another task, spec or method, or
             parameters whose shapes do not fit the task's network.
     """
     from symrl.policy import load, net_kwargs
 
-    pi = load(path, spec=spec)
+    pi = load(path, spec=spec, allow_spec_change=allow_spec_change)
     if pi.method_name != "sym":
         raise ValueError(f"{path}: a {pi.method_name!r} checkpoint; the audit needs a 'sym' one")
     return pi.params, pi.obs_stats, net_kwargs({**spec.train, **pi.run["config"]})
@@ -660,7 +661,7 @@ def _on_grid(x):
 
 
 def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, steps: int | None = None,
-                  qp: bool = True, env=None) -> RolloutAudit:
+                  qp: bool = True, env=None, allow_spec_change: bool = False) -> RolloutAudit:
     """Run the rollout audit of one spec (see the module docstring).
 
     `env`: the environment to sample (default: the registered task of the spec's name): an env
@@ -670,7 +671,8 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
 
     Raises:
         SpecError: the spec cannot be read. UnknownEnvError: no env is registered under its name.
-        ValueError: `policy` is not a `sym` checkpoint of this task (see `load_policy`).
+        ValueError: `policy` is not a `sym` checkpoint of this task, or (unless `allow_spec_change`)
+            was trained under another spec hash (see `load_policy`).
     """
     v = _native()
     spec = load_spec(task_or_path, warn=False)
@@ -681,7 +683,7 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
 
     net = net_kwargs(spec.train)
     if policy is not None:  # before sampling: a bad checkpoint fails fast
-        params, stats, net = load_policy(policy, spec)
+        params, stats, net = load_policy(policy, spec, allow_spec_change)
     names = list(v.obs_names(spec.path))
     audit = RolloutAudit(spec, [], samples)
     refused = None

@@ -9,6 +9,7 @@ from symrl.compare.metrics import (
     THRESHOLDS,
     Curves,
     Evaluation,
+    GaitSummary,
     Normaliser,
     Row,
     Stat,
@@ -27,9 +28,11 @@ from symrl.compare.report import (
     METHOD_LABELS,
     csv_header,
     curve_band,
+    gait_table,
     markdown_table,
     method_colors,
     plot_evaluation,
+    plot_gait,
     plot_highest_reward,
     plot_reward_curves,
     plot_steps_to_threshold,
@@ -41,9 +44,10 @@ from symrl.compare.report import (
 )
 
 __all__ = [
-    "BASELINE", "METHOD_COLORS", "METHOD_LABELS", "THRESHOLDS", "Curves", "Evaluation", "Normaliser", "Row", "Stat",
-    "as_curves", "csv_header", "curve_band", "highest_reward", "markdown_table", "mean_std", "method_colors",
-    "method_order", "normalised_highest_reward", "plot_evaluation", "plot_highest_reward", "plot_reward_curves",
-    "plot_steps_to_threshold", "reference_return", "run_details", "steps_to_threshold", "steps_to_thresholds",
-    "summary_table", "table_header", "write_csv", "write_markdown", "write_report",
+    "BASELINE", "METHOD_COLORS", "METHOD_LABELS", "THRESHOLDS", "Curves", "Evaluation", "GaitSummary", "Normaliser",
+    "Row", "Stat", "as_curves", "csv_header", "curve_band", "gait_table", "highest_reward", "markdown_table",
+    "mean_std", "method_colors", "method_order", "normalised_highest_reward", "plot_evaluation", "plot_gait",
+    "plot_highest_reward", "plot_reward_curves", "plot_steps_to_threshold", "reference_return", "run_details",
+    "steps_to_threshold", "steps_to_thresholds", "summary_table", "table_header", "write_csv", "write_markdown",
+    "write_report",
 ]

@@ -41,6 +41,9 @@ def register(sub) -> None:
     p.add_argument("--report-only", action="store_true",
                    help="train nothing: rewrite the tables and figures in --out from its stored curves and "
                         "compare.json")
+    p.add_argument("--gait-episodes", type=int, metavar="N",
+                   help="on a walking task, deterministic episodes per seed whose gait symmetry the report shows "
+                        "(default 4; 0: none)")
     p.add_argument("--no-progress", action="store_true")
     distributed.add_arguments(p)
     p.set_defaults(func=run)
@@ -96,10 +99,13 @@ def run(args) -> int:
     from symrl.train.loop import PeerLost
     from symrl.train.sharding import is_writer
 
+    if args.gait_episodes is not None and args.gait_episodes < 0:
+        raise UsageError(f"symrl compare: --gait-episodes must be 0 or more, got {args.gait_episodes}")
+    gait = {} if args.gait_episodes is None else {"gait_episodes": args.gait_episodes}
     try:
         result = run_compare(args.task, methods, seeds=args.seeds, seed=args.seed, out_dir=out_dir, overrides=overrides,
                              env=env, progress=not args.no_progress, command=_command(args, methods, out_dir),
-                             time_limit=args.time_limit)
+                             time_limit=args.time_limit, **gait)
     except (ConfigError, EnvParamError, CompareFolderError, UnknownEnvError, FolderLocked) as e:
         raise UsageError(f"symrl compare: {e}") from None
     except SpecError:  # a spec the env refuses, a model MuJoCo cannot parse: one line, exit 2 (symrl.cli)
@@ -142,7 +148,8 @@ def _command(args, methods: list[str], out_dir: Path) -> str:
     words = ["symrl", "compare", args.task, "--methods", ",".join(methods), "--seeds", str(args.seeds)]
     if args.seed:
         words += ["--seed", str(args.seed)]
-    for flag, value in (("--iterations", args.iterations), ("--num-envs", args.num_envs)):
+    for flag, value in (("--iterations", args.iterations), ("--num-envs", args.num_envs),
+                        ("--gait-episodes", args.gait_episodes)):
         if value is not None:
             words += [flag, str(value)]
     words += [w for kv in args.set for w in ("--set", kv)] + [w for kv in args.env for w in ("--env", kv)]

@@ -32,12 +32,14 @@ Conventions (one rule each, used by every function, the table writers and the pl
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from symrl.gait import circular_mean
 from symrl.methods import METHOD_NAMES
 from symrl.stats import BOOTSTRAP_SEED, CI_LEVEL, N_RESAMPLES, bootstrap_ci
 
@@ -309,6 +311,54 @@ class Evaluation:
 
 
 @dataclass(frozen=True, eq=False)
+class GaitSummary:
+    """A method's gait symmetry (`symrl.gait`) over its seeds: each seed's deterministic episodes from
+    one checkpoint (what `symrl.compare.runner.record_gait` writes to the run's gait.json). Per seed,
+    a quantity is the mean over its episodes where defined (a phase offset: the circular mean)."""
+
+    checkpoint: str
+    """"best" or "last": which checkpoint of each seed the episodes ran."""
+    iterations: tuple[int, ...]
+    """Per seed, the iteration of its checkpoint."""
+    episodes: int
+    """Episodes per seed."""
+    pairs: tuple[str, ...]
+    """The foot pairs, "left/right"."""
+    offsets: np.ndarray
+    """[seeds, pairs] phase offset of each pair (circular mean over the seed's episodes), in [0, 1)."""
+    offset_error: Stat
+    """Per seed: |offset - 0.5| averaged over its episodes and pairs (0 symmetric, 0.5 in phase)."""
+    joint_error: Stat
+    """Per seed: the mirrored-joint trajectory error, averaged over its episodes (0 symmetric)."""
+    stride: Stat
+    """Per seed: the stride period [s], averaged over its episodes."""
+
+    @classmethod
+    def of(cls, record: Mapping, level: float = CI_LEVEL, n_resamples: int = N_RESAMPLES,
+           seed: int = BOOTSTRAP_SEED) -> GaitSummary:
+        """From a gait.json record: ``checkpoint``, ``iterations``, ``episodes``, ``feet``, ``pairs``,
+        ``dt`` and ``seeds`` (per seed, the episodes of `symrl.gait.Gait.summary`; None for NaN)."""
+        feet, dt = record["feet"], float(record["dt"])
+        pairs = tuple(f"{feet[a]}/{feet[b]}" for a, b in record["pairs"])
+
+        def per_episode(s, key):
+            return np.array([[np.nan if x is None else x for x in np.atleast_1d(e[key])] for e in s["episodes"]],
+                            np.float64)
+
+        seeds = record["seeds"]
+        offsets = np.array([[circular_mean(col) for col in per_episode(s, "offsets").T] for s in seeds])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # "mean of empty slice": a seed with no value is NaN
+            err = [np.nanmean(per_episode(s, "offset_error")) for s in seeds]
+            joint = [np.nanmean(per_episode(s, "joint_error")) for s in seeds]
+            stride = [np.nanmean(per_episode(s, "stride")) * dt for s in seeds]
+        kw = dict(level=level, n_resamples=n_resamples, seed=seed)
+        return cls(str(record["checkpoint"]), tuple(int(i) for i in record["iterations"]), int(record["episodes"]),
+                   pairs, offsets.reshape(len(seeds), len(pairs)), Stat.of(err, **kw), Stat.of(joint, **kw),
+                   Stat.of(stride, **kw))
+
+
+@dataclass(frozen=True, eq=False)
 class Row:
     """One line of the paper's Table 3: a method on a task."""
 
@@ -331,6 +381,8 @@ class Row:
     cover those only); None when it trained the whole budget."""
     evaluation: Evaluation | None = None
     """The method's last deterministic evaluation, where the caller has one."""
+    gait: GaitSummary | None = None
+    """The method's gait symmetry on a walking task, where the caller has it."""
     extras: dict = field(default_factory=dict)
     """Free-form annotations a caller may add (e.g. wall-clock); ignored by the writers."""
 
@@ -352,6 +404,7 @@ def summary_table(
     n_resamples: int = N_RESAMPLES,
     seed: int = BOOTSTRAP_SEED,
     evaluations: Mapping[str, Evaluation] | None = None,
+    gaits: Mapping[str, GaitSummary] | None = None,
 ) -> list[Row]:
     """Table 3 rows of one task: per method, normalised highest reward and steps-to-threshold.
 
@@ -365,6 +418,7 @@ def summary_table(
         level, n_resamples, seed: bootstrap CI settings.
         evaluations: method -> its last :class:`Evaluation`, attached to its row (methods without
             one get None).
+        gaits: method -> its :class:`GaitSummary`, attached likewise.
 
     Returns:
         One :class:`Row` per method, in :func:`method_order`.
@@ -386,6 +440,6 @@ def summary_table(
             steps=tuple(Stat.of(s, **kw) for s in steps), thresholds=thresholds,
             raw_highest=Stat.of(raw, **kw), normaliser=norm, budget=int(budget), level=level,
             n_resamples=n_resamples, trained=last if last < budget else None,
-            evaluation=(evaluations or {}).get(m),
+            evaluation=(evaluations or {}).get(m), gait=(gaits or {}).get(m),
         ))
     return rows

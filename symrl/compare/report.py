@@ -167,6 +167,8 @@ def markdown_table(rows: Iterable[Row], digits: int = DIGITS, with_footnote: boo
         out += ["", footnote(rows, not_started, diverged)]
     if any(r.evaluation is not None for r in rows):
         out += ["", evaluation_table(rows, digits)]
+    if any(r.gait is not None for r in rows):
+        out += ["", gait_table(rows, digits)]
     return "\n".join(out) + "\n"
 
 
@@ -190,6 +192,47 @@ def evaluation_table(rows: Iterable[Row], digits: int = DIGITS) -> str:
                 "of the run's config), then mean ± std over seeds. Return / step is return ÷ length: where a task "
                 "pays an alive bonus, a longer episode at the same return per step means the policy survives "
                 "longer rather than moving better."]
+    return "\n".join(out)
+
+
+GAIT_HEADER = ("Task", "Method", "Checkpoint", "Stride [s]", "Phase offset", "|offset − 0.5| (↓)",
+               "Mirrored-joint error (↓)")
+GAIT_STATS = ("gait_offset_error", "gait_joint_error", "gait_stride_s")
+"""The CSV's names of :class:`~symrl.compare.metrics.GaitSummary`'s three statistics, in its field order."""
+
+
+def _offsets_cell(g) -> str:
+    """Each foot pair's phase offset, the circular mean over seeds: ``FL/FR 0.5, RL/RR 0.49``."""
+    from symrl.gait import circular_mean
+
+    return ", ".join(f"{pair} {_fmt(circular_mean(g.offsets[:, k]))}" for k, pair in enumerate(g.pairs))
+
+
+def _checkpoint_cell(g) -> str:
+    its = sorted(set(g.iterations))
+    return f"{g.checkpoint} (it. {', '.join(map(str, its))})"
+
+
+def gait_table(rows: Iterable[Row], digits: int = DIGITS) -> str:
+    """The rows' gait symmetry (`symrl.gait`) as Markdown (mean ± std over seeds; "—" for a method
+    without), with a line saying what the columns are."""
+    out = ["| " + " | ".join(GAIT_HEADER) + " |", "|---|---|---|" + "---:|" * (len(GAIT_HEADER) - 3)]
+    episodes = sorted({r.gait.episodes for r in rows if r.gait is not None})
+    for task, group in _group_by_task(rows).items():
+        for i, r in enumerate(group):
+            g = r.gait
+            cells = ["—"] * 5 if g is None else [
+                _checkpoint_cell(g), _cell(g.stride.mean, g.stride.std, digits), _offsets_cell(g),
+                *(_cell(s.mean, s.std, digits) for s in (g.offset_error, g.joint_error))]
+            out.append("| " + " | ".join([task if i == 0 else "", _row_label(r), *cells]) + " |")
+    out += ["", f"Gait symmetry of {' or '.join(map(str, episodes))} deterministic episodes per seed from the "
+                "checkpoint shown (docs/methods.md, \"Gait symmetry\"): the stride is the median interval between "
+                "a foot's touchdowns; a foot pair's phase offset is when the right foot lands after the left, as a "
+                "fraction of the stride (0.5 for a symmetric walk or trot, 0 for feet in phase), averaged on the "
+                "circle over episodes and seeds; |offset − 0.5| and the mirrored-joint error (the joints against "
+                "their mirror half a stride later, over the joints' spread: 0 symmetric) are per seed, then "
+                "mean ± std over seeds. nan: no seed's episodes had it (fewer than two strides in the steady part, a "
+                "foot that never lifts: the run's gait.json says why, episode by episode)."]
     return "\n".join(out)
 
 
@@ -308,11 +351,21 @@ def csv_header(thresholds: Sequence[float]) -> list[str]:
     return cols
 
 
+def gait_csv_header() -> list[str]:
+    """The gait columns a CSV has where a row has a gait (:func:`write_csv`)."""
+    cols = ["gait_checkpoint", "gait_iterations", "gait_episodes", "gait_offsets"]
+    for n in GAIT_STATS:
+        cols += [f"{n}_mean", f"{n}_std", f"{n}_ci_low", f"{n}_ci_high"]
+    return cols
+
+
 def write_csv(rows: Iterable[Row], path: str | Path, digits: int = DIGITS) -> Path:
     """Write Table 3 as CSV: one line per (task, method); the task is repeated on every line.
 
     Text cells carry no best/second-best marks (CSV has no styling); the numeric columns are
-    written at full precision. The last evaluation's columns are empty for a row without one.
+    written at full precision. The last evaluation's columns are empty for a row without one. Where
+    any row has a gait (:func:`gait_csv_header`) its columns follow, empty for a row without one; a
+    comparison without gaits has none of them.
     """
     rows = list(rows)
     if not rows:
@@ -320,7 +373,8 @@ def write_csv(rows: Iterable[Row], path: str | Path, digits: int = DIGITS) -> Pa
     path = Path(path)
     num = lambda x: repr(float(x))  # noqa: E731 - round-trips exactly; 'nan' for NaN
     w = csv.writer(text := io.StringIO(newline=""))
-    w.writerow(csv_header(_thresholds(rows)))
+    gaits = any(r.gait is not None for r in rows)
+    w.writerow(csv_header(_thresholds(rows)) + (gait_csv_header() if gaits else []))
     for r in rows:
         stats = [r.highest, *r.steps]
         line = [r.task, method_label(r.method), *(_cell(s.mean, s.std, digits) for s in stats), r.n_seeds]
@@ -335,6 +389,13 @@ def write_csv(rows: Iterable[Row], path: str | Path, digits: int = DIGITS) -> Pa
         else:
             line.append(e.iteration)
             for s in (e.returns, e.lengths, e.per_step):
+                line += [num(s.mean), num(s.std), num(s.ci_low), num(s.ci_high)]
+        g = r.gait
+        if gaits and g is None:
+            line += [""] * len(gait_csv_header())
+        elif gaits:
+            line += [g.checkpoint, " ".join(map(str, g.iterations)), g.episodes, _offsets_cell(g)]
+            for s in (g.offset_error, g.joint_error, g.stride):
                 line += [num(s.mean), num(s.std), num(s.ci_low), num(s.ci_high)]
         w.writerow(line)
     return write_atomic(path, text.getvalue())
@@ -589,6 +650,39 @@ def plot_evaluation(rows: Iterable[Row], path: str | Path | None = None, *, ncol
     return _finish_panels(fig, panels, partial, path, dpi)
 
 
+GAIT_MARKERS = ("o", "s", "^", "D")
+"""One marker per foot pair in the gait figure."""
+
+
+def plot_gait(rows: Iterable[Row], path: str | Path | None = None, *, ncols: int | None = None, dpi: int = 120):
+    """Gait symmetry: per task a panel of each method's phase offsets, one point per seed and foot
+    pair (a marker per pair; dashed at 0.5, a symmetric walk or trot), the method's mean
+    |offset − 0.5| over seeds under its name. A method without a gait has no points."""
+    rows = [r for r in rows if r.gait is not None]
+    if not rows:
+        raise ValueError("plot_gait: no row has a gait")
+    fig, panels, methods, colors = _task_panels(rows, ncols)
+    for ax, task, by_m in panels:
+        present = [m for m in methods if m in by_m]
+        for x, m in enumerate(present):
+            g = by_m[m].gait
+            seeds, n_pairs = g.offsets.shape
+            for k in range(n_pairs):
+                jitter = (np.arange(seeds) - (seeds - 1) / 2) * 0.06 + (k - (n_pairs - 1) / 2) * 0.2
+                ax.scatter(x + jitter, g.offsets[:, k], color=colors[m], marker=GAIT_MARKERS[k % len(GAIT_MARKERS)],
+                           s=18, label=g.pairs[k] if x == 0 else None, zorder=3)
+        ax.axhline(0.5, color="k", lw=0.8, ls="--")
+        ax.set_xticks(range(len(present)), [f"{method_label(m)}\n{_fmt(by_m[m].gait.offset_error.mean)}"
+                                            for m in present], fontsize="x-small")
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_title(task or "(task)")
+        ax.set_xlabel("method, mean |offset − 0.5| over seeds", fontsize="small")
+        ax.set_ylabel("phase offset (fraction of stride)")
+        ax.grid(axis="y", alpha=0.3)
+        ax.legend(fontsize="x-small", title="pair (per seed)", title_fontsize="x-small")
+    return _save(fig, path, dpi)
+
+
 def _length_label(lengths) -> str:
     """A bar's tick in the evaluation figure: the mean episode length over its CI (no CI line where
     the CI is undefined or a single point, e.g. one seed)."""
@@ -601,8 +695,8 @@ def write_report(rows: Iterable[Row], curves_by_task: Mapping[str, Mapping[str, 
                  out_dir: str | Path, *, stem: str = "compare", not_started: Sequence[str] = (),
                  appendix: str = "", diverged: Mapping[str, Mapping] | None = None) -> dict[str, Path]:
     """All outputs into ``out_dir``: ``{stem}.md``, ``{stem}.csv``, ``{stem}_highest.png``,
-    ``{stem}_steps.png``, where any row has an evaluation ``{stem}_evaluation.png`` and, given the
-    curves, ``{stem}_curves.png``. Returns name -> path.
+    ``{stem}_steps.png``, where any row has an evaluation ``{stem}_evaluation.png``, where any has a
+    gait ``{stem}_gait.png`` and, given the curves, ``{stem}_curves.png``. Returns name -> path.
     `not_started`: methods of the comparison without a row yet, named in the Markdown footnote;
     `appendix`: a section to end the Markdown with (as :func:`write_markdown`); `diverged`: the
     methods whose run diverged, marked in the footnote (:func:`footnote`)."""
@@ -618,6 +712,8 @@ def write_report(rows: Iterable[Row], curves_by_task: Mapping[str, Mapping[str, 
     plot_steps_to_threshold(rows, paths.setdefault("steps", out / f"{stem}_steps.png"))
     if any(r.evaluation is not None for r in rows):
         plot_evaluation(rows, paths.setdefault("evaluation", out / f"{stem}_evaluation.png"))
+    if any(r.gait is not None for r in rows):
+        plot_gait(rows, paths.setdefault("gait", out / f"{stem}_gait.png"))
     if curves_by_task:
         stopped = {}
         for r in rows:

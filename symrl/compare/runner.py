@@ -16,13 +16,19 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from symrl.compare.metrics import Curves, Evaluation, summary_table
+from symrl.compare.metrics import Curves, Evaluation, GaitSummary, summary_table
 from symrl.compare.report import method_hosts, run_details, sources_details, write_report
 from symrl.files import write_json
 from symrl.train.logging import EVAL_JSONL, metrics_file, pack_metrics, read_jsonl, read_metrics
 from symrl.train.runfolder import run_lock
 
 COMPARE_JSON = "compare.json"
+GAIT_JSON = "gait.json"
+"""In a method's run folder, on a walking task: its seeds' gait symmetry (`record_gait`)."""
+GAIT_EPISODES = 4
+"""Deterministic episodes per seed whose gait `run_compare` measures (0: none)."""
+GAIT_SEED = 0
+"""The resets of the gait episodes: ``PRNGKey(GAIT_SEED)``, the same for every method and seed."""
 # what `summarise` and `pool` write beside their tables; a pooled one names the folders it pooled
 REPORT_JSON = "summary.json"
 
@@ -69,6 +75,45 @@ def load_evaluation(run_dir: str | Path, seeds: int) -> Evaluation | None:
     return Evaluation.of(last, returns, lengths)
 
 
+def record_gait(run_dir: str | Path, env, seeds: int, episodes: int = GAIT_EPISODES) -> dict | None:
+    """The gait symmetry (`symrl.policy.gait.record`) of `episodes` deterministic episodes of each
+    seed's policy in `run_dir`, from its best checkpoint (its last where there is none), written to
+    the run's gait.json and returned; a gait.json of the same checkpoints and episodes is kept as it
+    is. None, with a warning line on stderr, where the run has no checkpoint to load (a results
+    folder committed without them)."""
+    from symrl.policy import CHECKPOINTS, PolicyError, load
+    from symrl.policy.gait import record
+
+    run_dir = Path(run_dir)
+    which = "best" if (run_dir / CHECKPOINTS["best"]).is_file() else "last"
+    try:
+        policies = [load(run_dir, seed=i, checkpoint=which, spec=env.spec) for i in range(seeds)]
+    except PolicyError as e:
+        print(f"symrl compare: warning: no gait for {run_dir.name}: {e}", file=sys.stderr)
+        return None
+    iterations = [int(p.iteration) for p in policies]
+    path = run_dir / GAIT_JSON
+    if path.exists():
+        old = json.loads(path.read_text())
+        if (old.get("checkpoint"), old.get("iterations"), old.get("episodes")) == (which, iterations, episodes):
+            return old
+    recorded = [r.summary() for r in record(policies, env, episodes, seed=GAIT_SEED)]
+    out = {"checkpoint": which, "iterations": iterations, "episodes": episodes, "reset_seed": GAIT_SEED,
+           "feet": recorded[0]["feet"], "pairs": recorded[0]["pairs"], "dt": recorded[0]["dt"],
+           "seeds": [{"episodes": r["episodes"]} for r in recorded]}
+    write_json(path, out)
+    return out
+
+
+def load_gait(run_dir: str | Path, seeds: int) -> GaitSummary | None:
+    """The gait summary of a run folder's gait.json (None without one, or one of other seeds)."""
+    path = Path(run_dir) / GAIT_JSON
+    if not path.exists():
+        return None
+    record = json.loads(path.read_text())
+    return GaitSummary.of(record) if len(record.get("seeds", [])) == seeds else None
+
+
 def run_finished(run_dir: Path, iterations: int) -> bool:
     from symrl.train.loop import SUMMARY_JSON
 
@@ -78,8 +123,13 @@ def run_finished(run_dir: Path, iterations: int) -> bool:
 
 def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str | Path,
                 overrides: Mapping | None = None, env: Mapping | None = None, seed: int = 0, progress: bool = True,
-                command: str | None = None, time_limit: float | None = None) -> dict:
+                command: str | None = None, time_limit: float | None = None,
+                gait_episodes: int = GAIT_EPISODES) -> dict:
     """Train `methods` on `task` (or resume them) and write the comparison into `out_dir`.
+
+    On a walking task (`symrl.policy.gait.has_gait`), each method that finished its budget then
+    runs `gait_episodes` deterministic episodes per seed (`record_gait`; 0: none), whose gait
+    symmetry the report shows (compare_gait.png and a table).
 
     `time_limit`: wall seconds for the whole call; when it passes, the running method checkpoints
     and stops, and the report is written from the curves so far (``meta["complete"]`` False,
@@ -127,12 +177,15 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     with run_lock(out) if is_writer() else contextlib.nullcontext(), stop_on_signals() as stop:
         return _run_compare(task, methods, configs, seeds=seeds, out=out, overrides=overrides, env=env_obj,
                             env_overrides=env_overrides, seed=seed, progress=progress, command=command,
-                            time_limit=time_limit, stop=stop)
+                            time_limit=time_limit, stop=stop, gait_episodes=gait_episodes)
 
 
 def _run_compare(task: str, methods: Sequence[str], configs: dict, *, seeds: int, out: Path, overrides, env,
-                 env_overrides: dict, seed: int, progress: bool, command, time_limit, stop) -> dict:
+                 env_overrides: dict, seed: int, progress: bool, command, time_limit, stop,
+                 gait_episodes: int = 0) -> dict:
     import jax
+
+    from symrl.policy.gait import has_gait
 
     from symrl.train.checkpoint import CHECKPOINT
     from symrl.train.loop import SUMMARY_JSON, Diverged, Stopped, cpu_description, run_training
@@ -181,6 +234,8 @@ def _run_compare(task: str, methods: Sequence[str], configs: dict, *, seeds: int
         if summary.get("cpu"):
             cpus[m] = summary["cpu"]
         done[m] = budget
+        if gait_episodes > 0 and has_gait(env) and is_writer() and not stop.is_set():
+            record_gait(run_dir, env, seeds, gait_episodes)
     commands = {m: command for m in methods}
     for m in kept:  # methods an earlier call trained into this folder, reported beside this call's
         for into, key in ((throughput, "env_steps_per_s"), (cards, "devices"), (cpus, "cpus"), (done, "done"),
@@ -443,6 +498,10 @@ def _evaluations(out: Path, meta: dict, methods) -> dict[str, Evaluation]:
     return {m: e for m in methods if (e := load_evaluation(out / m, meta["seeds"])) is not None}
 
 
+def _gaits(out: Path, meta: dict, methods) -> dict[str, GaitSummary]:
+    return {m: g for m in methods if (g := load_gait(out / m, meta["seeds"])) is not None}
+
+
 def _report(out: Path, meta: dict) -> dict:
     """Write the report of the methods in `meta` that have logged iterations, and compare.json. The
     curves of the methods that finished `meta`'s budget are packed (`pack_metrics`) after reading."""
@@ -456,7 +515,7 @@ def _report(out: Path, meta: dict) -> dict:
     rows, files = [], {}
     if "ppo" in curves:
         rows = summary_table(curves, meta["iterations"], task=meta["task"],
-                             evaluations=_evaluations(out, meta, curves))
+                             evaluations=_evaluations(out, meta, curves), gaits=_gaits(out, meta, curves))
         files = write_report(rows, {meta["task"]: curves}, out, not_started=not_started,
                              appendix=run_details(meta), diverged=diverged)
     meta["files"] = {k: str(Path(v).name) for k, v in files.items()}

@@ -11,17 +11,54 @@ linear velocity [3], base-frame angular velocity [3], gravity direction in the b
 ``_intrinsic(data, info)`` (Table 30's blocks), ``_fallen(data)`` (its episode end),
 ``_hind_clearance(data)`` ([2] the hind feet's height above the floor [m]) and
 ``_height_metric(data)`` ({name: the body's height}, a diagnostic).
+
+`feet_on_floor` is the foot-contact flag of every legged robot, the bipeds' too: each robot's base
+env names its feet (``foot_geoms``, ``gait_feet``: left-right mirror pairs) and flags them
+(``foot_contact``) for the gait-symmetry metric (`symrl.gait`, recorded by `symrl.policy.gait`); a
+task that walks says so with ``gait = True``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
+import mujoco
+import numpy as np
 
 COMMAND_MIRROR = (1.0, -1.0, -1.0)
 """The mirror of a (vx, vy, yaw rate) command: the lateral speed and the yaw rate flip."""
+FOOT_TOLERANCE = 0.005
+"""A foot is on the floor when the lowest point of one of its geoms is at most this above it [m]."""
+
+
+def feet_on_floor(mj: mujoco.MjModel, data, feet: Sequence[Sequence[str]], tolerance: float = FOOT_TOLERANCE):
+    """[len(feet)] bool: each foot (a sequence of geom names) on the floor, i.e. the lowest point of
+    one of its geoms (a sphere, capsule or box, from ``geom_xpos`` / ``geom_xmat``) within
+    `tolerance` of the plane geom ``floor``'s height (penetration included: contacts are soft)."""
+    floor = float(mj.geom_pos[mj.geom("floor").id, 2])
+    sphere, capsule, box = (int(t) for t in (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CAPSULE,
+                                             mujoco.mjtGeom.mjGEOM_BOX))
+    ids, foot = [], []
+    for f, geoms in enumerate(feet):
+        for name in geoms:
+            g = mj.geom(name).id
+            if int(mj.geom_type[g]) not in (sphere, capsule, box):
+                raise ValueError(f"feet_on_floor: foot geom {name!r} is not a sphere, capsule or box")
+            ids.append(g)
+            foot.append(f)
+    ids = np.asarray(ids, np.int32)
+    types, size = np.asarray(mj.geom_type[ids], np.int32), np.asarray(mj.geom_size[ids], np.float32)
+    # half extent of each geom along world z: sphere r; capsule r + half length · |axis_z|; box Σ_k size_k |R_zk|
+    rz = jnp.abs(data.geom_xmat[ids, 2, :])  # [G, 3] |world z row| of each geom frame
+    extent = jnp.where(types[:, None] == box, rz * size, 0.0).sum(axis=1)
+    extent = extent + jnp.where(types == capsule, size[:, 1] * rz[:, 2], 0.0)
+    extent = extent + jnp.where(types == box, 0.0, size[:, 0])
+    touching = data.geom_xpos[ids, 2] - extent - floor <= tolerance
+    of_foot = np.arange(len(feet))[:, None] == np.asarray(foot)[None, :]  # [F, G] which foot each geom is of
+    return jnp.any(of_foot & touching[None, :], axis=1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,6 +139,9 @@ class Locomotion:
     Ends when the robot has fallen (its base env's ``_fallen``) or its body is upside down.
     """
 
+    gait = True
+    """A walking task: `symrl compare` measures its gait symmetry (`symrl.gait`)."""
+
     def _reset_task(self, rng, data, info):
         return data, {**info, "command": sample_command(self.params, rng)}
 
@@ -110,6 +150,21 @@ class Locomotion:
 
     def _obs_parts(self, data, info):
         return self._intrinsic(data, info) + [info["command"][0:2], info["command"][2:3]]
+
+    def deploy_info(self) -> dict:
+        """The robot's blocks, then the command blocks: (vx, vy) and the yaw rate, base frame."""
+        p = self.params
+        info = super().deploy_info()
+        info["blocks"] = {**info["blocks"],
+                          "v_target": {"quantity": "command", "command": "velocity", "entries": ["vx", "vy"],
+                                       "frame": "base", "unit": "m/s", "range": [[-p.vx_max, p.vx_max],
+                                                                                [-p.vy_max, p.vy_max]]},
+                          "omega_target": {"quantity": "command", "command": "yaw_rate", "entries": ["yaw_rate"],
+                                           "frame": "base", "unit": "rad/s", "range": [[-p.yaw_max, p.yaw_max]]}}
+        return info
+
+    def deploy_commands(self, info):
+        return {"velocity": info["command"][0:2], "yaw_rate": info["command"][2:3]}
 
     def _reward_terms(self, data0, data, info0, info, action):
         rot, v, w, g = self._base(data)

@@ -65,6 +65,15 @@ def transmission_terms(model: mujoco.MjModel, actuator: int) -> dict[int, float]
     return {int(model.wrap_objid[adr + i]): float(model.wrap_prm[adr + i]) for i in range(n)}
 
 
+def full_model(spec: mujoco.MjSpec, control_dt: float) -> mujoco.MjModel:
+    """Compile a robot's unpruned model (`MjxSymEnv.deploy_model`): the model file's contacts and
+    solver settings as they are, the timestep lowered, if needed, to the largest divisor of the
+    control step not above the file's (MuJoCo's 2 ms default where the file sets none)."""
+    dt = spec.option.timestep
+    spec.option.timestep = control_dt / int(np.ceil(control_dt / dt - 1e-9))
+    return spec.compile()
+
+
 @dataclasses.dataclass(frozen=True)
 class MjxParams:
     """Parameters shared by the MJX tasks; each task's spec ``[env]`` overrides the defaults and
@@ -155,14 +164,31 @@ class MjxSpecEnv(SymEnv):
         self.mirror_tables = DataMirror.build(mj)
         self._aid = np.array([mj.actuator(j.name).id for j in self.spec.joints], np.int32)
 
-    def render_frames(self, frames: dict, width: int = 480, height: int = 360) -> list:
+    def scene_option(self) -> mujoco.MjvOption:
+        """The render option `render_frames` uses: MuJoCo's default (geom groups 0-2 shown) plus every
+        geom group that holds a geom of a body other than the world. The robots' in-memory models
+        keep only their collision geoms (meshes stripped), which Menagerie's models put in group 3,
+        hidden by MuJoCo's default: without this, an A1 or a Shadow Hand renders as the bare floor.
+        The world's own geoms in hidden groups (none in the shipped tasks) stay hidden."""
+        mj = self.mj_model
+        opt = mujoco.MjvOption()
+        for g in np.unique(mj.geom_group[mj.geom_bodyid != 0]):
+            if 0 <= g < mujoco.mjNGROUP:
+                opt.geomgroup[int(g)] = 1
+        return opt
+
+    def render_frames(self, frames: dict, width: int = 480, height: int = 360,
+                      scene_option: mujoco.MjvOption | None = None) -> list:
         """RGB images [height, width, 3] uint8 of recorded states (``frames``: ``qpos`` [T, nq] and
         ``mocap_pos`` / ``mocap_quat``, `symrl.policy.evaluate`), with MuJoCo's renderer and a
-        camera tracking the root body from the side. The floor follows the root in steps of
-        ``FLOOR_STEP`` m, which keeps its texture in place: a runner leaves a 100 m floor within an
-        episode, and MuJoCo draws an infinite one only so far. Headless machines need an OpenGL
-        backend: ``MUJOCO_GL=egl`` (NVIDIA / Mesa EGL) or ``osmesa``, set before mujoco is imported."""
+        camera tracking the root body from the side; `scene_option`: the geom groups shown and the
+        like (default `scene_option`: every group the robot's geoms are in). The floor follows the
+        root in steps of ``FLOOR_STEP`` m, which keeps its texture in place: a runner leaves a 100 m
+        floor within an episode, and MuJoCo draws an infinite one only so far. Headless machines need
+        an OpenGL backend: ``MUJOCO_GL=egl`` (NVIDIA / Mesa EGL) or ``osmesa``, set before mujoco is
+        imported."""
         mj = self.mj_model
+        opt = self.scene_option() if scene_option is None else scene_option
         planes = ((mj.geom_type == mujoco.mjtGeom.mjGEOM_PLANE) & (mj.geom_bodyid == 0)  # floors, not tables
                   & ((mj.geom_size[:, 0] == 0) | (mj.geom_size[:, 0] >= FLOOR_STEP)))
         floor_xy = mj.geom_pos[planes, :2]  # the world body's frame is the world's
@@ -178,7 +204,7 @@ class MjxSpecEnv(SymEnv):
                 d.mocap_pos[:], d.mocap_quat[:] = frames["mocap_pos"][t], frames["mocap_quat"][t]
                 mujoco.mj_forward(mj, d)
                 d.geom_xpos[planes, :2] = floor_xy + FLOOR_STEP * np.round(d.xpos[cam.trackbodyid, :2] / FLOOR_STEP)
-                r.update_scene(d, camera=cam)
+                r.update_scene(d, camera=cam, scene_option=opt)
                 out.append(r.render().copy())
         return out
 
@@ -381,6 +407,44 @@ class MjxSymEnv(MjxSpecEnv, PipelineEnv):
         if self.spec.side_onehot:
             parts.append(jnp.array([1.0, 0.0]))
         return jnp.concatenate(parts)
+
+    # --- deployment: what a robot's controller needs (symrl.policy.export's sidecar, sim2sim) -------
+
+    @property
+    def control_dt(self) -> float:
+        """The control step [s], n_frames x timestep, rounded to 1e-9 s (`env.dt` is a float32)."""
+        return round(self.params.n_frames * self.params.timestep, 9)
+
+    def deploy_info(self) -> dict:
+        """What the task's observation and action mean physically, for the policy's sidecar:
+        ``base_body`` (the free body the base quantities are of), ``blocks`` {block name: its
+        ``quantity`` with frame and unit, see docs/deploy.md}, ``action`` (how an action becomes
+        ctrl), ``randomization`` (the delay, observation noise and pushes of the task's
+        randomisation). This generic default describes no block, the action as ctrl = a (clipped
+        to ctrlrange) and the base's pushes (root velocity kicks); a task that a robot runs
+        overrides it next to the code that defines its observation."""
+        p = self.params
+        mj = self.mj_model
+        root = int(mj.jnt_bodyid[0]) if mj.njnt and mj.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE else None
+        return {"base_body": None if root is None else mj.body(root).name, "blocks": {},
+                "action": {"mapping": "ctrl", "formula": "ctrl = clip(a, ctrlrange)"},
+                "randomization": {
+                    "trained_with": bool(p.randomize), "delay_s": None, "observation_noise": None,
+                    "push": {"kind": "root_velocity", "speed_mps": [-p.push_speed, p.push_speed],
+                             "interval_s": [round(p.push_interval_min * self.control_dt, 6),
+                                            round(p.push_interval_max * self.control_dt, 6)],
+                             "note": "the root's horizontal velocity is kicked by U([-v, v]^2)"}}}
+
+    def deploy_commands(self, info: dict) -> dict:
+        """{command name: value} of the task's commands in ``info`` (those the sidecar's command
+        blocks name): what an operator gives the robot. None by default."""
+        return {}
+
+    def deploy_model(self) -> mujoco.MjModel | None:
+        """The robot's full MuJoCo model, as a robot-side simulation runs it (all of the model file's
+        contacts, its own solver settings, the timestep a divisor of the control step): what
+        `symrl.policy.sim2sim` steps. None for a task that describes none."""
+        return None
 
     # --- symmetry ---------------------------------------------------------------------------------
 

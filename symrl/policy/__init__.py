@@ -89,6 +89,10 @@ def _checkpoint_path(path: Path, which: str) -> Path:
             raise PolicyError(f"checkpoint must be one of {sorted(CHECKPOINTS)}, got {which!r}")
         ckpt = path / CHECKPOINTS[which]
         if not ckpt.is_file():
+            last = path / CHECKPOINTS["last"]
+            if which == "best" and last.is_file():
+                raise PolicyError(f"{path}: no {CHECKPOINTS['best']}: the run stopped before its first evaluation "
+                                  f"(which writes it); use --checkpoint last for its {CHECKPOINTS['last']}")
             raise PolicyError(f"{path}: no {CHECKPOINTS[which]} (not a finished symrl run folder?)")
         return ckpt
     if path.is_file():
@@ -96,17 +100,48 @@ def _checkpoint_path(path: Path, which: str) -> Path:
     raise PolicyError(f"{path}: no such run folder or checkpoint")
 
 
-def load(path, seed: int = 0, checkpoint: str = "last", spec=None) -> Policy:
+RUN_CONFIG = "config.json"
+"""The run folder's record of the run (`symrl.train.loop.run_meta`), beside its checkpoints."""
+
+
+def _check_run_config(ckpt: Path, run: dict) -> None:
+    """The run folder's config.json, where there is one beside `ckpt`, must name the checkpoint's own
+    task and method: the checkpoint's meta is what `load` uses, and an edited config.json would
+    otherwise be ignored without a word."""
+    import json
+
+    cfg = ckpt.parent / RUN_CONFIG
+    if not cfg.is_file():
+        return
+    try:
+        saved = json.loads(cfg.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise PolicyError(f"{cfg}: not readable as JSON ({type(e).__name__}: {' '.join(str(e).split())[:200]})") \
+            from None
+    if not isinstance(saved, dict):
+        raise PolicyError(f"{cfg}: not a symrl run's config.json (a JSON object)")
+    for k in ("task", "method"):
+        if k in saved and saved[k] != run[k]:
+            raise PolicyError(f"{cfg} names {k} {saved[k]!r}, but {ckpt.name} beside it was trained with {k} "
+                              f"{run[k]!r}: the checkpoint's own record decides what loads, so config.json must "
+                              f"match it (train another run for another {k})")
+
+
+def load(path, seed: int = 0, checkpoint: str = "last", spec=None, allow_spec_change: bool = False) -> Policy:
     """The policy of seed index `seed` in a run folder (``symrl train``'s ``--out``) or checkpoint file.
 
     `checkpoint`: "last" (``checkpoint.msgpack``) or "best" (``best.msgpack``: each seed's parameters
     at its best deterministic evaluation). `spec`: the task's spec (default: the registered
-    ``tasks/<task>.toml`` of the run's task).
+    ``tasks/<task>.toml`` of the run's task). A checkpoint records its spec's `symrl.symmetry.spec_hash`
+    (runs before it did load as they are): a policy trained under another joint table or observation
+    layout than `spec`'s is refused unless `allow_spec_change`, since shapes alone do not show a changed
+    flip or permutation.
 
     Raises:
         PolicyError: one line naming the file: no run there, not a symrl checkpoint, another task
-            than `spec`'s, a seed the run does not have, or parameters whose shapes do not fit the
-            task's network.
+            than `spec`'s, a spec whose hash is not the one the policy was trained on, a config.json
+            beside the checkpoint naming another task or method than the checkpoint, a seed the run
+            does not have, or parameters whose shapes do not fit the task's network.
     """
     import jax
     import jax.numpy as jnp
@@ -114,7 +149,7 @@ def load(path, seed: int = 0, checkpoint: str = "last", spec=None) -> Policy:
 
     from symrl.methods import make_method
     from symrl.methods.networks import init_obs_stats
-    from symrl.symmetry import load_spec
+    from symrl.symmetry import load_spec, spec_hash
     from symrl.train.checkpoint import CheckpointError, read_checkpoint
 
     ckpt = _checkpoint_path(Path(path), checkpoint)
@@ -127,10 +162,15 @@ def load(path, seed: int = 0, checkpoint: str = "last", spec=None) -> Policy:
         raise PolicyError(str(e)) from None
     except (KeyError, TypeError) as e:
         raise PolicyError(f"{ckpt}: not a symrl checkpoint (no {e} in it)") from None
+    _check_run_config(ckpt, run)
     if spec is None:
         spec = load_spec(run["task"], warn=False)
     elif run["task"] != spec.name:
         raise PolicyError(f"{ckpt}: a checkpoint of task {run['task']!r}, not {spec.name!r}")
+    trained, now = run.get("spec_hash"), spec_hash(spec)
+    if trained is not None and trained != now and not allow_spec_change:
+        raise PolicyError(f"{ckpt}: trained on a different {spec.name} spec (hash {str(trained)[:12]}…, now "
+                          f"{now[:12]}… in {spec.path}); pass --allow-spec-change to load it anyway")
     seeds = int(run.get("seeds", 1))
     if not 0 <= seed < seeds:
         raise PolicyError(f"{ckpt}: seed index {seed} out of range: the run has {seeds} seed(s)")
@@ -168,4 +208,4 @@ def net_kwargs(config: dict) -> dict:
     return {k: tuple(config[k]) if isinstance(config[k], list) else config[k] for k in NET_KEYS if k in config}
 
 
-__all__ = ["CHECKPOINTS", "NET_KEYS", "Policy", "PolicyError", "load", "net_kwargs"]
+__all__ = ["CHECKPOINTS", "NET_KEYS", "RUN_CONFIG", "Policy", "PolicyError", "load", "net_kwargs"]

@@ -9,12 +9,21 @@ the states of episode 0 recorded for the video. A non-finite state ends its epis
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import jax
 import numpy as np
 
 VIDEO_SUFFIXES = (".gif", ".mp4", ".png")
+VIDEO_NEEDS = {".gif": (("PIL",), "Pillow"), ".png": (("PIL",), "Pillow"),
+               ".mp4": (("imageio.v3", "imageio_ffmpeg"), "imageio imageio-ffmpeg")}
+"""Per video suffix: the modules that write it, and what to ``pip install`` for them."""
+VIDEO_SIZE = {".gif": (240, 180), ".mp4": (480, 360), ".png": (480, 360)}
+"""Default frame size (width, height) per video suffix: a GIF stores every pixel of every frame."""
+GIF_MAX_FPS = 25.0
+"""A GIF plays at most this many frames per second (`gif_frames`): viewers play shorter frame
+durations than 20 ms slower, not faster, and each frame costs a README page its bytes."""
 STRIP_FRAMES = 4
 """Frames a .png "video" shows side by side: evenly spaced from the reset to the episode's end."""
 STRIP_GAP = 4
@@ -72,17 +81,48 @@ def strip_indices(n: int, k: int = STRIP_FRAMES) -> list[int]:
     return sorted({round(i * (n - 1) / max(k - 1, 1)) for i in range(k)})
 
 
+def gif_stride(fps: float, max_fps: float = GIF_MAX_FPS) -> int:
+    """k: a GIF of frames recorded at `fps` keeps every k-th, the smallest stride that plays at most `max_fps`."""
+    return max(1, math.ceil(fps / max_fps - 1e-6))
+
+
+def gif_frames(n: int, fps: float, max_fps: float = GIF_MAX_FPS) -> tuple[list[int], int]:
+    """Which of `n` frames recorded at `fps` a GIF keeps, and each kept frame's duration [ms]: every
+    k-th frame from the first (`gif_stride`), each shown k / fps seconds rounded to the 10 ms a GIF
+    can store (at least 20 ms), so that the GIF plays in real time. Frames already taken every k-th
+    (at fps / k) are all kept, with the same duration."""
+    k = gif_stride(fps, max_fps)
+    return list(range(0, n, k)), max(20, int(100.0 * k / fps + 0.5 + 1e-6) * 10)  # half up, float-safe
+
+
+def check_video_dependencies(path) -> None:
+    """Raises ValueError (one line naming `path` and what to install) when the packages that write
+    `path`'s format (`VIDEO_NEEDS`) do not import: before any simulation, as ``symrl eval`` checks."""
+    import importlib
+
+    modules, package = VIDEO_NEEDS[Path(path).suffix]
+    for m in modules:
+        try:
+            importlib.import_module(m)
+        except ImportError:
+            raise ValueError(f"{path}: writing {Path(path).suffix} needs {package} (pip install {package})"
+                             + ("; .gif needs nothing more" if Path(path).suffix == ".mp4" else "")) from None
+
+
 def write_video(path, frames: list[np.ndarray], fps: float) -> Path:
-    """Write RGB frames [H, W, 3] uint8 as an animated GIF (Pillow), an MP4 (imageio with its
-    ffmpeg plugin, ``pip install imageio imageio-ffmpeg``), or a PNG still: `STRIP_FRAMES` of them
-    (`strip_indices`) side by side, for a page that shows a run in one image.
+    """Write RGB frames [H, W, 3] uint8 as an animated GIF (Pillow; at most `GIF_MAX_FPS`, in real
+    time: `gif_frames`), an MP4 at `fps` (imageio with its ffmpeg plugin, ``pip install imageio
+    imageio-ffmpeg``), or a PNG still: `STRIP_FRAMES` of them (`strip_indices`) side by side, for a
+    page that shows a run in one image. Creates the missing folders of `path`.
 
     Raises:
-        ValueError: another suffix, or .mp4 without imageio-ffmpeg (one line saying what to install).
+        ValueError: another suffix, or a format whose packages are missing (one line saying what to
+            install, `check_video_dependencies`).
     """
     path = Path(path)
     if path.suffix not in VIDEO_SUFFIXES:
         raise ValueError(f"{path}: the video must be .gif, .mp4 or .png")
+    check_video_dependencies(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix == ".png":
         from PIL import Image
@@ -97,15 +137,11 @@ def write_video(path, frames: list[np.ndarray], fps: float) -> Path:
     if path.suffix == ".gif":
         from PIL import Image
 
-        images = [Image.fromarray(f) for f in frames]
-        images[0].save(path, save_all=True, append_images=images[1:], duration=max(int(round(1000 / fps)), 20),
-                       loop=0)
+        keep, duration = gif_frames(len(frames), fps)
+        images = [Image.fromarray(frames[i]) for i in keep]
+        images[0].save(path, save_all=True, append_images=images[1:], duration=duration, loop=0)
         return path
-    try:
-        import imageio.v3 as iio
-        import imageio_ffmpeg  # noqa: F401 - the plugin iio needs for .mp4
-    except ModuleNotFoundError:
-        raise ValueError(f"{path}: writing .mp4 needs imageio and imageio-ffmpeg (pip install imageio "
-                         f"imageio-ffmpeg); .gif needs nothing more") from None
+    import imageio.v3 as iio
+
     iio.imwrite(path, np.stack(frames), fps=fps, codec="libx264")
     return path

@@ -21,6 +21,7 @@ from symrl.symmetry.spec import (
     resolve_spec_path,
     robot_file,
     spec_files,
+    spec_hash,
     standalone_text,
     tasks_dir,
 )
@@ -28,5 +29,5 @@ from symrl.symmetry.spec import (
 __all__ = [
     "Joint", "ObsBlock", "Operators", "Spec", "SpecError", "SpecWarning", "build_operators", "left_to_right",
     "load_spec", "merge_action", "mirror_act", "mirror_obs", "resolve_spec_path", "right_to_left", "robot_file",
-    "spec_files", "split_action", "standalone_text", "swap_onehot", "tasks_dir",
+    "spec_files", "spec_hash", "split_action", "standalone_text", "swap_onehot", "tasks_dir",
 ]

@@ -15,6 +15,8 @@ blocks by name (``[[obs]] use = "q"``) where they go in its own observation orde
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import os
 import re
 import stat
@@ -138,6 +140,19 @@ class Spec:
             if j.name == name:
                 return i
         raise KeyError(f"{self.path}: no joint named {name!r}")
+
+
+def spec_hash(spec: Spec) -> str:
+    """The sha256 (hex) of what a trained policy depends on in `spec`: its mode, side one-hot, joint
+    table (name, side, F_joint, P_joint) and observation blocks (name, dim, kind, joint-indexed,
+    flip, flip period, `to`), as the parsed `Spec` holds them. Comments, whitespace, key order, the
+    printed dimensions, the [task] text and the [train] / [env] tables (which a run records itself)
+    do not change it; one changed flip, sign, permutation or block does. A spec that takes its joint
+    table from its robot's file hashes as the same spec written standalone (`standalone_text`)."""
+    content = {"mode": spec.mode, "side_onehot": spec.side_onehot,
+               "joints": [[j.name, j.side, j.flip, j.to] for j in spec.joints],
+               "obs": [[b.name, b.dim, b.kind, b.joints, list(b.flip), b.flip_period, b.to] for b in spec.obs]}
+    return hashlib.sha256(json.dumps(content, separators=(",", ":")).encode()).hexdigest()
 
 
 def tasks_dir() -> Path:

@@ -558,9 +558,14 @@ def env_params(env) -> dict | None:
 
 
 def run_meta(config: TrainConfig, env, *, task: str, seeds: int, seed: int) -> dict:
-    """What identifies a run: written to its config.json and checkpoints, and compared on resume."""
+    """What identifies a run: written to its config.json and checkpoints, and compared on resume.
+    ``spec_hash``: the `symrl.symmetry.spec_hash` of the env's spec (absent for an env without one),
+    which `symrl.policy.load` compares with the spec it loads the policy under."""
+    from symrl.symmetry import Spec, spec_hash
+
+    spec = getattr(env, "spec", None)
     return {"task": task, "method": config.method, "seeds": seeds, "seed": seed, "config": config.to_dict(),
-            "env": env_params(env)}
+            "env": env_params(env), **({"spec_hash": spec_hash(spec)} if isinstance(spec, Spec) else {})}
 
 
 def check_same_run(saved: dict, meta: dict, path: Path, prefix: str = "--resume: ") -> None:

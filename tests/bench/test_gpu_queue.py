@@ -214,6 +214,20 @@ def test_next_entry_follows_the_finished_runs_and_pack_unpack_round_trip(tmp_pat
     gpu_queue.unpack(out, dest)
     assert (dest / keep.folder / keep.methods[0] / "best.msgpack").read_bytes() == b"best"
     assert not (dest / keep.folder / keep.methods[0] / "checkpoint.msgpack").exists()
+    # a series' step that exports ppo and sym brings their best checkpoints back, not marl's
+    cg = next(e for e in gpu_queue.load_queue() if isinstance(e, gpu_queue.Series) and e.task == "cg-humanoid-run")
+    assert cg.export == ("ppo", "sym")
+    group = gpu_queue.Entry(cg.index, cg.task, cg.iterations, (2, 3), cg.methods, cg.num_envs, cg.keep_best, cg.export)
+    for m in group.methods:
+        _finish(tmp_path, group.folder, m, group.iterations)
+        (tmp_path / group.folder / m / "best.msgpack").write_bytes(m.encode())
+    for d in (out, dest):
+        shutil.rmtree(d)
+        d.mkdir()
+    gpu_queue.pack(group, out, tmp_path)
+    gpu_queue.unpack(out, dest)
+    kept = {m: (dest / group.folder / m / "best.msgpack").exists() for m in group.methods}
+    assert kept == {"ppo": True, "sym": True, "marl": False}
 
 
 def test_a_malformed_entry_is_named(tmp_path):
@@ -221,7 +235,55 @@ def test_a_malformed_entry_is_named(tmp_path):
     bad.write_text('[[run]]\ntask = "humanoid-run"\niterations = 10\nseeds = [0, 2]\nmethods = ["ppo"]\n')
     with pytest.raises(ValueError, match=r"q.toml: run #1: seeds must be consecutive"):
         gpu_queue.load_queue(bad)
+    bad.write_text('[[run]]\ntask = "humanoid-run"\niterations = 10\nseeds = 2\nmethods = ["ppo"]\nexport = ["sym"]\n')
+    with pytest.raises(ValueError, match=r"q.toml: run #1: export: 'sym' is not one of its methods"):
+        gpu_queue.load_queue(bad)
     bad.write_text('[[run]]\ntask = "humanoid-run"\niterations = 10\nseeds = [0]\nmethods = ["sym"]\n')
     with pytest.raises(ValueError, match=r"run #1: the first entry of results/humanoid-run-gpu4096-10/seeds0 must "
                                          "train ppo"):
         gpu_queue.load_queue(bad)
+
+
+def test_export_policies_exports_the_best_seed_of_the_groups_once(tmp_path):
+    """Two seed groups of toy-reach sym with best.msgpack files (initial networks, one per seed, with
+    made-up best returns 1, 5 and 7, 3): the policy exported is seed 2's (group seeds2-3, index 0),
+    its ONNX file computes that seed's actions, and a second call with nothing better writes nothing."""
+    pytest.importorskip("jax2onnx")
+    pytest.importorskip("onnxruntime")
+    import types
+
+    import jax
+
+    from symrl import envs
+    from symrl.methods import make_method
+    from symrl.methods.networks import init_obs_stats
+    from symrl.policy import load
+    from symrl.policy.export import check
+    from symrl.train.checkpoint import save_best
+    from symrl.train.config import TrainConfig
+    from symrl.train.loop import run_meta
+
+    env = envs.load("toy-reach")
+    cfg = TrainConfig.from_spec(env.spec, {"method": "sym", "iterations": 1})
+    method = make_method("sym", env.spec.operators())
+    budget = "results/toy-reach-gpu256-1"
+    for first, returns in ((0, [1.0, 5.0]), (2, [7.0, 3.0])):
+        params = jax.vmap(method.init)(jax.random.split(jax.random.PRNGKey(first), 2))
+        stats = jax.vmap(lambda _: init_obs_stats(env.spec.obs_dim))(jax.numpy.arange(2))
+        meta = run_meta(cfg, env, task="toy-reach", seeds=2, seed=first)
+        folder = tmp_path / budget / f"seeds{first}-{first + 1}" / "sym"
+        folder.mkdir(parents=True)
+        save_best(folder / "best.msgpack", types.SimpleNamespace(params=params, obs_stats=stats), returns, 1, meta)
+    written = gpu_queue.export_policies(budget, ("sym", "ppo"), tmp_path)  # ppo: no best.msgpack, skipped
+    policies = tmp_path / budget / "policies"
+    assert sorted(written) == [f"{budget}/policies/{f}" for f in ("index.json", "sym.json", "sym.onnx")]
+    index = json.loads((policies / "index.json").read_text())
+    assert index["sym"] | {"onnx_bytes": 0} == {"group": "seeds2-3", "seed": 2, "iteration": 1, "best_return": 7.0,
+                                                 "onnx_bytes": 0}
+    side = json.loads((policies / "sym.json").read_text())
+    assert side["checkpoint"] == f"{budget}/seeds2-3/sym/best.msgpack" and side["seed_index"] == 0
+    pi = load(tmp_path / budget / "seeds2-3" / "sym", seed=0, checkpoint="best")
+    assert check(policies / "sym.onnx", pi, n=64)["passed"]
+    other = load(tmp_path / budget / "seeds0-1" / "sym", seed=1, checkpoint="best")
+    assert not check(policies / "sym.onnx", other, n=64)["passed"]  # another seed's network
+    assert gpu_queue.export_policies(budget, ("sym",), tmp_path) == []

@@ -19,7 +19,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from symrl.symmetry import load_spec, mirror_act, mirror_obs, swap_onehot
+from mirror_rollout import mirror_pair_rollout
+from symrl.symmetry import load_spec, mirror_obs, swap_onehot
 
 ROOT = Path(__file__).resolve().parents[2]
 ACTUATORS = [f"{leg}_{link}" for leg in ("FL", "FR", "RL", "RR") for link in ("hip", "thigh", "calf")]
@@ -217,20 +218,14 @@ def _randomised():
     """A randomised locomotion rollout of T = 40 steps with a fixed 40 ms delay and pushes every
     5-10 steps: at each step the state x and its mirror g·x are stepped with (a, M_a a)."""
     env = _env(randomize=True, delay_min=0.04, delay_max=0.04, push_interval_min=5, push_interval_max=10)
-    ops = env.ops
+
+    def record(x, gx, nxt, _):
+        return {"obs": x.obs, "mirror_obs": gx.obs, "reward": nxt.reward, "done": nxt.done,
+                "ctrl": nxt.pipeline_state.ctrl[0], "push": nxt.pipeline_state.xfrc_applied[0, env._trunk, :3]}
 
     def run(key, actions):
-        state = env.reset(key)
-
-        def one(x, a):
-            gx = env.mirror_state(x)
-            pair = jax.tree.map(lambda u, v: jnp.stack([u, v]), x, gx)
-            nxt = jax.vmap(env.step)(pair, jnp.stack([a, mirror_act(a, ops)]))
-            out = {"obs": x.obs, "mirror_obs": gx.obs, "reward": nxt.reward, "done": nxt.done,
-                   "ctrl": nxt.pipeline_state.ctrl[0], "push": nxt.pipeline_state.xfrc_applied[0, env._trunk, :3]}
-            return jax.tree.map(lambda u: u[0], nxt), out
-
-        return state.info, jax.lax.scan(one, state, actions)[1]
+        state, out = mirror_pair_rollout(env, key, actions, record)
+        return state.info, out
 
     actions = jax.random.uniform(jax.random.PRNGKey(5), (40, env.action_size), minval=-1.0, maxval=1.0)
     info, out = jax.jit(run, compiler_options=FAST_COMPILE)(jax.random.PRNGKey(4), actions)

@@ -20,7 +20,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from symrl.symmetry import load_spec, mirror_act, mirror_obs, standalone_text, swap_onehot
+from mirror_rollout import mirror_pair_rollout
+from symrl.symmetry import load_spec, mirror_obs, standalone_text, swap_onehot
 
 ROOT = Path(__file__).resolve().parents[2]
 T = 60
@@ -177,23 +178,15 @@ def _dr_rollouts():
     """(env, zero-action rollout, random-action rollout) of op3-locomotion with randomisation on,
     pushes every 8-12 steps; random actions U[-0.3, 0.3]. One compiled program."""
     env = _env("Op3Locomotion", randomize=True, push_interval_min=8, push_interval_max=12)
-    ops = env.ops
+
+    def record(x, gx, nxt, n0):
+        return {"obs": x.obs, "mirror_obs": gx.obs, "reward": nxt.reward, "done": nxt.done,
+                "qtilde": n0.info["qtilde"], "ctrl": n0.pipeline_state.ctrl,
+                "push": x.info["push_left"] > 0, "xfrc": n0.pipeline_state.xfrc_applied[env._torso],
+                "z": n0.pipeline_state.qpos[2], "up": n0.pipeline_state.xmat[env._torso, 2, 2]}
 
     def run(key, actions):
-        state = env.reset(key)
-
-        def one(x, a):
-            gx = env.mirror_state(x)
-            pair = jax.tree.map(lambda u, v: jnp.stack([u, v]), x, gx)
-            nxt = jax.vmap(env.step)(pair, jnp.stack([a, mirror_act(a, ops)]))
-            n0 = jax.tree.map(lambda u: u[0], nxt)
-            out = {"obs": x.obs, "mirror_obs": gx.obs, "reward": nxt.reward, "done": nxt.done,
-                   "qtilde": n0.info["qtilde"], "ctrl": n0.pipeline_state.ctrl,
-                   "push": x.info["push_left"] > 0, "xfrc": n0.pipeline_state.xfrc_applied[env._torso],
-                   "z": n0.pipeline_state.qpos[2], "up": n0.pipeline_state.xmat[env._torso, 2, 2]}
-            return n0, out
-
-        return state, jax.lax.scan(one, state, actions)[1]
+        return mirror_pair_rollout(env, key, actions, record)
 
     prog = jax.jit(run, compiler_options=FAST_COMPILE)
     zero = prog(jax.random.PRNGKey(4), jnp.zeros((T, 20)))

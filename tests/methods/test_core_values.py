@@ -332,7 +332,7 @@ def test_a_planted_non_equivariant_policy_fails_the_audits_policy_critic_and_rat
     # an actor 3× its initial scale, whose means differ between s and M_s s; much larger, and float32 log-densities
     # of hundreds would move the ratios of the real network past the audit's 1e-4
     params["actor"] = jax.tree_util.tree_map(lambda x: 3.0 * x, params["actor"])
-    monkeypatch.setattr(rollout, "load_policy", lambda path, spec: (params, init_obs_stats(18), {}))
+    monkeypatch.setattr(rollout, "load_policy", lambda path, spec, allow=False: (params, init_obs_stats(18), {}))
     real = symrl.methods.make_method
     rows = {}
     for name, factory in (("planted", lambda n, o, **net: ForgotTheMirror(o, **net)), ("real", real)):

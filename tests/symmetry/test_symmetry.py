@@ -174,88 +174,34 @@ name = "r_knee"
 flip = -1
 side = "R"
 """
+
+
+def _obs(**fields):
+    """An [[obs]] block written out by hand: strings quoted, booleans in lower case, numbers and lists as they are."""
+    def value(v):
+        return f'"{v}"' if isinstance(v, str) else str(v).lower() if isinstance(v, bool) else str(v)
+    return "[[obs]]\n" + "".join(f"{k} = {value(v)}\n" for k, v in fields.items())
+
+
+# The blocks of tests/data/robots/twin.toml, written out.
+TWIN_OBS = {
+    "q": _obs(name="q", kind="intrinsic", dim=5, joints=True),
+    "qdot": _obs(name="qdot", kind="intrinsic", dim=5, joints=True),
+    "omega": _obs(name="omega", kind="intrinsic", dim=3, flip=[0, 2]),
+    "f_l": _obs(name="f_l", kind="intrinsic", dim=6, flip=[1], flip_period=3, to="f_r"),
+    "f_r": _obs(name="f_r", kind="intrinsic", dim=6, flip=[1], flip_period=3, to="f_l"),
+    "a_prev": _obs(name="a_prev", kind="intrinsic", dim=5, joints=True),
+}
 # The two specs of tests/data/robots/twin.toml as they would be written without it, by hand.
 TWIN_INLINE = {
-    "twin-walk": '[task]\nname = "twin-walk"\nmode = "symmetric"\ntotal_obs = 29\ntotal_act = 5\n' + TWIN_JOINTS + """
-[[obs]]
-name = "q"
-kind = "intrinsic"
-dim = 5
-joints = true
-[[obs]]
-name = "qdot"
-kind = "intrinsic"
-dim = 5
-joints = true
-[[obs]]
-name = "omega"
-kind = "intrinsic"
-dim = 3
-flip = [0, 2]
-[[obs]]
-name = "goal"
-kind = "extrinsic"
-dim = 2
-flip = [1]
-[[obs]]
-name = "f_l"
-kind = "intrinsic"
-dim = 6
-flip = [1]
-flip_period = 3
-to = "f_r"
-[[obs]]
-name = "f_r"
-kind = "intrinsic"
-dim = 6
-flip = [1]
-flip_period = 3
-to = "f_l"
-[[obs]]
-name = "cmd_l"
-kind = "extrinsic"
-dim = 1
-to = "cmd_r"
-[[obs]]
-name = "cmd_r"
-kind = "extrinsic"
-dim = 1
-to = "cmd_l"
-[train]
-num_envs = 8
-""",
+    "twin-walk": '[task]\nname = "twin-walk"\nmode = "symmetric"\ntotal_obs = 29\ntotal_act = 5\n' + TWIN_JOINTS
+    + "\n" + "".join(TWIN_OBS[b] for b in ("q", "qdot", "omega"))
+    + _obs(name="goal", kind="extrinsic", dim=2, flip=[1]) + TWIN_OBS["f_l"] + TWIN_OBS["f_r"]
+    + _obs(name="cmd_l", kind="extrinsic", dim=1, to="cmd_r") + _obs(name="cmd_r", kind="extrinsic", dim=1, to="cmd_l")
+    + "[train]\nnum_envs = 8\n",
     "twin-carry": '[task]\nname = "twin-carry"\nmode = "asymmetric"\nside_onehot = false\ntotal_obs = 24\n'
-    + TWIN_JOINTS + """
-[[obs]]
-name = "box"
-kind = "extrinsic"
-dim = 3
-flip = [1]
-[[obs]]
-name = "f_r"
-kind = "intrinsic"
-dim = 6
-flip = [1]
-flip_period = 3
-to = "f_l"
-[[obs]]
-name = "f_l"
-kind = "intrinsic"
-dim = 6
-flip = [1]
-flip_period = 3
-to = "f_r"
-[[obs]]
-name = "q"
-kind = "intrinsic"
-dim = 5
-joints = true
-[[obs]]
-name = "a_prev"
-kind = "intrinsic"
-dim = 5
-joints = true
-[[known_inconsistencies]]
+    + TWIN_JOINTS + "\n" + _obs(name="box", kind="extrinsic", dim=3, flip=[1])
+    + "".join(TWIN_OBS[b] for b in ("f_r", "f_l", "q", "a_prev")) + """[[known_inconsistencies]]
 field = "task.total_obs"
 printed = 24
 used = 25

@@ -237,6 +237,25 @@ fn minus_identity(mut m: Mat<f64>) -> Mat<f64> {
     m
 }
 
+/// The check that the difference `d` of two matrices is zero within `t`: the residual is
+/// `‖d‖_max`, the detail `holds` when it passes, else the rows over `t`, worst first, each named by
+/// `row`.
+fn difference_check(
+    name: &str,
+    d: &Mat<f64>,
+    t: f64,
+    holds: String,
+    row: impl FnMut(usize) -> String,
+) -> Check {
+    let bad = worst_rows(d, t);
+    let detail = if bad.is_empty() {
+        holds
+    } else {
+        name_some(bad.into_iter().map(row).collect())
+    };
+    Check::new(name, max_abs(d), t, detail)
+}
+
 fn fmt_sign(s: f64) -> String {
     format!("{s}")
 }
@@ -362,79 +381,58 @@ fn involution_reason(ops: &Operators, side: Which, i: usize) -> String {
 
 fn involution_check(name: &str, ops: &Operators, side: Which, m: &Mat<f64>) -> Check {
     let n = m.nrows();
-    let t = tol(n);
-    let d = minus_identity(m * m);
-    let residual = max_abs(&d);
-    let bad = worst_rows(&d, t);
-    let detail = if bad.is_empty() {
-        format!("{}² = I ({n} × {n})", side.what())
-    } else {
-        name_some(
-            bad.iter()
-                .map(|&i| involution_reason(ops, side, i))
-                .collect(),
-        )
-    };
-    Check::new(name, residual, t, detail)
+    difference_check(
+        name,
+        &minus_identity(m * m),
+        tol(n),
+        format!("{}² = I ({n} × {n})", side.what()),
+        |i| involution_reason(ops, side, i),
+    )
 }
 
 fn orthogonal_check(name: &str, ops: &Operators, side: Which, m: &Mat<f64>) -> Check {
     let n = m.nrows();
-    let t = tol(n);
-    let d = minus_identity(m.transpose() * m);
-    let residual = max_abs(&d);
-    let bad = worst_rows(&d, t);
     let (perm, sign) = (side.perm(ops), side.sign(ops));
-    let detail = if bad.is_empty() {
-        format!("{}ᵀ{} = I ({n} × {n})", side.what(), side.what())
-    } else {
-        name_some(
-            bad.iter()
-                .map(|&c| {
-                    let readers: Vec<usize> = (0..n).filter(|&r| perm[r] == c).collect();
-                    match readers.as_slice() {
-                        [] => format!("{} is read by no entry", side.entry(ops, c)),
-                        [r] => format!(
-                            "{} is read by {} with {}={}",
-                            side.entry(ops, c),
-                            side.bare(ops, *r),
-                            side.sign_label(),
-                            fmt_sign(sign[*r])
-                        ),
-                        rs => format!(
-                            "{} is read by {} entries ({})",
-                            side.entry(ops, c),
-                            rs.len(),
-                            rs.iter()
-                                .map(|&r| side.bare(ops, r))
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        ),
-                    }
-                })
-                .collect(),
-        )
-    };
-    Check::new(name, residual, t, detail)
+    difference_check(
+        name,
+        &minus_identity(m.transpose() * m),
+        tol(n),
+        format!("{}ᵀ{} = I ({n} × {n})", side.what(), side.what()),
+        |c| {
+            let readers: Vec<usize> = (0..n).filter(|&r| perm[r] == c).collect();
+            match readers.as_slice() {
+                [] => format!("{} is read by no entry", side.entry(ops, c)),
+                [r] => format!(
+                    "{} is read by {} with {}={}",
+                    side.entry(ops, c),
+                    side.bare(ops, *r),
+                    side.sign_label(),
+                    fmt_sign(sign[*r])
+                ),
+                rs => format!(
+                    "{} is read by {} entries ({})",
+                    side.entry(ops, c),
+                    rs.len(),
+                    rs.iter()
+                        .map(|&r| side.bare(ops, r))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            }
+        },
+    )
 }
 
 /// `M_split⁻¹ · M_split = I`: every joint is recovered from its copies in the two halves.
 fn split_inverse_check(ops: &Operators) -> Check {
     let n = ops.act_dim;
-    let t = tol(n.max(2 * ops.half_dim()));
-    let d = minus_identity(ops.m_split_inv() * ops.m_split());
-    let residual = max_abs(&d);
-    let bad = worst_rows(&d, t);
-    let detail = if bad.is_empty() {
-        format!("M_split⁻¹ · M_split = I (n = {n}, h = {})", ops.half_dim())
-    } else {
-        name_some(
-            bad.iter()
-                .map(|&j| format!("joint {} is in neither half", ops.joint_name(j)))
-                .collect(),
-        )
-    };
-    Check::new("split_inverse", residual, t, detail)
+    difference_check(
+        "split_inverse",
+        &minus_identity(ops.m_split_inv() * ops.m_split()),
+        tol(n.max(2 * ops.half_dim())),
+        format!("M_split⁻¹ · M_split = I (n = {n}, h = {})", ops.half_dim()),
+        |j| format!("joint {} is in neither half", ops.joint_name(j)),
+    )
 }
 
 /// Renders one row of a matrix over the joints as `-left_knee + 0.5·torso`.
@@ -473,38 +471,32 @@ fn split_consistency_check(ops: &Operators, m_a: &Mat<f64>) -> Check {
         swap[(h + k, k)] = ops.half_sign[k]; // M̂_a
     }
     let rebuilt = ops.m_split_inv() * (&swap * ops.m_split());
-    let d = m_a - &rebuilt;
-    let residual = max_abs(&d);
-    let bad = worst_rows(&d, t);
     let (perm, sign) = (&ops.act_perm, &ops.act_sign);
-    let detail = if bad.is_empty() {
-        format!("M_a = M_split⁻¹ · swap(M̂_a⁻¹, M̂_a) · M_split (n = {n}, h = {h})")
-    } else {
-        name_some(
-            bad.iter()
-                .map(|&j| {
-                    let p = perm[j];
-                    if p < n && p != j && perm[p] == j && sign[p] != sign[j] {
-                        format!(
-                            "joint {}: F={} but partner {} has F={}",
-                            ops.joint_name(j),
-                            fmt_sign(sign[j]),
-                            ops.joint_name(p),
-                            fmt_sign(sign[p])
-                        )
-                    } else {
-                        format!(
-                            "joint {}: M_a gives {} but the split gives {}",
-                            ops.joint_name(j),
-                            render_row(ops, m_a, j),
-                            render_row(ops, &rebuilt, j)
-                        )
-                    }
-                })
-                .collect(),
-        )
-    };
-    Check::new("split_consistency", residual, t, detail)
+    difference_check(
+        "split_consistency",
+        &(m_a - &rebuilt),
+        t,
+        format!("M_a = M_split⁻¹ · swap(M̂_a⁻¹, M̂_a) · M_split (n = {n}, h = {h})"),
+        |j| {
+            let p = perm[j];
+            if p < n && p != j && perm[p] == j && sign[p] != sign[j] {
+                format!(
+                    "joint {}: F={} but partner {} has F={}",
+                    ops.joint_name(j),
+                    fmt_sign(sign[j]),
+                    ops.joint_name(p),
+                    fmt_sign(sign[p])
+                )
+            } else {
+                format!(
+                    "joint {}: M_a gives {} but the split gives {}",
+                    ops.joint_name(j),
+                    render_row(ops, m_a, j),
+                    render_row(ops, &rebuilt, j)
+                )
+            }
+        },
+    )
 }
 
 /// The halves match the side labels: `left` is the L ∪ L+R joints in table order, each L joint's

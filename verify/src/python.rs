@@ -280,111 +280,79 @@ struct PyRolloutCheck {
     inner: RolloutCheck,
 }
 
-#[pymethods]
-impl PyRolloutCheck {
-    #[getter]
-    fn name(&self) -> String {
-        self.inner.check.name.clone()
-    }
-    #[getter]
-    fn residual(&self) -> f64 {
-        self.inner.check.residual
-    }
-    #[getter]
-    fn tolerance(&self) -> f64 {
-        self.inner.check.tolerance
-    }
-    #[getter]
-    fn passed(&self) -> bool {
-        self.inner.check.passed
-    }
-    #[getter]
-    fn detail(&self) -> String {
-        self.inner.check.detail.clone()
-    }
-    #[getter]
-    fn max(&self) -> f64 {
-        self.inner.max
-    }
-    #[getter]
-    fn mean(&self) -> f64 {
-        self.inner.mean
-    }
-    #[getter]
-    fn p99(&self) -> f64 {
-        self.inner.p99
-    }
-    #[getter]
-    fn worst(&self) -> Vec<(String, f64)> {
-        self.inner.worst.clone()
-    }
-    #[getter]
-    fn samples(&self) -> usize {
-        self.inner.samples
-    }
-    #[getter]
-    fn p_value(&self) -> Option<f64> {
-        self.inner.p_value
-    }
-    #[getter]
-    fn over(&self) -> usize {
-        self.inner.over
-    }
-    #[getter]
-    fn allowed(&self) -> usize {
-        self.inner.allowed
-    }
-    #[getter]
-    fn failing(&self) -> Vec<(usize, f64, usize)> {
-        self.inner.failing.clone()
-    }
-    #[getter]
-    fn outliers(&self) -> Vec<(usize, usize, f64)> {
-        self.inner.outliers.clone()
-    }
-    /// The plain `Check` (name, residual, tolerance, passed, detail).
-    #[getter]
-    fn check(&self) -> PyCheck {
-        PyCheck::from(&self.inner.check)
-    }
+/// The `#[pymethods]` of [`PyRolloutCheck`]: a getter for each `name: type = field` of `inner`
+/// (a clone), `to_dict()` (with the doc comments before `to_dict`) of the same keys and values in
+/// the same order, and the methods after them.
+macro_rules! rollout_check_methods {
+    (
+        getters { $($name:ident: $ret:ty = $($field:ident).+,)* }
+        $(#[doc = $doc:tt])* to_dict;
+        methods { $($methods:tt)* }
+    ) => {
+        #[pymethods]
+        impl PyRolloutCheck {
+            $(
+                #[getter]
+                fn $name(&self) -> $ret {
+                    Clone::clone(&self.inner.$($field).+)
+                }
+            )*
 
+            $(#[doc = $doc])*
+            fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+                let d = PyDict::new(py);
+                $(d.set_item(stringify!($name), &self.inner.$($field).+)?;)*
+                Ok(d)
+            }
+
+            $($methods)*
+        }
+    };
+}
+
+rollout_check_methods! {
+    getters {
+        name: String = check.name,
+        residual: f64 = check.residual,
+        tolerance: f64 = check.tolerance,
+        passed: bool = check.passed,
+        detail: String = check.detail,
+        max: f64 = max,
+        mean: f64 = mean,
+        p99: f64 = p99,
+        worst: Vec<(String, f64)> = worst,
+        samples: usize = samples,
+        p_value: Option<f64> = p_value,
+        over: usize = over,
+        allowed: usize = allowed,
+        failing: Vec<(usize, f64, usize)> = failing,
+        outliers: Vec<(usize, usize, f64)> = outliers,
+    }
     /// `{"name", "residual", "tolerance", "passed", "detail", "max", "mean", "p99", "worst",
     /// "samples", "p_value", "over", "allowed", "failing", "outliers"}`.
-    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let c = &self.inner.check;
-        let d = PyDict::new(py);
-        d.set_item("name", &c.name)?;
-        d.set_item("residual", c.residual)?;
-        d.set_item("tolerance", c.tolerance)?;
-        d.set_item("passed", c.passed)?;
-        d.set_item("detail", &c.detail)?;
-        d.set_item("max", self.inner.max)?;
-        d.set_item("mean", self.inner.mean)?;
-        d.set_item("p99", self.inner.p99)?;
-        d.set_item("worst", self.inner.worst.clone())?;
-        d.set_item("samples", self.inner.samples)?;
-        d.set_item("p_value", self.inner.p_value)?;
-        d.set_item("over", self.inner.over)?;
-        d.set_item("allowed", self.inner.allowed)?;
-        d.set_item("failing", self.inner.failing.clone())?;
-        d.set_item("outliers", self.inner.outliers.clone())?;
-        Ok(d)
-    }
+    to_dict;
+    methods {
+        /// The plain `Check` (name, residual, tolerance, passed, detail).
+        #[getter]
+        fn check(&self) -> PyCheck {
+            PyCheck::from(&self.inner.check)
+        }
 
-    fn __repr__(&self) -> String {
-        let c = &self.inner.check;
-        format!(
-            "RolloutCheck(name={:?}, residual={:e}, tolerance={:e}, passed={}, max={:e}, mean={:e}, \
-             p99={:e}, worst={:?})",
-            c.name,
-            c.residual,
-            c.tolerance,
-            if c.passed { "True" } else { "False" },
-            self.inner.max,
-            self.inner.mean,
-            self.inner.p99,
-            self.inner.worst
-        )
+        fn __repr__(&self) -> String {
+            let c = &self.inner.check;
+            format!(
+                "RolloutCheck(name={:?}, residual={:e}, tolerance={:e}, passed={}, max={:e}, mean={:e}, \
+                 p99={:e}, worst={:?})",
+                c.name,
+                c.residual,
+                c.tolerance,
+                if c.passed { "True" } else { "False" },
+                self.inner.max,
+                self.inner.mean,
+                self.inner.p99,
+                self.inner.worst
+            )
+        }
     }
 }
 

@@ -129,6 +129,24 @@ fn check_names(names: &[String], d: usize) -> Result<(), VerifyError> {
     Ok(())
 }
 
+/// The number of entries `d` two named sample matrices share: positive, and the second's as the
+/// first's.
+fn common_width(
+    (an, a): (&str, MatRef<'_, f64>),
+    (bn, b): (&str, MatRef<'_, f64>),
+) -> Result<usize, VerifyError> {
+    let (d, db) = (a.ncols(), b.ncols());
+    if d == 0 {
+        return Err(VerifyError::Input(format!("{an}: d must be positive")));
+    }
+    if db != d {
+        return Err(VerifyError::Input(format!(
+            "{bn}: {db} columns but {an} has {d}"
+        )));
+    }
+    Ok(d)
+}
+
 /// Ranks entries by `score` (descending, NaN as +inf) and keeps the top [`WORST_NAMED`].
 fn rank(score: &[f64], names: &[String]) -> Vec<(String, f64)> {
     let mut idx: Vec<usize> = (0..score.len()).collect();
@@ -208,13 +226,8 @@ impl<'a> PairedInput<'a> {
     /// Shapes (`b` as `a`, `d > 0`), names, tolerances and the outlier rule.
     pub fn validate(&self) -> Result<(), VerifyError> {
         self.rule.validate()?;
-        let ((n, d), (nb, db)) = (self.a.shape(), self.b.shape());
-        if d == 0 {
-            return Err(VerifyError::Input("a: d must be positive".into()));
-        }
-        if db != d {
-            return Err(VerifyError::Input(format!("b: {db} columns but a has {d}")));
-        }
+        let d = common_width(("a", self.a), ("b", self.b))?;
+        let (n, nb) = (self.a.nrows(), self.b.nrows());
         if nb != n {
             return Err(VerifyError::Input(format!("b: {nb} samples but a has {n}")));
         }
@@ -610,13 +623,8 @@ impl<'a> TwoSampleInput<'a> {
     /// Shapes (one `d > 0`, at least 2 samples each), names, alpha, the permutation count, the
     /// memory bound [`MAX_TWO_SAMPLE_CELLS`] and finite samples.
     pub fn validate(&self) -> Result<(), VerifyError> {
-        let ((n, d), (m, dy)) = (self.x.shape(), self.y.shape());
-        if d == 0 {
-            return Err(VerifyError::Input("x: d must be positive".into()));
-        }
-        if dy != d {
-            return Err(VerifyError::Input(format!("y: {dy} columns but x has {d}")));
-        }
+        let d = common_width(("x", self.x), ("y", self.y))?;
+        let (n, m) = (self.x.nrows(), self.y.nrows());
         check_names(self.entry_names, d)?;
         if n < 2 || m < 2 {
             return Err(VerifyError::Input(format!(

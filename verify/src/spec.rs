@@ -430,6 +430,26 @@ impl<'a> Row<'a> {
         }
     }
 
+    /// The required string `key` read as the value of the one of `choices` (text, value) it is.
+    fn choice<T: Copy>(&self, key: &str, choices: &[(&str, T)]) -> Result<T> {
+        let s = self.required(key, self.string(key)?)?;
+        if let Some(&(_, v)) = choices.iter().find(|(text, _)| *text == s) {
+            return Ok(v);
+        }
+        let quoted: Vec<String> = choices
+            .iter()
+            .map(|(text, _)| format!("\"{text}\""))
+            .collect();
+        let (last, rest) = quoted.split_last().expect("at least one choice");
+        Err(self.err(
+            key,
+            format!(
+                "unknown {key} '{s}' (expected {} or {last})",
+                rest.join(", ")
+            ),
+        ))
+    }
+
     fn int(&self, key: &str) -> Result<Option<i64>> {
         match self.t.get(key) {
             None => Ok(None),
@@ -500,16 +520,13 @@ fn parse_task(row: &Row) -> Result<Task> {
     if name.is_empty() {
         return Err(row.err("name", "must not be empty"));
     }
-    let mode = match row.required("mode", row.string("mode")?)?.as_str() {
-        "symmetric" => Mode::Symmetric,
-        "asymmetric" => Mode::Asymmetric,
-        other => {
-            return Err(row.err(
-                "mode",
-                format!("unknown mode '{other}' (expected \"symmetric\" or \"asymmetric\")"),
-            ))
-        }
-    };
+    let mode = row.choice(
+        "mode",
+        &[
+            ("symmetric", Mode::Symmetric),
+            ("asymmetric", Mode::Asymmetric),
+        ],
+    )?;
     Ok(Task {
         name,
         description: row.string("description")?,
@@ -557,17 +574,7 @@ fn parse_joints(file: &str, rows: &[&Table]) -> Result<Vec<Joint>> {
         let row = Row::new(file, format!("joints[{i}]"), t);
         row.deny_unknown(&["name", "side", "flip", "to"])?;
         let name = row.required("name", row.string("name")?)?;
-        let side = match row.required("side", row.string("side")?)?.as_str() {
-            "L" => Side::L,
-            "R" => Side::R,
-            "L+R" => Side::LR,
-            other => {
-                return Err(row.err(
-                    "side",
-                    format!("unknown side '{other}' (expected \"L\", \"R\" or \"L+R\")"),
-                ))
-            }
-        };
+        let side = row.choice("side", &[("L", Side::L), ("R", Side::R), ("L+R", Side::LR)])?;
         let flip = match row.required("flip", row.int("flip")?)? {
             1 => 1,
             -1 => -1,
@@ -886,16 +893,13 @@ fn parse_obs(file: &str, rows: &[&Table]) -> Result<ObsParse> {
                 ),
             ));
         }
-        let kind = match row.required("kind", row.string("kind")?)?.as_str() {
-            "intrinsic" => Kind::Intrinsic,
-            "extrinsic" => Kind::Extrinsic,
-            other => {
-                return Err(row.err(
-                    "kind",
-                    format!("unknown kind '{other}' (expected \"intrinsic\" or \"extrinsic\")"),
-                ))
-            }
-        };
+        let kind = row.choice(
+            "kind",
+            &[
+                ("intrinsic", Kind::Intrinsic),
+                ("extrinsic", Kind::Extrinsic),
+            ],
+        )?;
         let joints = row.bool("joints")?.unwrap_or(false);
         let flip = row.index_list("flip")?;
         let flip_period = row.count("flip_period", 1)?;

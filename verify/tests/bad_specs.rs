@@ -509,11 +509,9 @@ fn partner_with_a_different_flip() {
     let r = failing(&render(TASK, &j, &blocks(), ""));
     let c = r.check("act_involution").unwrap();
     assert!(!c.passed && c.residual == 2.0);
-    assert!(
-        c.detail
-            .contains("joint left_knee: F=1 but partner right_knee has F=-1"),
-        "{}",
-        c.detail
+    common::assert_contains(
+        &c.detail,
+        "joint left_knee: F=1 but partner right_knee has F=-1",
     );
     let c = r.check("split_consistency").unwrap();
     assert_eq!(
@@ -521,11 +519,9 @@ fn partner_with_a_different_flip() {
         "joint right_knee: F=-1 but partner left_knee has F=1"
     );
     let c = r.check("obs_involution").unwrap();
-    assert!(
-        c.detail
-            .contains("obs q[1] (left_knee): sign=1 but partner q[3] (right_knee) has sign=-1"),
-        "{}",
-        c.detail
+    common::assert_contains(
+        &c.detail,
+        "obs q[1] (left_knee): sign=1 but partner q[3] (right_knee) has sign=-1",
     );
     for name in [
         "act_permutation",
@@ -550,12 +546,9 @@ fn non_mutual_to() {
     let r = failing(&render(TASK, &j, &blocks(), ""));
     let c = r.check("act_involution").unwrap();
     assert!(!c.passed);
-    assert!(
-        c.detail.contains(
-            "joint left_hip maps to right_hip, but right_hip maps to left_knee (not back)"
-        ),
-        "{}",
-        c.detail
+    common::assert_contains(
+        &c.detail,
+        "joint left_hip maps to right_hip, but right_hip maps to left_knee (not back)",
     );
     assert!(r.check("act_permutation").unwrap().passed);
     assert!(!r.check("split_consistency").unwrap().passed);
@@ -614,17 +607,11 @@ fn wrong_side_labels() {
     let r = failing(&render(TASK, &j, &blocks(), ""));
     let c = r.check("split_sides").unwrap();
     assert!(!c.passed);
-    assert!(
-        c.detail
-            .contains("L joint left_hip has partner right_hip with side L, not R"),
-        "{}",
-        c.detail
+    common::assert_contains(
+        &c.detail,
+        "L joint left_hip has partner right_hip with side L, not R",
     );
-    assert!(
-        c.detail.contains("3 L joints but 1 R joints"),
-        "{}",
-        c.detail
-    );
+    common::assert_contains(&c.detail, "3 L joints but 1 R joints");
     // Involutions are fine: only the side labels are wrong.
     assert!(r.check("act_involution").unwrap().passed);
 }
@@ -640,11 +627,9 @@ fn central_joint_mapping_elsewhere() {
     ];
     let r = failing(&render(TASK, &j, &blocks(), ""));
     let c = r.check("split_sides").unwrap();
-    assert!(
-        c.detail
-            .contains("L+R joint left_knee maps to right_knee, not to itself"),
-        "{}",
-        c.detail
+    common::assert_contains(
+        &c.detail,
+        "L+R joint left_knee maps to right_knee, not to itself",
     );
 }
 

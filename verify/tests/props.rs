@@ -5,27 +5,32 @@ use proptest::prelude::*;
 
 use verify::{check_arrays, spec, Operators};
 
+/// The entries of a block that is not joint-indexed: `period * reps` of them, `flips` inside one
+/// period (written as a `flip_period` when `periodic`).
+#[derive(Debug, Clone)]
+struct Shape {
+    period: usize,
+    reps: usize,
+    flips: Vec<usize>,
+    periodic: bool,
+    extrinsic: bool,
+}
+
+impl Shape {
+    fn dim(&self) -> usize {
+        self.period * self.reps
+    }
+}
+
 /// One observation block of a generated spec.
 #[derive(Debug, Clone)]
 enum Block {
     /// Follows the joint table.
     Joints,
-    /// Maps to itself: `dim` entries, `flips` inside one period.
-    SelfMapped {
-        period: usize,
-        reps: usize,
-        flips: Vec<usize>,
-        periodic: bool,
-        extrinsic: bool,
-    },
+    /// Maps to itself.
+    SelfMapped(Shape),
     /// Two blocks `p<k>_l`, `p<k>_r` that swap with identical flips.
-    Pair {
-        period: usize,
-        reps: usize,
-        flips: Vec<usize>,
-        periodic: bool,
-        extrinsic: bool,
-    },
+    Pair(Shape),
 }
 
 #[derive(Debug, Clone)]
@@ -50,8 +55,8 @@ fn flips_of(mask: &[bool]) -> Vec<usize> {
 }
 
 fn block() -> impl Strategy<Value = Block> {
-    let shape = (1usize..4, 1usize..4, any::<bool>(), any::<bool>()).prop_flat_map(
-        |(p, r, periodic, ext)| {
+    let shape = (1usize..4, 1usize..4, any::<bool>(), any::<bool>())
+        .prop_flat_map(|(p, r, periodic, ext)| {
             (
                 Just(p),
                 Just(r),
@@ -59,16 +64,18 @@ fn block() -> impl Strategy<Value = Block> {
                 Just(periodic),
                 Just(ext),
             )
-        },
-    );
+        })
+        .prop_map(|(period, reps, m, periodic, extrinsic)| Shape {
+            period,
+            reps,
+            flips: flips_of(&m),
+            periodic,
+            extrinsic,
+        });
     prop_oneof![
         1 => Just(Block::Joints),
-        2 => shape.clone().prop_map(|(period, reps, m, periodic, extrinsic)| Block::SelfMapped {
-            period, reps, flips: flips_of(&m), periodic, extrinsic
-        }),
-        3 => shape.prop_map(|(period, reps, m, periodic, extrinsic)| Block::Pair {
-            period, reps, flips: flips_of(&m), periodic, extrinsic
-        }),
+        2 => shape.clone().prop_map(Block::SelfMapped),
+        3 => shape.prop_map(Block::Pair),
     ]
 }
 
@@ -138,22 +145,20 @@ fn gen_spec() -> impl Strategy<Value = GenSpec> {
         )
 }
 
-fn obs_row(
-    name: &str,
-    dim: usize,
-    extrinsic: bool,
-    flips: &[usize],
-    period: Option<usize>,
-    to: Option<&str>,
-) -> String {
-    let kind = if extrinsic { "extrinsic" } else { "intrinsic" };
-    let flips: Vec<String> = flips.iter().map(|i| i.to_string()).collect();
+fn obs_row(name: &str, b: &Shape, to: Option<&str>) -> String {
+    let kind = if b.extrinsic {
+        "extrinsic"
+    } else {
+        "intrinsic"
+    };
+    let flips: Vec<String> = b.flips.iter().map(|i| i.to_string()).collect();
     let mut s = format!(
-        "[[obs]]\nname = \"{name}\"\ndim = {dim}\nkind = \"{kind}\"\nflip = [{}]\n",
+        "[[obs]]\nname = \"{name}\"\ndim = {}\nkind = \"{kind}\"\nflip = [{}]\n",
+        b.dim(),
         flips.join(", ")
     );
-    if let Some(p) = period {
-        s.push_str(&format!("flip_period = {p}\n"));
+    if b.periodic {
+        s.push_str(&format!("flip_period = {}\n", b.period));
     }
     if let Some(t) = to {
         s.push_str(&format!("to = \"{t}\"\n"));
@@ -173,32 +178,11 @@ fn render(g: &GenSpec) -> String {
                 ),
                 n,
             )),
-            Block::SelfMapped {
-                period,
-                reps,
-                flips,
-                periodic,
-                extrinsic,
-            } => {
-                let dim = period * reps;
-                let p = periodic.then_some(*period);
-                rows.push((
-                    obs_row(&format!("b{k}"), dim, *extrinsic, flips, p, None),
-                    dim,
-                ));
-            }
-            Block::Pair {
-                period,
-                reps,
-                flips,
-                periodic,
-                extrinsic,
-            } => {
-                let dim = period * reps;
-                let p = periodic.then_some(*period);
+            Block::SelfMapped(b) => rows.push((obs_row(&format!("b{k}"), b, None), b.dim())),
+            Block::Pair(b) => {
                 let (l, r) = (format!("p{k}_l"), format!("p{k}_r"));
-                rows.push((obs_row(&l, dim, *extrinsic, flips, p, Some(&r)), dim));
-                rows.push((obs_row(&r, dim, *extrinsic, flips, p, Some(&l)), dim));
+                rows.push((obs_row(&l, b, Some(&r)), b.dim()));
+                rows.push((obs_row(&r, b, Some(&l)), b.dim()));
             }
         }
     }
@@ -255,6 +239,23 @@ fn i64s(v: &[usize]) -> Vec<i64> {
 
 fn onehot(o: &Operators) -> Option<(i64, i64)> {
     o.onehot.map(|(i, j)| (i as i64, j as i64))
+}
+
+/// `sign` with the entry `at` picks among those `perm` maps to another entry flipped, and that
+/// entry; None when every entry maps to itself.
+fn flip_one_paired(
+    perm: &[usize],
+    sign: &[f64],
+    at: prop::sample::Index,
+) -> Option<(usize, Vec<f64>)> {
+    let paired: Vec<usize> = (0..perm.len()).filter(|&i| perm[i] != i).collect();
+    if paired.is_empty() {
+        return None;
+    }
+    let i = paired[at.index(paired.len())];
+    let mut sign = sign.to_vec();
+    sign[i] = -sign[i];
+    Some((i, sign))
 }
 
 proptest! {
@@ -328,11 +329,7 @@ proptest! {
     fn a_flipped_sign_on_one_side_of_a_pair_is_detected(g in gen_spec(), at in any::<prop::sample::Index>()) {
         let o = operators(&g);
         // Actions: a joint whose partner is another joint.
-        let paired: Vec<usize> = (0..o.act_dim).filter(|&i| o.act_perm[i] != i).collect();
-        if !paired.is_empty() {
-            let i = paired[at.index(paired.len())];
-            let mut sign = o.act_sign.clone();
-            sign[i] = -sign[i];
+        if let Some((i, sign)) = flip_one_paired(&o.act_perm, &o.act_sign, at) {
             let r = check_arrays(
                 &i64s(&o.obs_perm), &o.obs_sign, &i64s(&o.act_perm), &sign, &i64s(&o.left), onehot(&o)
             ).unwrap();
@@ -341,11 +338,7 @@ proptest! {
             prop_assert!(c.detail.contains(&format!("a[{i}]")), "{}", c.detail);
         }
         // Observations: an entry that maps to another entry.
-        let paired: Vec<usize> = (0..o.obs_dim).filter(|&i| o.obs_perm[i] != i).collect();
-        if !paired.is_empty() {
-            let i = paired[at.index(paired.len())];
-            let mut sign = o.obs_sign.clone();
-            sign[i] = -sign[i];
+        if let Some((i, sign)) = flip_one_paired(&o.obs_perm, &o.obs_sign, at) {
             let r = check_arrays(
                 &i64s(&o.obs_perm), &sign, &i64s(&o.act_perm), &o.act_sign, &i64s(&o.left), onehot(&o)
             ).unwrap();

@@ -4,17 +4,13 @@ mod common;
 
 use proptest::prelude::*;
 
+use common::rows;
 use faer::MatRef;
 use verify::qp::{nearest_operator, NearestOperator, NearestOperatorInput, QpOptions};
 use verify::rollout::SplitMix64;
 use verify::{
     obs_groups, obs_names, spec, Operators, Spec, VerifyError, MAX_GROUP, MAX_SOLVE_GROUP,
 };
-
-/// `x` as `len / d` row-major samples of `d` entries.
-fn rows(x: &[f64], d: usize) -> MatRef<'_, f64> {
-    MatRef::from_row_major_slice(x, x.len() / d, d)
-}
 
 /// [`nearest_operator`] on row-major samples with the default options.
 fn fit(
@@ -112,32 +108,12 @@ fn every_memory_order_gives_the_row_major_result() {
     let y = apply(&x, d, &sp, &ts, 1e-3, &mut rng);
     let row = fit(&x, &y, d, &sp, &ss, &groups).unwrap();
     assert_eq!(row.sign, ts);
-    let col_major = |v: &[f64]| -> Vec<f64> {
-        (0..d)
-            .flat_map(|j| (0..n).map(move |i| v[i * d + j]))
-            .collect()
-    };
-    let wide = |v: &[f64]| -> Vec<f64> {
-        v.chunks(d)
-            .flat_map(|r| r.iter().chain(r.iter()))
-            .copied()
-            .collect()
-    };
-    let (xc, yc, xw) = (col_major(&x), col_major(&y), wide(&x));
-    let views = [
-        (
-            MatRef::from_column_major_slice(&xc, n, d),
-            MatRef::from_column_major_slice(&yc, n, d),
-        ),
-        (rows(&x, d), MatRef::from_column_major_slice(&yc, n, d)),
-        (
-            MatRef::from_row_major_slice_with_stride(&xw, n, d, 2 * d),
-            rows(&y, d),
-        ),
-    ];
-    for (k, (vx, vy)) in views.into_iter().enumerate() {
+    let (sx, sy) = (common::stores(&x, n, d), common::stores(&y, n, d));
+    let (ox, oy) = (common::orders(&sx, n, d), common::orders(&sy, n, d));
+    // (x, y): both column-major, row- and column-major, strided and row-major
+    for ((lx, vx), (ly, vy)) in [(ox[1], oy[1]), (ox[0], oy[1]), (ox[2], oy[0])] {
         let other = nearest_operator(&NearestOperatorInput::new(vx, vy, &sp, &ss, &groups));
-        assert_eq!(other.unwrap(), row, "views {k}");
+        assert_eq!(other.unwrap(), row, "{lx} / {ly}");
     }
 }
 

@@ -174,26 +174,38 @@ fn expect(paths: (PathBuf, PathBuf), robot_named: bool, field: &str, problem: &s
     assert!(matches!(err, VerifyError::Spec { .. }));
 }
 
+/// An edit of twin-walk.toml or of its robot file, and the `(field, problem)` it is rejected with.
+type Case = (fn(&str) -> String, &'static str, &'static str);
+
+/// Each spec edit is rejected as `expect` says, naming the spec.
+fn expect_spec_edits(cases: &[Case]) {
+    for &(edit, field, problem) in cases {
+        expect(twin(edit, same), false, field, problem);
+    }
+}
+
+/// Each robot file edit is rejected as `expect` says, naming the robot file.
+fn expect_robot_edits(cases: &[Case]) {
+    for &(edit, field, problem) in cases {
+        expect(twin(same, edit), true, field, problem);
+    }
+}
+
 #[test]
 fn a_missing_robot_file_names_the_spec_field_and_robot_file() {
-    let paths = twin(|s| s.replace("robot = \"twin\"", "robot = \"nope\""), same);
-    expect(
-        paths,
-        false,
-        "task.robot",
-        "robot file {robots}/nope.toml not found; robots there: twin",
-    );
-    let paths = twin(
-        |s| s.replace("robot = \"twin\"", "robot = \"../twin\""),
-        same,
-    );
-    expect(
-        paths,
-        false,
-        "task.robot",
-        "'../twin' is not a robot name (letters, digits, '_', '-' and '.', not starting with '.': \
-         the stem of robots/<name>.toml)",
-    );
+    expect_spec_edits(&[
+        (
+            |s| s.replace("robot = \"twin\"", "robot = \"nope\""),
+            "task.robot",
+            "robot file {robots}/nope.toml not found; robots there: twin",
+        ),
+        (
+            |s| s.replace("robot = \"twin\"", "robot = \"../twin\""),
+            "task.robot",
+            "'../twin' is not a robot name (letters, digits, '_', '-' and '.', not starting with '.': \
+             the stem of robots/<name>.toml)",
+        ),
+    ]);
     let paths = twin(same, |r| r.replace("name = \"twin\"", "name = \"triplet\""));
     expect(
         paths,
@@ -205,104 +217,81 @@ fn a_missing_robot_file_names_the_spec_field_and_robot_file() {
 
 #[test]
 fn an_unknown_or_repeated_block_is_the_use_rows_error() {
-    let paths = twin(|s| s.replace("use = \"omega\"", "use = \"omega2\""), same);
-    expect(
-        paths,
-        false,
-        "obs[2].use",
-        "no block 'omega2' in {robot} (its blocks: q, qdot, omega, f_l, f_r, a_prev)",
-    );
-    let paths = twin(|s| s.replace("use = \"qdot\"", "use = \"q\""), same);
-    expect(
-        paths,
-        false,
-        "obs[1].use",
-        "block 'q' of {robot} is already obs[0]",
-    );
-    let paths = twin(
-        |s| s.replace("use = \"omega\"", "use = \"omega\"\ndim = 3"),
-        same,
-    );
-    expect(
-        paths,
-        false,
-        "obs[2].dim",
-        "not allowed beside use (the row is the robot's block, as the robot file defines it)",
-    );
-    let paths = twin(|s| s.replace("[[obs]]\nuse = \"f_r\"\n", ""), same);
-    expect(
-        paths,
-        false,
-        "obs[4].use",
-        "block 'f_l' of {robot} maps to 'f_r', which the spec does not take (add an [[obs]] row \
-         use = 'f_r')",
-    );
-    let paths = twin(|s| s.replace("name = \"goal\"", "name = \"a_prev\""), same);
-    expect(
-        paths,
-        false,
-        "obs[3].name",
-        "'a_prev' is a block of {robot}: take it with use = 'a_prev', or name this one otherwise",
-    );
-    let paths = twin(|s| s.replace("robot = \"twin\"\n", "") + JOINTS, same);
-    expect(
-        paths,
-        false,
-        "obs[0].use",
-        "the spec names no robot (task.robot) to take block 'q' from",
-    );
+    expect_spec_edits(&[
+        (
+            |s| s.replace("use = \"omega\"", "use = \"omega2\""),
+            "obs[2].use",
+            "no block 'omega2' in {robot} (its blocks: q, qdot, omega, f_l, f_r, a_prev)",
+        ),
+        (
+            |s| s.replace("use = \"qdot\"", "use = \"q\""),
+            "obs[1].use",
+            "block 'q' of {robot} is already obs[0]",
+        ),
+        (
+            |s| s.replace("use = \"omega\"", "use = \"omega\"\ndim = 3"),
+            "obs[2].dim",
+            "not allowed beside use (the row is the robot's block, as the robot file defines it)",
+        ),
+        (
+            |s| s.replace("[[obs]]\nuse = \"f_r\"\n", ""),
+            "obs[4].use",
+            "block 'f_l' of {robot} maps to 'f_r', which the spec does not take (add an [[obs]] row \
+             use = 'f_r')",
+        ),
+        (
+            |s| s.replace("name = \"goal\"", "name = \"a_prev\""),
+            "obs[3].name",
+            "'a_prev' is a block of {robot}: take it with use = 'a_prev', or name this one otherwise",
+        ),
+        (
+            |s| s.replace("robot = \"twin\"\n", "") + JOINTS,
+            "obs[0].use",
+            "the spec names no robot (task.robot) to take block 'q' from",
+        ),
+    ]);
 }
 
 #[test]
 fn a_spec_that_names_a_robot_and_lists_joints_names_both_files() {
-    let paths = twin(|s| format!("{s}{JOINTS}"), same);
-    expect(
-        paths,
-        false,
+    expect_spec_edits(&[(
+        |s| format!("{s}{JOINTS}"),
         "joints",
         "the joint table is the robot's, in {robot}: a spec that names a robot (task.robot) lists \
          no [[joints]]",
-    );
+    )]);
 }
 
 #[test]
 fn a_malformed_robot_file_names_the_robot_file_and_its_field() {
-    let paths = twin(same, |r| {
-        r.replace("flip = 1\nto = \"r_hip\"", "flip = 2\nto = \"r_hip\"")
-    });
-    expect(paths, true, "joints[1].flip", "must be 1 or -1, got 2");
-    let paths = twin(same, |r| r.replace("[robot]\n", "[model]\n"));
-    expect(
-        paths,
-        true,
-        "model",
-        "unknown table; a robot file holds [robot], [[joints]] and [[obs]]",
-    );
-    let paths = twin(same, |r| {
-        r.split("[robot]").next().unwrap().to_owned() + &r[r.find("[[joints]]").unwrap()..]
-    });
-    expect(paths, true, "robot", "missing table [robot]");
-    let paths = twin(same, |r| r.replace("to = \"f_l\"", "to = \"q\""));
-    expect(
-        paths,
-        true,
-        "obs[4].to",
-        "block 'q' has dim 5, 'f_r' has dim 6",
-    );
-    let paths = twin(same, |r| {
-        r.replacen(
-            "dim = 5\nkind = \"intrinsic\"",
-            "dim = 4\nkind = \"intrinsic\"",
-            1,
-        )
-    });
-    expect(
-        paths,
-        true,
-        "obs[0].dim",
-        "joint-indexed block has dim 4 but the joint list has 5 entries (a robot file lists no \
-         known_inconsistencies)",
-    );
+    expect_robot_edits(&[
+        (
+            |r| r.replace("flip = 1\nto = \"r_hip\"", "flip = 2\nto = \"r_hip\""),
+            "joints[1].flip",
+            "must be 1 or -1, got 2",
+        ),
+        (
+            |r| r.replace("[robot]\n", "[model]\n"),
+            "model",
+            "unknown table; a robot file holds [robot], [[joints]] and [[obs]]",
+        ),
+        (
+            |r| r.split("[robot]").next().unwrap().to_owned() + &r[r.find("[[joints]]").unwrap()..],
+            "robot",
+            "missing table [robot]",
+        ),
+        (
+            |r| r.replace("to = \"f_l\"", "to = \"q\""),
+            "obs[4].to",
+            "block 'q' has dim 5, 'f_r' has dim 6",
+        ),
+        (
+            |r| r.replacen("dim = 5\nkind = \"intrinsic\"", "dim = 4\nkind = \"intrinsic\"", 1),
+            "obs[0].dim",
+            "joint-indexed block has dim 4 but the joint list has 5 entries (a robot file lists no \
+             known_inconsistencies)",
+        ),
+    ]);
     let (path, robot) = twin(same, |r| r.replacen("[[obs]]", "[[obs]", 1));
     let msg = verify::static_audit(&path).unwrap_err().to_string();
     assert!(

@@ -1,16 +1,14 @@
 //! Rollout audit: paired residual statistics and the two-sample test (issue #5).
 
+mod common;
+
+use common::{assert_contains, orders, rows, stores};
 use faer::MatRef;
 use verify::rollout::{
     paired_check, two_sample_check, OutlierRule, PairedInput, RolloutCheck, SplitMix64,
     TwoSampleInput, WORST_NAMED,
 };
 use verify::VerifyError;
-
-/// `x` as `len / d` row-major samples of `d` entries.
-fn rows(x: &[f64], d: usize) -> MatRef<'_, f64> {
-    MatRef::from_row_major_slice(x, x.len() / d, d)
-}
 
 /// The strict paired check of row-major `a`, `b` within `atol + rtol·|b|`.
 fn paired(
@@ -88,11 +86,7 @@ fn paired_stats_match_hand_computed_values() {
     for (v, r) in vals.iter().zip([0.5, 0.3, 0.2]) {
         assert!((v - r).abs() < eps);
     }
-    assert!(
-        c.check.detail.contains("q[1] (joint1): 0.500"),
-        "{}",
-        c.check.detail
-    );
+    assert_contains(&c.check.detail, "q[1] (joint1): 0.500");
     assert_eq!(c.check.name, "obs_mirror");
 
     let ok = paired(&a, &b, 3, 0.5, 0.0, &names(3)).unwrap();
@@ -231,39 +225,6 @@ fn two_sample_rejects_bad_input() {
     }
 }
 
-/// `n × d` views of one matrix in several memory orders: row-major, column-major, and rows of a
-/// buffer twice as wide (neither order contiguous), all borrowing `store`.
-fn orders<'a>(
-    store: &'a [Vec<f64>; 3],
-    n: usize,
-    d: usize,
-) -> [(&'static str, MatRef<'a, f64>); 3] {
-    [
-        ("row-major", MatRef::from_row_major_slice(&store[0], n, d)),
-        (
-            "column-major",
-            MatRef::from_column_major_slice(&store[1], n, d),
-        ),
-        (
-            "strided",
-            MatRef::from_row_major_slice_with_stride(&store[2], n, d, 2 * d),
-        ),
-    ]
-}
-
-/// The row-major `x` (`n × d`) stored as [`orders`] reads it.
-fn stores(x: &[f64], n: usize, d: usize) -> [Vec<f64>; 3] {
-    let col: Vec<f64> = (0..d)
-        .flat_map(|j| (0..n).map(move |i| (i, j)))
-        .map(|(i, j)| x[i * d + j])
-        .collect();
-    let wide: Vec<f64> = (0..n)
-        .flat_map(|i| x[i * d..(i + 1) * d].iter().chain(&x[i * d..(i + 1) * d]))
-        .copied()
-        .collect();
-    [x.to_vec(), col, wide]
-}
-
 #[test]
 fn every_memory_order_gives_the_row_major_result() {
     // n = 130 samples × d = 70 entries: more than one 64 × 32 tile, chunks of 4 with a tail
@@ -360,13 +321,7 @@ fn failing_entries_and_outliers() {
     assert_eq!(c.outliers.len(), 1);
     assert_eq!((c.outliers[0].0, c.outliers[0].1), (41, 2));
     assert!((c.outliers[0].2 - 0.9).abs() < 1e-12);
-    assert!(
-        c.check
-            .detail
-            .contains("outliers: sample 41 q[2] (joint2): 0.900"),
-        "{}",
-        c.check.detail
-    );
+    assert_contains(&c.check.detail, "outliers: sample 41 q[2] (joint2): 0.900");
     // the strict rule fails on it, naming the entry
     let s = check(&b, OutlierRule::STRICT);
     assert!(!s.passed() && s.outliers.is_empty());

@@ -223,28 +223,13 @@ fn raw_arrays_report_named_failures() {
     let inv = r.check("act_involution").unwrap();
     assert!(!inv.passed);
     assert_eq!(inv.residual, 2.0);
-    assert!(
-        inv.detail
-            .contains("joint a[0]: F=-1 but partner a[1] has F=1"),
-        "{}",
-        inv.detail
-    );
+    common::assert_contains(&inv.detail, "joint a[0]: F=-1 but partner a[1] has F=1");
     let split = r.check("split_consistency").unwrap();
     assert!(!split.passed);
-    assert!(
-        split
-            .detail
-            .contains("joint a[1]: F=1 but partner a[0] has F=-1"),
-        "{}",
-        split.detail
-    );
+    common::assert_contains(&split.detail, "joint a[1]: F=1 but partner a[0] has F=-1");
     // A negative index is "out of range", not a crash.
     let r = verify::check_arrays(&[-1, 0], &[1.0, 1.0], &[0], &[1.0], &[0], None).unwrap();
     let p = r.check("obs_permutation").unwrap();
     assert_eq!(p.residual, 2.0); // s[0] reads <negative>; s[1] is read by no entry
-    assert!(
-        p.detail.contains("obs s[0] reads index <negative>"),
-        "{}",
-        p.detail
-    );
+    common::assert_contains(&p.detail, "obs s[0] reads index <negative>");
 }

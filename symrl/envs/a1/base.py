@@ -17,8 +17,9 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from symrl.envs.a1.model import ACTUATORS, FEET, HOME, LEGS, make_model
+from symrl.envs.a1.model import ACTUATORS, FEET, HOME, LEGS, make_full_model, make_model
 from symrl.envs.a1.randomize import A1Randomization
+from symrl.envs.legged import feet_on_floor
 from symrl.envs.mjx_env import MjxParams, quat_to_mat
 
 
@@ -91,6 +92,10 @@ class A1Env(A1Randomization):
     `A1Randomization`)."""
 
     params_cls = A1Params
+    foot_geoms = {leg: (f"{leg}_foot",) for leg in LEGS}
+    """Each foot's collision geoms (the calf's foot sphere)."""
+    gait_feet = (("FL", "FR"), ("RL", "RR"))
+    """The feet in (left, right) mirror pairs: `foot_contact`'s order, pairs flattened."""
 
     @classmethod
     def build_model(cls, params) -> mujoco.MjModel:
@@ -138,6 +143,41 @@ class A1Env(A1Randomization):
         ctrl = self._ctrl_def.at[self._aid].add(self.params.action_scale * a)
         return jnp.clip(ctrl, lo, hi)
 
+    # --- deployment -------------------------------------------------------------------------------
+
+    def deploy_info(self) -> dict:
+        """Table 30's blocks as a controller measures them (the module docstring), the PD target of
+        eq. (18) and Table 7's delay and pushes (`symrl.envs.a1.randomize`; Table
+        7 has no observation noise)."""
+        p = self.params
+        info = super().deploy_info()
+        info["base_body"] = "trunk"
+        info["blocks"] = {
+            "v": {"quantity": "base_linear_velocity", "frame": "base", "unit": "m/s"},
+            "omega": {"quantity": "base_angular_velocity", "frame": "base", "unit": "rad/s"},
+            "g": {"quantity": "gravity", "frame": "base", "unit": "1", "formula": "-R^T e_z"},
+            "q": {"quantity": "joint_position", "relative_to": "default", "unit": "rad"},
+            "qdot": {"quantity": "joint_velocity", "unit": "rad/s"},
+            "a_prev": {"quantity": "previous_action", "unit": "1",
+                       "note": "the previous control step's action, clipped to [-1, 1]; 0 at the start"},
+        }
+        info["action"] = {"mapping": "pd_target", "scale": p.action_scale,
+                          "formula": "target = default + scale * a; ctrl = clip(target, ctrlrange); "
+                                     "torque = clip(kp (ctrl - q) - kd qdot, forcerange)",
+                          "default": [round(float(x), 6) for x in self.q_def]}
+        T = self.control_dt
+        info["randomization"] = {
+            "trained_with": bool(p.randomize), "delay_s": [p.delay_min, p.delay_max],
+            "delay_resolution": "physics_step",
+            "observation_noise": None,
+            "push": {"kind": "force", "body": "trunk", "force_n": [0.0, p.push_force], "direction": "horizontal",
+                     "duration_s": round(p.push_steps * T, 6),
+                     "interval_s": [round(p.push_interval_min * T, 6), round(p.push_interval_max * T, 6)]}}
+        return info
+
+    def deploy_model(self) -> mujoco.MjModel:
+        return make_full_model(self.control_dt)
+
     # --- observation ------------------------------------------------------------------------------
 
     def _base(self, data):
@@ -152,6 +192,10 @@ class A1Env(A1Randomization):
     def _feet(self, data):
         """[4, 3] world positions of the foot centres (Table 29's leg order), from the calf poses."""
         return data.xpos[self._calves] + data.xmat[self._calves] @ self._foot_offset
+
+    def foot_contact(self, data):
+        """[4] bool: FL, FR, RL, RR on the floor (`symrl.envs.legged.feet_on_floor`)."""
+        return feet_on_floor(self.mj_model, data, [self.foot_geoms[f] for pair in self.gait_feet for f in pair])
 
     def _box_corners(self, body: int) -> np.ndarray:
         """[8, 3] corners (body frame) of the box around every geom of `body` (each geom's own

@@ -105,6 +105,18 @@ def _symmetrise_trunk(spec: mujoco.MjSpec) -> None:
     trunk.fullinertia = full * np.array([1.0, 1.0, 1.0, 0.0, 1.0, 0.0])
 
 
+def make_full_model(control_dt: float) -> mujoco.MjModel:
+    """Menagerie's A1 scene without meshes and otherwise unedited (every collision geom, self-collisions
+    as a1.xml's defaults allow, condim 6 feet, elliptic cone, impratio 100, MuJoCo's default solver, 2 ms,
+    Menagerie's trunk and servos), the feet named: the robot-side model of `symrl.policy.sim2sim`, whose
+    controller sets the PD gains from the policy's sidecar."""
+    from symrl.envs.mjx_env import full_model
+
+    spec = load_spec()
+    _name_feet(spec)
+    return full_model(spec, control_dt)
+
+
 @functools.lru_cache(maxsize=8)
 def make_model(contacts: str = "feet", solver_iterations: int = 2, ls_iterations: int = 4,
                timestep: float = 0.005, kp: float = 30.0, kd: float = 0.75, condim: int = 3,

@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from symrl.envs.humanoid.model import FT_SENSORS, MODELS, make_model
+from symrl.envs.legged import feet_on_floor
 from symrl.envs.mjx_env import MjxParams, MjxSymEnv, quat_to_mat
 
 
@@ -47,6 +48,10 @@ class HumanoidEnv(MjxSymEnv):
     """Shared model, control and intrinsic observation of the humanoid tasks."""
 
     params_cls = HumanoidParams
+    foot_geoms = {"left": ("left_left_foot", "right_left_foot"), "right": ("left_right_foot", "right_right_foot")}
+    """Each foot's collision geoms (its two capsules)."""
+    gait_feet = (("left", "right"),)
+    """The feet as a (left, right) mirror pair: `foot_contact`'s order."""
 
     @classmethod
     def build_model(cls, params) -> mujoco.MjModel:
@@ -73,6 +78,34 @@ class HumanoidEnv(MjxSymEnv):
         q, v = self.actuator_qpos_adr, self.actuator_dof_adr
         return [qpos[2:3], rot.T @ qvel[0:3], qvel[3:6], qpos[3:7], qpos[q], qvel[v], data.qfrc_actuator[v],
                 data.sensordata[self._ft_l], data.sensordata[self._ft_r], info["prev_action"]]
+
+    def foot_contact(self, data):
+        """[2] bool: the left and right foot on the floor (`symrl.envs.legged.feet_on_floor`)."""
+        return feet_on_floor(self.mj_model, data, [self.foot_geoms[f] for pair in self.gait_feet for f in pair])
+
+    def deploy_info(self) -> dict:
+        """The intrinsic blocks as a controller measures them (the module docstring) and the
+        action as a normalised torque, torque = gear · a (eq. 10)."""
+        info = super().deploy_info()
+        info["base_body"] = "torso"
+        info["blocks"] = {
+            "h": {"quantity": "base_height", "unit": "m", "note": "the torso origin's height above the floor"},
+            "v_loc": {"quantity": "base_linear_velocity", "frame": "base", "unit": "m/s"},
+            "w_loc": {"quantity": "base_angular_velocity", "frame": "base", "unit": "rad/s"},
+            "quat": {"quantity": "base_orientation", "frame": "world", "unit": "1", "note": "(w, x, y, z)"},
+            "q": {"quantity": "joint_position", "unit": "rad"},
+            "qdot": {"quantity": "joint_velocity", "unit": "rad/s"},
+            "tau": {"quantity": "joint_torque", "unit": "N·m", "note": "the actuators' torques at the joints"},
+            "f_L": {"quantity": "sensor", "sensors": list(FT_SENSORS[:2]), "frame": "left foot", "unit": "N, N·m"},
+            "f_R": {"quantity": "sensor", "sensors": list(FT_SENSORS[2:]), "frame": "right foot", "unit": "N, N·m"},
+            "a_prev": {"quantity": "previous_action", "unit": "1"}}
+        info["action"] = {"mapping": "torque", "formula": "ctrl = clip(a, ctrlrange); torque = gear * ctrl"}
+        return info
+
+    def deploy_model(self) -> mujoco.MjModel:
+        from symrl.envs.mjx_env import full_model
+
+        return full_model(MODELS[self.params.model](), self.control_dt)
 
     def _healthy(self, data):
         p, z = self.params, data.qpos[2]

@@ -18,11 +18,21 @@ class HumanoidRun(HumanoidEnv):
     """
 
     spec_name = "humanoid-run"
+    gait = True
+    """A walking task: `symrl compare` measures its gait symmetry (`symrl.gait`)."""
 
     def _obs_parts(self, data, info):
         rot = quat_to_mat(data.qpos[3:7])
         heading = jnp.arctan2(rot[1, 0], rot[0, 0])  # angle of the torso's forward axis from +x
         return self._intrinsic(data, info) + [heading[None], rot[2, 2:3], rot[0, 0:1]]
+
+    def deploy_info(self):
+        info = super().deploy_info()
+        info["blocks"] = {**info["blocks"],
+                          "theta": {"quantity": "base_yaw", "unit": "rad", "note": "the torso forward axis from +x"},
+                          "u": {"quantity": "base_up_z", "unit": "1", "note": "world z of the torso's up axis"},
+                          "d": {"quantity": "base_forward_x", "unit": "1", "note": "world x of the torso forward axis"}}
+        return info
 
     def _reward_terms(self, data0, data, info0, info, action):
         p = self.params

@@ -47,9 +47,10 @@ import mujoco
 import numpy as np
 
 from symrl.envs.base import REWARD_PREFIX
+from symrl.envs.legged import feet_on_floor
 from symrl.envs.mirror import POLAR, PSEUDO
 from symrl.envs.mjx_env import MjxParams, quat_to_mat
-from symrl.envs.op3.model import FEET, FOOT_BODIES, STANCE, make_model
+from symrl.envs.op3.model import FEET, FOOT_BODIES, STANCE, make_full_model, make_model
 from symrl.envs.op3.randomize import Op3Randomization
 
 HISTORY = 5
@@ -123,6 +124,10 @@ class Op3Env(Op3Randomization):
     """Time slices in the observation (a subclass with 1 observes one step, as the printed tables)."""
     intrinsic_dim = 3 + 3 + 20 + 20
     extrinsic_dim = 3
+    foot_geoms = {"left": FEET[:2], "right": FEET[2:]}
+    """Each foot's collision geoms (the ankle roll link's two sole boxes)."""
+    gait_feet = (("left", "right"),)
+    """The feet as a (left, right) mirror pair: `foot_contact`'s order."""
 
     @classmethod
     def build_model(cls, params) -> mujoco.MjModel:
@@ -168,6 +173,10 @@ class Op3Env(Op3Randomization):
         lowest = min(d.geom_xpos[g, 2] - np.abs(d.geom_xmat[g].reshape(3, 3)[2]) @ mj.geom_size[g] for g in soles)
         q[2] -= lowest
         return q
+
+    def foot_contact(self, data):
+        """[2] bool: the left and right foot on the floor (`symrl.envs.legged.feet_on_floor`)."""
+        return feet_on_floor(self.mj_model, data, [self.foot_geoms[f] for pair in self.gait_feet for f in pair])
 
     # --- control --------------------------------------------------------------------------------
 
@@ -216,6 +225,51 @@ class Op3Env(Op3Randomization):
         metrics = {k: jnp.where(diverged, 0.0, v) if k.startswith(REWARD_PREFIX) else v for k, v in metrics.items()}
         metrics = {**state.metrics, **metrics}
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
+
+    # --- deployment -----------------------------------------------------------------------------
+
+    def deploy_info(self) -> dict:
+        """The intrinsic slices as a controller measures them (the module docstring; slice k is slice
+        0 of k control steps ago), eq. (11)'s filter and Table 5's delay, encoder and IMU offsets and
+        pushes (`symrl.envs.op3.randomize`)."""
+        p = self.params
+        info = super().deploy_info()
+        info["base_body"] = "body_link"
+        blocks = {}
+        for k in range(self.history):
+            h = {"history": k} if k else {}
+            blocks.update({
+                f"omega_loc_t{k}": {"quantity": "base_angular_velocity", "frame": "base", "unit": "rad/s", **h},
+                f"g_loc_t{k}": {"quantity": "gravity", "frame": "base", "unit": "1", "formula": "-R^T e_z", **h},
+                f"q_t{k}": {"quantity": "joint_position", "unit": "rad", **h},
+                f"qtilde_prev_t{k}": {"quantity": "previous_target", "unit": "rad",
+                                      "note": "the target of eq. (11) the next action filters", **h}})
+            if k:
+                for name in ("omega_loc", "g_loc", "q", "qtilde_prev"):
+                    blocks[f"{name}_t{k}"]["slice_of"] = f"{name}_t0"
+        info["blocks"] = blocks
+        lo, hi = self.mj_model.actuator_ctrlrange[self._aid].T
+        info["action"] = {"mapping": "filtered_pd_target", "smoothing": p.target_smoothing,
+                          "formula": "target = smoothing * target_prev + (1 - smoothing) * (target_low + (a + 1) / 2 "
+                                     "* (target_high - target_low)); ctrl = clip(target, ctrlrange); the first "
+                                     "target_prev is the default (the stance)",
+                          "target_low": [float(x) for x in lo], "target_high": [float(x) for x in hi],
+                          "default": [round(float(x), 6) for x in self.stance()]}
+        T = self.control_dt
+        info["randomization"] = {
+            "trained_with": bool(p.randomize), "delay_s": [round(s * T, 6) for s in self._delay_steps],
+            "delay_resolution": "control_step",
+            "observation_noise": {"joint_offset_rad": round(np.radians(p.joint_offset), 9),
+                                  "imu_rotation_deg": p.imu_offset,
+                                  "note": "per episode: encoders read q + offset (the servos drive that reading), "
+                                          "the IMU's angular velocity and gravity are rotated by up to this angle"},
+            "push": {"kind": "force", "body": "body_link", "force_n": [p.push_force_min, p.push_force_max],
+                     "direction": "horizontal", "duration_s": round(self._push_steps * T, 6),
+                     "interval_s": [round(p.push_interval_min * T, 6), round(p.push_interval_max * T, 6)]}}
+        return info
+
+    def deploy_model(self) -> mujoco.MjModel:
+        return make_full_model(self.control_dt)
 
     # --- observation ----------------------------------------------------------------------------
 

@@ -47,6 +47,8 @@ class Op3Locomotion(Op3Env):
     spec_name = "op3-locomotion"
     params_cls = LocomotionParams
     extrinsic_dim = 3
+    gait = True
+    """A walking task: `symrl compare` measures its gait symmetry (`symrl.gait`)."""
 
     def _heading(self, psi):
         return jnp.array([jnp.cos(psi), jnp.sin(psi), 0.0])
@@ -75,6 +77,20 @@ class Op3Locomotion(Op3Env):
 
     def _extrinsic(self, data, info):
         return self._rot(data).T @ info["heading"]
+
+    def deploy_info(self):
+        """The intrinsic slices, then d_loc: the commanded heading (a horizontal unit vector in the
+        world) in the torso frame, slice k of k control steps ago."""
+        info = super().deploy_info()
+        for k in range(self.history):
+            info["blocks"][f"d_loc_t{k}"] = {
+                "quantity": "heading_direction", "command": "heading", "frame": "base", "unit": "1",
+                "formula": "R^T d, d = (cos psi, sin psi, 0) the commanded heading in the world",
+                **({"history": k, "slice_of": "d_loc_t0"} if k else {})}
+        return info
+
+    def deploy_commands(self, info):
+        return {"heading": info["heading"]}
 
     def _reward_terms(self, data0, data, info0, info, action):
         p = self.params

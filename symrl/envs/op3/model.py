@@ -91,6 +91,17 @@ def _symmetrise_inertial(body) -> None:
 
 
 @functools.lru_cache(maxsize=8)
+def make_full_model(control_dt: float) -> mujoco.MjModel:
+    """Menagerie's OP3 scene without meshes and otherwise unedited (no head-tilt or inertial repair,
+    Menagerie's servos; every remaining geom collides as op3.xml's defaults say, MuJoCo's default
+    solver, 2 ms): the robot-side model of `symrl.policy.sim2sim`. The collision meshes are stripped
+    with the visual ones, so its contacts are the four sole boxes', self-collisions between the feet
+    included."""
+    from symrl.envs.mjx_env import full_model
+
+    return full_model(assets.menagerie_spec("robotis_op3", "scene"), control_dt)
+
+
 def make_model(task: str = "locomotion", contacts: str = "feet", solver_iterations: int = 1, ls_iterations: int = 4,
                timestep: float = 0.005, cone: str = "pyramidal", box_mass: float = 0.1) -> mujoco.MjModel:
     """Menagerie's OP3, edited for MJX (see the module docstring); ``task`` "pickup" adds the hands

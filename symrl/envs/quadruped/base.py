@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
+from symrl.envs.legged import feet_on_floor
 from symrl.envs.mjx_env import MjxParams, MjxSymEnv, quat_to_mat
 from symrl.envs.quadruped.model import TOES, make_model
 
@@ -36,6 +37,10 @@ class QuadrupedEnv(MjxSymEnv):
     """Shared model, control and intrinsic observation of the quadruped tasks."""
 
     params_cls = QuadrupedParams
+    foot_geoms = {t: (t,) for t in TOES}
+    """Each foot's collision geoms (its toe sphere)."""
+    gait_feet = (("toe_front_left", "toe_front_right"), ("toe_back_left", "toe_back_right"))
+    """The feet in (left, right) mirror pairs: `foot_contact`'s order, pairs flattened."""
 
     @classmethod
     def build_model(cls, params) -> mujoco.MjModel:
@@ -57,6 +62,10 @@ class QuadrupedEnv(MjxSymEnv):
     def _intrinsic(self, data, info):
         _, v, w, g = self._base(data)
         return [v, w, g, self._g_pos @ data.qpos, self._g_vel @ data.qvel, info["prev_action"]]
+
+    def foot_contact(self, data):
+        """[4] bool: the toes of `gait_feet` on the floor (`symrl.envs.legged.feet_on_floor`)."""
+        return feet_on_floor(self.mj_model, data, [self.foot_geoms[f] for pair in self.gait_feet for f in pair])
 
     def _fallen(self, data):
         """The torso centre below ``min_height``."""

@@ -4,6 +4,8 @@
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use faer::MatRef;
+
 /// `<repo>/tasks`.
 pub fn tasks_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tasks")
@@ -33,4 +35,48 @@ pub fn max_diff(a: &[f64], b: &[f64]) -> f64 {
         .zip(b)
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f64::max)
+}
+
+/// Asserts that `text` (a check's detail, a message) contains `part`.
+#[track_caller]
+pub fn assert_contains(text: &str, part: &str) {
+    assert!(text.contains(part), "{part:?} not in: {text}");
+}
+
+/// `x` as `len / d` row-major samples of `d` entries.
+pub fn rows(x: &[f64], d: usize) -> MatRef<'_, f64> {
+    MatRef::from_row_major_slice(x, x.len() / d, d)
+}
+
+/// `n × d` views of one matrix in several memory orders: row-major, column-major, and rows of a
+/// buffer twice as wide (neither order contiguous), all borrowing `store`.
+pub fn orders<'a>(
+    store: &'a [Vec<f64>; 3],
+    n: usize,
+    d: usize,
+) -> [(&'static str, MatRef<'a, f64>); 3] {
+    [
+        ("row-major", MatRef::from_row_major_slice(&store[0], n, d)),
+        (
+            "column-major",
+            MatRef::from_column_major_slice(&store[1], n, d),
+        ),
+        (
+            "strided",
+            MatRef::from_row_major_slice_with_stride(&store[2], n, d, 2 * d),
+        ),
+    ]
+}
+
+/// The row-major `x` (`n × d`) stored as [`orders`] reads it.
+pub fn stores(x: &[f64], n: usize, d: usize) -> [Vec<f64>; 3] {
+    let col: Vec<f64> = (0..d)
+        .flat_map(|j| (0..n).map(move |i| (i, j)))
+        .map(|(i, j)| x[i * d + j])
+        .collect();
+    let wide: Vec<f64> = (0..n)
+        .flat_map(|i| x[i * d..(i + 1) * d].iter().chain(&x[i * d..(i + 1) * d]))
+        .copied()
+        .collect();
+    [x.to_vec(), col, wide]
 }
