@@ -21,7 +21,8 @@ nbclient = pytest.importorskip("nbclient")
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
-EXPECTED = ["01_symmetry_spec_and_audit", "02_train_and_compare", "03_bring_your_own_robot"]
+EXPECTED = ["01_symmetry_spec_and_audit", "02_train_and_compare", "03_bring_your_own_robot",
+            "04_from_policy_to_robot"]
 CELL_TIMEOUT = 600  # seconds per cell; a whole notebook takes well under a minute with a warm cache
 
 

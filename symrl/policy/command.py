@@ -1,4 +1,5 @@
-"""`symrl eval RUN` and `symrl export RUN --onnx FILE`: a trained policy out of its run folder."""
+"""`symrl eval RUN` and `symrl export RUN --onnx FILE`: a trained policy out of its run folder;
+`register` adds `symrl sim2sim` too (`symrl.policy.sim2sim_command`)."""
 
 from __future__ import annotations
 

@@ -3,9 +3,12 @@ in and what comes out.
 
 The ONNX graph is the whole `Policy.__call__`: raw observation [B, obs_dim] -> action [B, act_dim]
 in [-1, 1], the observation normaliser (mean, std, clip) and the method's mirror structure traced
-into it by jax2onnx (``pip install 'symrl[export]'``). The sidecar (``<file>.json``) holds the
-observation layout by block (from the spec), the normaliser's numbers, what each action entry drives
-(actuator, joint, kind, range, gear), the control rate, the method, the run and the symrl version.
+into it by jax2onnx (``pip install 'symrl[export]'``). The sidecar (``<file>.json``, format
+``symrl-policy/2``) holds what a robot's control loop needs and nothing else: the observation blocks
+with the quantity each measures (frame, unit, joints in order), the normaliser's numbers, what each
+action entry becomes (PD target and gains, or torque), the control rate, the commands' ranges, the
+delay, noise and pushes the policy trained with (the env's ``deploy_info``), where the policy came
+from and the symrl version. `symrl.policy.sim2sim` runs a policy from the ONNX file and its sidecar alone.
 
 `check` runs the exported file with onnxruntime: its actions against JAX's, and, for the methods
 symmetric by construction (sym, marl, emlp), the equivariance π(M_s s) = M_a π(s).
