@@ -149,3 +149,29 @@ def test_bad_inputs_get_one_line_and_exit_2(exported, tmp_path, capsys):
     shutil.copy(onnx, other)
     other.with_suffix(".json").write_text(json.dumps({**side, "task": "a1-handstand"}))
     _one_line_exit_2(["sim2sim", str(other), "--run", str(run)], capsys, "--run", "a1-locomotion", "a1-handstand")
+
+
+def test_record_gait_of_the_run_writes_its_gait_json(exported):
+    """`symrl.compare.runner.record_gait`, what `symrl compare` runs after each method on a walking task,
+    on this run: gait.json names the A1's feet in mirror pairs (Table 29's leg order), each episode's
+    steps (its reset and each step) and phase offsets in [0, 1), a stride only where no reason says why
+    not; a second call with the same checkpoints and episodes keeps the file; compare's `GaitSummary`
+    reads it back (its table and figure from a gait.json: tests/test_gait.py)."""
+    from symrl.compare.metrics import GaitSummary
+    from symrl.compare.runner import GAIT_JSON, record_gait
+
+    run, _, _ = exported
+    env = envs.load(TASK)
+    record = record_gait(run, env, seeds=1, episodes=2)
+    assert json.loads((run / GAIT_JSON).read_text()) == record
+    assert record["feet"] == ["FL", "FR", "RL", "RR"] and record["pairs"] == [[0, 1], [2, 3]]
+    assert record["checkpoint"] == "best" and record["episodes"] == 2 and record["dt"] == pytest.approx(0.02)
+    (seed,) = record["seeds"]
+    assert len(seed["episodes"]) == 2
+    for e in seed["episodes"]:
+        assert 1 <= e["length"] <= env.episode_length and e["steps"] == e["length"] + 1
+        assert all(o is None or 0 <= o < 1 for o in e["offsets"])
+        assert (e["stride"] is None) == any(r.startswith("stride:") for r in e["reasons"])
+    mtime = (run / GAIT_JSON).stat().st_mtime_ns
+    assert record_gait(run, env, seeds=1, episodes=2) == record and (run / GAIT_JSON).stat().st_mtime_ns == mtime
+    assert GaitSummary.of(record).pairs == ("FL/FR", "RL/RR")
