@@ -5,6 +5,7 @@
     python bench/gpu_queue.py next                 # the next open entry (exit 1: none left)
     python bench/gpu_queue.py run --out DIR        # run the next open entry, write what it made into DIR
     python bench/gpu_queue.py unpack DIR           # what came back: into results/ and bench/records/, pool, pages
+    python bench/gpu_queue.py deploy               # symrl sim2sim of the exported policies (CPU), into the pages
 
 `run` is what `bash bench/gpu_run.sh next` calls on the GPU machine. A training entry trains each of
 its methods with `symrl compare` (one call a method, seeds vmapped) and after each finished method
@@ -523,19 +524,15 @@ def unpack(src: Path, root: Path = ROOT) -> list[str]:
     return written
 
 
-POLICIES = "policies"
-"""A budget folder's exported policies: ``<method>.onnx``, its sidecar ``<method>.json`` and
-``index.json`` (per method: the seed group, seed and best evaluation return the policy came from)."""
-
-
 def export_policies(budget: str, methods, root: Path = ROOT) -> list[str]:
     """Per method of `methods`: the seed with the highest best-evaluation return among the seed
     groups of `budget` (a folder relative to `root`) that hold its best.msgpack, exported with
-    `symrl.policy.export.export_onnx` into ``<budget>/policies/``, unless the policy there came from
-    a return as high or higher; returns the files written."""
+    `symrl.policy.export.export_onnx` into ``<budget>/policies/`` (`symrl.compare.pages.POLICIES`), unless
+    the policy there came from a return as high or higher; returns the files written."""
     import json
     import math
 
+    from symrl.compare.pages import POLICIES
     from symrl.policy import load
     from symrl.policy.export import export_onnx
     from symrl.train.checkpoint import read_meta
@@ -569,6 +566,40 @@ def export_policies(budget: str, methods, root: Path = ROOT) -> list[str]:
     return written
 
 
+def deploy_policies(budget: str, episodes: int = 8, root: Path = ROOT) -> list[str]:
+    """`symrl sim2sim` of each exported policy of `budget` (``<budget>/policies/<method>.onnx``) over
+    `episodes` episodes, beside the MJX evaluation of its checkpoint where best.msgpack is at hand,
+    into ``<method>.sim2sim.json`` (the results page's policy table); a policy whose file already
+    holds this seed, iteration and episode count is left as it is. Returns the files written."""
+    import json
+
+    from symrl.compare.pages import POLICIES
+
+    folder = root / budget / POLICIES
+    index = json.loads((folder / "index.json").read_text()) if (folder / "index.json").exists() else {}
+    written = []
+    for m, e in sorted(index.items()):
+        out = folder / f"{m}.sim2sim.json"
+        if out.exists():
+            old = json.loads(out.read_text())
+            if (old.get("iteration"), old["sim2sim"]["episodes"]) == (e["iteration"], episodes):
+                continue
+        side = json.loads((folder / f"{m}.json").read_text())
+        cmd = [sys.executable, "-m", "symrl.cli", "sim2sim", str(folder / f"{m}.onnx"), "--episodes", str(episodes),
+               "--json", "--out", str(folder / f"{m}-sim2sim")]
+        if (root / side["checkpoint"]).is_file():
+            cmd += ["--run", str((root / side["checkpoint"]).parent), "--checkpoint", "best",
+                    "--policy-seed", str(side["seed_index"])]
+        done = subprocess.run(cmd, cwd=root, capture_output=True, text=True)
+        if done.returncode != 0:
+            print(f"gpu queue: sim2sim of {folder / m}.onnx exited {done.returncode}: {done.stderr.strip()}",
+                  file=sys.stderr)
+            continue
+        out.write_text(done.stdout)
+        written.append(str(out.relative_to(root)))
+    return written
+
+
 def refresh_pages() -> int:
     """docs/results.md, results/README.md and the README's results block, from the folders; the index of
     bench/records/."""
@@ -585,6 +616,7 @@ def main(argv=None) -> int:
     sub.add_parser("list")
     sub.add_parser("sizes")
     sub.add_parser("next")
+    sub.add_parser("deploy", help="symrl sim2sim of every exported policy not run yet (CPU, minutes a policy)")
     r = sub.add_parser("run")
     r.add_argument("--out", type=Path, required=True)
     u = sub.add_parser("unpack")
@@ -615,6 +647,11 @@ def main(argv=None) -> int:
             if e.budget_folder in written:
                 for w in export_policies(e.budget_folder, e.export):
                     print(f"exported {w}")
+        return refresh_pages()
+    if args.cmd == "deploy":
+        for e in (e for e in entries if isinstance(e, (Entry, Series)) and e.export):
+            for w in deploy_policies(e.budget_folder):
+                print(f"wrote {w}")
         return refresh_pages()
     entry = next_entry(entries)
     if entry is None:

@@ -70,6 +70,12 @@ def joint_positions(env):
         return lambda data: g_pos @ data.qpos
 
 
+def feet_and_pairs(env) -> tuple[tuple[str, ...], tuple[tuple[int, int], ...]]:
+    """(the feet, `gait_feet`'s mirror pairs flattened: left, right, ...; the (left, right) column of each pair)."""
+    feet = tuple(f for pair in env.gait_feet for f in pair)
+    return feet, tuple((2 * i, 2 * i + 1) for i in range(len(env.gait_feet)))
+
+
 def record(policies: Sequence, env, n: int, seed: int = 0, length: int | None = None) -> list[GaitEpisodes]:
     """`n` deterministic episodes of each of `policies` (`symrl.policy.Policy`, one method: a run's
     seeds) on `env`, at most `length` steps each (default the env's episode length), from the resets
@@ -86,8 +92,7 @@ def record(policies: Sequence, env, n: int, seed: int = 0, length: int | None = 
     policies = list(policies)
     if len({p.method_name for p in policies}) > 1:
         raise GaitError(f"gait: one method's policies at a time, got {sorted({p.method_name for p in policies})}")
-    feet = tuple(f for pair in env.gait_feet for f in pair)
-    pairs = tuple((2 * i, 2 * i + 1) for i in range(len(env.gait_feet)))
+    feet, pairs = feet_and_pairs(env)
     q_of = joint_positions(env)
     steps = int(length or env.episode_length)
     template = policies[0]

@@ -346,12 +346,18 @@ class Result:
     rewards: list
     dt: float
     frames_state: dict
+    gaits: list | None = None
+    """On a walking task (`symrl.policy.gait.has_gait`), each episode's `symrl.gait.Gait`: the feet's
+    contacts and the joints, from the MJX data the reward is evaluated on (the CPU state)."""
 
     def summary(self) -> dict:
-        return {"episodes": int(self.returns.size), "return_mean": float(np.mean(self.returns)),
-                "return_std": float(np.std(self.returns)), "length_mean": float(np.mean(self.lengths)),
-                "fall_rate": float(np.mean(self.fell)), "returns": [float(r) for r in self.returns],
-                "lengths": [int(n) for n in self.lengths]}
+        out = {"episodes": int(self.returns.size), "return_mean": float(np.mean(self.returns)),
+               "return_std": float(np.std(self.returns)), "length_mean": float(np.mean(self.lengths)),
+               "fall_rate": float(np.mean(self.fell)), "returns": [float(r) for r in self.returns],
+               "lengths": [int(n) for n in self.lengths]}
+        if self.gaits is not None:
+            out["gait"] = [g.summary() for g in self.gaits]
+        return out
 
 
 def task_step(env):
@@ -406,6 +412,15 @@ def episodes(onnx_path, side: dict, env, n: int, seed: int = 0, randomize: bool 
     robot = Robot(side, model)
     session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     reset, step = task_reset(env), task_step(env)
+    from symrl.gait import gait_metric
+    from symrl.policy.gait import feet_and_pairs, has_gait, joint_positions
+
+    if has_gait(env):
+        feet, pairs = feet_and_pairs(env)
+        q_of = joint_positions(env)
+        walk = jax.jit(lambda data: (env.foot_contact(data), q_of(data)))
+        ops = env.spec.operators()
+    gaits = [] if has_gait(env) else None
     length = int(length or env.episode_length)
     max_speed = float(env.params.max_speed)
     rng = np.random.default_rng(seed)
@@ -416,6 +431,7 @@ def episodes(onnx_path, side: dict, env, n: int, seed: int = 0, randomize: bool 
         obs = robot.reset(np.asarray(data.qpos), np.asarray(data.qvel), commands, rng, randomize)
         data, info = jax.device_put(data), jax.device_put(info)
         rs, done, qpos = [], False, [robot.data.qpos.copy()]
+        steps = [] if gaits is None else [walk(data)]  # the reset state, then the state after each step
         for t in range(length):
             a = np.clip(session.run(["action"], {"obs": obs[None]})[0][0], -1.0, 1.0)
             obs = robot.step(a)
@@ -426,6 +442,8 @@ def episodes(onnx_path, side: dict, env, n: int, seed: int = 0, randomize: bool 
             robot.controller.commands.update({k: np.asarray(v, np.float64) for k, v in cmd.items()})
             diverged = not (np.all(np.isfinite(obs)) and np.max(np.abs(d.qvel)) <= max_speed)
             rs.append(0.0 if diverged else float(r))
+            if gaits is not None:
+                steps.append(walk(data))
             if i == 0:
                 qpos.append(d.qpos.copy())
             if diverged or float(term) > 0:
@@ -435,10 +453,14 @@ def episodes(onnx_path, side: dict, env, n: int, seed: int = 0, randomize: bool 
         lengths.append(len(rs))
         fell.append(done)
         rewards.append(rs)
+        if gaits is not None:
+            contacts, q = (np.stack([np.asarray(x[k]) for x in steps]) for k in (0, 1))
+            gaits.append(gait_metric(contacts, pairs, q.astype(np.float64), ops.act_perm, ops.act_sign, feet=feet))
         if i == 0:
             frames = {"qpos": np.stack(qpos), "mocap_pos": np.zeros((len(qpos), model.nmocap, 3)),
                       "mocap_quat": np.tile([1.0, 0, 0, 0], (len(qpos), model.nmocap, 1))}
-    return Result(np.asarray(returns), np.asarray(lengths, np.int64), np.asarray(fell), rewards, robot.dt, frames)
+    return Result(np.asarray(returns), np.asarray(lengths, np.int64), np.asarray(fell), rewards, robot.dt, frames,
+                  gaits)
 
 
 def plot(path, result: Result, mjx_returns=None, title: str = "") -> Path:

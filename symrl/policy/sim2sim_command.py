@@ -146,6 +146,25 @@ def run_sim2sim(args) -> int:
             print(f"  {name:30s} return {r['return_mean']:10.2f} ± {r['return_std']:.2f}, mean length "
                   f"{r['length_mean']:.1f} steps, fall rate {r['fall_rate']:.2f} over {r['episodes']} episodes",
                   file=args.stdout)
+        if res.gaits is not None:
+            print("  gait (sim2sim)                 " + gait_line(res.gaits), file=args.stdout)
         print(f"wrote {result['plot']}" + (f" and {result['video']}" if args.video else ""), file=args.stdout)
     sys.stdout.flush()
     return 0
+
+
+def gait_line(gaits) -> str:
+    """The episodes' gait in a line: the circular mean phase offset of each foot pair (0.5: a symmetric
+    walk or trot) and the mean |offset − 0.5|, over the episodes that have them, or why none has (`symrl.gait`)."""
+    import numpy as np
+
+    from symrl.gait import circular_mean
+
+    offsets = np.stack([g.offsets for g in gaits])
+    seen = np.isfinite(offsets)
+    if not seen.any():
+        return gaits[0].reasons[0] if gaits[0].reasons else "no stride: no touchdowns"
+    mean = [circular_mean(offsets[seen[:, j], j]) if seen[:, j].any() else float("nan")
+            for j in range(offsets.shape[1])]
+    return (f"phase offsets {', '.join(f'{x:.2f}' for x in mean)}, |offset - 0.5| "
+            f"{float(np.mean(np.abs(offsets[seen] - 0.5))):.3f} over {int(seen.any(axis=1).sum())} episode(s)")

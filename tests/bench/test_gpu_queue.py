@@ -244,7 +244,7 @@ def test_a_malformed_entry_is_named(tmp_path):
         gpu_queue.load_queue(bad)
 
 
-def test_export_policies_exports_the_best_seed_of_the_groups_once(tmp_path):
+def test_export_policies_exports_the_best_seed_of_the_groups_once(tmp_path, capsys):
     """Two seed groups of toy-reach sym with best.msgpack files (initial networks, one per seed, with
     made-up best returns 1, 5 and 7, 3): the policy exported is seed 2's (group seeds2-3, index 0),
     its ONNX file computes that seed's actions, and a second call with nothing better writes nothing."""
@@ -287,3 +287,13 @@ def test_export_policies_exports_the_best_seed_of_the_groups_once(tmp_path):
     other = load(tmp_path / budget / "seeds0-1" / "sym", seed=1, checkpoint="best")
     assert not check(policies / "sym.onnx", other, n=64)["passed"]  # another seed's network
     assert gpu_queue.export_policies(budget, ("sym",), tmp_path) == []
+    # deploy: a sim2sim record of this iteration and episode count stands; toy-reach's sidecar describes no
+    # physical quantities, which `symrl sim2sim` says in one line, and nothing is written
+    record = {"iteration": 1, "sim2sim": {"episodes": 8}}
+    (policies / "sym.sim2sim.json").write_text(json.dumps(record))
+    assert gpu_queue.deploy_policies(budget, 8, tmp_path) == []
+    assert capsys.readouterr().err == ""
+    assert gpu_queue.deploy_policies(budget, 4, tmp_path) == []
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "exited 2" in err[0] and "has no quantity sim2sim can compute" in err[0], err
+    assert json.loads((policies / "sym.sim2sim.json").read_text()) == record

@@ -98,3 +98,28 @@ def test_the_readme_shows_the_first_task_with_ppo_sym_and_marl_on_five_seeds(tmp
     assert pages.readme_budget([b]) is None
     monkeypatch.setattr(pages, "README_TASKS", ("cg-humanoid-run", "humanoid-run"))
     assert pages.readme_budget([b]) is b  # the fallback
+
+
+def test_a_budgets_policies_are_passed_by_as_a_group_and_shown_in_a_table(tmp_path):
+    """policies/ (bench/gpu_queue.py's export_policies) is not a seed group; its index.json and a
+    sim2sim record give the table's row: returns as mean ± std, the fall rate, and per foot pair the
+    circular mean of the episodes' phase offsets (0.9 and 0.1 -> 0.0; 0.5 and none -> 0.5)."""
+    budget = _budget(tmp_path)
+    policies = budget / pages.POLICIES
+    policies.mkdir()
+    (policies / "sym.onnx").write_bytes(b"x" * 2048)
+    (policies / "ppo.onnx").write_bytes(b"x" * 1024)
+    (policies / "index.json").write_text(json.dumps({
+        "ppo": {"group": "seeds0-4", "seed": 1, "iteration": 150, "best_return": 1.0, "onnx_bytes": 1024},
+        "sym": {"group": "seeds0-4", "seed": 3, "iteration": 150, "best_return": 2.0, "onnx_bytes": 2048}}))
+    gait = [{"offsets": [0.9, 0.5]}, {"offsets": [0.1, None]}]
+    (policies / "sym.sim2sim.json").write_text(json.dumps({
+        "iteration": 150, "mjx": {"return_mean": 1234.4, "return_std": 5.6},
+        "sim2sim": {"episodes": 8, "return_mean": 1100.0, "return_std": 30.2, "fall_rate": 0.125, "gait": gait}}))
+    (b,) = pages.load_results(tmp_path / "results")
+    assert [g.path.name for g in b.groups] == ["seeds0-4"]
+    text = pages.render_results([b], tmp_path)
+    link = "../results/humanoid-run-gpu4096-150/policies"
+    assert f"| PPO | 1 | [ppo.onnx]({link}/ppo.onnx) (1 kB) | not run yet |" in text
+    assert (f"| Sym | 3 | [sym.onnx]({link}/sym.onnx) (2 kB) | 1234 ± 6 | "
+            "1100 ± 30 (8 episodes) | 0.12 | 0.00, 0.50 |") in text

@@ -124,6 +124,20 @@ def test_sim2sim_of_a_run_reports_return_length_falls_and_writes_the_plot(export
         assert r["fall_rate"] == np.mean([n < 40 for n in r["lengths"]])
     assert out["control_rate_hz"] == 50.0 and out["randomization"] is True
     assert (tmp_path / f"sim2sim-{TASK}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the gait of each sim2sim episode: its timeline is the reset and each step
+    assert [g["steps"] for g in out["sim2sim"]["gait"]] == [n + 1 for n in out["sim2sim"]["lengths"]]
+
+
+def test_the_gait_line_takes_circular_means_and_says_why_there_is_none():
+    from symrl.gait import Gait
+    from symrl.policy.sim2sim_command import gait_line
+
+    # pair 0: 0.95 and 0.15 average to 0.05 on the circle (not 0.55); pair 1: 0.5 (episode 1 has none);
+    # |offset - 0.5| over the three offsets seen: (0.45 + 0.35 + 0) / 3 = 0.267
+    gaits = [Gait(20.0, np.array([0.95, 0.5]), 0.1, 100), Gait(21.0, np.array([0.15, np.nan]), 0.1, 100)]
+    assert gait_line(gaits) == "phase offsets 0.05, 0.50, |offset - 0.5| 0.267 over 2 episode(s)"
+    none = [Gait(np.nan, np.array([np.nan, np.nan]), np.nan, 41, ("stride: FL never lifts",))]
+    assert gait_line(none) == "stride: FL never lifts"
 
 
 def _one_line_exit_2(argv, capsys, *needles):
