@@ -467,9 +467,17 @@ def run(entry, out: Path) -> int:
         cmd = [sys.executable, "-m", "symrl.cli", "compare", entry.task, "--methods", m,
                "--seeds", str(len(entry.seeds)), "--seed", str(entry.seeds[0]),
                "--iterations", str(entry.iterations), "--out", entry.folder, "--no-progress"]
-        rc = subprocess.call(cmd, cwd=ROOT)
+        # first the training alone, packed at once; then the same command again, which trains nothing
+        # and records the gait of a walking task (seconds to a minute): a command cut short there
+        # still brings the trained method back
+        rc = subprocess.call(cmd + ["--gait-episodes", "0"], cwd=ROOT)
         if rc != 0:
             print(f"gpu queue: {m} exited {rc}", file=sys.stderr)
+            return rc
+        pack(entry, out)
+        rc = subprocess.call(cmd, cwd=ROOT)
+        if rc != 0:
+            print(f"gpu queue: {m}'s gait exited {rc}", file=sys.stderr)
             return rc
         pack(entry, out)
     return 0
