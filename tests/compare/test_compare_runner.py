@@ -11,9 +11,10 @@ from symrl.cli import main
 from symrl.compare.runner import load_curves, load_evaluation, methods_for, run_compare
 from symrl.train.loop import cpu_description
 
+import toy_small  # noqa: E402 - tests/helpers/, on sys.path by conftest.py
+
 # 4 iterations x 16 steps: every env finishes one 50-step episode
-SMALL = {"iterations": 4, "num_envs": 16, "unroll_length": 16, "num_minibatches": 2, "num_epochs": 1,
-         "checkpoint_every": 1}
+SMALL = {"iterations": 4, **toy_small.SMALL, "checkpoint_every": 1}
 
 
 def test_cpu_description_names_the_instruction_set_and_an_xla_cap(monkeypatch):

@@ -1,8 +1,8 @@
 """symrl.policy: a run folder gives back the trainer's policy (every method), `symrl eval` with its
 video, `symrl export` to ONNX with the equivariance check, and the best-evaluation checkpoint.
 
-Runs are tiny (toy-reach, 2 seeds, 32 envs, 3 iterations): what is tested is the round trip from
-the trainer's state through the files, not learning.
+Runs are tiny (toy-reach, 2 seeds, the 16 envs of tests/helpers/toy_small.py, 3 iterations): what is
+tested is the round trip from the trainer's state through the files, not learning.
 """
 
 import json
@@ -20,13 +20,15 @@ from symrl.train.config import TrainConfig
 from symrl.train.loop import run_training
 from symrl.train.trainer import make_train
 
+import toy_small  # noqa: E402 - tests/helpers/, on sys.path by conftest.py
+
 METHODS = ["ppo", "aug", "emlp", "marl", "sym", "mirror"]
 TASK = "toy-reach"
 
 
 def _config(method: str) -> TrainConfig:
-    return TrainConfig.from_spec(envs.load(TASK).spec, {"method": method, "num_envs": 32, "iterations": 3,
-                                                        "eval_every": 1, "eval_envs": 4})
+    return TrainConfig.from_spec(envs.load(TASK).spec, {"method": method, **toy_small.SMALL, "iterations": 3,
+                                                        "eval_every": 1})
 
 
 @pytest.fixture(scope="module")
@@ -97,6 +99,10 @@ def test_bad_run_folders_are_one_line(runs, tmp_path, capsys):
     assert "not a symrl checkpoint" in capsys.readouterr().err
 
 
+def pi_dt(run) -> float:
+    return float(symrl.policy.load(run).make_env().dt)
+
+
 def test_eval_reports_returns_and_writes_a_video_of_the_first_episode(runs, tmp_path, capsys):
     run, _ = runs["sym"]
     video = tmp_path / "ep.gif"
@@ -107,8 +113,14 @@ def test_eval_reports_returns_and_writes_a_video_of_the_first_episode(runs, tmp_
     assert res["lengths"] == [50] * 6  # toy-reach episodes run to their time limit
     from PIL import Image
 
-    with Image.open(video) as im:  # the reset and each of the first episode's 50 steps
-        assert (im.n_frames, im.size) == (51, (96, 64)) == (res["video_frames"], (96, 64))
+    from symrl.policy.evaluate import gif_frames
+
+    # the reset and each of the first episode's 50 steps; Pillow merges a run of identical frames into
+    # one frame of their summed duration, so the GIF's length in time is what shows them all
+    keep, ms = gif_frames(51, 1.0 / pi_dt(run))
+    with Image.open(video) as im:
+        durations = [im.seek(i) or im.info["duration"] for i in range(im.n_frames)]
+        assert im.size == (96, 64) and res["video_frames"] == len(keep) and sum(durations) == len(keep) * ms
     # the deterministic episodes are the trainer's evaluation: same mean return on the same resets
     from symrl.policy.evaluate import episodes
     from symrl.train.rollout import evaluate

@@ -87,35 +87,24 @@ def _bad_paths(tmp_path):
     return tmp_path
 
 
-@pytest.mark.parametrize("name,words", [
-    ("pi.json", "the file must end in .onnx"),
-    ("folder.onnx", "is a folder"),
-    ("afile/pi.onnx", "afile is a file, not a folder"),
-    ("afile/deeper/pi.onnx", "afile is a file, not a folder"),
-    ("/proc/pi.onnx", "cannot write in /proc"),
+@pytest.mark.parametrize("command,flag,name,words", [
+    ("export", "--onnx", "pi.json", "the file must end in .onnx"),
+    ("export", "--onnx", "folder.onnx", "is a folder"),
+    ("export", "--onnx", "afile/pi.onnx", "afile is a file, not a folder"),
+    ("export", "--onnx", "afile/deeper/pi.onnx", "afile is a file, not a folder"),
+    ("export", "--onnx", "/proc/pi.onnx", "cannot write in /proc"),
+    ("eval", "--video", "ep.avi", "the file must end in .gif or .mp4 or .png"),
+    ("eval", "--video", "folder.gif", "is a folder"),
+    ("eval", "--video", "afile/ep.gif", "afile is a file, not a folder"),
+    ("eval", "--video", "/proc/ep.png", "cannot write in /proc"),
 ])
-def test_export_refuses_a_bad_onnx_path_before_loading(tmp_path, capsys, name, words):
+def test_a_bad_output_path_is_refused_before_loading(tmp_path, capsys, command, flag, name, words):
     if name.startswith("/proc") and not Path("/proc/self").exists():
         pytest.skip("no /proc")
-    onnx = name if name.startswith("/") else str(_bad_paths(tmp_path) / name)
-    assert main(["export", str(tmp_path / "no-run"), "--onnx", onnx]) == 2
+    path = name if name.startswith("/") else str(_bad_paths(tmp_path) / name)
+    assert main([command, str(tmp_path / "no-run"), flag, path]) == 2
     line = _one_line(capsys)
-    assert line.startswith(f"symrl export: --onnx {onnx}: ") and words in line, line  # not "no such run folder"
-
-
-@pytest.mark.parametrize("name,words", [
-    ("ep.avi", "the file must end in .gif or .mp4 or .png"),
-    ("folder.gif", "is a folder"),
-    ("afile/ep.gif", "afile is a file, not a folder"),
-    ("/proc/ep.png", "cannot write in /proc"),
-])
-def test_eval_refuses_a_bad_video_path_before_loading(tmp_path, capsys, name, words):
-    if name.startswith("/proc") and not Path("/proc/self").exists():
-        pytest.skip("no /proc")
-    video = name if name.startswith("/") else str(_bad_paths(tmp_path) / name)
-    assert main(["eval", str(tmp_path / "no-run"), "--video", video]) == 2
-    line = _one_line(capsys)
-    assert line.startswith(f"symrl eval: --video {video}: ") and words in line, line
+    assert line.startswith(f"symrl {command}: {flag} {path}: ") and words in line, line  # not "no such run folder"
 
 
 @pytest.mark.parametrize("argv,module,words", [

@@ -189,3 +189,17 @@ def test_record_gait_of_the_run_writes_its_gait_json(exported):
     mtime = (run / GAIT_JSON).stat().st_mtime_ns
     assert record_gait(run, env, seeds=1, episodes=2) == record and (run / GAIT_JSON).stat().st_mtime_ns == mtime
     assert GaitSummary.of(record).pairs == ("FL/FR", "RL/RR")
+
+
+def test_json_stdout_is_only_json_in_a_fresh_process(exported):
+    """`symrl sim2sim --json` as a user runs it: stdout parses as JSON (what else is printed goes to
+    stderr), for an exported file and its sidecar."""
+    import subprocess
+    import sys
+
+    _, onnx, _ = exported
+    r = subprocess.run([sys.executable, "-m", "symrl.cli", "sim2sim", str(onnx), "--episodes", "1", "--steps", "5",
+                        "--json"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["task"] == TASK and out["sim2sim"]["episodes"] == 1 and "mjx" not in out
