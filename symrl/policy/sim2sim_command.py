@@ -25,6 +25,8 @@ def register(sub) -> None:
                    help="with a run folder: the last iteration's checkpoint or each seed's best (default last)")
     p.add_argument("--policy-seed", type=int, default=0, metavar="I",
                    help="with a run folder: which of the run's seeds (default 0)")
+    p.add_argument("--allow-spec-change", action="store_true",
+                   help="load a checkpoint trained under another version of the task's spec (its recorded hash)")
     p.add_argument("--onnx", metavar="FILE", help="with a run folder: export to FILE (default a temporary folder)")
     p.add_argument("--run", metavar="RUN",
                    help="with an .onnx file: the run folder whose MJX evaluation to report beside (same task)")
@@ -53,7 +55,7 @@ def _policy(run, args):
     from symrl.policy import PolicyError, load
 
     try:
-        return load(run, seed=args.policy_seed, checkpoint=args.checkpoint)
+        return load(run, seed=args.policy_seed, checkpoint=args.checkpoint, allow_spec_change=args.allow_spec_change)
     except (PolicyError, UnknownEnvError) as e:
         _fail(str(e))
 

@@ -206,7 +206,8 @@ def test_the_checkpoint_records_the_spec_hash_and_load_refuses_a_changed_spec(ru
 def test_eval_and_export_refuse_another_spec_hash_unless_allowed(run, tmp_path, capsys):
     other = _copy_run(run, tmp_path / "other", lambda m: {**m, "spec_hash": "0123456789ab" + "0" * 52})
     onnx = tmp_path / "pi.onnx"
-    for argv in (["eval", str(other), "--episodes", "2"], ["export", str(other), "--onnx", str(onnx)]):
+    for argv in (["eval", str(other), "--episodes", "2"], ["export", str(other), "--onnx", str(onnx)],
+                 ["sim2sim", str(other)]):
         assert main(argv) == 2
         line = _one_line(capsys)
         assert line.startswith(f"symrl {argv[0]}: {other / CHECKPOINT}: trained on a different toy-reach spec "
@@ -216,6 +217,9 @@ def test_eval_and_export_refuse_another_spec_hash_unless_allowed(run, tmp_path, 
     assert "return" in capsys.readouterr().out
     pytest.importorskip("jax2onnx")
     assert main(["export", str(other), "--onnx", str(onnx), "--allow-spec-change"]) == 0 and onnx.exists()
+    # allowed, sim2sim loads and exports it, and stops only where toy-reach's sidecar describes no quantities
+    assert main(["sim2sim", str(other), "--allow-spec-change"]) == 2
+    assert "has no quantity sim2sim can compute" in _one_line(capsys)
 
 
 @pytest.mark.slow
