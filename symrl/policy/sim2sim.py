@@ -402,6 +402,9 @@ def episodes(onnx_path, side: dict, env, n: int, seed: int = 0, randomize: bool 
     import jax
     import jax.numpy as jnp
 
+    from symrl.gait import gait_metric
+    from symrl.policy.gait import feet_and_pairs, has_gait, joint_positions
+
     try:
         import onnxruntime as ort
     except ModuleNotFoundError:
@@ -412,9 +415,6 @@ def episodes(onnx_path, side: dict, env, n: int, seed: int = 0, randomize: bool 
     robot = Robot(side, model)
     session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     reset, step = task_reset(env), task_step(env)
-    from symrl.gait import gait_metric
-    from symrl.policy.gait import feet_and_pairs, has_gait, joint_positions
-
     if has_gait(env):
         feet, pairs = feet_and_pairs(env)
         q_of = joint_positions(env)
