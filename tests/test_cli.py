@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from cli_errors import one_line_exit_2  # tests/helpers/, on sys.path by conftest.py
+
 ROOT = Path(__file__).resolve().parents[1]
 PROBE = ("from symrl.cli import compile_cache; used = compile_cache(); import jax; "
          "print(used, jax.config.jax_compilation_cache_dir)")
@@ -64,20 +66,10 @@ def test_mjx_import_prints_no_warp_lines():
 
 # --- a spec the env refuses, a model MuJoCo cannot parse: one line, exit 2 (issue 64) -------------
 
-def _one_line_exit_2(argv, capsys) -> str:
-    from symrl.cli import main
-
-    capsys.readouterr()
-    assert main(argv) == 2
-    out, err = capsys.readouterr()
-    assert out == "" and len(err.strip().splitlines()) == 1, err
-    return err.strip()
-
-
 TRAIN_A1 = ["train", "a1-locomotion", "--method", "ppo", "--iterations", "1", "--num-envs", "8", "--no-progress"]
 
 
-def test_train_on_a_spec_the_env_refuses_is_one_line_exit_2(tmp_path, monkeypatch, capsys):
+def test_train_on_a_spec_the_env_refuses_isone_line_exit_2(tmp_path, monkeypatch, capsys):
     """a1-locomotion's spec with its two front legs' sides swapped: the env's refusal (a SpecError)
     names the spec, its first rows and the fix, in one line; no run folder is written."""
     from symrl.symmetry import standalone_text
@@ -94,11 +86,11 @@ def test_train_on_a_spec_the_env_refuses_is_one_line_exit_2(tmp_path, monkeypatc
             "(FL_hip: spec side=R, kinematics side=L; FL_thigh: spec side=R, kinematics side=L; FL_calf: "
             "spec side=R, kinematics side=L; and 3 more); `symrl audit a1-locomotion --fix` writes the "
             "derived table")
-    assert _one_line_exit_2([*TRAIN_A1, "--out", str(tmp_path / "run")], capsys) == line
+    assert one_line_exit_2([*TRAIN_A1, "--out", str(tmp_path / "run")], capsys) == line
     assert not (tmp_path / "run").exists()
     compare = ["compare", "a1-locomotion", "--methods", "ppo", "--seeds", "1", "--iterations", "1", "--num-envs", "8",
                "--no-progress", "--out", str(tmp_path / "cmp")]
-    assert _one_line_exit_2(compare, capsys) == line  # compare's ValueError handler must not take it (exit 1)
+    assert one_line_exit_2(compare, capsys) == line  # compare's ValueError handler must not take it (exit 1)
 
 
 def test_a_model_file_mujoco_cannot_parse_is_one_line_naming_file_and_line(tmp_path, monkeypatch, capsys):
@@ -119,8 +111,8 @@ def test_a_model_file_mujoco_cannot_parse_is_one_line_naming_file_and_line(tmp_p
     try:
         want = (f"error: {xml}: line 77: MuJoCo cannot parse it: XML syntax error XML_ERROR_PARSING_ATTRIBUTE in "
                 f"element 'geom' (included from {root / 'unitree_a1' / 'scene.xml'} line 2)")
-        assert _one_line_exit_2(["audit", "a1-locomotion", "--samples", "16"], capsys) == want
-        assert _one_line_exit_2([*TRAIN_A1, "--out", str(tmp_path / "run")], capsys) == want
+        assert one_line_exit_2(["audit", "a1-locomotion", "--samples", "16"], capsys) == want
+        assert one_line_exit_2([*TRAIN_A1, "--out", str(tmp_path / "run")], capsys) == want
     finally:
         a1.make_model.cache_clear()
 
@@ -178,6 +170,6 @@ def test_a_task_of_your_own_reaches_every_command_through_symrl_import(tmp_path,
                  "--out", str(tmp_path / "run")]) == 0
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["task"] == "my-reach"
     monkeypatch.setenv("SYMRL_IMPORT", str(tmp_path / "missing.py"))
-    err = _one_line_exit_2(["audit", "my-reach", "--static"], capsys)
+    err = one_line_exit_2(["audit", "my-reach", "--static"], capsys)
     missing = tmp_path / "missing.py"
     assert err == f"error: SYMRL_IMPORT: {missing}: FileNotFoundError: no file {missing}"

@@ -22,6 +22,8 @@ from symrl.policy.export import export_onnx
 from symrl.train.config import TrainConfig
 from symrl.train.loop import run_training
 
+from cli_errors import one_line_exit_2  # noqa: E402 - tests/helpers/, on sys.path by conftest.py
+
 TASK = "a1-locomotion"
 LEG_DEFAULT = [0.0, 0.9, -1.8]
 """q_def per leg (hip, thigh, calf) [rad]: Menagerie's ``home`` keyframe, symrl/envs/a1/model.py's docstring."""
@@ -141,9 +143,7 @@ def test_the_gait_line_takes_circular_means_and_says_why_there_is_none():
 
 
 def _one_line_exit_2(argv, capsys, *needles):
-    rc = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert rc == 2 and len(err.splitlines()) == 1, err
+    err = one_line_exit_2(argv, capsys)
     for n in needles:
         assert n in err, err
 
