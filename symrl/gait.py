@@ -191,6 +191,11 @@ def circular_mean(offsets) -> float:
     return float(round(mean, 12) % 1.0)
 
 
+def pair_means(offsets) -> list[float]:
+    """Per foot pair, the `circular_mean` of its column of ``offsets [episodes, pairs]`` (NaN: none)."""
+    return [circular_mean(col) for col in np.asarray(offsets, np.float64).reshape(len(offsets), -1).T]
+
+
 def _contacts(contacts) -> np.ndarray:
     c = np.asarray(contacts)
     if c.ndim != 2 or c.shape[1] == 0:

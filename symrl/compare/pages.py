@@ -583,11 +583,9 @@ def render_results(budgets: list[Budget], root: Path = ROOT) -> str:
 
 def _offsets(gaits: list[dict]) -> str:
     """Per foot pair the circular mean phase offset over the episodes of `symrl sim2sim --json`'s gait."""
-    from symrl.gait import circular_mean
+    from symrl.gait import pair_means
 
-    pairs = len(gaits[0]["offsets"]) if gaits else 0
-    means = [circular_mean([math.nan if g["offsets"][j] is None else g["offsets"][j] for g in gaits])
-             for j in range(pairs)]
+    means = pair_means([[math.nan if x is None else x for x in g["offsets"]] for g in gaits]) if gaits else []
     return ", ".join("—" if math.isnan(x) else f"{x:.2f}" for x in means) or "—"
 
 

@@ -160,13 +160,12 @@ def gait_line(gaits) -> str:
     walk or trot) and the mean |offset − 0.5|, over the episodes that have them, or why none has (`symrl.gait`)."""
     import numpy as np
 
-    from symrl.gait import circular_mean
+    from symrl.gait import pair_means
 
     offsets = np.stack([g.offsets for g in gaits])
     seen = np.isfinite(offsets)
     if not seen.any():
         return gaits[0].reasons[0] if gaits[0].reasons else "no stride: no touchdowns"
-    mean = [circular_mean(offsets[seen[:, j], j]) if seen[:, j].any() else float("nan")
-            for j in range(offsets.shape[1])]
+    mean = pair_means(offsets)
     return (f"phase offsets {', '.join(f'{x:.2f}' for x in mean)}, |offset - 0.5| "
             f"{float(np.mean(np.abs(offsets[seen] - 0.5))):.3f} over {int(seen.any(axis=1).sum())} episode(s)")
