@@ -165,7 +165,8 @@ class RolloutAudit:
             changed = [c for c in self.changed if c.get("source", "qp") == source]
             if changed:
                 lines.append(f"  {title}")
-                lines += [f"    {'block' if c['kind'] == 'obs' else 'joint'} {c['name']}: {c['field']} {c['old']!r} -> "
+                lines += [f"    {'[' + c['generator'] + '] ' if c.get('generator') else ''}"
+                          f"{'block' if c['kind'] == 'obs' else 'joint'} {c['name']}: {c['field']} {c['old']!r} -> "
                           f"{c['new']!r}" for c in changed]
         lines += [f"  note: {n}" for n in self.notes]
         return "\n".join(lines)
@@ -219,7 +220,7 @@ def _fail(name, detail) -> RolloutRow:
 MJX_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
-def sample_pairs(env, ops, n: int, seed: int = 0, steps: int = 8):
+def sample_pairs(env, ops, n: int, seed: int = 0, steps: int = 8, generator: int = 0):
     """Rollouts of a uniform random policy: states x (after `steps` steps from reset), g·x, one
     step of both with a and M_a a, and 2n initial observations; ``fit_obs``/``fit_mobs``: the
     observations of the states after steps 1..`steps` and of their physical mirrors (`steps`·n
@@ -236,12 +237,12 @@ def sample_pairs(env, ops, n: int, seed: int = 0, steps: int = 8):
     import jax.numpy as jnp
 
     k_reset, k_act = jax.random.split(jax.random.PRNGKey(seed))
-    out = _sampler(env, n, steps)(k_reset, k_act, jnp.asarray(ops.act_perm), jnp.asarray(ops.act_sign))
+    out = _sampler(env, n, steps, generator)(k_reset, k_act, jnp.asarray(ops.act_perm), jnp.asarray(ops.act_sign))
     return {k: np.asarray(v, np.float64) for k, v in out.items()}
 
 
 @functools.lru_cache(maxsize=8)
-def _sampler(env, n: int, steps: int):
+def _sampler(env, n: int, steps: int, generator: int = 0):
     """`sample_pairs`' jitted program for one env (traced once per process)."""
     import jax
     import jax.numpy as jnp
@@ -252,6 +253,8 @@ def _sampler(env, n: int, steps: int):
         return jax.lax.map(lambda x: f(*x), xs) if mjx else jax.vmap(f)(*xs)
 
     act_dim = env.action_size
+    # the env's mirror `generator` (0: the one of its spec's joint table; envs of one mirror take no argument)
+    mirror = env.mirror_state if generator == 0 else functools.partial(env.mirror_state, generator=generator)
 
     def run(k_reset, k_act, act_perm, act_sign):
         start = batch(env.reset, jax.random.split(k_reset, 3 * n))
@@ -259,7 +262,7 @@ def _sampler(env, n: int, steps: int):
         acts = jax.random.uniform(k_act, (steps + 1, n, act_dim), minval=-1.0, maxval=1.0)
 
         def body(s, a):
-            m = batch(env.mirror_state, s)
+            m = batch(mirror, s)
             ma = a[..., act_perm] * act_sign
             pair = jax.tree_util.tree_map(lambda x, y: jnp.concatenate([x, y]), s, m)
             nb = batch(env.step, pair, jnp.concatenate([a, ma]))
@@ -303,15 +306,16 @@ def _env_of_spec_text(name: str, spec_text: str):  # the text is the cache key: 
 
 # The `sym` network's arguments that a task's [train] table or a checkpoint's config may set.
 def policy_terms(ops, obs, act, params=None, obs_stats=None, seed: int = 0, noise: float = 1e-2,
-                 net: dict | None = None):
-    """log π, V and the ratio against a perturbed copy, at (s, a) and (M_s s, M_a a), for a `sym`
-    policy (random parameters unless given; `net`: `make_method`'s network arguments)."""
+                 net: dict | None = None, element: int = 1):
+    """log π, V and the ratio against a perturbed copy, at (s, a) and (M_s(g) s, M_a(g) a) for the group
+    element g = g_`element` (1: the joint table's mirror), for a `sym` policy (random parameters unless
+    given; `net`: `make_method`'s network arguments)."""
     import jax
     import jax.numpy as jnp
 
     from symrl.methods import make_method
     from symrl.methods.networks import init_obs_stats
-    from symrl.symmetry import mirror_act, mirror_obs
+    from symrl.symmetry import mirror_act, mirror_obs, transform_act, transform_obs
     from symrl.symmetry.operators import split_action
 
     method = make_method("sym", ops, **(net or {}))
@@ -332,10 +336,18 @@ def policy_terms(ops, obs, act, params=None, obs_stats=None, seed: int = 0, nois
 
     @jax.jit  # one program: op by op, the large MJX tasks' networks took ~10 s on CPU
     def terms(params, perturbed, obs_stats, s, a):
-        ms, ma = mirror_obs(s, ops), mirror_act(a, ops)
+        if ops.group_size == 2:
+            ms, ma = mirror_obs(s, ops), mirror_act(a, ops)
 
-        def lp(p, s, a):
-            return method.log_prob_halves(p, obs_stats, s, *split_action(a, ops))
+            def lp(p, s, a):
+                return method.log_prob_halves(p, obs_stats, s, *split_action(a, ops))
+        else:  # log π(a|s) = Σ_e log π̂(â_e | M_s(g_e) s), â_e = the element's part of a (docs/methods.md)
+            ms, ma = transform_obs(s, ops, element), transform_act(a, ops, element)
+
+            def lp(p, s, a):
+                sample = jnp.concatenate([a[..., ops.part_index[e]] * ops.part_sign[e]
+                                          for e in range(ops.group_size)], axis=-1)
+                return jnp.sum(method.log_prob(method.policy(p, obs_stats, s), sample), axis=-1)
 
         return dict(logp=lp(params, s, a), mlogp=lp(params, ms, ma),
                     v=method.value(params, obs_stats, s), mv=method.value(params, obs_stats, ms),
@@ -371,7 +383,7 @@ def _entries(spec: Spec):
     for bi, b in enumerate(spec.obs):
         out += [(bi, k) for k in range(b.dim)]
     if spec.side_onehot:
-        out += [(-1, 0), (-1, 1)]
+        out += [(-1, k) for k in range(spec.group_size)]
     return out
 
 
@@ -711,14 +723,65 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
         audit.rows.append(_fail("spec_vs_env_size", f"the spec has {ops.obs_dim} observation and {ops.act_dim} action "
                                 f"entries, the env {env.observation_size} and {env.action_size}"))
         return audit
-    tol = TOLERANCES["mjx" if mjx else "toy"]
-    d = sample_pairs(env, ops, samples, seed, steps if steps is not None else (4 if mjx else 8))
+    if len(spec.generators) == 1:
+        d = _physical_checks(audit, spec, ops, env, 0, "", names, samples, seed, steps, mjx)
+        _policy_checks(audit, ops, {1: ""}, d, samples, seed, net, params, stats)
+        if qp:
+            _fit(audit, spec, ops, d, "", names, seed, mjx)
+    else:  # each generator through the spec with it first, then the policy under every element of G
+        for g, gen in enumerate(spec.generators):
+            view, suffix = spec.with_base(gen.name), f"[{gen.name}]"
+            if mjx and g:
+                rows = joint_table_disagreements(view, env.mj_model, axis=env.mirror_axes[g])
+                audit.rows.append(dataclasses.replace(kinematics_check(view, None, rows),
+                                                      name=f"spec_vs_kinematics{suffix}"))
+                audit.changed += [dict(c, generator=gen.name) for c in kinematics_changes(view, rows)]
+            elif mjx:
+                audit.rows[0] = dataclasses.replace(audit.rows[0], name=f"spec_vs_kinematics{suffix}")
+            dg = _physical_checks(audit, view, view.operators(), env, g, suffix, names, samples, seed, steps, mjx)
+            d = dg if g == 0 else d
+            if qp:
+                _fit(audit, view, view.operators(), dg, suffix, names, seed, mjx)
+        _policy_checks(audit, ops, {e: f"[{element_name(spec, e)}]" for e in range(1, ops.group_size)}, d,
+                       samples, seed, net, params, stats)
+    # the joint rows the model determines replace the operator fit's reading of them, generator by generator
+    several = len(spec.generators) > 1
+    base = spec.generators[0].name if several else None
+    joint_fix = [dict(c, generator=base) if several else c for c in joint_fix]
+    for gen in spec.generators:
+        name = gen.name if several else None
+        if any(c["source"] == "kinematics" and c.get("generator") == name for c in audit.changed + joint_fix):
+            audit.changed = [c for c in audit.changed if not (c["kind"] == "joint" and c["source"] == "qp"
+                                                              and c.get("generator") == name)]
+            prefix = f"{name}: joint " if several else "joint "
+            audit.notes = [n for n in audit.notes if not n.startswith(prefix)]  # `_joint_rows`' notes
+    audit.changed += joint_fix
+    own = [c for c in audit.changed if c.get("generator") in (None, base)]  # rows of [[joints]] and [[obs]]
+    if own:
+        audit.fixed_toml = fixed_toml(standalone_text(spec.path), own)
+    if len(own) < len(audit.changed):
+        audit.notes.append("the changes of the [[generators]] rows are listed, not written into the fixed spec: "
+                           "edit those rows by hand")
+    return audit
 
-    def ms(x):
+
+def element_name(spec: Spec, e: int) -> str:
+    """The group element e's name: its generators' names joined by "·" ("identity" for e = 0)."""
+    return "·".join(g.name for i, g in enumerate(spec.generators) if e >> i & 1) or "identity"
+
+
+def _physical_checks(audit, spec, ops, env, generator, suffix, names, samples, seed, steps, mjx):
+    """obs, reward, dynamics and initial-state symmetry of `spec`'s first mirror against the env's mirror
+    `generator` (rows named with `suffix`). Returns the sampled pairs."""
+    v = _native()
+    tol = TOLERANCES["mjx" if mjx else "toy"]
+    d = sample_pairs(env, ops, samples, seed, steps if steps is not None else (4 if mjx else 8), generator)
+    onehot = list(ops.onehot or ())
+
+    def ms(x):  # M_s with the one-hot left as the env emits it (e_0, in every state)
         y = _mirror_np(x, ops)
-        if ops.onehot is not None:
-            i, j = ops.onehot
-            y[:, [i, j]] = y[:, [j, i]]
+        if onehot:
+            y[:, onehot] = np.asarray(x)[:, onehot]
         return y
 
     keep = np.ones(ops.obs_dim, bool)
@@ -727,9 +790,60 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
             if b.kind == "extrinsic":
                 keep[spec.block_slice(b.name)] = False
     kn = [n for n, k in zip(names, keep) if k]
-    kb = [(spec.obs[b].name, k, spec.obs[b].dim) if b >= 0 else ("onehot", k, 2)
+    kb = [(spec.obs[b].name, k, spec.obs[b].dim) if b >= 0 else ("onehot", k, len(onehot))
           for (b, k), kept in zip(_entries(spec), keep) if kept]
+    paired = _paired(audit, v, samples, tol)
+    paired("obs_symmetry" + suffix, d["mobs"], ms(d["obs"]), kn, keep, blocks=kb)
+    # eq. 9 claims the mirror of the intrinsic state only: an asymmetric task's reward may tell
+    # the hands apart (bimanual-place rewards the right hand's reach), so it is reported, not judged
+    paired("reward_symmetry" + suffix, d["mrew"].reshape(-1, 1), d["rew"].reshape(-1, 1), ["reward"],
+           info=("asymmetric (eq. 9) task: its reward need not be mirror-invariant"
+                 if spec.mode == "asymmetric" else None))
+    paired("dynamics_symmetry" + suffix, d["mobs1"], ms(d["obs1"]), kn, keep, blocks=kb)
+    half = len(d["init"]) // 2
+    init = _on_grid(d["init"])
+    audit.rows.append(_row(v.two_sample_check("initial_symmetry" + suffix, init[:half][:, keep],
+                                              ms(init[half:])[:, keep], alpha=ALPHA, seed=seed,
+                                              entry_names=kn)))
+    return d
 
+
+def _fit(audit, spec, ops, d, suffix, names, seed, mjx):
+    """The nearest signed permutation to the sampled pairs `d` of `spec`'s first mirror and the spec rows
+    it changes; for a spec of several generators (`suffix`) each change names its generator."""
+    v = _native()
+    tol = TOLERANCES["mjx" if mjx else "toy"]
+    onehot = list(ops.onehot or ())
+    # y ≈ M x on physical pairs only (see `sample_pairs`), with the one-hot put in M_s's
+    # convention (the env always emits e_0)
+    x, y = d["fit_obs"], d["fit_mobs"].copy()
+    if onehot:
+        y[:, onehot] = x[:, ops.obs_perm[onehot]]
+    res = v.nearest_operator(x, y, np.asarray(ops.obs_perm, np.int64), np.asarray(ops.obs_sign, np.float64),
+                             qp_groups(spec, v))
+    fit = {k: (res[k] if isinstance(res[k], (str, float, int)) else None) for k in
+           ("status", "objective", "residual_spec", "residual_fit", "rounding_gap")}
+    changes, notes = spec_changes(spec, res["perm"], res["sign"], x, y, tol["obs_symmetry"])
+    fit["perm"] = [int(p) for p in res["perm"]]
+    fit["sign"] = [float(s) for s in res["sign"]]
+    if spec.mode == "asymmetric":
+        _eq8_probe(audit, spec, ops, d, res, names, v, seed)
+        changes = [c for c in changes
+                   if not (c["kind"] == "obs"
+                           and spec.obs[[b.name for b in spec.obs].index(c["name"])].kind == "extrinsic")]
+    if not suffix:
+        audit.qp = fit
+        audit.notes += notes
+        audit.changed = [dict(c, source="qp") for c in changes]
+        return
+    name = spec.generators[0].name
+    audit.qp = {**(audit.qp or {}), name: fit}
+    audit.notes += [f"{name}: {n}" for n in notes]
+    audit.changed += [dict(c, source="qp", generator=name) for c in changes]
+
+
+def _paired(audit, v, samples, tol):
+    """The paired check: a row from `v.paired_check` of (a, b) appended to the audit."""
     def paired(name, a, b, entry_names, mask=None, info=None, blocks=None):
         """`info`: the reason the check is informational (not counted), or None; `blocks`: per
         entry (block, index, dim) (default: each entry a block of its own)."""
@@ -738,55 +852,24 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
             a, b = a.reshape(samples, -1), b.reshape(samples, -1)
         if mask is not None:
             a, b = a[:, mask], b[:, mask]
-        at, rt = tol.get(name) or TOLERANCES["net"][name]
+        at, rt = tol.get(name.split("[")[0]) or TOLERANCES["net"][name.split("[")[0]]
         c = v.paired_check(name, a, b, at, entry_names=entry_names, rtol=rt, max_rate=OUTLIER_RATE, alpha=ALPHA)
         row = _row(c, rt, entry_names, blocks or [(n, 0, 1) for n in entry_names])
         audit.rows.append(dataclasses.replace(row, info=True, detail=f"informational: {info}") if info else row)
 
-    paired("obs_symmetry", d["mobs"], ms(d["obs"]), kn, keep, blocks=kb)
-    # eq. 9 claims the mirror of the intrinsic state only: an asymmetric task's reward may tell
-    # the hands apart (bimanual-place rewards the right hand's reach), so it is reported, not judged
-    paired("reward_symmetry", d["mrew"].reshape(-1, 1), d["rew"].reshape(-1, 1), ["reward"],
-           info=("asymmetric (eq. 9) task: its reward need not be mirror-invariant"
-                 if spec.mode == "asymmetric" else None))
-    paired("dynamics_symmetry", d["mobs1"], ms(d["obs1"]), kn, keep, blocks=kb)
-    half = len(d["init"]) // 2
-    init = _on_grid(d["init"])
-    audit.rows.append(_row(v.two_sample_check("initial_symmetry", init[:half][:, keep],
-                                              ms(init[half:])[:, keep], alpha=ALPHA, seed=seed,
-                                              entry_names=kn)))
-    pt = policy_terms(ops, d["obs"], d["act"], params, stats, seed=seed, net=net)
-    paired("policy_invariance", pt["mlogp"], pt["logp"], ["log_prob"])
-    paired("critic_invariance", pt["mv"], pt["v"], ["value"])
-    paired("ratio_invariance", pt["mratio"], pt["ratio"], ["ratio"])
+    return paired
 
-    if qp:
-        # y ≈ M x on physical pairs only (see `sample_pairs`), with the one-hot put in M_s's
-        # convention (the env always emits (1, 0))
-        x, y = d["fit_obs"], d["fit_mobs"].copy()
-        if ops.onehot is not None:
-            i, j = ops.onehot
-            y[:, [i, j]] = x[:, [j, i]]
-        groups = qp_groups(spec, v)
-        res = v.nearest_operator(x, y, np.asarray(ops.obs_perm, np.int64), np.asarray(ops.obs_sign, np.float64), groups)
-        audit.qp = {k: (res[k] if isinstance(res[k], (str, float, int)) else None) for k in
-                    ("status", "objective", "residual_spec", "residual_fit", "rounding_gap")}
-        changes, notes = spec_changes(spec, res["perm"], res["sign"], x, y, tol["obs_symmetry"])
-        audit.qp["perm"] = [int(p) for p in res["perm"]]
-        audit.qp["sign"] = [float(s) for s in res["sign"]]
-        audit.notes += notes
-        if spec.mode == "asymmetric":
-            _eq8_probe(audit, spec, ops, d, res, names, v, seed)
-            changes = [c for c in changes
-                       if not (c["kind"] == "obs"
-                               and spec.obs[[b.name for b in spec.obs].index(c["name"])].kind == "extrinsic")]
-        audit.changed = [dict(c, source="qp") for c in changes]
-    if joint_fix:  # the joint rows the model determines replace the operator fit's reading of them
-        audit.changed = [c for c in audit.changed if c["kind"] != "joint"] + joint_fix
-        audit.notes = [n for n in audit.notes if not n.startswith("joint ")]  # `_joint_rows`' notes
-    if audit.changed:
-        audit.fixed_toml = fixed_toml(standalone_text(spec.path), audit.changed)
-    return audit
+
+def _policy_checks(audit, ops, suffixes, d, samples, seed, net, params, stats):
+    """policy, critic and ratio invariance of `sym` under each group element e of `suffixes` (e: the
+    rows' name suffix), at the sampled states and actions of `d`."""
+    v = _native()
+    paired = _paired(audit, v, samples, {})
+    for e, suffix in suffixes.items():
+        pt = policy_terms(ops, d["obs"], d["act"], params, stats, seed=seed, net=net, element=e)
+        paired("policy_invariance" + suffix, pt["mlogp"], pt["logp"], ["log_prob"])
+        paired("critic_invariance" + suffix, pt["mv"], pt["v"], ["value"])
+        paired("ratio_invariance" + suffix, pt["mratio"], pt["ratio"], ["ratio"])
 
 
 def _mirror_np(x, ops):

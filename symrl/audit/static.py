@@ -103,9 +103,16 @@ def static_audit(task_or_path) -> StaticAudit:
         # verifier failed on it (an internal error, one line): report it as bad input
         raise SpecError(spec.path, "file", f"rejected by the Rust reader: {e}") from None
     ops = spec.operators()
-    rows = _rows(rust, "rust") + _rows(check_python_operators(ops), "python")
+    rows = _rows(rust, "rust")
+    if len(spec.generators) == 1:
+        rows += _rows(check_python_operators(ops), "python")
+    else:  # each generator's operators as the spec of that mirror alone; the group's are compared below
+        for g in spec.generators:
+            rows += [dataclasses.replace(r, name=f"{r.name}[{g.name}]")
+                     for r in _rows(check_python_operators(spec.subgroup([g.name]).operators()), "python")]
     py_dense = ops.dense()
-    for key in ("M_s", "M_a", "M_split", "M_split_inv", "Mhat_a"):
+    for key in ("M_s", "M_a", "M_split", "M_split_inv", "Mhat_a", "G_M_s", "G_M_a", "parts", "part_sign",
+                "merge_weight"):
         a, b = py_dense[key], np.asarray(rust_dense[key])
         if a.shape != b.shape:
             rows.append(CheckRow(f"readers_agree_{key}", float("inf"), 0.0, False,

@@ -5,13 +5,17 @@ from symrl.symmetry.operators import (
     build_operators,
     left_to_right,
     merge_action,
+    merge_parts,
     mirror_act,
     mirror_obs,
     right_to_left,
     split_action,
     swap_onehot,
+    transform_act,
+    transform_obs,
 )
 from symrl.symmetry.spec import (
+    Generator,
     Joint,
     ObsBlock,
     Spec,
@@ -27,7 +31,8 @@ from symrl.symmetry.spec import (
 )
 
 __all__ = [
-    "Joint", "ObsBlock", "Operators", "Spec", "SpecError", "SpecWarning", "build_operators", "left_to_right",
-    "load_spec", "merge_action", "mirror_act", "mirror_obs", "resolve_spec_path", "right_to_left", "robot_file",
-    "spec_files", "spec_hash", "split_action", "standalone_text", "swap_onehot", "tasks_dir",
+    "Generator", "Joint", "ObsBlock", "Operators", "Spec", "SpecError", "SpecWarning", "build_operators",
+    "left_to_right", "load_spec", "merge_action", "merge_parts", "mirror_act", "mirror_obs", "resolve_spec_path",
+    "right_to_left", "robot_file", "spec_files", "spec_hash", "split_action", "standalone_text", "swap_onehot",
+    "tasks_dir", "transform_act", "transform_obs",
 ]

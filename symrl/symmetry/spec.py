@@ -31,7 +31,9 @@ MODES = ("symmetric", "asymmetric")
 _JOINT_FIELDS = {"name", "side", "flip", "to"}
 _OBS_FIELDS = {"name", "dim", "kind", "joints", "flip", "flip_period", "to"}
 _TASK_FIELDS = {"name", "description", "platform", "source", "mode", "side_onehot", "total_obs", "total_act",
-                "robot"}
+                "robot", "generator", "group_order"}
+_GENERATOR_FIELDS = {"name", "joints", "obs"}
+_GENERATOR_OBS_FIELDS = {"name", "flip", "to"}
 _ROBOT_FIELDS = {"name", "description", "model"}
 _ROBOT_TABLES = ("robot", "joints", "obs")
 ROBOT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
@@ -41,6 +43,8 @@ _KNOWN_FIELDS = {"field", "printed", "used", "note"}
 MAX_FILE_BYTES = 4 << 20
 MAX_JOINTS = 1024
 MAX_OBS_DIM = 4096
+MAX_GENERATORS = 4
+"""The most generators a spec may have, its joint table's own included (|G| at most 16)."""
 
 
 class SpecError(ValueError):
@@ -90,6 +94,21 @@ class ObsBlock:
 
 
 @dataclasses.dataclass(frozen=True)
+class Generator:
+    """One mirror of the spec's symmetry group: the joint table's own (generator 0, from ``[[joints]]``
+    and the blocks' ``flip``/``to``) or a ``[[generators]]`` row (docs/spec.md, "Several generators")."""
+
+    name: str
+    joints: tuple[Joint, ...]
+    """In joint-table order: each joint's side, F and P (an index into the joint table) under this mirror."""
+    flip: tuple[tuple[int, ...], ...]
+    """Per observation block: the entries (within one period if the block's `flip_period`) that change sign;
+    empty for a joint-indexed block."""
+    to: tuple[int, ...]
+    """Per observation block: the index of the block it maps to (its own for a joint-indexed block)."""
+
+
+@dataclasses.dataclass(frozen=True)
 class Spec:
     """A parsed, validated symmetry spec."""
 
@@ -108,14 +127,63 @@ class Spec:
     """The robot the spec names (``task.robot``), or None for a spec with its own joint table."""
     robot_file: str | None = None
     """The robot's file (``robots/<robot>.toml`` beside the spec) the joints and `use` blocks come from."""
+    generator: str = "mirror"
+    """The name of the joint table's own mirror (``task.generator``)."""
+    extra_generators: tuple[Generator, ...] = ()
+    """The ``[[generators]]`` rows: the group's further generators."""
+    group_order: int | None = None
+    """``task.group_order`` as written (the static audit checks it), or None."""
 
     @property
     def act_dim(self) -> int:
         return len(self.joints)
 
     @property
+    def generators(self) -> tuple[Generator, ...]:
+        """Every generator: the joint table's mirror first, then the ``[[generators]]`` rows."""
+        base = Generator(self.generator, self.joints, tuple(b.flip for b in self.obs), tuple(b.to for b in self.obs))
+        return (base, *self.extra_generators)
+
+    @property
+    def group_size(self) -> int:
+        """|G| = 2^k for k generators (commuting involutions; 2 for a spec of one mirror)."""
+        return 2 ** (1 + len(self.extra_generators))
+
+    @property
     def obs_dim(self) -> int:
-        return sum(b.dim for b in self.obs) + (2 if self.side_onehot else 0)
+        return sum(b.dim for b in self.obs) + (self.group_size if self.side_onehot else 0)
+
+    def with_base(self, name: str) -> "Spec":
+        """The same spec and group with generator `name` first: the joint table and the blocks' flips are
+        that generator's (what the rollout audit checks it through). The one-hot's entries are indexed
+        by the reordered group."""
+        return self._ordered([name] + [g.name for g in self.generators if g.name != name])
+
+    def subgroup(self, names) -> "Spec":
+        """The spec restricted to the generators `names` (in the spec's order; the first kept becomes the
+        joint table's mirror): the task with a smaller group, e.g. the left-right mirror alone of a K4 spec.
+
+        Raises:
+            SpecError: a name that is not one of the spec's generators, or no name.
+        """
+        names = list(names)
+        known = [g.name for g in self.generators]
+        for n in names:
+            if n not in known:
+                raise SpecError(self.path, "generators", f"no generator {n!r}; the spec's: {', '.join(known)}")
+        if not names:
+            raise SpecError(self.path, "generators", "no generator to keep")
+        return self._ordered([g.name for g in self.generators if g.name in names])
+
+    def _ordered(self, names: list[str]) -> "Spec":
+        """The spec with the generators `names` (existing names), in that order."""
+        by_name = {g.name: g for g in self.generators}
+        keep = [by_name[n] for n in names]
+        base = keep[0]
+        obs = tuple(b if b.joints else dataclasses.replace(b, flip=f, to=t)
+                    for b, f, t in zip(self.obs, base.flip, base.to))
+        return dataclasses.replace(self, joints=base.joints, obs=obs, generator=base.name,
+                                   extra_generators=tuple(keep[1:]), group_order=None)
 
     @property
     def symmetric(self) -> bool:
@@ -145,13 +213,16 @@ class Spec:
 def spec_hash(spec: Spec) -> str:
     """The sha256 (hex) of what a trained policy depends on in `spec`: its mode, side one-hot, joint
     table (name, side, F_joint, P_joint) and observation blocks (name, dim, kind, joint-indexed,
-    flip, flip period, `to`), as the parsed `Spec` holds them. Comments, whitespace, key order, the
+    flip, flip period, `to`) and further generators, as the parsed `Spec` holds them. Comments, whitespace, key order, the
     printed dimensions, the [task] text and the [train] / [env] tables (which a run records itself)
     do not change it; one changed flip, sign, permutation or block does. A spec that takes its joint
     table from its robot's file hashes as the same spec written standalone (`standalone_text`)."""
     content = {"mode": spec.mode, "side_onehot": spec.side_onehot,
                "joints": [[j.name, j.side, j.flip, j.to] for j in spec.joints],
                "obs": [[b.name, b.dim, b.kind, b.joints, list(b.flip), b.flip_period, b.to] for b in spec.obs]}
+    if spec.extra_generators:  # a spec of one mirror hashes as it did before generators existed
+        content["generators"] = [[g.name, [[j.name, j.side, j.flip, j.to] for j in g.joints],
+                                  [list(f) for f in g.flip], list(g.to)] for g in spec.generators]
     return hashlib.sha256(json.dumps(content, separators=(",", ":")).encode()).hexdigest()
 
 
@@ -374,25 +445,28 @@ def _take_robot_blocks(file: str, brows: list, robot: _Robot | None) -> list:
     return out
 
 
-def _parse_joints(file: str, rows: list) -> tuple[Joint, ...]:
+def _parse_joints(file: str, rows: list, section: str = "joints") -> tuple[Joint, ...]:
+    """The joint rows `rows` (of ``[[joints]]``, or of a generator's ``joints`` list: `section`), in their
+    order; each `to` an index into `rows`."""
     if not rows:
-        raise SpecError(file, "joints", "the joint list is empty")
+        raise SpecError(file, section, "the joint list is empty")
     if len(rows) > MAX_JOINTS:
-        raise SpecError(file, "joints", f"{len(rows)} rows, more than the {MAX_JOINTS} a spec may list")
-    names = _index_rows(rows, "joints", "joint", _JOINT_FIELDS, file)
+        raise SpecError(file, section, f"{len(rows)} rows, more than the {MAX_JOINTS} a spec may list")
+    names = _index_rows(rows, section, "joint", _JOINT_FIELDS, file)
     joints, targeted = [], {}
     for i, r in enumerate(rows):
-        side = _get(r, "side", str, f"joints[{i}].side", file)
+        side = _get(r, "side", str, f"{section}[{i}].side", file)
         if side not in SIDES:
-            raise SpecError(file, f"joints[{i}].side", f"must be one of L, R, L+R, got {side!r}")
-        flip = _get(r, "flip", int, f"joints[{i}].flip", file)
+            raise SpecError(file, f"{section}[{i}].side", f"must be one of L, R, L+R, got {side!r}")
+        flip = _get(r, "flip", int, f"{section}[{i}].flip", file)
         if flip not in (1, -1):
-            raise SpecError(file, f"joints[{i}].flip", f"must be 1 or -1, got {flip}")
-        to = _get(r, "to", str, f"joints[{i}].to", file)
+            raise SpecError(file, f"{section}[{i}].flip", f"must be 1 or -1, got {flip}")
+        to = _get(r, "to", str, f"{section}[{i}].to", file)
         if to not in names:
-            raise SpecError(file, f"joints[{i}].to", f"unknown joint {to!r}")
+            raise SpecError(file, f"{section}[{i}].to", f"unknown joint {to!r}")
         if to in targeted:
-            raise SpecError(file, f"joints[{i}].to", f"{to!r} is already the target of joints[{targeted[to]}]")
+            raise SpecError(file, f"{section}[{i}].to",
+                            f"{to!r} is already the target of {section}[{targeted[to]}]")
         targeted[to] = i
         joints.append(Joint(r["name"], side, flip, names[to]))
     return tuple(joints)
@@ -432,19 +506,10 @@ def _parse_blocks(file: str, brows: list, n: int, known: dict, mismatch) -> tupl
                 if f in r:
                     raise SpecError(file, f"obs[{i}].{f}",
                                     "not allowed on a joint-indexed block (it follows the joint list)")
-        flip = _get(r, "flip", list, f"obs[{i}].flip", file, [])
         period = _get(r, "flip_period", int, f"obs[{i}].flip_period", file, None)
         if period is not None and (period < 1 or dims[i] % period):
             raise SpecError(file, f"obs[{i}].flip_period", f"{period} does not divide dim {dims[i]}")
-        span = period or dims[i]
-        for x in flip:
-            if not isinstance(x, int) or isinstance(x, bool):
-                raise SpecError(file, f"obs[{i}].flip", f"indices must be integers, got {x!r}")
-            if not 0 <= x < span:
-                raise SpecError(file, f"obs[{i}].flip",
-                                f"index {x} out of range for {'period' if period else 'dim'} {span}")
-        if len(set(flip)) != len(flip):
-            raise SpecError(file, f"obs[{i}].flip", f"duplicate index in {flip}")
+        flip = _parse_flip(file, f"obs[{i}]", r, dims[i], period)
         to = i
         if "to" in r:
             t = _get(r, "to", str, f"obs[{i}].to", file)
@@ -460,6 +525,108 @@ def _parse_blocks(file: str, brows: list, n: int, known: dict, mismatch) -> tupl
         btargeted[to] = i
         blocks.append(ObsBlock(r["name"], dims[i], kind, bool(is_j), tuple(flip), period, to, r["dim"]))
     return blocks, dims
+
+
+def _parse_flip(file: str, where: str, r: dict, dim: int, period: int | None) -> list[int]:
+    """The ``flip`` list of the row `r` at `where`: distinct integer indices inside the block (of dim `dim`),
+    or inside one period."""
+    flip = _get(r, "flip", list, f"{where}.flip", file, [])
+    span = period or dim
+    for x in flip:
+        if not isinstance(x, int) or isinstance(x, bool):
+            raise SpecError(file, f"{where}.flip", f"indices must be integers, got {x!r}")
+        if not 0 <= x < span:
+            raise SpecError(file, f"{where}.flip", f"index {x} out of range for {'period' if period else 'dim'} {span}")
+    if len(set(flip)) != len(flip):
+        raise SpecError(file, f"{where}.flip", f"duplicate index in {flip}")
+    return flip
+
+
+def _parse_generators(file: str, rows: list, joints: tuple[Joint, ...], blocks: list[ObsBlock],
+                      base: str) -> tuple[Generator, ...]:
+    """The ``[[generators]]`` rows: each lists every joint once (side, flip, partner) and every block that
+    is not joint-indexed once (its flips and partner); `base` is the joint table's own generator's name."""
+    jindex = {j.name: i for i, j in enumerate(joints)}
+    bindex = {b.name: i for i, b in enumerate(blocks)}
+    seen: dict[str, str] = {base: "task.generator"}
+    out = []
+    for g, r in enumerate(rows):
+        where = f"generators[{g}]"
+        if not isinstance(r, dict):
+            raise SpecError(file, where, "expected a table")
+        _check_unknown(r, _GENERATOR_FIELDS, where, file)
+        name = _get(r, "name", str, f"{where}.name", file)
+        if not name:
+            raise SpecError(file, f"{where}.name", "must not be empty")
+        if name in seen:
+            raise SpecError(file, f"{where}.name", f"duplicate generator name {name!r} (also {seen[name]})")
+        seen[name] = where
+        jrows = _get(r, "joints", list, f"{where}.joints", file)
+        row_of: dict[str, int] = {}
+        for i, jr in enumerate(jrows):
+            w = f"{where}.joints[{i}]"
+            if not isinstance(jr, dict):
+                raise SpecError(file, w, "expected a table")
+            _check_unknown(jr, _JOINT_FIELDS, w, file)
+            n = _get(jr, "name", str, f"{w}.name", file)
+            if n not in jindex:
+                raise SpecError(file, f"{w}.name", f"unknown joint {n!r}")
+            if n in row_of:
+                raise SpecError(file, f"{w}.name", f"joint {n!r} is already {where}.joints[{row_of[n]}]")
+            row_of[n] = i
+        missing = [j.name for j in joints if j.name not in row_of]
+        if missing:
+            raise SpecError(file, f"{where}.joints", f"no row for joint {missing[0]!r} (a generator lists every "
+                                                     "joint once)")
+        parsed = _parse_joints(file, jrows, f"{where}.joints")  # in the rows' order; `to` indexes the rows
+        gjoints = []
+        for j in joints:
+            row = parsed[row_of[j.name]]
+            gjoints.append(Joint(j.name, row.side, row.flip, jindex[parsed[row.to].name]))
+        orows = _get(r, "obs", list, f"{where}.obs", file, [])
+        brow_of: dict[str, int] = {}
+        for i, orow in enumerate(orows):
+            w = f"{where}.obs[{i}]"
+            if not isinstance(orow, dict):
+                raise SpecError(file, w, "expected a table")
+            _check_unknown(orow, _GENERATOR_OBS_FIELDS, w, file)
+            n = _get(orow, "name", str, f"{w}.name", file)
+            if n not in bindex:
+                raise SpecError(file, f"{w}.name", f"unknown block {n!r}")
+            if blocks[bindex[n]].joints:
+                raise SpecError(file, f"{w}.name", f"{n!r} is joint-indexed: it follows the generator's joint rows "
+                                                   "and is not listed")
+            if n in brow_of:
+                raise SpecError(file, f"{w}.name", f"block {n!r} is already {where}.obs[{brow_of[n]}]")
+            brow_of[n] = i
+        missing = [b.name for b in blocks if not b.joints and b.name not in brow_of]
+        if missing:
+            raise SpecError(file, f"{where}.obs", f"no row for block {missing[0]!r} (a generator lists every block "
+                                                  "that is not joint-indexed once)")
+        flips, tos, targeted = [], [], {}
+        for k, b in enumerate(blocks):
+            if b.joints:
+                flips.append(())
+                tos.append(k)
+                continue
+            i = brow_of[b.name]
+            w = f"{where}.obs[{i}]"
+            orow = orows[i]
+            flips.append(tuple(_parse_flip(file, w, orow, b.dim, b.flip_period)))
+            to = k
+            if "to" in orow:
+                t = _get(orow, "to", str, f"{w}.to", file)
+                if t not in bindex or blocks[bindex[t]].joints:
+                    raise SpecError(file, f"{w}.to", f"{t!r} is not a block that is not joint-indexed")
+                to = bindex[t]
+                if blocks[to].dim != b.dim:
+                    raise SpecError(file, f"{w}.to", f"block {t!r} has dim {blocks[to].dim}, {b.name!r} has dim {b.dim}")
+            if to in targeted:
+                raise SpecError(file, f"{w}.to", f"{blocks[to].name!r} is already the target of {targeted[to]}")
+            targeted[to] = w
+            tos.append(to)
+        out.append(Generator(name, tuple(gjoints), tuple(flips), tuple(tos)))
+    return tuple(out)
 
 
 def _parse(file: str, raw: dict) -> Spec:
@@ -522,11 +689,33 @@ def _parse(file: str, raw: dict) -> Spec:
     if unused:
         raise SpecError(file, "known_inconsistencies", f"{unused[0]!r} is listed but the spec is consistent there")
 
+    generator = _get(task, "generator", str, "task.generator", file, "mirror")
+    if not generator:
+        raise SpecError(file, "task.generator", "must not be empty")
+    group_order = _get(task, "group_order", int, "task.group_order", file, None)
+    if group_order is not None and group_order < 1:
+        raise SpecError(file, "task.group_order", f"must be at least 1, got {group_order}")
+    grows = _get(raw, "generators", list, "generators", file, [])
+    if grows and robot is not None:
+        raise SpecError(file, "generators", "a spec with generators lists its own joint table (it names no robot, "
+                                            "task.robot)")
+    if grows and mode == "asymmetric":
+        raise SpecError(file, "generators", 'mode = "asymmetric" (eq. 9) allows one generator only')
+    if len(grows) > MAX_GENERATORS - 1:
+        raise SpecError(file, "generators", f"{len(grows)} rows, more than the {MAX_GENERATORS - 1} a spec may list "
+                                            f"(|G| at most {2 ** MAX_GENERATORS})")
+    extra = _parse_generators(file, grows, joints, blocks, generator)
+    order = 2 ** (1 + len(extra))
+    if extra and onehot and sum(dims) + order > MAX_OBS_DIM:
+        raise SpecError(file, "generators", f"the one-hot's {order} entries bring the observation to "
+                                            f"{sum(dims) + order} entries, more than the {MAX_OBS_DIM} a spec may have")
+
     return Spec(
         path=file, name=name, mode=mode, side_onehot=onehot, joints=joints, obs=tuple(blocks),
         warnings=tuple(warns), train=dict(raw.get("train", {})), env=dict(raw.get("env", {})),
         task={k: v for k, v in task.items() if k != "robot"}, robot=task.get("robot"),
-        robot_file=robot.path if robot else None,
+        robot_file=robot.path if robot else None, generator=generator, extra_generators=extra,
+        group_order=group_order,
     )
 
 

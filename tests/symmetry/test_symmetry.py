@@ -37,7 +37,7 @@ def test_operators_are_involutions(path):
         m = d[key]
         np.testing.assert_array_equal(m @ m, np.eye(len(m)), err_msg=key)
     # eq. 3: M_a = M_split^-1 ∘ swap(M̂_a^-1, M̂_a) ∘ M_split
-    h = ops.half_dim
+    h = len(d["Mhat_a"])  # the joint table's own halves (for a spec of several mirrors, not the base joints)
     z = np.zeros((h, h))
     swap = np.block([[z, np.linalg.inv(d["Mhat_a"])], [d["Mhat_a"], z]])
     np.testing.assert_allclose(d["M_split_inv"] @ swap @ d["M_split"], d["M_a"], atol=1e-12)
@@ -128,7 +128,8 @@ def test_python_and_rust_dense_operators_agree():
     for path in SPECS:
         py = load_spec(path, warn=False).operators().dense()
         rs = _verify.dense_operators(str(path))
-        for key in ("M_s", "M_a", "M_split", "M_split_inv", "Mhat_a"):
+        for key in ("M_s", "M_a", "M_split", "M_split_inv", "Mhat_a", "G_M_s", "G_M_a", "parts", "part_sign",
+                    "merge_weight"):
             np.testing.assert_array_equal(py[key], np.asarray(rs[key]), err_msg=f"{path.name}: {key}")
 
 

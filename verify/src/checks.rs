@@ -2,13 +2,17 @@
 //!
 //! Index checks count violations (tolerance 0); matrix checks compute dense residuals with faer
 //! and use a dimension-scaled tolerance `n · ε · 8`. Every failing check names its worst entries.
+//!
+//! A spec with further generators ([`static_group_checks`]) gets the same checks for each of them,
+//! named with the generator in brackets (`obs_involution[front-hind]`), and the checks of the
+//! group ([`GROUP_CHECK_NAMES`]).
 
 use std::collections::BTreeMap;
 
 use faer::Mat;
 
 use crate::error::VerifyError;
-use crate::ops::{fmt_index, Operators};
+use crate::ops::{fmt_index, Group, Operators};
 use crate::spec::Side;
 
 /// How many offending entries a `detail` names before "and N more".
@@ -79,6 +83,32 @@ pub const CHECK_NAMES: [&str; 12] = [
     "split_sides",
     "onehot_swap",
 ];
+
+/// The names of the checks of a group of several generators, after each generator's
+/// [`CHECK_NAMES`] (`group_order` alone also runs for one generator whose spec declares
+/// `task.group_order`).
+pub const GROUP_CHECK_NAMES: [&str; 3] = ["generators_commute", "group_order", "parts_cover"];
+
+/// Runs every static check of a spec's group: [`static_checks`] on the joint table's generator
+/// (with [`CHECK_NAMES`]), then on each further generator (named `<check>[<generator>]`), then,
+/// with more than one generator, [`GROUP_CHECK_NAMES`].
+pub fn static_group_checks(group: &Group) -> Result<Report, VerifyError> {
+    let mut report = static_checks(&group.generators[0])?;
+    for (name, ops) in group.names.iter().zip(&group.generators).skip(1) {
+        for mut c in static_checks(ops)?.checks {
+            c.name = format!("{}[{name}]", c.name);
+            report.checks.push(c);
+        }
+    }
+    if group.generators.len() > 1 {
+        report.checks.push(commute_check(group));
+        report.checks.push(group_order_check(group));
+        report.checks.push(parts_cover_check(group));
+    } else if group.declared_order.is_some() {
+        report.checks.push(group_order_check(group));
+    }
+    Ok(report)
+}
 
 /// Runs every static check on `ops`.
 pub fn static_checks(ops: &Operators) -> Result<Report, VerifyError> {
@@ -437,13 +467,18 @@ fn split_inverse_check(ops: &Operators) -> Check {
 
 /// Renders one row of a matrix over the joints as `-left_knee + 0.5·torso`.
 fn render_row(ops: &Operators, m: &Mat<f64>, i: usize) -> String {
+    render_row_by(|j| ops.joint_name(j), m, i)
+}
+
+/// Renders row `i` of `m` with column `j` named `name(j)`.
+fn render_row_by(name: impl Fn(usize) -> String, m: &Mat<f64>, i: usize) -> String {
     let mut terms = Vec::new();
     for j in 0..m.ncols() {
         let c = m[(i, j)];
         if c == 0.0 {
             continue;
         }
-        let name = ops.joint_name(j);
+        let name = name(j);
         let term = if c == 1.0 {
             format!("+{name}")
         } else if c == -1.0 {
@@ -597,45 +632,257 @@ fn split_sides_check(ops: &Operators) -> Check {
     Check::new("split_sides", count as f64, 0.0, detail)
 }
 
-/// M_s swaps the one-hot pair: `M_s e_i = e_j` and `M_s e_j = e_i`.
+/// M_s maps the one-hot as its generator does: with two entries it swaps the pair (`M_s e_i = e_j`,
+/// `M_s e_j = e_i`); with |G| entries, generator `g_i` maps entry `b` to entry `b xor 2^i`.
 fn onehot_check(ops: &Operators, m_s: &Mat<f64>) -> Check {
     let n = ops.obs_dim;
     let t = tol(n);
-    let Some((i, j)) = ops.onehot else {
+    let entries = &ops.onehot_entries;
+    if entries.is_empty() {
         return Check::new(
             "onehot_swap",
             0.0,
             t,
             "no one-hot (side_onehot = false): skipped".into(),
         );
-    };
+    }
     let e = |k: usize| Mat::<f64>::from_fn(n, 1, |r, _| if r == k { 1.0 } else { 0.0 });
-    let r1 = max_abs(&(m_s * e(i) - e(j)));
-    let r2 = max_abs(&(m_s * e(j) - e(i)));
-    let residual = nan_max(r1, r2);
-    let detail = if residual <= t {
-        format!("M_s swaps {} ↔ {}", ops.obs_name(i), ops.obs_name(j))
-    } else {
-        let mut p = Vec::new();
-        for (from, to, r) in [(i, j, r1), (j, i, r2)] {
-            if exceeds(r, t) {
-                p.push(format!(
-                    "M_s does not map {} to {} (entry {} reads {} with sign {})",
-                    ops.obs_name(from),
-                    ops.obs_name(to),
-                    ops.obs_name(to),
-                    if ops.obs_perm[to] < n {
-                        ops.obs_name(ops.obs_perm[to])
-                    } else {
-                        "out of range".into()
-                    },
-                    fmt_sign(ops.obs_sign[to])
-                ));
-            }
+    let bit = ops.onehot_bit;
+    let mut residual = 0.0;
+    let mut problems = Vec::new();
+    for (b, &from) in entries.iter().enumerate() {
+        let Some(&to) = entries.get(b ^ bit) else {
+            continue; // a bit past the one-hot: raw arrays have two entries and bit 1
+        };
+        let r = max_abs(&(m_s * e(from) - e(to)));
+        residual = nan_max(residual, r);
+        if exceeds(r, t) {
+            problems.push(format!(
+                "M_s does not map {} to {} (entry {} reads {} with sign {})",
+                ops.obs_name(from),
+                ops.obs_name(to),
+                ops.obs_name(to),
+                if ops.obs_perm[to] < n {
+                    ops.obs_name(ops.obs_perm[to])
+                } else {
+                    "out of range".into()
+                },
+                fmt_sign(ops.obs_sign[to])
+            ));
         }
-        p.join("; ")
+    }
+    let detail = if !problems.is_empty() {
+        name_some(problems)
+    } else if entries.len() == 2 {
+        format!(
+            "M_s swaps {} ↔ {}",
+            ops.obs_name(entries[0]),
+            ops.obs_name(entries[1])
+        )
+    } else {
+        format!(
+            "M_s maps onehot[b] to onehot[b xor {bit}] for each of the {} entries",
+            entries.len()
+        )
     };
     Check::new("onehot_swap", residual, t, detail)
+}
+
+/// Every pair of generators commutes on observations and on actions: the residual is the largest
+/// `‖M(g_i) M(g_j) − M(g_j) M(g_i)‖_max` over the pairs and both operators. A failing detail names
+/// the first pair that does not commute and its first differing entry (a joint before an
+/// observation entry), with both products' rows.
+fn commute_check(group: &Group) -> Check {
+    let g = &group.generators;
+    let g0 = &g[0];
+    let t = tol(g0.obs_dim.max(g0.act_dim));
+    let dense: Vec<(Mat<f64>, Mat<f64>)> = g.iter().map(|o| (o.m_s(), o.m_a())).collect();
+    let mut residual = 0.0;
+    let mut first: Option<String> = None; // the first pair that does not commute
+    let mut failing = 0usize;
+    let mut pairs = 0usize;
+    for i in 0..g.len() {
+        for j in i + 1..g.len() {
+            pairs += 1;
+            let (a_s, a_a) = &dense[i];
+            let (b_s, b_a) = &dense[j];
+            let (ab_s, ba_s) = (a_s * b_s, b_s * a_s);
+            let (ab_a, ba_a) = (a_a * b_a, b_a * a_a);
+            let (d_s, d_a) = (&ab_s - &ba_s, &ab_a - &ba_a);
+            residual = nan_max(residual, nan_max(max_abs(&d_s), max_abs(&d_a)));
+            let rows_over = |d: &Mat<f64>| {
+                (0..d.nrows())
+                    .filter(|&r| (0..d.ncols()).any(|c| exceeds(d[(r, c)].abs(), t)))
+                    .collect::<Vec<_>>()
+            };
+            let (bad_s, bad_a) = (rows_over(&d_s), rows_over(&d_a));
+            if bad_s.is_empty() && bad_a.is_empty() {
+                continue;
+            }
+            failing += 1;
+            if first.is_some() {
+                continue;
+            }
+            let (a, b) = (&group.names[i], &group.names[j]);
+            let entry = match bad_a.first() {
+                Some(&r) => format!(
+                    "joint {}: {a}·{b} gives {}, {b}·{a} gives {}",
+                    g0.joint_name(r),
+                    render_row_by(|c| g0.joint_name(c), &ab_a, r),
+                    render_row_by(|c| g0.joint_name(c), &ba_a, r)
+                ),
+                None => {
+                    let r = bad_s[0];
+                    format!(
+                        "obs {}: {a}·{b} gives {}, {b}·{a} gives {}",
+                        g0.obs_name(r),
+                        render_row_by(|c| g0.obs_name(c), &ab_s, r),
+                        render_row_by(|c| g0.obs_name(c), &ba_s, r)
+                    )
+                }
+            };
+            first = Some(format!(
+                "{a} and {b} do not commute: {entry} ({} of {} joints and {} of {} observation \
+                 entries differ)",
+                bad_a.len(),
+                g0.act_dim,
+                bad_s.len(),
+                g0.obs_dim
+            ));
+        }
+    }
+    let detail = match (first, failing) {
+        (None, _) => format!(
+            "{pairs} pair{} of generators commute{}: M_s ({d} × {d}), M_a ({n} × {n})",
+            if pairs == 1 { "" } else { "s" },
+            if pairs == 1 { "s" } else { "" },
+            d = g0.obs_dim,
+            n = g0.act_dim
+        ),
+        (Some(first), 1) => first,
+        (Some(first), 2) => format!("{first}; and 1 more pair"),
+        (Some(first), k) => format!("{first}; and {} more pairs", k - 1),
+    };
+    Check::new("generators_commute", residual, t, detail)
+}
+
+/// The 2^k products of the k generators are pairwise distinct signed permutations (observations
+/// and actions together; the one-hot, which tells every element apart by construction, left out),
+/// and `task.group_order`, where declared, is 2^k. The residual counts the products that repeat an
+/// earlier one, plus 1 for a declared order other than 2^k.
+fn group_order_check(group: &Group) -> Check {
+    let k = group.generators.len();
+    let order = group.order();
+    let elements = group.elements();
+    let onehot = &group.generators[0].onehot_entries;
+    let same = |a: &crate::ops::Element, b: &crate::ops::Element| {
+        a.act_perm == b.act_perm
+            && a.act_sign == b.act_sign
+            && (0..a.obs_perm.len())
+                .filter(|i| !onehot.contains(i))
+                .all(|i| a.obs_perm[i] == b.obs_perm[i] && a.obs_sign[i] == b.obs_sign[i])
+    };
+    let mut repeats = Vec::new(); // (b, the first c < b equal to it)
+    for b in 1..order {
+        if let Some(c) = (0..b).find(|&c| same(&elements[c], &elements[b])) {
+            repeats.push((b, c));
+        }
+    }
+    let distinct = order - repeats.len();
+    let wrong_declared = group.declared_order.filter(|&d| d != order);
+    let mut problems = Vec::new();
+    if let Some(d) = wrong_declared {
+        problems.push(format!(
+            "declared group_order {d}, actual {order} (2^{k} for {k} generator{})",
+            if k == 1 { "" } else { "s" }
+        ));
+    }
+    if !repeats.is_empty() {
+        let named: Vec<String> = repeats
+            .iter()
+            .map(|&(b, c)| {
+                format!(
+                    "elements {} and {} coincide",
+                    group.element_name(c),
+                    group.element_name(b)
+                )
+            })
+            .collect();
+        problems.push(format!(
+            "only {distinct} of the {order} products are distinct (the one-hot aside): {}",
+            name_some(named)
+        ));
+    }
+    let detail = if problems.is_empty() {
+        let declared = match group.declared_order {
+            Some(d) => format!("declared {d}"),
+            None => "none declared".to_owned(),
+        };
+        format!(
+            "|G| = {order}: the {order} products of {k} generator{} are distinct ({declared})",
+            if k == 1 { "" } else { "s" }
+        )
+    } else {
+        problems.join("; ")
+    };
+    let residual = repeats.len() + usize::from(wrong_declared.is_some());
+    Check::new("group_order", residual as f64, 0.0, detail)
+}
+
+/// Every joint is placed by at least one part (some element's image of a base joint); the residual
+/// is the number of joints no part places.
+fn parts_cover_check(group: &Group) -> Check {
+    let g0 = &group.generators[0];
+    let n = g0.act_dim;
+    let base = group.base_joints();
+    let mut placed = vec![false; n];
+    for row in group.parts().idx {
+        for j in row {
+            if j < n {
+                placed[j] = true;
+            }
+        }
+    }
+    let missing: Vec<usize> = (0..n).filter(|&j| !placed[j]).collect();
+    let base_names = |limit: usize| {
+        let mut s = base
+            .iter()
+            .take(limit)
+            .map(|&j| g0.joint_name(j))
+            .collect::<Vec<_>>()
+            .join(", ");
+        if base.len() > limit {
+            s.push_str(&format!(" and {} more", base.len() - limit));
+        }
+        s
+    };
+    let detail = if missing.is_empty() {
+        format!(
+            "h = {} base joints × {} elements place every one of the {n} joints",
+            base.len(),
+            group.order()
+        )
+    } else {
+        let mut names = missing
+            .iter()
+            .take(MAX_NAMED)
+            .map(|&j| g0.joint_name(j))
+            .collect::<Vec<_>>()
+            .join(", ");
+        if missing.len() > MAX_NAMED {
+            names.push_str(&format!(" and {} more", missing.len() - MAX_NAMED));
+        }
+        let base = if base.is_empty() {
+            "no joint is L or L+R under every generator".to_owned()
+        } else {
+            format!("base joints: {}", base_names(MAX_NAMED))
+        };
+        format!(
+            "{} of the {n} joints placed by no part: {names} ({base})",
+            missing.len()
+        )
+    };
+    Check::new("parts_cover", missing.len() as f64, 0.0, detail)
 }
 
 #[cfg(test)]

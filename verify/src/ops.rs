@@ -3,11 +3,22 @@
 //! Every operator is a signed permutation `mirror(x)[i] = sign[i] · x[perm[i]]`, so its matrix
 //! has `M[i, perm[i]] = sign[i]`. The dense builders (faer) exist for the checks and for the
 //! Python tests that compare against an independent reader; training uses the index arrays.
+//!
+//! A spec with further generators (`[[generators]]`) defines one such set of operators per
+//! generator ([`Group::generators`]); the group's elements are their products ([`Group::element`],
+//! docs/methods.md "Groups of several generators").
 
 use faer::Mat;
 
 use crate::error::VerifyError;
 use crate::spec::{Kind, Mode, Side, Spec, MAX_JOINTS, MAX_OBS_DIM};
+
+/// The names of the generators, the joint table's first, e.g. `["left-right", "front-hind"]`.
+fn generator_names(spec: &Spec) -> Vec<String> {
+    std::iter::once(spec.task.generator.clone())
+        .chain(spec.generators.iter().map(|g| g.name.clone()))
+        .collect()
+}
 
 /// Index value standing for "out of range" (a negative index in raw input).
 pub const OUT_OF_RANGE: usize = usize::MAX;
@@ -27,8 +38,15 @@ pub struct Operators {
     pub right: Vec<usize>,
     /// M̂_a = diag(half_sign), `half_sign[k] = act_sign[left[k]]`; `[h]`.
     pub half_sign: Vec<f64>,
-    /// The §2.5 one-hot: `(i, j)` with `(s[i], s[j]) = (1, 0)`, swapped by M_s.
+    /// The §2.5 one-hot: `(i, j)` with `(s[i], s[j]) = (1, 0)`, swapped by M_s (`i` its entry 0,
+    /// `j` the entry this operator maps it to).
     pub onehot: Option<(usize, usize)>,
+    /// Every entry of the one-hot, `onehot[b]` at `onehot_entries[b]`: |G| of them for a spec
+    /// (2 with one generator), `[i, j]` for raw arrays; empty without a one-hot.
+    pub onehot_entries: Vec<usize>,
+    /// This operator's generator `g_i` maps one-hot entry `b` to entry `b xor onehot_bit`
+    /// (`onehot_bit = 2^i`; 1 for the joint table's mirror and for raw arrays).
+    pub onehot_bit: usize,
     pub obs_dim: usize,
     pub act_dim: usize,
     /// Observation layout: block `b` occupies `block_offsets[b] .. block_offsets[b] + block_dims[b]`.
@@ -60,12 +78,32 @@ pub struct DenseOperators {
 }
 
 impl Operators {
-    /// Builds the operators of a validated spec, exactly as docs/spec.md defines them.
+    /// Builds the operators of a validated spec, exactly as docs/spec.md defines them: those of
+    /// the joint table's mirror (generator 0), with the one-hot of |G| entries of a spec with
+    /// further generators.
     pub fn from_spec(spec: &Spec) -> Operators {
-        let act_perm: Vec<usize> = spec.joints.iter().map(|j| j.to).collect();
-        let act_sign: Vec<f64> = spec.joints.iter().map(|j| f64::from(j.flip)).collect();
-        let joint_sides: Vec<Side> = spec.joints.iter().map(|j| j.side).collect();
-        let left: Vec<usize> = (0..spec.joints.len())
+        Operators::of_generator(spec, 0)
+    }
+
+    /// The operators of generator `g` of a validated spec: 0 the joint table's mirror,
+    /// `g ≥ 1` the row `spec.generators[g - 1]`.
+    ///
+    /// # Panics
+    /// If `g > spec.generators.len()`.
+    pub fn of_generator(spec: &Spec, g: usize) -> Operators {
+        assert!(
+            g <= spec.generators.len(),
+            "generator {g} of a spec with {} generators",
+            1 + spec.generators.len()
+        );
+        let rows = match g {
+            0 => &spec.joints,
+            _ => &spec.generators[g - 1].joints,
+        };
+        let act_perm: Vec<usize> = rows.iter().map(|j| j.to).collect();
+        let act_sign: Vec<f64> = rows.iter().map(|j| f64::from(j.flip)).collect();
+        let joint_sides: Vec<Side> = rows.iter().map(|j| j.side).collect();
+        let left: Vec<usize> = (0..rows.len())
             .filter(|&i| matches!(joint_sides[i], Side::L | Side::LR))
             .collect();
         let right = left.iter().map(|&i| act_perm[i]).collect();
@@ -77,8 +115,14 @@ impl Operators {
             block_offsets.push(off);
             off += b.dim;
         }
-        let onehot = spec.task.side_onehot.then_some((off, off + 1));
-        let obs_dim = off + if onehot.is_some() { 2 } else { 0 };
+        let order = 1usize << (1 + spec.generators.len());
+        let bit = 1usize << g;
+        let onehot_entries: Vec<usize> = match spec.task.side_onehot {
+            true => (off..off + order).collect(),
+            false => Vec::new(),
+        };
+        let onehot = spec.task.side_onehot.then_some((off, off + bit));
+        let obs_dim = off + onehot_entries.len();
         let mut obs_perm = vec![0; obs_dim];
         let mut obs_sign = vec![1.0; obs_dim];
         for (b, block) in spec.obs.iter().enumerate() {
@@ -90,17 +134,26 @@ impl Operators {
                 }
                 continue;
             }
+            let (to, flip) = match g {
+                0 => (block.to, &block.flip),
+                _ => {
+                    let row = spec.generators[g - 1].obs[b].as_ref().expect(
+                        "a validated generator lists every block that is not joint-indexed",
+                    );
+                    (row.to, &row.flip)
+                }
+            };
             // eq. 9: in asymmetric mode extrinsic blocks keep their place and only flip.
             let permutes = !(spec.task.mode == Mode::Asymmetric && block.kind == Kind::Extrinsic);
-            let t = if permutes { block.to.unwrap_or(b) } else { b };
+            let t = if permutes { to.unwrap_or(b) } else { b };
             for i in 0..block.dim {
                 obs_perm[o + i] = block_offsets[t] + i;
-                obs_sign[o + i] = block.sign(i);
+                obs_sign[o + i] = block.sign_with(flip, i);
             }
         }
-        if let Some((i, j)) = onehot {
-            obs_perm[i] = j;
-            obs_perm[j] = i;
+        // generator g maps one-hot entry b to entry b xor 2^g (sign +1)
+        for (b, &e) in onehot_entries.iter().enumerate() {
+            obs_perm[e] = onehot_entries[b ^ bit];
         }
         Operators {
             obs_perm,
@@ -111,6 +164,8 @@ impl Operators {
             right,
             half_sign,
             onehot,
+            onehot_entries,
+            onehot_bit: bit,
             obs_dim,
             act_dim: spec.joints.len(),
             block_offsets,
@@ -134,6 +189,24 @@ impl Operators {
         act_sign: &[f64],
         left: &[i64],
         onehot: Option<(i64, i64)>,
+    ) -> Result<Operators, VerifyError> {
+        let pair = onehot.map(|(i, j)| [i, j]);
+        let entries: &[i64] = pair.as_ref().map_or(&[], |p| p.as_slice());
+        Operators::from_arrays_with_onehot(obs_perm, obs_sign, act_perm, act_sign, left, entries, 1)
+    }
+
+    /// [`Operators::from_arrays`] with a one-hot of any |G| entries: `onehot[b]` is the index of
+    /// entry `b` (none when empty; 2 or another power of two of them), and the operator's generator
+    /// maps entry `b` to entry `b xor onehot_bit` (1 for the joint table's mirror, 2^i for generator
+    /// `i`).
+    pub fn from_arrays_with_onehot(
+        obs_perm: &[i64],
+        obs_sign: &[f64],
+        act_perm: &[i64],
+        act_sign: &[f64],
+        left: &[i64],
+        onehot: &[i64],
+        onehot_bit: usize,
     ) -> Result<Operators, VerifyError> {
         let input = |m: String| Err(VerifyError::Input(m));
         if obs_sign.len() != obs_perm.len() {
@@ -181,22 +254,38 @@ impl Operators {
             }
             left_u.push(v as usize);
         }
-        let onehot = match onehot {
-            None => None,
-            Some((i, j)) => {
-                for (name, v) in [("onehot[0]", i), ("onehot[1]", j)] {
-                    if v < 0 || v as usize >= obs_dim {
-                        return input(format!(
-                            "{name} = {v} is out of range for obs_dim {obs_dim}"
-                        ));
-                    }
-                }
-                if i == j {
-                    return input(format!("onehot = ({i}, {j}) names the same entry twice"));
-                }
-                Some((i as usize, j as usize))
+        let g = onehot.len();
+        if g == 1 || (g > 2 && !g.is_power_of_two()) {
+            return input(format!(
+                "onehot has {g} entries; a one-hot has 2, or |G| = 2^k for k generators"
+            ));
+        }
+        if g > 0 && !(onehot_bit.is_power_of_two() && onehot_bit < g) {
+            return input(format!(
+                "onehot_bit = {onehot_bit} is not a power of two below the one-hot's {g} entries"
+            ));
+        }
+        for (b, &v) in onehot.iter().enumerate() {
+            if v < 0 || v as usize >= obs_dim {
+                return input(format!(
+                    "onehot[{b}] = {v} is out of range for obs_dim {obs_dim}"
+                ));
             }
-        };
+        }
+        let mut first_at: Vec<Option<usize>> = vec![None; if g > 0 { obs_dim } else { 0 }];
+        for (b, &v) in onehot.iter().enumerate() {
+            if let Some(c) = first_at[v as usize].replace(b) {
+                return input(match g {
+                    2 => format!(
+                        "onehot = ({}, {}) names the same entry twice",
+                        onehot[0], onehot[1]
+                    ),
+                    _ => format!("onehot[{b}] = {v} names the same entry as onehot[{c}]"),
+                });
+            }
+        }
+        let onehot_entries: Vec<usize> = onehot.iter().map(|&v| v as usize).collect();
+        let onehot = (g > 0).then(|| (onehot_entries[0], onehot_entries[onehot_bit]));
         let right: Vec<usize> = left_u.iter().map(|&i| act_perm[i]).collect();
         let half_sign = left_u.iter().map(|&i| act_sign[i]).collect();
         let mut joint_sides = vec![Side::R; act_dim];
@@ -212,6 +301,8 @@ impl Operators {
             right,
             half_sign,
             onehot,
+            onehot_entries,
+            onehot_bit,
             obs_dim,
             act_dim,
             block_offsets: Vec::new(),
@@ -234,15 +325,12 @@ impl Operators {
         if idx >= self.obs_dim {
             return format!("s[{}]", fmt_index(idx));
         }
-        if let Some((i, j)) = self.onehot {
-            if idx == i || idx == j {
-                let k = usize::from(idx == j);
-                return if self.block_names.is_empty() {
-                    format!("s[{idx}] (onehot[{k}])")
-                } else {
-                    format!("onehot[{k}]")
-                };
-            }
+        if let Some(k) = self.onehot_entries.iter().position(|&e| e == idx) {
+            return if self.block_names.is_empty() {
+                format!("s[{idx}] (onehot[{k}])")
+            } else {
+                format!("onehot[{k}]")
+            };
         }
         for b in 0..self.block_names.len() {
             let (o, d) = (self.block_offsets[b], self.block_dims[b]);
@@ -339,6 +427,186 @@ impl Operators {
     /// Applies M_a to a vector.
     pub fn mirror_act(&self, a: &[f64]) -> Vec<f64> {
         gather(&self.act_perm, &self.act_sign, a)
+    }
+}
+
+/// One element of the group as signed permutations: `M_s(g_b)(s)[i] = obs_sign[i] · s[obs_perm[i]]`,
+/// `M_a(g_b)(a)[j] = act_sign[j] · a[act_perm[j]]` (`act_perm` is P_b, `act_sign` F_b).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Element {
+    pub obs_perm: Vec<usize>,
+    pub obs_sign: Vec<f64>,
+    pub act_perm: Vec<usize>,
+    pub act_sign: Vec<f64>,
+}
+
+impl Element {
+    /// The identity on `obs_dim` observation and `act_dim` action entries.
+    pub fn identity(obs_dim: usize, act_dim: usize) -> Element {
+        Element {
+            obs_perm: (0..obs_dim).collect(),
+            obs_sign: vec![1.0; obs_dim],
+            act_perm: (0..act_dim).collect(),
+            act_sign: vec![1.0; act_dim],
+        }
+    }
+
+    /// The product `self · M(g)` (apply `M(g)` first): `perm[i] = perm_g[perm_self[i]]`,
+    /// `sign[i] = sign_self[i] · sign_g[perm_self[i]]`; an index out of range stays out of range.
+    pub fn then(&self, g: &Operators) -> Element {
+        let (obs_perm, obs_sign) =
+            compose(&self.obs_perm, &self.obs_sign, &g.obs_perm, &g.obs_sign);
+        let (act_perm, act_sign) =
+            compose(&self.act_perm, &self.act_sign, &g.act_perm, &g.act_sign);
+        Element {
+            obs_perm,
+            obs_sign,
+            act_perm,
+            act_sign,
+        }
+    }
+
+    /// M_s(g_b) as an `obs_dim × obs_dim` matrix.
+    pub fn m_s(&self) -> Mat<f64> {
+        signed_perm(&self.obs_perm, &self.obs_sign)
+    }
+
+    /// M_a(g_b) as an `act_dim × act_dim` matrix.
+    pub fn m_a(&self) -> Mat<f64> {
+        signed_perm(&self.act_perm, &self.act_sign)
+    }
+}
+
+/// `(A·B)(x) = A(B(x))` of two signed permutations in index form.
+fn compose(
+    perm_a: &[usize],
+    sign_a: &[f64],
+    perm_b: &[usize],
+    sign_b: &[f64],
+) -> (Vec<usize>, Vec<f64>) {
+    perm_a
+        .iter()
+        .zip(sign_a)
+        .map(|(&p, &s)| match (perm_b.get(p), sign_b.get(p)) {
+            (Some(&q), Some(&t)) => (q, s * t),
+            _ => (OUT_OF_RANGE, s),
+        })
+        .unzip()
+}
+
+/// Where the base policy's outputs go under each element: `idx[b][k] = P_b[D[k]]`,
+/// `sign[b][k] = F_b[D[k]]` (docs/methods.md, "The base policy's joints").
+#[derive(Debug, Clone, PartialEq)]
+pub struct Parts {
+    /// `[|G|][h]`: the joint element `b` places base output `k` on.
+    pub idx: Vec<Vec<usize>>,
+    /// `[|G|][h]`: its sign.
+    pub sign: Vec<Vec<f64>>,
+}
+
+/// The group G of a spec's generators (docs/methods.md, "Groups of several generators"): element
+/// `b` in `0..2^k` is `M(g_{i1}) · M(g_{i2}) · …` over the set bits `i1 < i2 < …` of `b`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Group {
+    /// Generator names, the joint table's (`task.generator`) first.
+    pub names: Vec<String>,
+    /// Each generator's operators (its own sides and halves); `generators[0]` is
+    /// [`Operators::from_spec`].
+    pub generators: Vec<Operators>,
+    /// `task.group_order`, if the spec declares it.
+    pub declared_order: Option<usize>,
+}
+
+impl Group {
+    /// The group of a validated spec (of one generator: {e, g}).
+    pub fn from_spec(spec: &Spec) -> Group {
+        Group {
+            names: generator_names(spec),
+            generators: (0..=spec.generators.len())
+                .map(|g| Operators::of_generator(spec, g))
+                .collect(),
+            declared_order: spec.task.group_order,
+        }
+    }
+
+    /// |G| = 2^k, k the number of generators.
+    pub fn order(&self) -> usize {
+        1 << self.generators.len()
+    }
+
+    /// The generators whose product element `b` is, in product order.
+    pub fn factors(&self, b: usize) -> Vec<usize> {
+        (0..self.generators.len())
+            .filter(|i| b >> i & 1 == 1)
+            .collect()
+    }
+
+    /// Element `b`: the identity for `b = 0`, else the product of its [`Group::factors`].
+    pub fn element(&self, b: usize) -> Element {
+        let g0 = &self.generators[0];
+        self.factors(b)
+            .into_iter()
+            .fold(Element::identity(g0.obs_dim, g0.act_dim), |e, i| {
+                e.then(&self.generators[i])
+            })
+    }
+
+    /// Every element, `b = 0 .. |G| - 1`.
+    pub fn elements(&self) -> Vec<Element> {
+        (0..self.order()).map(|b| self.element(b)).collect()
+    }
+
+    /// A readable name for element `b`: `e`, `left-right`, `left-right·front-hind`.
+    pub fn element_name(&self, b: usize) -> String {
+        match b {
+            0 => "e".to_owned(),
+            _ => self
+                .factors(b)
+                .into_iter()
+                .map(|i| self.names[i].as_str())
+                .collect::<Vec<_>>()
+                .join("·"),
+        }
+    }
+
+    /// D: the joints that are `L` or `L+R` under every generator, in joint-table order (for one
+    /// generator, its `left`).
+    pub fn base_joints(&self) -> Vec<usize> {
+        (0..self.generators[0].act_dim)
+            .filter(|&j| {
+                self.generators
+                    .iter()
+                    .all(|g| matches!(g.joint_sides.get(j), Some(Side::L | Side::LR)))
+            })
+            .collect()
+    }
+
+    /// Each element's placement of the base joints ([`Parts`]); for one generator
+    /// `[left, right]` with signs `[1, half_sign]`.
+    pub fn parts(&self) -> Parts {
+        let base = self.base_joints();
+        let mut idx = Vec::with_capacity(self.order());
+        let mut sign = Vec::with_capacity(self.order());
+        for e in self.elements() {
+            idx.push(base.iter().map(|&d| e.act_perm[d]).collect());
+            sign.push(base.iter().map(|&d| e.act_sign[d]).collect());
+        }
+        Parts { idx, sign }
+    }
+
+    /// The merge weight of each joint: 1 / the number of (element, base joint) pairs that place
+    /// it (1 for a joint no part places).
+    pub fn merge_weight(&self) -> Vec<f64> {
+        let n = self.generators[0].act_dim;
+        let mut copies = vec![0usize; n];
+        for row in self.parts().idx {
+            for j in row {
+                if j < n {
+                    copies[j] += 1;
+                }
+            }
+        }
+        copies.iter().map(|&c| 1.0 / c.max(1) as f64).collect()
     }
 }
 

@@ -13,14 +13,14 @@ use std::path::PathBuf;
 use std::sync::Once;
 
 use faer::{Mat, MatRef};
-use numpy::ndarray::Array2;
+use numpy::ndarray::{Array2, Array3};
 use numpy::{AllowTypeChange, IntoPyArray, PyArrayLike1, PyArrayLike2, PyReadonlyArray1};
 use pyo3::conversion::FromPyObjectOwned;
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::{Check, Report, RolloutCheck, VerifyError, CHECK_NAMES};
+use crate::{Check, Report, RolloutCheck, VerifyError, CHECK_NAMES, GROUP_CHECK_NAMES};
 
 /// The Python exception types (a module of their own: `VerifyError` is also the Rust error).
 mod exc {
@@ -216,18 +216,58 @@ fn to_numpy<'py>(py: Python<'py>, m: &Mat<f64>) -> Bound<'py, numpy::PyArray2<f6
     Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]).into_pyarray(py)
 }
 
+/// `[|G|, d, d]` float64: the dense matrix of each element's signed permutation (`perm`, `sign`).
+fn stack_numpy<'py>(
+    py: Python<'py>,
+    ops: &[(&[usize], &[f64])],
+) -> Bound<'py, numpy::PyArray3<f64>> {
+    let d = ops.first().map_or(0, |(p, _)| p.len());
+    let mut m = Array3::<f64>::zeros((ops.len(), d, d));
+    for (b, (perm, sign)) in ops.iter().enumerate() {
+        for (i, (&p, &s)) in perm.iter().zip(sign.iter()).enumerate() {
+            if p < d {
+                m[(b, i, p)] = s;
+            }
+        }
+    }
+    m.into_pyarray(py)
+}
+
 /// The dense operators of the spec at `path`: `{"M_s", "M_a", "M_split", "M_split_inv", "Mhat_a"}`
-/// → float64 arrays.
+/// (the joint table's mirror) → float64 arrays, and the group of its generators: `"G_M_s"`
+/// `[|G|, obs_dim, obs_dim]`, `"G_M_a"` `[|G|, n, n]` (element order), `"parts"` int64 `[|G|, h]`,
+/// `"part_sign"` float64 `[|G|, h]`, `"merge_weight"` float64 `[n]`, `"generators"` (list of str,
+/// the joint table's first).
 #[pyfunction]
 fn dense_operators<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
     guard(|| {
-        let d = crate::operators(path).map_err(to_py_err)?.dense();
+        let group = crate::group(path).map_err(to_py_err)?;
+        let d = group.generators[0].dense();
         let out = PyDict::new(py);
         out.set_item("M_s", to_numpy(py, &d.m_s))?;
         out.set_item("M_a", to_numpy(py, &d.m_a))?;
         out.set_item("M_split", to_numpy(py, &d.m_split))?;
         out.set_item("M_split_inv", to_numpy(py, &d.m_split_inv))?;
         out.set_item("Mhat_a", to_numpy(py, &d.mhat_a))?;
+        let elements = group.elements();
+        let obs: Vec<(&[usize], &[f64])> = elements
+            .iter()
+            .map(|e| (e.obs_perm.as_slice(), e.obs_sign.as_slice()))
+            .collect();
+        let act: Vec<(&[usize], &[f64])> = elements
+            .iter()
+            .map(|e| (e.act_perm.as_slice(), e.act_sign.as_slice()))
+            .collect();
+        out.set_item("G_M_s", stack_numpy(py, &obs))?;
+        out.set_item("G_M_a", stack_numpy(py, &act))?;
+        let parts = group.parts();
+        let h = group.base_joints().len();
+        let idx = Array2::from_shape_fn((group.order(), h), |(b, k)| parts.idx[b][k] as i64);
+        let sign = Array2::from_shape_fn((group.order(), h), |(b, k)| parts.sign[b][k]);
+        out.set_item("parts", idx.into_pyarray(py))?;
+        out.set_item("part_sign", sign.into_pyarray(py))?;
+        out.set_item("merge_weight", group.merge_weight().into_pyarray(py))?;
+        out.set_item("generators", group.names.clone())?;
         Ok(out)
     })
 }
@@ -246,26 +286,31 @@ type Indices<'py> = PyArrayLike1<'py, i64, AllowTypeChange>;
 type Signs<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
 
 /// Runs every static check on operators given as arrays: `obs_perm`, `act_perm`, `left`
-/// (indices), `obs_sign`, `act_sign` (signs); `onehot` = `(i, j)` or None.
+/// (indices), `obs_sign`, `act_sign` (signs); `onehot` = the one-hot's entries (`(i, j)`, or the
+/// |G| entries of a group) or None; the operator maps one-hot entry `b` to `b xor onehot_bit`.
 #[pyfunction]
-#[pyo3(signature = (obs_perm, obs_sign, act_perm, act_sign, left, onehot=None))]
+#[pyo3(signature = (obs_perm, obs_sign, act_perm, act_sign, left, onehot=None, onehot_bit=1))]
+#[allow(clippy::too_many_arguments)]
 fn check_operators(
     obs_perm: Indices<'_>,
     obs_sign: Signs<'_>,
     act_perm: Indices<'_>,
     act_sign: Signs<'_>,
     left: Indices<'_>,
-    onehot: Option<(i64, i64)>,
+    onehot: Option<Vec<i64>>,
+    onehot_bit: usize,
 ) -> PyResult<PyReport> {
     guard(|| {
-        crate::check_arrays(
+        crate::Operators::from_arrays_with_onehot(
             &slice(&obs_perm),
             &slice(&obs_sign),
             &slice(&act_perm),
             &slice(&act_sign),
             &slice(&left),
-            onehot,
+            onehot.as_deref().unwrap_or(&[]),
+            onehot_bit,
         )
+        .and_then(|ops| crate::static_checks(&ops))
         .map(|inner| PyReport { inner })
         .map_err(to_py_err)
     })
@@ -573,6 +618,7 @@ fn _verify(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(dense_operators, m)?)?;
     m.add_function(wrap_pyfunction!(check_operators, m)?)?;
     m.add("CHECK_NAMES", CHECK_NAMES.to_vec())?;
+    m.add("GROUP_CHECK_NAMES", GROUP_CHECK_NAMES.to_vec())?;
     m.add("MAX_GROUP", crate::MAX_GROUP)?;
     m.add("MAX_SOLVE_GROUP", crate::MAX_SOLVE_GROUP)?;
     m.add("MAX_TWO_SAMPLE_CELLS", crate::MAX_TWO_SAMPLE_CELLS)?;

@@ -16,6 +16,11 @@
 //! their own (a problem there names the robot file), and an `[[obs]]` row `use = "<block>"` takes
 //! the robot's block of that name at its place in the spec's observation order. The parsed spec is
 //! the one the same spec with the robot's rows written in gives.
+//!
+//! A spec may declare further generators (`[[generators]]`, docs/spec.md "Several generators"):
+//! each lists every joint once (its side, flip and partner under that generator) and every block
+//! that is not joint-indexed once (the entries it flips, its partner block), checked as the joint
+//! table and the blocks are; [`Spec::generators`] holds them in joint-table and block order.
 
 use std::collections::HashMap;
 use std::fmt;
@@ -33,6 +38,9 @@ pub const MAX_FILE_BYTES: u64 = 4 << 20;
 pub const MAX_JOINTS: usize = 1024;
 /// The largest observation (the blocks' dims plus the one-hot); the shipped ones have at most 462.
 pub const MAX_OBS_DIM: usize = 4096;
+/// The most generators a spec may have, its joint table's own included (|G| at most 2⁴ = 16: the
+/// checks and `dense_operators` build every element's dense matrices).
+pub const MAX_GENERATORS: usize = 4;
 
 /// `task.mode`: whether extrinsic blocks are permuted (eq. 8) or only flipped (eq. 9).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -85,6 +93,11 @@ pub struct Task {
     pub total_act: Option<usize>,
     /// The robot whose joint table (and shared blocks) the spec takes, if it names one.
     pub robot: Option<String>,
+    /// The name of the mirror the joint table and the blocks' `flip`/`to` describe (default
+    /// `"mirror"`).
+    pub generator: String,
+    /// The declared order of the group the generators make, if given (checked by the static audit).
+    pub group_order: Option<usize>,
 }
 
 /// One `[[joints]]` row (one action entry).
@@ -120,16 +133,43 @@ pub struct ObsBlock {
 impl ObsBlock {
     /// The sign of entry `i` of this block: `-1` if `i` (modulo `flip_period`) is in `flip`.
     pub fn sign(&self, i: usize) -> f64 {
+        self.sign_with(&self.flip, i)
+    }
+
+    /// The sign of entry `i` under another generator's `flip` list (the block's `flip_period`
+    /// holds for every generator).
+    pub fn sign_with(&self, flip: &[usize], i: usize) -> f64 {
         let j = match self.flip_period {
             Some(p) => i % p,
             None => i,
         };
-        if self.flip.contains(&j) {
+        if flip.contains(&j) {
             -1.0
         } else {
             1.0
         }
     }
+}
+
+/// What a further generator does to one block that is not joint-indexed (a `generators[g].obs`
+/// row).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GeneratorBlock {
+    /// 0-based indices inside the block (or inside one period) that change sign.
+    pub flip: Vec<usize>,
+    /// Index (into the block list) of the block this one maps to; `None` = itself.
+    pub to: Option<usize>,
+}
+
+/// One `[[generators]]` row: a further mirror, with its own joint rows and block rows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Generator {
+    pub name: String,
+    /// Per joint, in joint-table order (`joints[j]` is about joint `j`, whatever the row order of
+    /// the file): its side, flip and partner (an index into the joint list) under this generator.
+    pub joints: Vec<Joint>,
+    /// Per block, in block order: `None` for a joint-indexed block (it follows `joints`).
+    pub obs: Vec<Option<GeneratorBlock>>,
 }
 
 /// Which printed number a `[[known_inconsistencies]]` row is about.
@@ -165,6 +205,8 @@ pub struct Spec {
     pub warnings: Vec<String>,
     /// The robot file the joints and the `use` blocks come from (`task.robot`), as messages name it.
     pub robot_file: Option<String>,
+    /// The further generators (`[[generators]]`), in file order; empty for a spec of one mirror.
+    pub generators: Vec<Generator>,
 }
 
 /// Reads and validates the spec at `path`; messages name the file as `path` is written.
@@ -267,6 +309,40 @@ pub fn parse(text: &str, file: &str) -> Result<Spec> {
     };
     let task = parse_task(&Row::new(file, "task".into(), task_t))?;
 
+    let generator_rows = rows(file, &root, "generators", false)?;
+    if !generator_rows.is_empty() {
+        if let Some(robot) = &task.robot {
+            return Err(VerifyError::spec(
+                file,
+                "generators",
+                format!(
+                    "a spec with generators lists its own joint table; this one names robot \
+                     '{robot}' (task.robot)"
+                ),
+            ));
+        }
+        if task.mode == Mode::Asymmetric {
+            return Err(VerifyError::spec(
+                file,
+                "generators",
+                "mode = \"asymmetric\" (eq. 9) allows one generator only, and the spec declares \
+                 [[generators]]",
+            ));
+        }
+        if generator_rows.len() > MAX_GENERATORS - 1 {
+            return Err(VerifyError::spec(
+                file,
+                "generators",
+                format!(
+                    "{} rows, more than the {} a spec may list (|G| at most {})",
+                    generator_rows.len(),
+                    MAX_GENERATORS - 1,
+                    1usize << MAX_GENERATORS
+                ),
+            ));
+        }
+    }
+
     let robot = match &task.robot {
         Some(name) => Some(load_robot(file, name)?),
         None => None,
@@ -302,11 +378,14 @@ pub fn parse(text: &str, file: &str) -> Result<Spec> {
         known_inconsistencies: known,
         warnings: Vec::new(),
         robot_file: robot.map(|r| r.file),
+        generators: Vec::new(),
     };
     resolve_dims(&mut spec, &mut obs, "not listed in known_inconsistencies")?;
     resolve_obs_to(file, &mut obs, &obs_to_names, &block_index)?;
     spec.obs = obs;
     check_totals(&spec)?;
+    spec.generators = parse_generators(&spec, &generator_rows, &block_index)?;
+    check_onehot_size(&spec)?;
     // One warning per listed inconsistency: total_act, the blocks in order, then total_obs.
     let mut known: Vec<&KnownInconsistency> = spec.known_inconsistencies.iter().collect();
     known.sort_by_key(|k| match k.target {
@@ -515,6 +594,8 @@ fn parse_task(row: &Row) -> Result<Task> {
         "total_obs",
         "total_act",
         "robot",
+        "generator",
+        "group_order",
     ])?;
     let name = row.required("name", row.string("name")?)?;
     if name.is_empty() {
@@ -537,6 +618,12 @@ fn parse_task(row: &Row) -> Result<Task> {
         total_obs: row.count("total_obs", 0)?,
         total_act: row.count("total_act", 0)?,
         robot: row.string("robot")?,
+        generator: match row.string("generator")? {
+            Some(g) if g.is_empty() => return Err(row.err("generator", "must not be empty")),
+            Some(g) => g,
+            None => "mirror".to_owned(),
+        },
+        group_order: row.count("group_order", 1)?,
     })
 }
 
@@ -762,12 +849,15 @@ fn load_robot(file: &str, name: &str) -> Result<Robot> {
             total_obs: None,
             total_act: None,
             robot: None,
+            generator: "mirror".to_owned(),
+            group_order: None,
         },
         joints,
         obs: Vec::new(),
         known_inconsistencies: Vec::new(),
         warnings: Vec::new(),
         robot_file: None,
+        generators: Vec::new(),
     };
     resolve_dims(
         &mut alone,
@@ -1074,39 +1164,45 @@ fn resolve_dims(spec: &mut Spec, obs: &mut [ObsBlock], unlisted: &str) -> Result
                 ),
             ));
         }
-        let (limit, what) = match block.flip_period {
-            Some(p) => {
-                if block.dim % p != 0 {
-                    return Err(VerifyError::spec(
-                        &file,
-                        format!("obs[{b}].flip_period"),
-                        format!("dim {} is not a multiple of flip_period {p}", block.dim),
-                    ));
-                }
-                (p, "flip_period")
+        if let Some(p) = block.flip_period {
+            if block.dim % p != 0 {
+                return Err(VerifyError::spec(
+                    &file,
+                    format!("obs[{b}].flip_period"),
+                    format!("dim {} is not a multiple of flip_period {p}", block.dim),
+                ));
             }
-            None => (block.dim, "dim"),
-        };
-        // Range first: then `limit` (at most MAX_OBS_DIM) bounds the duplicate check's table.
-        if let Some(&bad) = block.flip.iter().find(|&&i| i >= limit) {
-            return Err(VerifyError::spec(
-                &file,
-                format!("obs[{b}].flip"),
-                format!("index {bad} out of range for {what} {limit}"),
-            ));
         }
-        let mut seen = vec![false; limit];
-        if let Some(&dup) = block
-            .flip
-            .iter()
-            .find(|&&i| std::mem::replace(&mut seen[i], true))
-        {
-            return Err(VerifyError::spec(
-                &file,
-                format!("obs[{b}].flip"),
-                format!("index {dup} listed twice"),
-            ));
-        }
+        check_flips(&file, &format!("obs[{b}].flip"), block, &block.flip)?;
+    }
+    Ok(())
+}
+
+/// A `flip` list of `block` (its own, or a generator's for it): every index inside the block's
+/// `flip_period` (or its `dim` without one), none twice. `field` names the list.
+fn check_flips(file: &str, field: &str, block: &ObsBlock, flip: &[usize]) -> Result<()> {
+    let (limit, what) = match block.flip_period {
+        Some(p) => (p, "flip_period"),
+        None => (block.dim, "dim"),
+    };
+    // Range first: then `limit` (at most MAX_OBS_DIM) bounds the duplicate check's table.
+    if let Some(&bad) = flip.iter().find(|&&i| i >= limit) {
+        return Err(VerifyError::spec(
+            file,
+            field,
+            format!("index {bad} out of range for {what} {limit}"),
+        ));
+    }
+    let mut seen = vec![false; limit];
+    if let Some(&dup) = flip
+        .iter()
+        .find(|&&i| std::mem::replace(&mut seen[i], true))
+    {
+        return Err(VerifyError::spec(
+            file,
+            field,
+            format!("index {dup} listed twice"),
+        ));
     }
     Ok(())
 }
@@ -1216,6 +1312,253 @@ fn check_totals(spec: &Spec) -> Result<()> {
             }
             (None, _) => {}
         }
+    }
+    Ok(())
+}
+
+/// The `[[generators]]` rows of a spec whose joints and blocks are read and resolved.
+fn parse_generators(
+    spec: &Spec,
+    rows: &[&Table],
+    block_index: &HashMap<String, usize>,
+) -> Result<Vec<Generator>> {
+    let file = spec.file.as_str();
+    let joint_index: HashMap<&str, usize> = spec
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(j, joint)| (joint.name.as_str(), j))
+        .collect();
+    let mut out: Vec<Generator> = Vec::with_capacity(rows.len());
+    for (g, t) in rows.iter().enumerate() {
+        let row = Row::new(file, format!("generators[{g}]"), t);
+        row.deny_unknown(&["name", "joints", "obs"])?;
+        let name = row.required("name", row.string("name")?)?;
+        if name.is_empty() {
+            return Err(row.err("name", "must not be empty"));
+        }
+        if name == spec.task.generator {
+            return Err(row.err(
+                "name",
+                format!("'{name}' is the name of the joint table's own generator (task.generator)"),
+            ));
+        }
+        if let Some(j) = out.iter().position(|other| other.name == name) {
+            return Err(row.err(
+                "name",
+                format!("duplicate name '{name}' (also generators[{j}])"),
+            ));
+        }
+        let joint_rows = row.required("joints", table_list(&row, "joints")?)?;
+        let joints = generator_joints(spec, &row, &joint_rows, &joint_index)?;
+        let obs_rows = table_list(&row, "obs")?.unwrap_or_default();
+        let obs = generator_obs(spec, &row, &obs_rows, block_index)?;
+        out.push(Generator { name, joints, obs });
+    }
+    Ok(out)
+}
+
+/// The list of tables `row.key` (`generators[0].joints`), `None` when absent.
+fn table_list<'a>(row: &Row<'a>, key: &str) -> Result<Option<Vec<&'a Table>>> {
+    match row.t.get(key) {
+        None => Ok(None),
+        Some(Value::Array(items)) => items
+            .iter()
+            .enumerate()
+            .map(|(k, v)| match v {
+                Value::Table(t) => Ok(t),
+                other => Err(VerifyError::spec(
+                    row.file,
+                    format!("{}[{k}]", row.field(key)),
+                    format!("expected a table, got {}", describe(other)),
+                )),
+            })
+            .collect::<Result<Vec<_>>>()
+            .map(Some),
+        Some(v) => Err(row.err(
+            key,
+            format!("expected a list of tables, got {}", describe(v)),
+        )),
+    }
+}
+
+/// A generator's joint rows, checked as `[[joints]]` rows are and each joint of the table listed
+/// exactly once; returned in joint-table order.
+fn generator_joints(
+    spec: &Spec,
+    generator: &Row,
+    rows: &[&Table],
+    index: &HashMap<&str, usize>,
+) -> Result<Vec<Joint>> {
+    let n = spec.joints.len();
+    let list = generator.field("joints");
+    // the row that lists each joint, and the row that maps to it
+    let mut listed: Vec<Option<usize>> = vec![None; n];
+    let mut target_of: Vec<Option<usize>> = vec![None; n];
+    let mut joints: Vec<Option<Joint>> = vec![None; n];
+    for (k, t) in rows.iter().enumerate() {
+        let row = Row::new(generator.file, format!("{list}[{k}]"), t);
+        row.deny_unknown(&["name", "side", "flip", "to"])?;
+        let name = row.required("name", row.string("name")?)?;
+        let Some(&j) = index.get(name.as_str()) else {
+            return Err(row.err("name", format!("unknown joint '{name}'")));
+        };
+        if let Some(prev) = listed[j] {
+            return Err(row.err(
+                "name",
+                format!("joint '{name}' is already listed in {list}[{prev}]"),
+            ));
+        }
+        listed[j] = Some(k);
+        let side = row.choice("side", &[("L", Side::L), ("R", Side::R), ("L+R", Side::LR)])?;
+        let flip = match row.required("flip", row.int("flip")?)? {
+            1 => 1,
+            -1 => -1,
+            other => return Err(row.err("flip", format!("must be 1 or -1, got {other}"))),
+        };
+        let to_name = row.required("to", row.string("to")?)?;
+        let Some(&to) = index.get(to_name.as_str()) else {
+            return Err(row.err("to", format!("unknown joint '{to_name}'")));
+        };
+        if let Some(prev) = target_of[to] {
+            return Err(row.err(
+                "to",
+                format!("'{to_name}' is already the target of {list}[{prev}]"),
+            ));
+        }
+        target_of[to] = Some(k);
+        joints[j] = Some(Joint {
+            name,
+            side,
+            flip,
+            to,
+        });
+    }
+    if let Some(j) = listed.iter().position(Option::is_none) {
+        return Err(VerifyError::spec(
+            generator.file,
+            list,
+            format!(
+                "joint '{}' is not listed (each joint of the table once)",
+                spec.joints[j].name
+            ),
+        ));
+    }
+    Ok(joints.into_iter().flatten().collect())
+}
+
+/// A generator's block rows: every block that is not joint-indexed exactly once, its `flip`
+/// checked against the block's dim (or `flip_period`) and its `to` against the blocks as
+/// `[[obs]]` rows are; returned in block order, `None` for a joint-indexed block.
+fn generator_obs(
+    spec: &Spec,
+    generator: &Row,
+    rows: &[&Table],
+    index: &HashMap<String, usize>,
+) -> Result<Vec<Option<GeneratorBlock>>> {
+    let blocks = &spec.obs;
+    let list = generator.field("obs");
+    let mut listed: Vec<Option<usize>> = vec![None; blocks.len()];
+    let mut target_of: Vec<Option<usize>> = vec![None; blocks.len()];
+    let mut out: Vec<Option<GeneratorBlock>> = vec![None; blocks.len()];
+    for (k, t) in rows.iter().enumerate() {
+        let path = format!("{list}[{k}]");
+        let row = Row::new(generator.file, path.clone(), t);
+        row.deny_unknown(&["name", "flip", "to"])?;
+        let name = row.required("name", row.string("name")?)?;
+        let Some(&b) = index.get(&name) else {
+            return Err(row.err("name", format!("unknown block '{name}'")));
+        };
+        if blocks[b].joints {
+            return Err(row.err(
+                "name",
+                format!(
+                    "block '{name}' is joint-indexed: it follows the generator's joint rows and is \
+                     not listed"
+                ),
+            ));
+        }
+        if let Some(prev) = listed[b] {
+            return Err(row.err(
+                "name",
+                format!("block '{name}' is already listed in {list}[{prev}]"),
+            ));
+        }
+        listed[b] = Some(k);
+        let flip = row.index_list("flip")?.unwrap_or_default();
+        check_flips(generator.file, &row.field("flip"), &blocks[b], &flip)?;
+        let to = match row.string("to")? {
+            None => None,
+            Some(to_name) => {
+                let Some(&to) = index.get(&to_name) else {
+                    return Err(row.err("to", format!("unknown block '{to_name}'")));
+                };
+                if blocks[to].joints {
+                    return Err(row.err(
+                        "to",
+                        format!(
+                            "block '{to_name}' is joint-indexed (it maps by the generator's joint \
+                             rows, to itself)"
+                        ),
+                    ));
+                }
+                if blocks[to].dim != blocks[b].dim {
+                    // The block this field names first, as for an [[obs]] row's `to`.
+                    return Err(row.err(
+                        "to",
+                        format!(
+                            "block '{}' has dim {}, '{}' has dim {}",
+                            blocks[to].name, blocks[to].dim, blocks[b].name, blocks[b].dim
+                        ),
+                    ));
+                }
+                Some(to)
+            }
+        };
+        // As in [[obs]]: two blocks may not map to the same block (no `to` maps to itself).
+        let target = to.unwrap_or(b);
+        if let Some(prev) = target_of[target] {
+            return Err(row.err(
+                "to",
+                format!(
+                    "'{}' is already the target of {list}[{prev}]",
+                    blocks[target].name
+                ),
+            ));
+        }
+        target_of[target] = Some(k);
+        out[b] = Some(GeneratorBlock { flip, to });
+    }
+    if let Some(b) = (0..blocks.len()).find(|&b| !blocks[b].joints && listed[b].is_none()) {
+        return Err(VerifyError::spec(
+            generator.file,
+            list,
+            format!(
+                "block '{}' is not listed (each block that is not joint-indexed once)",
+                blocks[b].name
+            ),
+        ));
+    }
+    Ok(out)
+}
+
+/// The side one-hot has |G| = 2^(1 + #generators) entries: with them the observation stays within
+/// [`MAX_OBS_DIM`].
+fn check_onehot_size(spec: &Spec) -> Result<()> {
+    if !spec.task.side_onehot || spec.generators.is_empty() {
+        return Ok(()); // the blocks are bounded with a two-entry one-hot already
+    }
+    let order = 1usize << (1 + spec.generators.len());
+    let total = spec.obs.iter().map(|b| b.dim).sum::<usize>() + order;
+    if total > MAX_OBS_DIM {
+        return Err(VerifyError::spec(
+            &spec.file,
+            "generators",
+            format!(
+                "the one-hot's {order} entries bring the observation to {total} entries, more \
+                 than the {MAX_OBS_DIM} a spec may have"
+            ),
+        ));
     }
     Ok(())
 }
