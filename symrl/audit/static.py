@@ -77,13 +77,14 @@ def _rows(report, source: str) -> list[CheckRow]:
             for c in report.checks]
 
 
-def check_python_operators(ops: Operators):
-    """Run the Rust static checks on operators built in Python."""
+def check_python_operators(ops: Operators, onehot_bit: int = 1):
+    """Run the Rust static checks on operators built in Python; the operator maps one-hot entry b to
+    b xor `onehot_bit`."""
     v = _native()
     return v.check_operators(
         np.asarray(ops.obs_perm, np.int64), np.asarray(ops.obs_sign, np.float64),
         np.asarray(ops.act_perm, np.int64), np.asarray(ops.act_sign, np.float64),
-        np.asarray(ops.left, np.int64), ops.onehot,
+        np.asarray(ops.left, np.int64), ops.onehot, onehot_bit=onehot_bit,
     )
 
 
@@ -107,9 +108,9 @@ def static_audit(task_or_path) -> StaticAudit:
     if len(spec.generators) == 1:
         rows += _rows(check_python_operators(ops), "python")
     else:  # each generator's operators as the spec of that mirror alone; the group's are compared below
-        for g in spec.generators:
-            rows += [dataclasses.replace(r, name=f"{r.name}[{g.name}]")
-                     for r in _rows(check_python_operators(spec.subgroup([g.name]).operators()), "python")]
+        for i, g in enumerate(spec.generators):
+            alone = check_python_operators(spec.subgroup([g.name]).operators(), onehot_bit=1 << spec.onehot_bit(i))
+            rows += [dataclasses.replace(r, name=f"{r.name}[{g.name}]") for r in _rows(alone, "python")]
     py_dense = ops.dense()
     for key in ("M_s", "M_a", "M_split", "M_split_inv", "Mhat_a", "G_M_s", "G_M_a", "parts", "part_sign",
                 "merge_weight"):

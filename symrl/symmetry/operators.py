@@ -121,7 +121,7 @@ def _signed_perm(perm, sign) -> np.ndarray:
 
 def _generator_perms(spec: Spec, g: int) -> tuple[list, list, np.ndarray, np.ndarray]:
     """(obs_perm, obs_sign, act_perm, act_sign) of generator `g` of `spec` (docs/spec.md, "The operators
-    this defines"; generator i maps the one-hot's entry b to entry b xor 2^i)."""
+    this defines"; generator i maps the one-hot's entry b to entry b xor 2^i, `Spec.onehot_bit`)."""
     gen = spec.generators[g]
     act_perm = np.array([j.to for j in gen.joints], np.int32)
     act_sign = np.array([j.flip for j in gen.joints], np.float32)
@@ -141,8 +141,8 @@ def _generator_perms(spec: Spec, g: int) -> tuple[list, list, np.ndarray, np.nda
         sign.extend(-1.0 if (i % period) in flips else 1.0 for i in range(b.dim))
     if spec.side_onehot:
         o = int(offsets[-1])
-        perm.extend(o + (e ^ (1 << g)) for e in range(spec.group_size))
-        sign.extend([1.0] * spec.group_size)
+        perm.extend(o + (e ^ (1 << spec.onehot_bit(g))) for e in range(spec.onehot_dim))
+        sign.extend([1.0] * spec.onehot_dim)
     return perm, sign, act_perm, act_sign
 
 
@@ -179,7 +179,7 @@ def build_operators(spec: Spec) -> Operators:
     onehot = None
     if spec.side_onehot:
         o = sum(b.dim for b in spec.obs)
-        onehot = tuple(range(o, o + spec.group_size))
+        onehot = tuple(range(o, o + spec.onehot_dim))
     return Operators(
         obs_perm=np.asarray(perm, np.int32), obs_sign=np.asarray(sign, np.float32),
         act_perm=act_perm, act_sign=act_sign, left=left, right=right.astype(np.int32),

@@ -133,6 +133,11 @@ class Spec:
     """The ``[[generators]]`` rows: the group's further generators."""
     group_order: int | None = None
     """``task.group_order`` as written (the static audit checks it), or None."""
+    onehot_bits: tuple[int, ...] | None = None
+    """Per generator, the bit of the one-hot's entry index it flips, and the one-hot's size as the log2 of
+    its entries: None for a parsed spec (generator i flips bit i of |G| entries). A `subgroup` keeps the
+    whole group's one-hot (the env emits it) and each kept generator's bit."""
+    onehot_size: int | None = None
 
     @property
     def act_dim(self) -> int:
@@ -150,8 +155,17 @@ class Spec:
         return 2 ** (1 + len(self.extra_generators))
 
     @property
+    def onehot_dim(self) -> int:
+        """The side one-hot's entries (§2.5): |G| of the spec as written (2 for one mirror), 0 without it."""
+        return (self.onehot_size or self.group_size) if self.side_onehot else 0
+
+    def onehot_bit(self, g: int) -> int:
+        """The bit of the one-hot's entry index that generator `g` flips."""
+        return g if self.onehot_bits is None else self.onehot_bits[g]
+
+    @property
     def obs_dim(self) -> int:
-        return sum(b.dim for b in self.obs) + (self.group_size if self.side_onehot else 0)
+        return sum(b.dim for b in self.obs) + self.onehot_dim
 
     def with_base(self, name: str) -> "Spec":
         """The same spec and group with generator `name` first: the joint table and the blocks' flips are
@@ -177,13 +191,15 @@ class Spec:
 
     def _ordered(self, names: list[str]) -> "Spec":
         """The spec with the generators `names` (existing names), in that order."""
-        by_name = {g.name: g for g in self.generators}
-        keep = [by_name[n] for n in names]
+        index = {g.name: i for i, g in enumerate(self.generators)}
+        keep = [self.generators[index[n]] for n in names]
         base = keep[0]
         obs = tuple(b if b.joints else dataclasses.replace(b, flip=f, to=t)
                     for b, f, t in zip(self.obs, base.flip, base.to))
         return dataclasses.replace(self, joints=base.joints, obs=obs, generator=base.name,
-                                   extra_generators=tuple(keep[1:]), group_order=None)
+                                   extra_generators=tuple(keep[1:]), group_order=None,
+                                   onehot_bits=tuple(self.onehot_bit(index[n]) for n in names),
+                                   onehot_size=self.onehot_size or self.group_size)
 
     @property
     def symmetric(self) -> bool:
@@ -223,6 +239,8 @@ def spec_hash(spec: Spec) -> str:
     if spec.extra_generators:  # a spec of one mirror hashes as it did before generators existed
         content["generators"] = [[g.name, [[j.name, j.side, j.flip, j.to] for j in g.joints],
                                   [list(f) for f in g.flip], list(g.to)] for g in spec.generators]
+    if spec.onehot_bits is not None:  # a subgroup: the whole group's one-hot
+        content["onehot"] = [spec.onehot_dim, [spec.onehot_bit(g) for g in range(len(spec.generators))]]
     return hashlib.sha256(json.dumps(content, separators=(",", ":")).encode()).hexdigest()
 
 

@@ -163,13 +163,18 @@ def test_one_mirror_kept_is_the_spec_without_generators(k4, tmp_path):
     alone.write_text(K4.split("[[generators]]")[0].replace('group_order = 4\n', ''))
     ref = load_spec(alone)
     a, b = lr.operators(), ref.operators()
-    for f in ("obs_perm", "obs_sign", "act_perm", "act_sign", "left", "right", "half_sign", "merge_weight",
-              "group_obs_perm", "part_index", "part_sign"):
+    for f in ("act_perm", "act_sign", "left", "right", "half_sign", "merge_weight", "part_index", "part_sign"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
-    assert spec_hash(lr) == spec_hash(ref) != spec_hash(spec)
+    # the observation as the env emits it keeps the group's four one-hot entries: left-right swaps 0-1 and 2-3
+    assert lr.obs_dim == 16 and ref.obs_dim == 14 and lr.group_size == 2
+    np.testing.assert_array_equal(a.obs_perm[:12], b.obs_perm[:12])
+    np.testing.assert_array_equal(a.obs_sign[:12], b.obs_sign[:12])
+    np.testing.assert_array_equal(a.obs_perm[12:], [13, 12, 15, 14])
+    assert len({spec_hash(lr), spec_hash(ref), spec_hash(spec)}) == 3
     fh = spec.subgroup(["front-hind"]).operators()  # the other mirror alone: front legs are the base half
     np.testing.assert_array_equal(fh.act_perm, ACT[2][0])
     np.testing.assert_array_equal(fh.left, [0, 1, 4])
+    np.testing.assert_array_equal(fh.obs_perm, OBS[2][0])  # its one-hot bit as in the whole group
     with pytest.raises(SpecError, match="no generator 'up-down'; the spec's: left-right, front-hind"):
         spec.subgroup(["up-down"])
 

@@ -14,9 +14,10 @@ fn main() {
                     if r.passed() { "passed" } else { "FAILED" },
                     t.elapsed().as_secs_f64() * 1e3
                 );
+                let width = r.checks.iter().map(|c| c.name.len()).max().unwrap_or(0);
                 for c in &r.checks {
                     println!(
-                        "  {:18} {:5} residual {:.3e} tol {:.3e}  {}",
+                        "  {:width$} {:5} residual {:.3e} tol {:.3e}  {}",
                         c.name,
                         if c.passed { "ok" } else { "FAIL" },
                         c.residual,
