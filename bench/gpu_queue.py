@@ -110,11 +110,14 @@ class Entry:
     """Whether the archive keeps each method's best.msgpack (git-ignored; e.g. for `symrl eval --video`)."""
     export: tuple[str, ...] = ()
     """Methods whose best.msgpack comes back for `export_policies` (the best seed's policy as ONNX)."""
+    group: tuple[str, ...] = ()
+    """The generators a run keeps (`symrl compare --group`), () for the spec's whole group."""
 
     @property
     def budget_folder(self) -> str:
-        """The folder of all seed groups of this task and budget, relative to the repository root."""
-        return f"results/{self.task}-gpu{self.num_envs}-{self.iterations}"
+        """The folder of all seed groups of this task, group and budget, relative to the repository root."""
+        group = "".join(f"-{g}" for g in self.group)
+        return f"results/{self.task}{group}-gpu{self.num_envs}-{self.iterations}"
 
     @property
     def folder(self) -> str:
@@ -126,7 +129,9 @@ class Entry:
         return all(run_finished(root / self.folder / m, self.iterations) for m in self.methods)
 
     def describe(self) -> str:
-        return f"#{self.index} {self.task} {self.iterations} it., seeds {_span(self.seeds)}: {', '.join(self.methods)}"
+        group = f" (group {','.join(self.group)})" if self.group else ""
+        return (f"#{self.index} {self.task}{group} {self.iterations} it., seeds {_span(self.seeds)}: "
+                f"{', '.join(self.methods)}")
 
 
 def group_name(seeds) -> str:
@@ -270,6 +275,7 @@ class Series:
     num_envs: int
     keep_best: bool = False
     export: tuple[str, ...] = ()
+    group: tuple[str, ...] = ()
 
     budget_folder = Entry.budget_folder
     folder = Entry.budget_folder
@@ -294,7 +300,7 @@ class Series:
                 continue
             for m in self.methods:
                 e = Entry(self.index, self.task, self.iterations, g, (m,), self.num_envs, self.keep_best,
-                          self.export)
+                          self.export, self.group)
                 if not run_finished(root / e.folder / m, self.iterations):
                     return e
         held = {s for g in groups for s in g}
@@ -309,13 +315,15 @@ class Series:
             return TooLong(self, f.seconds(1, self.iterations)) if f and f.low == 1 else \
                 Measure(self.index, self.task, self.methods)
         return Entry(self.index, self.task, self.iterations, tuple(range(start, start + n)), (self.methods[0],),
-                     self.num_envs, self.keep_best, self.export)
+                     self.num_envs, self.keep_best, self.export, self.group)
 
     def done(self, root: Path = ROOT) -> bool:
         return self.step(root) is None
 
     def describe(self, root: Path = ROOT) -> str:
-        head = f"#{self.index} {self.task} {self.iterations} it., seeds 0-{self.seeds - 1}: {', '.join(self.methods)}"
+        group = f" (group {','.join(self.group)})" if self.group else ""
+        head = (f"#{self.index} {self.task}{group} {self.iterations} it., seeds 0-{self.seeds - 1}: "
+                f"{', '.join(self.methods)}")
         step = self.step(root)
         if step is None:
             return head
@@ -329,14 +337,14 @@ class Series:
 def load_queue(path: Path = QUEUE) -> list[Entry | Bench | Sim]:
     """The entries of `path`; one line naming the entry and field on a malformed one (ValueError)."""
     from symrl.methods import METHOD_NAMES
-    from symrl.symmetry import load_spec
+    from symrl.symmetry import SpecError, load_spec
 
     data = tomllib.loads(path.read_text())
     entries = []
     for i, raw in enumerate(data.get("run", []), start=1):
         where = f"{path.name}: run #{i}"
         kind = raw.get("kind", "train")
-        fields = {"train": {"task", "iterations", "seeds", "methods", "keep_best", "export"},
+        fields = {"train": {"task", "iterations", "seeds", "methods", "keep_best", "export", "group"},
                   "bench": {"task", "methods", "profile"},
                   "sim": {"tasks", "num_envs", "name"}}
         if kind not in fields:
@@ -371,18 +379,24 @@ def load_queue(path: Path = QUEUE) -> list[Entry | Bench | Sim]:
         if not set(export) <= set(methods):
             raise ValueError(f"{where}: export: {sorted(set(export) - set(methods))[0]!r} is not one of its "
                              "methods")
+        group = tuple(raw.get("group", ()))
+        if group:
+            try:
+                spec.subgroup(group)
+            except SpecError as e:
+                raise ValueError(f"{where}: group: {e.problem}") from None
         seeds = raw.get("seeds", ())
         if isinstance(seeds, int) and not isinstance(seeds, bool):
             if seeds < 1:
                 raise ValueError(f"{where}: seeds must be a positive count or a list, got {seeds}")
             entries.append(Series(i, raw["task"], int(raw["iterations"]), seeds, methods,
-                                  int(spec.train["num_envs"]), raw.get("keep_best", False), export))
+                                  int(spec.train["num_envs"]), raw.get("keep_best", False), export, group))
             continue
         seeds = tuple(seeds)
         if not seeds or list(seeds) != list(range(seeds[0], seeds[0] + len(seeds))):
             raise ValueError(f"{where}: seeds must be consecutive integers, got {list(seeds)}")
         entries.append(Entry(i, raw["task"], int(raw["iterations"]), seeds, methods, int(spec.train["num_envs"]),
-                             raw.get("keep_best", False), export))
+                             raw.get("keep_best", False), export, group))
     for e in (e for e in entries if isinstance(e, Entry)):  # a group folder: ppo must be trained there first
         first = next(f for f in entries if f.folder == e.folder)
         if "ppo" not in first.methods:
@@ -467,6 +481,7 @@ def run(entry, out: Path) -> int:
         cmd = [sys.executable, "-m", "symrl.cli", "compare", entry.task, "--methods", m,
                "--seeds", str(len(entry.seeds)), "--seed", str(entry.seeds[0]),
                "--iterations", str(entry.iterations), "--out", entry.folder, "--no-progress"]
+        cmd += ["--group", ",".join(entry.group)] if entry.group else []
         # first the training alone, packed at once; then the same command again, which trains nothing
         # and records the gait of a walking task (seconds to a minute): a command cut short there
         # still brings the trained method back

@@ -732,7 +732,7 @@ def rollout_audit(task_or_path, samples: int = 256, policy=None, seed: int = 0, 
         for g, gen in enumerate(spec.generators):
             view, suffix = spec.with_base(gen.name), f"[{gen.name}]"
             if mjx and g:
-                rows = joint_table_disagreements(view, env.mj_model, axis=env.mirror_axes[g])
+                rows = joint_table_disagreements(view, env.mj_model, axis=env.mirror_axis(g))
                 audit.rows.append(dataclasses.replace(kinematics_check(view, None, rows),
                                                       name=f"spec_vs_kinematics{suffix}"))
                 audit.changed += [dict(c, generator=gen.name) for c in kinematics_changes(view, rows)]
@@ -819,8 +819,11 @@ def _fit(audit, spec, ops, d, suffix, names, seed, mjx):
     x, y = d["fit_obs"], d["fit_mobs"].copy()
     if onehot:
         y[:, onehot] = x[:, ops.obs_perm[onehot]]
+    groups = qp_groups(spec, v)
+    if suffix:  # the groups are the joint table's mirror's: joined where this generator maps across them
+        groups = _closed_groups(groups, ops.obs_perm)
     res = v.nearest_operator(x, y, np.asarray(ops.obs_perm, np.int64), np.asarray(ops.obs_sign, np.float64),
-                             qp_groups(spec, v))
+                             groups)
     fit = {k: (res[k] if isinstance(res[k], (str, float, int)) else None) for k in
            ("status", "objective", "residual_spec", "residual_fit", "rounding_gap")}
     changes, notes = spec_changes(spec, res["perm"], res["sign"], x, y, tol["obs_symmetry"])
@@ -840,6 +843,26 @@ def _fit(audit, spec, ops, d, suffix, names, seed, mjx):
     audit.qp = {**(audit.qp or {}), name: fit}
     audit.notes += [f"{name}: {n}" for n in notes]
     audit.changed += [dict(c, source="qp", generator=name) for c in changes]
+
+
+def _closed_groups(groups: list[list[int]], perm) -> list[list[int]]:
+    """`groups` with those that `perm` maps into one another joined (union-find), so that each is closed
+    under `perm`."""
+    root = {i: k for k, g in enumerate(groups) for i in g}
+    parent = list(range(len(groups)))
+
+    def find(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    for i, k in root.items():
+        parent[find(k)] = find(root[int(perm[i])])
+    out: dict[int, list[int]] = {}
+    for k, g in enumerate(groups):
+        out.setdefault(find(k), []).extend(g)
+    return sorted(sorted(g) for g in out.values())
 
 
 def _paired(audit, v, samples, tol):

@@ -167,6 +167,21 @@ def floor_pairs_only(spec: mujoco.MjSpec, floor: str, geoms: Sequence[str]) -> N
         )
 
 
+def pairs_by_priority(spec: mujoco.MjSpec, floor: str, condim: int) -> None:
+    """Give every ``floor``–geom pair (`floor_pairs_only`) MuJoCo's mixing for unequal priorities:
+    the parameters (friction, solref, solimp) of the geom of higher priority (a Menagerie robot's
+    feet, priority 1), the floor's on a tie; and `condim`."""
+    by_name = {g.name: g for g in spec.geoms}
+    f = by_name[floor]
+    for pair in spec.pairs:
+        g = by_name[pair.geomname2]
+        src = g if g.priority > f.priority else f
+        fr = np.asarray(src.friction, np.float64)
+        pair.friction = np.array([fr[0], fr[0], fr[1], fr[2], fr[2]])
+        pair.solref, pair.solimp = np.asarray(src.solref), np.asarray(src.solimp)
+        pair.condim = condim
+
+
 def _friction5(fr) -> np.ndarray:
     """A geom's 3 friction coefficients as a pair's 5 (tangent, tangent, torsional, rolling, rolling)."""
     fr = np.asarray(fr, np.float64)

@@ -89,8 +89,23 @@ class SymEnv(Env, abc.ABC):
         """Steps before the trainer truncates an episode (from the spec's ``[env]``)."""
 
     @abc.abstractmethod
-    def mirror_state(self, state: State) -> State:
-        """The mirror image g·x of an (unbatched) env state, with the observation recomputed."""
+    def mirror_state(self, state: State, generator: int = 0) -> State:
+        """The mirror image g·x of an (unbatched) env state under the spec's generator `generator`
+        (0: the joint table's own mirror; a spec with ``[[generators]]`` has more, docs/spec.md),
+        with the observation recomputed. Raises ValueError for an index the spec does not have
+        (`check_generator`)."""
+
+    def check_generator(self, generator: int) -> int:
+        """`generator` as an index into the spec's generators (``spec.generators``).
+
+        Raises:
+            ValueError: naming the task and its generators, for an index the spec does not have.
+        """
+        gens = self.spec.generators
+        if isinstance(generator, bool) or not isinstance(generator, int) or not 0 <= generator < len(gens):
+            known = ", ".join(f"{i} ({g.name})" for i, g in enumerate(gens))
+            raise ValueError(f"{self.spec_name}: no mirror generator {generator!r}; its spec has {known}")
+        return generator
 
     @functools.cached_property
     def spec(self):

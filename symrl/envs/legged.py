@@ -30,6 +30,17 @@ import numpy as np
 
 COMMAND_MIRROR = (1.0, -1.0, -1.0)
 """The mirror of a (vx, vy, yaw rate) command: the lateral speed and the yaw rate flip."""
+
+
+def command_mirror(reflection) -> tuple[float, float, float]:
+    """The signs of a (vx, vy, yaw rate) command under a `symrl.envs.mirror.Reflection`: (vx, vy)
+    a base-frame polar vector, the yaw rate a pseudovector's z. `COMMAND_MIRROR` for the left-right
+    mirror; (-1, 1, -1) for the front-hind one (the forward speed and the yaw rate flip)."""
+    if reflection.axis == 1:
+        return COMMAND_MIRROR
+    return (float(reflection.polar[0]), float(reflection.polar[1]), float(reflection.pseudo[2]))
+
+
 FOOT_TOLERANCE = 0.005
 """A foot is on the floor when the lowest point of one of its geoms is at most this above it [m]."""
 
@@ -59,6 +70,18 @@ def feet_on_floor(mj: mujoco.MjModel, data, feet: Sequence[Sequence[str]], toler
     touching = data.geom_xpos[ids, 2] - extent - floor <= tolerance
     of_foot = np.arange(len(feet))[:, None] == np.asarray(foot)[None, :]  # [F, G] which foot each geom is of
     return jnp.any(of_foot & touching[None, :], axis=1)
+
+
+def keyframe_on_floor(mj: mujoco.MjModel, key: str, feet: Sequence[str]) -> np.ndarray:
+    """[nq] the keyframe `key`'s qpos with the root lowered (qpos[2]) until the lowest of the sphere
+    geoms `feet` rests on the plane geom ``floor``: a legged robot's initial pose."""
+    d = mujoco.MjData(mj)
+    d.qpos[:] = mj.key_qpos[mj.key(key).id]
+    mujoco.mj_forward(mj, d)
+    lowest = min(d.geom_xpos[mj.geom(f).id, 2] - mj.geom_size[mj.geom(f).id, 0] for f in feet)
+    q = d.qpos.copy()
+    q[2] -= lowest - d.geom_xpos[mj.geom("floor").id, 2]
+    return q
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,8 +168,10 @@ class Locomotion:
     def _reset_task(self, rng, data, info):
         return data, {**info, "command": sample_command(self.params, rng)}
 
-    def _mirror_info(self, info):
-        return {**super()._mirror_info(info), "command": info["command"] * jnp.array(COMMAND_MIRROR)}
+    def _mirror_info(self, info, generator=0):
+        # a one-mirror robot's base takes one argument (`MjxSymEnv._mirror_info`)
+        base = super()._mirror_info(info) if generator == 0 else super()._mirror_info(info, generator)
+        return {**base, "command": info["command"] * jnp.array(command_mirror(self.mirror_reflection(generator)))}
 
     def _obs_parts(self, data, info):
         return self._intrinsic(data, info) + [info["command"][0:2], info["command"][2:3]]

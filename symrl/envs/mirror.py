@@ -1,4 +1,8 @@
-"""Physical mirroring across the sagittal plane (y -> -y) of MuJoCo models and MJX states.
+"""Physical mirroring of MuJoCo models and MJX states across a coordinate plane: by default the
+sagittal plane (y -> -y, left <-> right); with ``axis = 0`` the frontal plane (x -> -x, front <->
+hind, a quadruped's second mirror). Every function below takes the reflected axis as ``axis``
+(default 1); the description uses the default's S = diag(1, -1, 1), the other axes read alike with
+S = diag(±1) flipping that axis (`reflection`).
 
 With the reflection S = diag(1, -1, 1):
 - polar vectors (positions, linear velocities, forces) map to S v: y flips;
@@ -20,7 +24,8 @@ hinges; ``derive_actuator_table`` carries that through each actuator's transmiss
 a fixed tendon whose mirrored coefficient list must match another tendon's). A joint's side is
 the sign of its anchor's y in the robot's own frame (`side_frame_y`): its root body's, so that a
 root yawed by a half-turn (MuJoCo Menagerie's ANYmal C faces -x) still has its left legs on the
-left. The task specs in ``tasks/`` must agree with these tables: `joint_table_disagreements` is
+left; under ``axis = 0`` the sign of its x there, so that "L" is the robot's front (its own +x)
+and "R" its hind half. The task specs in ``tasks/`` must agree with these tables: `joint_table_disagreements` is
 the one comparison, which the env's refusal (`JointTableError`) and the rollout audit's
 ``spec_vs_kinematics`` row both read (tests/envs/test_mjx_envs.py checks the shipped specs).
 
@@ -47,6 +52,35 @@ QUAT = np.array([1.0, -1.0, 1.0, -1.0])  # ... of a mirrored unit quaternion (w,
 
 
 @dataclasses.dataclass(frozen=True)
+class Reflection:
+    """The reflection across the coordinate plane normal to ``axis`` (0: x -> -x, 1: y -> -y, 2: z -> -z)
+    and its sign patterns: ``S`` the matrix, ``polar`` (S's diagonal), ``pseudo`` (-polar) and ``quat``
+    (w kept, the vector part as a pseudovector)."""
+
+    axis: int
+    S: np.ndarray
+    polar: np.ndarray
+    pseudo: np.ndarray
+    quat: np.ndarray
+
+
+def reflection(axis: int = 1) -> Reflection:
+    """The `Reflection` across the plane normal to ``axis``; axis 1 is the module's S, POLAR, PSEUDO
+    and QUAT themselves.
+
+    Raises:
+        ValueError: an axis other than 0, 1 or 2.
+    """
+    if axis == 1:
+        return Reflection(1, S, POLAR, PSEUDO, QUAT)
+    if axis not in (0, 2):
+        raise ValueError(f"mirror axis must be 0 (x), 1 (y) or 2 (z), got {axis!r}")
+    polar = np.ones(3)
+    polar[axis] = -1.0
+    return Reflection(axis, np.diag(polar), polar, -polar, np.concatenate([[1.0], -polar]))
+
+
+@dataclasses.dataclass(frozen=True)
 class MirrorRow:
     """One derived row: ``name`` maps onto ``partner`` with sign ``flip``; ``side`` L, R or L+R."""
 
@@ -58,14 +92,15 @@ class MirrorRow:
 
 # --- jit-able helpers on raw arrays --------------------------------------------------------------
 
-def mirror_free_qpos(q):
+def mirror_free_qpos(q, axis: int = 1):
     """Free-joint qpos [..., 7] = (x, y, z, qw, qx, qy, qz) -> mirrored."""
     import jax.numpy as jnp
 
-    return q * jnp.asarray(np.concatenate([POLAR, QUAT]), q.dtype)
+    r = reflection(axis)
+    return q * jnp.asarray(np.concatenate([r.polar, r.quat]), q.dtype)
 
 
-def mirror_free_qvel(v):
+def mirror_free_qvel(v, axis: int = 1):
     """Free-joint qvel [..., 6] = (world linear velocity, body-frame angular velocity) -> mirrored.
 
     The world linear velocity is polar (y flips). The body-frame angular velocity is a
@@ -73,11 +108,13 @@ def mirror_free_qvel(v):
     """
     import jax.numpy as jnp
 
-    return v * jnp.asarray(np.concatenate([POLAR, PSEUDO]), v.dtype)
+    r = reflection(axis)
+    return v * jnp.asarray(np.concatenate([r.polar, r.pseudo]), v.dtype)
 
 
 def side_of(y: float, tol: float) -> str:
-    """The side of a point whose y in the robot's frame is `y` (`side_frame_y`)."""
+    """The side of a point whose coordinate along the mirror's axis in the robot's frame is `y`
+    (`side_frame_y`): "L" above `tol` (left; front under ``axis = 0``), "R" below `-tol`, else "L+R"."""
     return "L" if y > tol else ("R" if y < -tol else "L+R")
 
 
@@ -93,37 +130,42 @@ def default_kinematics(model: mujoco.MjModel) -> mujoco.MjData:
 
 
 def side_frame_y(model: mujoco.MjModel, data: mujoco.MjData, points: np.ndarray, bodies: np.ndarray,
-                 tol: float = 1e-6) -> np.ndarray:
+                 tol: float = 1e-6, axis: int = 1) -> np.ndarray:
     """[n] y of world `points` [n, 3] (each fixed on one of `bodies` [n]) in the frame their side
     is read in, at the pose of `data`: the frame of the body's root (the world body's child above
     it) where that root is its own mirror image (on the plane y = 0, its frame S R S = R: upright,
     turned by a half-turn about z, as ANYmal C's base, or upside down), so that a yawed robot's
     left is its own left; else the world's (a root off the plane, e.g. one of two arms on
-    mirrored bases, whose common frame is the world's)."""
+    mirrored bases, whose common frame is the world's). With ``axis = 0`` the same for x and the
+    plane x = 0: a point's x in the frame of a root on that plane, so that a robot's front is its
+    own +x (ANYmal C's front legs sit at the world's -x in its default pose)."""
+    polar = reflection(axis).polar
     root = model.body_rootid[np.asarray(bodies, int)]
     pos, mat = data.xpos[root], data.xmat[root].reshape(-1, 3, 3)
-    own = (np.abs(pos[:, 1]) < tol) & np.all(np.abs(mat * np.outer(POLAR, POLAR) - mat) < 1e-6, axis=(1, 2))
-    local = np.einsum("nji,nj->ni", mat, points - pos)[:, 1]  # R^T (p - p_root)
-    return np.where(own, local, points[:, 1])
+    own = (np.abs(pos[:, axis]) < tol) & np.all(np.abs(mat * np.outer(polar, polar) - mat) < 1e-6, axis=(1, 2))
+    local = np.einsum("nji,nj->ni", mat, points - pos)[:, axis]  # R^T (p - p_root)
+    return np.where(own, local, points[:, axis])
 
 
 def _match(points: np.ndarray, target: np.ndarray, tol: float) -> np.ndarray:
     return np.nonzero(np.linalg.norm(points - target, axis=-1) < tol)[0]
 
 
-def derive_hinge_table(model: mujoco.MjModel, tol: float = 1e-6) -> dict[str, MirrorRow]:
-    """Partner and sign of every hinge and slide joint, from anchors and axes in the default pose.
+def derive_hinge_table(model: mujoco.MjModel, tol: float = 1e-6, axis: int = 1) -> dict[str, MirrorRow]:
+    """Partner and sign of every hinge and slide joint, from anchors and axes in the default pose,
+    under the reflection across the plane normal to `axis` (`reflection`).
 
     A joint's side is read from its anchor in the robot's frame (`side_frame_y`).
 
     Raises ValueError naming the joint if a joint has no mirror image (the model is not
-    left-right symmetric about y = 0).
+    left-right symmetric about y = 0; for ``axis = 0``, front-hind symmetric about x = 0).
     """
+    S = reflection(axis).S
     data = default_kinematics(model)
     kinds = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     joints = [j for j in range(model.njnt) if int(model.jnt_type[j]) in kinds]
     anchors = data.xanchor[joints]
-    side_y = side_frame_y(model, data, anchors, model.jnt_bodyid[joints], tol) if joints else []
+    side_y = side_frame_y(model, data, anchors, model.jnt_bodyid[joints], tol, axis) if joints else []
     axes = data.xaxis[joints] / np.linalg.norm(data.xaxis[joints], axis=1, keepdims=True)
     types = model.jnt_type[joints]
     rows = {}
@@ -155,9 +197,10 @@ def _tendon_terms(model: mujoco.MjModel, t: int) -> dict[int, float]:
 
 
 def derive_tendon_table(model: mujoco.MjModel, hinge: Mapping[str, MirrorRow] | None = None,
-                        tol: float = 1e-9) -> dict[str, MirrorRow]:
-    """Partner and sign of every fixed tendon: L = sum c_j q_j mirrors to sum c_j F_j q_P(j)."""
-    hinge = hinge or derive_hinge_table(model)
+                        tol: float = 1e-9, axis: int = 1) -> dict[str, MirrorRow]:
+    """Partner and sign of every fixed tendon: L = sum c_j q_j mirrors to sum c_j F_j q_P(j)
+    (`hinge` the hinge table, by default `derive_hinge_table`'s for `axis`)."""
+    hinge = hinge or derive_hinge_table(model, axis=axis)
     terms = [_tendon_terms(model, t) for t in range(model.ntendon)]
     rows = {}
     for t in range(model.ntendon):
@@ -210,15 +253,16 @@ def actuator_partners(model: mujoco.MjModel,
     return out
 
 
-def derive_actuator_table(model: mujoco.MjModel, tol: float = 1e-6) -> dict[str, MirrorRow]:
-    """Partner and sign of every actuator, through its transmission (hinge joint or fixed tendon).
+def derive_actuator_table(model: mujoco.MjModel, tol: float = 1e-6, axis: int = 1) -> dict[str, MirrorRow]:
+    """Partner and sign of every actuator, through its transmission (hinge joint or fixed tendon),
+    under the reflection across the plane normal to `axis` (`derive_hinge_table`).
 
     Also checks that partners are mirror images as actuators: equal gear, gain, bias and dynamics
     parameters, and control ranges that map onto each other (``-reversed`` for F = -1). A
     control mapped to itself with F = -1 must have a range symmetric about 0.
     """
     rows = {}
-    for a, (b, r) in enumerate(actuator_partners(model, derive_hinge_table(model))):
+    for a, (b, r) in enumerate(actuator_partners(model, derive_hinge_table(model, axis=axis))):
         name = model.actuator(a).name
         if b is None:
             raise ValueError(f"actuator {name!r}: transmission type {model.actuator_trntype[a]} (or a joint without "
@@ -238,8 +282,8 @@ def derive_actuator_table(model: mujoco.MjModel, tol: float = 1e-6) -> dict[str,
 
 
 def _frame_partners(pos: np.ndarray, mat: np.ndarray, names: list[str], what: str, tol: float,
-                    only=None) -> np.ndarray:
-    """Partner index of each frame (position + orientation) under the mirror; [n] int.
+                    only=None, S: np.ndarray = S) -> np.ndarray:
+    """Partner index of each frame (position + orientation) under the mirror `S`; [n] int.
 
     ``only``: indices to match (the others keep themselves), e.g. the sites that carry sensors.
     """
@@ -259,11 +303,12 @@ def _half_turn(m: np.ndarray, atol: float = 1e-5) -> bool:
     return any(np.allclose(m, np.diag(d), atol=atol) for d in ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)))
 
 
-def derive_body_partners(model: mujoco.MjModel, tol: float = 1e-6) -> np.ndarray:
+def derive_body_partners(model: mujoco.MjModel, tol: float = 1e-6, axis: int = 1) -> np.ndarray:
     """[nbody] partner body of each body: the body at its mirrored position in the default pose,
     child of its parent's partner, whose frame is the mirrored frame S R S or that turned by a
     half-turn about one of its axes (`body_frame_turns`); among several, the one with the exact
-    mirrored frame. Bodies are visited parents first (MuJoCo's body order)."""
+    mirrored frame. Bodies are visited parents first (MuJoCo's body order). S reflects `axis`."""
+    S = reflection(axis).S
     data = default_kinematics(model)
     mat = data.xmat.reshape(-1, 3, 3)
     perm = np.arange(model.nbody)
@@ -280,11 +325,12 @@ def derive_body_partners(model: mujoco.MjModel, tol: float = 1e-6) -> np.ndarray
     return perm
 
 
-def body_frame_turns(model: mujoco.MjModel, perm: np.ndarray, inertial: bool = False) -> np.ndarray:
+def body_frame_turns(model: mujoco.MjModel, perm: np.ndarray, inertial: bool = False, axis: int = 1) -> np.ndarray:
     """[nbody, 3, 3] T_b with R_b = S R_P(b) S T_b for the body frames (``inertial``: the inertial
-    frames) in the default pose, P the partners (`derive_body_partners`): the identity for a
-    mirrored frame, a half-turn for one turned (identity or diagonal ±1 entries). Rigid bodies
-    keep the relation in every pose, so the mirrored frame of b is S R_P(b) S T_b."""
+    frames) in the default pose, P the partners (`derive_body_partners` of the same `axis`): the
+    identity for a mirrored frame, a half-turn for one turned (identity or diagonal ±1 entries).
+    Rigid bodies keep the relation in every pose, so the mirrored frame of b is S R_P(b) S T_b."""
+    S = reflection(axis).S
     data = default_kinematics(model)
     mat = (data.ximat if inertial else data.xmat).reshape(-1, 3, 3)
     out = np.stack([(S @ mat[perm[b]] @ S).T @ mat[b] for b in range(model.nbody)])
@@ -308,17 +354,24 @@ _SUBTREE_SIGN = {
 }
 
 
-def derive_sensor_map(model: mujoco.MjModel, tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+def _sign_table(table: dict[int, np.ndarray], r: Reflection) -> dict[int, np.ndarray]:
+    """A sensor sign table (POLAR / PSEUDO entries) for the reflection `r`."""
+    return {t: (r.polar if v is POLAR else r.pseudo) for t, v in table.items()}
+
+
+def derive_sensor_map(model: mujoco.MjModel, tol: float = 1e-6, axis: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """(perm, sign) over ``sensordata``: each site sensor maps to the same-type sensor on the
     mirrored site, in that site's (mirrored) frame (force, torque, gyro, velocimeter,
     accelerometer); each subtree sensor (centre of mass, its velocity, angular momentum; world
-    frame) to the same-type sensor of the mirrored body."""
+    frame) to the same-type sensor of the mirrored body. S reflects `axis`."""
+    r = reflection(axis)
+    sensor_sign, subtree_sign = _sign_table(_SENSOR_SIGN, r), _sign_table(_SUBTREE_SIGN, r)
     data = default_kinematics(model)
     sensor_sites = sorted({int(model.sensor_objid[s]) for s in range(model.nsensor)
                            if model.sensor_objtype[s] == mujoco.mjtObj.mjOBJ_SITE})
     site_partner = _frame_partners(data.site_xpos, data.site_xmat,
-                                   [model.site(i).name for i in range(model.nsite)], "site", tol, sensor_sites)
-    body_partner = derive_body_partners(model, tol) if any(
+                                   [model.site(i).name for i in range(model.nsite)], "site", tol, sensor_sites, r.S)
+    body_partner = derive_body_partners(model, tol, axis) if any(
         int(t) in _SUBTREE_SIGN for t in model.sensor_type) else None
     by_key = {(int(model.sensor_type[s]), int(model.sensor_objid[s])): s for s in range(model.nsensor)}
     perm = np.arange(model.nsensordata)
@@ -331,7 +384,7 @@ def derive_sensor_map(model: mujoco.MjModel, tol: float = 1e-6) -> tuple[np.ndar
             if p is None:
                 raise ValueError(f"sensor {model.sensor(s).name!r}: no sensor of its type on the mirrored body")
             a, b = model.sensor_adr[s], model.sensor_adr[p]
-            perm[a:a + 3], sign[a:a + 3] = np.arange(b, b + 3), _SUBTREE_SIGN[typ]
+            perm[a:a + 3], sign[a:a + 3] = np.arange(b, b + 3), subtree_sign[typ]
             continue
         if typ not in _SENSOR_SIGN or model.sensor_objtype[s] != mujoco.mjtObj.mjOBJ_SITE:
             raise ValueError(f"sensor {model.sensor(s).name!r}: type {typ} has no mirror rule here")
@@ -340,7 +393,7 @@ def derive_sensor_map(model: mujoco.MjModel, tol: float = 1e-6) -> tuple[np.ndar
             raise ValueError(f"sensor {model.sensor(s).name!r}: no sensor of its type on the mirrored site")
         a, b = model.sensor_adr[s], model.sensor_adr[p]
         perm[a:a + 3] = np.arange(b, b + 3)
-        sign[a:a + 3] = _SENSOR_SIGN[typ]
+        sign[a:a + 3] = sensor_sign[typ]
     return perm, sign
 
 
@@ -368,15 +421,21 @@ class DataMirror:
     """[nbody, 3, 3] `body_frame_turns` of the body frames; None when every frame mirrors exactly."""
     inertia_turn: np.ndarray | None = None
     """The same for the inertial frames (``ximat``)."""
+    axis: int = 1
+    """The reflected axis (`reflection`): 1 across y = 0 (left <-> right), 0 across x = 0 (front <-> hind)."""
 
     @classmethod
-    def build(cls, model: mujoco.MjModel) -> "DataMirror":
-        hinge = derive_hinge_table(model)
-        actuator = derive_actuator_table(model) if model.nu else {}
-        body_perm = derive_body_partners(model)
+    def build(cls, model: mujoco.MjModel, axis: int = 1) -> "DataMirror":
+        """The tables of `model`'s mirror across the plane normal to `axis`, derived from its kinematics."""
+        refl = reflection(axis)
+        POLAR, PSEUDO, QUAT = refl.polar, refl.pseudo, refl.quat  # noqa: N806 (this axis' sign patterns)
+        hinge = derive_hinge_table(model, axis=axis)
+        actuator = derive_actuator_table(model, axis=axis) if model.nu else {}
+        body_perm = derive_body_partners(model, axis=axis)
         free_of = {int(model.jnt_bodyid[j]): j for j in range(model.njnt)
                    if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE}
-        turn, iturn = body_frame_turns(model, body_perm), body_frame_turns(model, body_perm, inertial=True)
+        turn, iturn = (body_frame_turns(model, body_perm, axis=axis),
+                       body_frame_turns(model, body_perm, inertial=True, axis=axis))
         qpos_perm, qpos_sign = np.arange(model.nq), np.ones(model.nq)
         dof_perm, dof_sign = np.arange(model.nv), np.ones(model.nv)
         for j in range(model.njnt):
@@ -412,27 +471,29 @@ class DataMirror:
             if model.actuator_actnum[a]:
                 n, aa, ba = model.actuator_actnum[a], model.actuator_actadr[a], model.actuator_actadr[b]
                 act_perm[aa:aa + n], act_sign[aa:aa + n] = np.arange(ba, ba + n), r.flip
-        sensor_perm, sensor_sign = derive_sensor_map(model)
+        sensor_perm, sensor_sign = derive_sensor_map(model, axis=axis)
         f32 = lambda x: np.asarray(x, np.float32)  # noqa: E731
         i32 = lambda x: np.asarray(x, np.int32)  # noqa: E731
         eye = np.eye(3)
         turns = [None if np.allclose(t, eye, atol=1e-6) else f32(t) for t in (turn, iturn)]
         return cls(i32(qpos_perm), f32(qpos_sign), i32(dof_perm), f32(dof_sign), i32(ctrl_perm), f32(ctrl_sign),
-                   i32(act_perm), f32(act_sign), i32(body_perm), i32(sensor_perm), f32(sensor_sign), *turns)
+                   i32(act_perm), f32(act_sign), i32(body_perm), i32(sensor_perm), f32(sensor_sign), *turns, axis)
 
     def __call__(self, d):
         """Mirror an ``mjx.Data`` (jit-able)."""
         import jax.numpy as jnp
 
+        refl = reflection(self.axis)
+        POLAR, PSEUDO = refl.polar, refl.pseudo  # noqa: N806 (this axis' sign patterns)
         polar = jnp.asarray(POLAR, jnp.float32)
-        quat = jnp.asarray(QUAT, jnp.float32)
+        quat = jnp.asarray(refl.quat, jnp.float32)
         dof = lambda x: x[..., self.dof_perm] * self.dof_sign  # noqa: E731
 
         def body(x, trailing=1):
             return jnp.take(x, self.body_perm, axis=x.ndim - 1 - trailing)
 
         six = jnp.asarray(np.concatenate([POLAR, PSEUDO]), jnp.float32)
-        # S R S = R * outer(s, s) elementwise, s = (1, -1, 1); rotations are [nbody, 3, 3] in MJX
+        # S R S = R * outer(s, s) elementwise, s = S's diagonal; rotations are [nbody, 3, 3] in MJX
         smat = np.outer(POLAR, POLAR).astype(np.float32)
 
         def mat(x, turn):
@@ -479,11 +540,23 @@ def _quat_mul(a, b):
 
 # --- symmetric domain randomisation --------------------------------------------------------------
 
-def partner_classes(perm: np.ndarray) -> np.ndarray:
+def partner_classes(perm: np.ndarray, *more: np.ndarray) -> np.ndarray:
     """[n] class index of each element: an element and its mirror partner share one class, so one
-    draw per class gives a randomisation that is itself mirror symmetric."""
+    draw per class gives a randomisation that is itself mirror symmetric. With several
+    permutations (one per generator of a group), the classes are the orbits of the group they
+    generate, each named by its smallest element: one draw per orbit is symmetric under every
+    generator."""
     perm = np.asarray(perm)
-    return np.minimum(np.arange(len(perm)), perm).astype(np.int32)
+    if not more:
+        return np.minimum(np.arange(len(perm)), perm).astype(np.int32)
+    cls = np.arange(len(perm))
+    while True:  # propagate the smallest index along every generator's pairs until nothing changes
+        nxt = cls.copy()
+        for p in (perm, *more):
+            nxt = np.minimum(nxt, nxt[np.asarray(p)])
+        if np.array_equal(nxt, cls):
+            return cls.astype(np.int32)
+        cls = nxt
 
 
 # --- the spec's joint table against the kinematics ----------------------------------------------
@@ -526,22 +599,26 @@ class TableDisagreement:
         return f"{self.name}: spec {show(got)}, kinematics {show(want)}"
 
 
-def joint_table_disagreements(spec, model: mujoco.MjModel,
-                              derived: Mapping[str, MirrorRow] | None = None) -> list[TableDisagreement]:
-    """Where ``spec``'s joint table and the table derived from ``model`` (`derive_actuator_table`,
-    or `derived`) disagree: each spec row whose ``to``, ``flip`` or ``side`` differs or that names no
-    actuator (spec order), then each actuator that no row names (model order). Each spec row names
-    an actuator of the model (for a joint-driven actuator its name is also the joint's). The one
-    comparison: the env refuses a spec with any (`JointTableError`), the rollout audit's
-    ``spec_vs_kinematics`` row names them all and ``--fix`` writes the derived rows."""
-    derived = derive_actuator_table(model) if derived is None else derived
+def joint_table_disagreements(spec, model: mujoco.MjModel, derived: Mapping[str, MirrorRow] | None = None,
+                              axis: int = 1, joints=None) -> list[TableDisagreement]:
+    """Where ``spec``'s joint table and the table derived from ``model`` (`derive_actuator_table`
+    for `axis`, or `derived`) disagree: each spec row whose ``to``, ``flip`` or ``side`` differs or
+    that names no actuator (spec order), then each actuator that no row names (model order). Each
+    spec row names an actuator of the model (for a joint-driven actuator its name is also the
+    joint's). `joints`: the rows to compare, by default the joint table's own (``spec.joints``); a
+    further generator's rows (``spec.generators[i].joints``, in joint-table order, each ``to`` an
+    index into it) are compared with the table of that generator's axis. The one comparison: the
+    env refuses a spec with any (`JointTableError`), the rollout audit's ``spec_vs_kinematics`` row
+    names them all and ``--fix`` writes the derived rows."""
+    derived = derive_actuator_table(model, axis=axis) if derived is None else derived
+    joints = spec.joints if joints is None else joints
     out = []
-    for j in spec.joints:
+    for j in joints:
         d = derived.get(j.name)
-        row = TableDisagreement(j.name, (spec.joints[j.to].name, j.flip, j.side), d)
+        row = TableDisagreement(j.name, (joints[j.to].name, j.flip, j.side), d)
         if d is None or row.fields:
             out.append(row)
-    named = {j.name for j in spec.joints}
+    named = {j.name for j in joints}
     out += [TableDisagreement(n, None, d) for n, d in derived.items() if n not in named]
     return out
 
@@ -560,12 +637,17 @@ class JointTableError(SpecError):
     SHOWN = 3
     """Rows named in the message."""
 
-    def __init__(self, spec, model: mujoco.MjModel, rows: list[TableDisagreement]):
-        self.spec, self.model, self.rows = spec, model, list(rows)
+    def __init__(self, spec, model: mujoco.MjModel, rows: list[TableDisagreement], field: str = "joints"):
+        """`field`: the spec field the rows are of, ``joints`` (the joint table) or a further
+        generator's ``generators.<name>.joints``, whose derived rows the message states instead of
+        naming ``--fix``."""
+        self.spec, self.model, self.rows, self.field = spec, model, list(rows), field
         shown = "; ".join(str(r) for r in rows[:self.SHOWN])
         more = f"; and {len(rows) - self.SHOWN} more" if len(rows) > self.SHOWN else ""
-        super().__init__(spec.path, "joints", f"{rows_disagree(len(rows))} with the model's kinematics "
-                         f"({shown}{more}); `symrl audit {_audit_target(spec)} --fix` writes the derived table")
+        hint = (f"`symrl audit {_audit_target(spec)} --fix` writes the derived table" if field == "joints" else
+                "each row's kinematics values above are the derived ones")
+        super().__init__(spec.path, field, f"{rows_disagree(len(rows))} with the model's kinematics "
+                         f"({shown}{more}); {hint}")
 
 
 def _audit_target(spec) -> str:

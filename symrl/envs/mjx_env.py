@@ -11,6 +11,11 @@ divergence guard, symmetric domain randomisation and pushes, and the state mirro
 its own folder beside the others: ``model.py`` (constants and model loading), ``base.py`` (the env
 its tasks share), one module per task, ``randomize.py`` where it randomises its own way.
 
+A spec with several generators (docs/spec.md, "Several generators") binds each to a reflection of
+the robot's frame by name (`MjxSpecEnv.mirror_axes`: e.g. ``{"left-right": 1, "front-hind": 0}``);
+each generator's joint rows are checked against that reflection's derived table, and
+`MjxSymEnv.mirror_state` takes the generator's index.
+
 Actions follow the spec's joint table order; each row names an actuator. `actuator_qpos_adr` and
 `actuator_dof_adr` hold where each action's joint lives in ``qpos`` / ``qvel`` (joint-driven
 actuators); `actuator_length_jacobian` is the general (fixed-tendon) version.
@@ -20,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -29,7 +35,7 @@ from brax.envs.base import PipelineEnv, State
 from mujoco import mjx
 
 from symrl.envs.base import REWARD_PREFIX, SymEnv, params_from_dict, sum_reward_terms
-from symrl.envs.mirror import DataMirror, JointTableError, joint_table_disagreements, partner_classes
+from symrl.envs.mirror import DataMirror, JointTableError, joint_table_disagreements, partner_classes, reflection
 
 
 FLOOR_STEP = 10.0
@@ -147,21 +153,49 @@ class MjxSpecEnv(SymEnv):
     """What every MJX task shares, here and in `symrl.interop.playground`: a MuJoCo model bound to
     the task's spec (`_bind_model`) and brax's size properties read from the spec."""
 
-    def _bind_model(self, mj: mujoco.MjModel) -> None:
-        """Check the spec's joint table against ``mj``'s kinematics and set ``mj_model``, ``ops``
-        (the spec's operators), ``mirror_tables`` (`DataMirror`) and ``_aid`` (the actuator id of
-        each joint-table row).
+    mirror_axes: ClassVar[dict[str, int]] = {}
+    """The reflection of each of the spec's generators, by name: the axis of the robot's frame it
+    flips (`symrl.envs.mirror.reflection`: 1 left-right, 0 front-hind). A spec's generator 0 not
+    named here is the left-right mirror (axis 1); a further generator must be named."""
+
+    def mirror_axis(self, generator: int) -> int:
+        """The reflected axis of the spec's generator `generator` (an index, `mirror_axes`).
 
         Raises:
-            JointTableError: a `SpecError` naming the spec file and its first rows, for a joint
-                table the kinematics contradict (`joint_table_disagreements`).
+            ValueError: a further generator the env has no reflection for.
         """
-        bad = joint_table_disagreements(self.spec, mj)
-        if bad:
-            raise JointTableError(self.spec, mj, bad)
+        name = self.spec.generators[generator].name
+        if name in self.mirror_axes:
+            return self.mirror_axes[name]
+        if generator == 0:
+            return 1
+        raise ValueError(f"{self.spec_name}: the env has no reflection for the spec's generator {name!r} "
+                         f"(it knows {', '.join(self.mirror_axes) or 'the left-right mirror only'})")
+
+    def _bind_model(self, mj: mujoco.MjModel) -> None:
+        """Check the spec's joint table (and each further generator's joint rows) against ``mj``'s
+        kinematics and set ``mj_model``, ``ops`` (the spec's operators), ``mirror_tables``
+        (`DataMirror` of generator 0), ``generator_mirrors`` (one per generator) and ``_aid`` (the
+        actuator id of each joint-table row).
+
+        Raises:
+            JointTableError: a `SpecError` naming the spec file, the field and its first rows, for
+                joint rows the kinematics contradict (`joint_table_disagreements`).
+        """
+        gens = self.spec.generators
+        axes = [self.mirror_axis(i) for i in range(len(gens))]
+        for i, gen in enumerate(gens):
+            if i == 0:
+                bad = joint_table_disagreements(self.spec, mj, axis=axes[0])
+            else:
+                bad = joint_table_disagreements(self.spec, mj, axis=axes[i], joints=gen.joints)
+            if bad:
+                raise JointTableError(self.spec, mj, bad, "joints" if i == 0 else f"generators[{i - 1}].joints")
         self.mj_model = mj
         self.ops = self.spec.operators()
-        self.mirror_tables = DataMirror.build(mj)
+        self.mirror_tables = DataMirror.build(mj, axis=axes[0])
+        self.generator_mirrors = (self.mirror_tables, *(DataMirror.build(mj, axis=a) for a in axes[1:]))
+        """[one per generator] the `DataMirror` of each of the spec's generators (0: ``mirror_tables``)."""
         self._aid = np.array([mj.actuator(j.name).id for j in self.spec.joints], np.int32)
 
     def scene_option(self) -> mujoco.MjvOption:
@@ -258,8 +292,9 @@ class MjxSymEnv(MjxSpecEnv, PipelineEnv):
             if mj.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
                 hinge_q[mj.jnt_qposadr[j]] = True
         self._hinge_q = jnp.asarray(hinge_q, jnp.float32)
-        self._body_class = partner_classes(self.mirror_tables.body_perm)
-        self._dof_class = partner_classes(self.mirror_tables.dof_perm)
+        # one draw per orbit of the spec's group (a partner pair for one generator)
+        self._body_class = partner_classes(*(m.body_perm for m in self.generator_mirrors))
+        self._dof_class = partner_classes(*(m.dof_perm for m in self.generator_mirrors))
 
     # --- where the actions act ---------------------------------------------------------------------
 
@@ -330,7 +365,10 @@ class MjxSymEnv(MjxSpecEnv, PipelineEnv):
         """Task information after a step (e.g. the backflip's pitch progress); before the reward."""
         return info
 
-    def _mirror_info(self, info: dict) -> dict:
+    def _mirror_info(self, info: dict, generator: int = 0) -> dict:
+        """``info`` (a fresh dict, ``prev_action`` already mirrored) under the spec's generator
+        `generator`. `mirror_state` calls it with one argument for generator 0, so a one-mirror
+        task overrides ``_mirror_info(self, info)``; a task of several generators takes the index."""
         return info
 
     @staticmethod
@@ -404,8 +442,8 @@ class MjxSymEnv(MjxSpecEnv, PipelineEnv):
 
     def _obs(self, data, info):
         parts = self._obs_parts(data, info)
-        if self.spec.side_onehot:
-            parts.append(jnp.array([1.0, 0.0]))
+        if self.spec.side_onehot:  # e_0 of the group's |G| = 2^k entries: (1, 0) for one mirror
+            parts.append(jnp.array([1.0] + [0.0] * (2 ** len(self.spec.generators) - 1)))
         return jnp.concatenate(parts)
 
     # --- deployment: what a robot's controller needs (symrl.policy.export's sidecar, sim2sim) -------
@@ -448,18 +486,41 @@ class MjxSymEnv(MjxSpecEnv, PipelineEnv):
 
     # --- symmetry ---------------------------------------------------------------------------------
 
-    def mirror_state(self, state: State) -> State:
-        """g·x: the MJX state reflected across y = 0 by `DataMirror` (body poses, sensors and
-        actuator forces included, in the same after-step convention as the original), task
-        information (previous action, commands) mirrored, observation recomputed. Reward, done
+    def mirror_state(self, state: State, generator: int = 0) -> State:
+        """g·x: the MJX state reflected by `DataMirror` (body poses, sensors and actuator forces
+        included, in the same after-step convention as the original) across y = 0, or across the
+        plane of the spec's generator `generator` (`mirror_axes`), task information (previous
+        action, commands) mirrored by that generator's rows, observation recomputed. Reward, done
         and metrics belong to the transition into ``state`` and are invariant; the randomisation
         draws (``info["dr"]``) are symmetric by construction and stay; ``info["rng"]`` stays, so
-        a mirrored env draws the same (not mirrored) future pushes, from a symmetric law."""
-        data = self.mirror_tables(state.pipeline_state)
+        a mirrored env draws the same (not mirrored) future pushes, from a symmetric law.
+
+        Raises:
+            ValueError: an index the spec has no generator for (`check_generator`).
+        """
+        g = self.check_generator(generator)
         info = dict(state.info)
-        info["prev_action"] = info["prev_action"][..., self.ops.act_perm] * self.ops.act_sign
-        info = self._mirror_info(info)
+        if g == 0:
+            data = self.mirror_tables(state.pipeline_state)
+            info["prev_action"] = info["prev_action"][..., self.ops.act_perm] * self.ops.act_sign
+            info = self._mirror_info(info)
+        else:
+            data = self.generator_mirrors[g](state.pipeline_state)
+            perm, sign = self.generator_act(g)
+            info["prev_action"] = info["prev_action"][..., perm] * sign
+            info = self._mirror_info(info, g)
         return state.replace(pipeline_state=data, obs=self._obs(data, info), info=info)
+
+    def generator_act(self, generator: int) -> tuple[np.ndarray, np.ndarray]:
+        """(perm [act_dim] int32, sign [act_dim] float32) of M_a under the spec's generator
+        `generator`, from its joint rows: ``a'[i] = sign[i] · a[perm[i]]``."""
+        joints = self.spec.generators[self.check_generator(generator)].joints
+        return (np.array([j.to for j in joints], np.int32), np.array([j.flip for j in joints], np.float32))
+
+    def mirror_reflection(self, generator: int = 0):
+        """The `symrl.envs.mirror.Reflection` of the spec's generator `generator` (its sign patterns
+        of polar vectors, pseudovectors and quaternions, for mirroring task information)."""
+        return reflection(self.mirror_axis(self.check_generator(generator)))
 
     # --- domain randomisation ---------------------------------------------------------------------
 

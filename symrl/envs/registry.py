@@ -73,6 +73,7 @@ REGISTRY: dict[str, Callable[..., "SymEnv"]] = {
     "op3-pickup-box": lazy("symrl.envs.op3.pickup", "Op3PickupBox"),
     "a1-locomotion": lazy("symrl.envs.a1.locomotion", "A1Locomotion"),
     "a1-handstand": lazy("symrl.envs.a1.handstand", "A1Handstand"),
+    "anymal-locomotion": lazy("symrl.envs.anymal.locomotion", "AnymalLocomotion"),
     "bidex-lift-underarm": lazy("symrl.envs.bidex.lift_underarm", "LiftUnderarm"),
     "bidex-two-catch-underarm": lazy("symrl.envs.bidex.catch", "TwoCatchUnderarm"),
     "bidex-catch-underarm": lazy("symrl.envs.bidex.catch", "CatchUnderarm"),

@@ -228,11 +228,12 @@ class Spec:
 
 def spec_hash(spec: Spec) -> str:
     """The sha256 (hex) of what a trained policy depends on in `spec`: its mode, side one-hot, joint
-    table (name, side, F_joint, P_joint) and observation blocks (name, dim, kind, joint-indexed,
-    flip, flip period, `to`) and further generators, as the parsed `Spec` holds them. Comments, whitespace, key order, the
-    printed dimensions, the [task] text and the [train] / [env] tables (which a run records itself)
-    do not change it; one changed flip, sign, permutation or block does. A spec that takes its joint
-    table from its robot's file hashes as the same spec written standalone (`standalone_text`)."""
+    table (name, side, F_joint, P_joint), observation blocks (name, dim, kind, joint-indexed, flip,
+    flip period, `to`) and further generators, as the parsed `Spec` holds them. Comments, whitespace,
+    key order, the printed dimensions, the [task] text and the [train] / [env] tables (which a run
+    records itself) do not change it; one changed flip, sign, permutation or block does. A spec that
+    takes its joint table from its robot's file hashes as the same spec written standalone
+    (`standalone_text`)."""
     content = {"mode": spec.mode, "side_onehot": spec.side_onehot,
                "joints": [[j.name, j.side, j.flip, j.to] for j in spec.joints],
                "obs": [[b.name, b.dim, b.kind, b.joints, list(b.flip), b.flip_period, b.to] for b in spec.obs]}
@@ -638,7 +639,8 @@ def _parse_generators(file: str, rows: list, joints: tuple[Joint, ...], blocks: 
                     raise SpecError(file, f"{w}.to", f"{t!r} is not a block that is not joint-indexed")
                 to = bindex[t]
                 if blocks[to].dim != b.dim:
-                    raise SpecError(file, f"{w}.to", f"block {t!r} has dim {blocks[to].dim}, {b.name!r} has dim {b.dim}")
+                    raise SpecError(file, f"{w}.to",
+                                    f"block {t!r} has dim {blocks[to].dim}, {b.name!r} has dim {b.dim}")
             if to in targeted:
                 raise SpecError(file, f"{w}.to", f"{blocks[to].name!r} is already the target of {targeted[to]}")
             targeted[to] = w

@@ -297,3 +297,20 @@ def test_export_policies_exports_the_best_seed_of_the_groups_once(tmp_path, caps
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "exited 2" in err[0] and "has no quantity sim2sim can compute" in err[0], err
     assert json.loads((policies / "sym.sim2sim.json").read_text()) == record
+
+
+def test_a_series_of_a_subgroup_has_its_own_folder_and_passes_the_group_on(tmp_path, monkeypatch):
+    q = tmp_path / "q.toml"
+    q.write_text('[[run]]\ntask = "anymal-locomotion"\ngroup = ["left-right"]\niterations = 10\nseeds = [0]\n'
+                 'methods = ["ppo"]\n')
+    (e,) = gpu_queue.load_queue(q)
+    assert e.group == ("left-right",) and e.folder == "results/anymal-locomotion-left-right-gpu4096-10/seeds0"
+    assert e.describe() == "#1 anymal-locomotion (group left-right) 10 it., seeds 0: ppo"
+    calls = []
+    monkeypatch.setattr(gpu_queue.subprocess, "call", lambda cmd, cwd: calls.append(cmd) or 1)
+    assert gpu_queue.run(e, tmp_path / "out") == 1
+    assert calls[0][calls[0].index("--group") + 1] == "left-right"
+    q.write_text(q.read_text().replace('["left-right"]', '["up-down"]'))
+    with pytest.raises(ValueError, match=r"q.toml: run #1: group: no generator 'up-down'; the spec's: left-right, "
+                                         "front-hind"):
+        gpu_queue.load_queue(q)

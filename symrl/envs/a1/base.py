@@ -19,7 +19,7 @@ import numpy as np
 
 from symrl.envs.a1.model import ACTUATORS, FEET, HOME, LEGS, make_full_model, make_model
 from symrl.envs.a1.randomize import A1Randomization
-from symrl.envs.legged import feet_on_floor
+from symrl.envs.legged import feet_on_floor, keyframe_on_floor
 from symrl.envs.mjx_env import MjxParams, quat_to_mat
 
 
@@ -127,13 +127,7 @@ class A1Env(A1Randomization):
     @staticmethod
     def _init_qpos(mj: mujoco.MjModel) -> np.ndarray:
         """The ``home`` keyframe, lowered until the lowest foot sphere rests on the floor."""
-        d = mujoco.MjData(mj)
-        d.qpos[:] = mj.key_qpos[mj.key(HOME).id]
-        mujoco.mj_forward(mj, d)
-        lowest = min(d.geom_xpos[mj.geom(f).id, 2] - mj.geom_size[mj.geom(f).id, 0] for f in FEET)
-        q = d.qpos.copy()
-        q[2] -= lowest - d.geom_xpos[mj.geom("floor").id, 2]
-        return q
+        return keyframe_on_floor(mj, HOME, FEET)
 
     # --- control ----------------------------------------------------------------------------------
 

@@ -144,16 +144,7 @@ def make_model(contacts: str = "feet", solver_iterations: int = 2, ls_iterations
     else:
         raise ValueError(f"a1: contacts must be 'feet' or 'body', got {contacts!r}")
     assets.floor_pairs_only(spec, "floor", geoms)
-    by_name = {g.name: g for g in spec.geoms}
-    floor = by_name["floor"]
-    for pair in spec.pairs:
-        g = by_name[pair.geomname2]
-        # MuJoCo's mixing for unequal priorities: the higher priority geom's parameters (the feet)
-        src = g if g.priority > floor.priority else floor
-        fr = np.asarray(src.friction, np.float64)
-        pair.friction = np.array([fr[0], fr[0], fr[1], fr[2], fr[2]])
-        pair.solref, pair.solimp = np.asarray(src.solref), np.asarray(src.solimp)
-        pair.condim = condim
+    assets.pairs_by_priority(spec, "floor", condim)
     for a in spec.actuators:
         a.gainprm[0] = kp
         a.biasprm[1] = -kp

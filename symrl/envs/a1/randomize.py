@@ -26,19 +26,21 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from symrl.envs.mirror import S, partner_classes
+from symrl.envs.mirror import partner_classes, reflection
 from symrl.envs.mjx_env import MjxSymEnv
 
 
 class A1Randomization(MjxSymEnv):
     """Table 7's draws (`_sample_randomization`), the randomised model (`_model`), the pushes
     (`_push`) and the system delay (`step`, `pipeline_step`) of `A1Env`, which defines the
-    control (``_ctrl``) and the trunk (``_trunk``) they act on."""
+    control (``_ctrl``) and the trunk (``_trunk``) they act on. Every draw is shared by a partner
+    class over the spec's whole group (one mirror for the A1; ANYmal C's two, `symrl.envs.anymal`),
+    so each randomised model is symmetric under every generator."""
 
     def __init__(self, params=None, **overrides):
         super().__init__(params, **overrides)
         mj = self.mj_model
-        self._act_class = partner_classes(self.mirror_tables.ctrl_perm)
+        self._act_class = partner_classes(*(m.ctrl_perm for m in self.generator_mirrors))
         self._mass_ranges = self._link_mass_ranges()
         self._com_maps = jnp.asarray(self._com_offset_maps(), jnp.float32)
         # subtree mass = descendants' masses (the randomised model's body_subtreemass)
@@ -77,13 +79,18 @@ class A1Randomization(MjxSymEnv):
         sched = data.userdata.reshape(self.params.n_frames, self.mj_model.nu)
         return jax.lax.scan(lambda d, c: (mjx.step(model, d.replace(ctrl=c)), None), data, sched)[0]
 
+    @staticmethod
+    def _link_kind(body: str) -> str:
+        """Which of Table 7's links a body is: "base", "hip", "thigh" or "calf" (whose body carries
+        the foot), from its name (the A1's ``trunk``, ``<leg>_hip``, ...)."""
+        return "base" if body == "trunk" else body.split("_", 1)[1]
+
     def _link_mass_ranges(self) -> np.ndarray:
         """[nbody, 2, 2]: per body (lo, hi) of the link draw and of the foot draw [kg]."""
         p, mj = self.params, self.mj_model
         out = np.zeros((mj.nbody, 2, 2))
         for b in range(1, mj.nbody):
-            name = mj.body(b).name
-            link = "base" if name == "trunk" else name.split("_", 1)[1]
+            link = self._link_kind(mj.body(b).name)
             out[b, 0] = {"base": (-p.base_mass_range, p.base_mass_range), "hip": (0.0, p.hip_mass_max),
                          "thigh": (-p.thigh_mass_range, p.thigh_mass_range),
                          "calf": (-p.calf_mass_range, p.calf_mass_range)}[link]
@@ -93,23 +100,31 @@ class A1Randomization(MjxSymEnv):
 
     def _com_offset_maps(self) -> np.ndarray:
         """[nbody, 3, 3]: body b's COM offset (its frame) = maps[b] @ d[class(b)], d one draw per
-        mirror class: identity for the class's first body, R_b^T S R_first for its partner (the
-        mirrored offset, in the partner's frame), (I + R^T S R) / 2 for a body that is its own
-        image (the trunk: no y offset); zero for the world."""
+        class (the orbit of the spec's group, `partner_classes`) and S_e the reflection of the
+        group element e that carries the class's first body onto b: for the first body the mean
+        of R^T S_e R over the elements that leave it in place (the identity alone: I; the trunk
+        under the A1's one mirror: (I + R^T S R) / 2, no y offset), for another body R_b^T S_e
+        R_first times that (the mirrored offset, in b's frame); zero for the world."""
         mj = self.mj_model
         d = mujoco.MjData(mj)
         mujoco.mj_kinematics(mj, d)
         rot = d.xmat.reshape(-1, 3, 3)
-        perm = self.mirror_tables.body_perm
+        # the group's elements (identity first): body permutation and world reflection of each
+        gens = [(m.body_perm, reflection(self.mirror_axis(i)).S) for i, m in enumerate(self.generator_mirrors)]
+        elements = [(np.arange(mj.nbody), None)]
+        for perm, s in gens:
+            elements += [(perm[p], s if r is None else s @ r) for p, r in elements]
+        cls = partner_classes(*(p for p, _ in gens))
         out = np.zeros((mj.nbody, 3, 3))
         for b in range(1, mj.nbody):
-            first = min(b, int(perm[b]))
-            if perm[b] == b:
-                out[b] = (np.eye(3) + rot[b].T @ S @ rot[b]) / 2
-            elif b == first:
-                out[b] = np.eye(3)
-            else:
-                out[b] = rot[b].T @ S @ rot[first]
+            first = int(cls[b])
+            fixed = [s for p, s in elements[1:] if p[first] == first]
+            proj = (np.eye(3) + sum(rot[first].T @ s @ rot[first] for s in fixed)) / (1 + len(fixed)) if fixed else None
+            if b == first:
+                out[b] = np.eye(3) if proj is None else proj
+                continue
+            s = next(s for p, s in elements[1:] if p[first] == b)
+            out[b] = rot[b].T @ s @ rot[first] if proj is None else rot[b].T @ s @ rot[first] @ proj
         return out
 
     def _sample_randomization(self, rng) -> dict:
@@ -163,9 +178,10 @@ class A1Randomization(MjxSymEnv):
         return data, {**info, "rng": rng, "push_countdown": jnp.where(fire, nxt, countdown), "push_left": left,
                       "push_force": force}
 
-    def _mirror_info(self, info):
+    def _mirror_info(self, info, generator=0):
         if not self.params.randomize:
             return info
-        ops = self.ops
-        return {**info, "push_force": info["push_force"] * jnp.array([1.0, -1.0, 1.0]),
-                "prev_action2": info["prev_action2"][..., ops.act_perm] * ops.act_sign}
+        polar = jnp.asarray(self.mirror_reflection(generator).polar, jnp.float32)  # (1, -1, 1): y flips
+        perm, sign = (self.ops.act_perm, self.ops.act_sign) if generator == 0 else self.generator_act(generator)
+        return {**info, "push_force": info["push_force"] * polar,
+                "prev_action2": info["prev_action2"][..., perm] * sign}
