@@ -23,13 +23,17 @@ comparison the env refuses a spec by, `symrl.envs.mirror.joint_table_disagreemen
 env refuses to build, nothing is sampled and the failing ``env_builds`` row says so: such an
 audit never passes. ``--fix`` writes the derived joint rows (`kinematics_changes`).
 
-The side one-hot (§2.5) is compared after `swap_onehot` (the env always emits (1, 0); M_s swaps
-it). In ``asymmetric`` mode (eq. 9) the extrinsic blocks are not claimed to mirror physically: the
-physical checks skip them, the reward check is informational (an asymmetric task's reward may
-tell the hands apart), and the eq. 8 probe pairs them as the physics says (the nearest
-operator) and runs the initial-state check with that operator; it fails when no permutation of
-the extrinsic blocks is a symmetry of the task (the eq. 9 case). Informational rows (``info``)
-are reported with their outcome and do not count towards `RolloutAudit.passed`.
+The side one-hot (§2.5) is compared as the env emits it (always (1, 0), of |G| entries (1, 0, ...)),
+not as M_s maps it. A spec of several generators is audited generator by generator (each row's name
+ends in the generator's, ``obs_symmetry[front-hind]``), through the spec with that generator first
+(`Spec.with_base`) and the env's mirror of it, and the policy, critic and ratio under every element of
+G (``policy_invariance[left-right·front-hind]``). In ``asymmetric`` mode (eq. 9) the extrinsic
+blocks are not claimed to mirror physically: the physical checks skip them, the reward check is
+informational (an asymmetric task's reward may tell the hands apart), and the eq. 8 probe pairs them
+as the physics says (the nearest operator) and runs the initial-state check with that operator; it
+fails when no permutation of the extrinsic blocks is a symmetry of the task (the eq. 9 case).
+Informational rows (``info``) are reported with their outcome and do not count towards
+`RolloutAudit.passed`.
 
 The paired checks tolerate rare outliers (`OUTLIER_RATE`, docs/spec.md; `allowed_outliers(N)` of N
 samples): each failing row names every failing entry, by block; tolerated excesses are reported as
@@ -345,9 +349,7 @@ def policy_terms(ops, obs, act, params=None, obs_stats=None, seed: int = 0, nois
             ms, ma = transform_obs(s, ops, element), transform_act(a, ops, element)
 
             def lp(p, s, a):
-                sample = jnp.concatenate([a[..., ops.part_index[e]] * ops.part_sign[e]
-                                          for e in range(ops.group_size)], axis=-1)
-                return jnp.sum(method.log_prob(method.policy(p, obs_stats, s), sample), axis=-1)
+                return method.log_prob_action(p, obs_stats, s, a)
 
         return dict(logp=lp(params, s, a), mlogp=lp(params, ms, ma),
                     v=method.value(params, obs_stats, s), mv=method.value(params, obs_stats, ms),

@@ -35,6 +35,9 @@ def register(sub) -> None:
     p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
                    help="override an env parameter of the spec's [env] (repeatable), e.g. --env episode_length=200")
     p.add_argument("--devices", type=int, metavar="D", help="split the envs over the first D devices (default: all)")
+    p.add_argument("--group", metavar="NAME[,NAME...]",
+                   help="train every method with the subgroup of the symmetry group that these generators of the "
+                        "spec generate (default: the whole group)")
     p.add_argument("--out", metavar="DIR", help="output folder (default results/<TASK>)")
     p.add_argument("--time-limit", type=float, metavar="SECONDS",
                    help="stop after this much wall time (checkpointed; exit 3); the same command resumes")
@@ -81,7 +84,8 @@ def run(args) -> int:
     if args.seeds < 1:
         raise UsageError(f"symrl compare: --seeds must be at least 1, got {args.seeds}")
     try:
-        overrides = cli_overrides(args.set, iterations=args.iterations, num_envs=args.num_envs, devices=args.devices)
+        overrides = cli_overrides(args.set, iterations=args.iterations, num_envs=args.num_envs, devices=args.devices,
+                                  group=args.group)
         env = env_overrides(args.env)
     except ConfigError as e:
         raise UsageError(f"symrl compare: {e}") from None
@@ -149,7 +153,7 @@ def _command(args, methods: list[str], out_dir: Path) -> str:
     if args.seed:
         words += ["--seed", str(args.seed)]
     for flag, value in (("--iterations", args.iterations), ("--num-envs", args.num_envs),
-                        ("--gait-episodes", args.gait_episodes)):
+                        ("--group", args.group), ("--gait-episodes", args.gait_episodes)):
         if value is not None:
             words += [flag, str(value)]
     words += [w for kv in args.set for w in ("--set", kv)] + [w for kv in args.env for w in ("--env", kv)]

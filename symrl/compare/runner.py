@@ -166,7 +166,7 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     from symrl.train.sharding import is_writer
 
     from symrl.envs import load
-    from symrl.train.config import TrainConfig
+    from symrl.train.config import TrainConfig, resolve_group
 
     out = Path(out_dir)
     # bad input (env parameters, --set values) fails here, before the folder and its lock exist
@@ -174,6 +174,8 @@ def run_compare(task: str, methods: Sequence[str], *, seeds: int, out_dir: str |
     env_obj = load(task, **env_overrides)
     methods = methods_for(env_obj.spec, methods)
     configs = {m: TrainConfig.from_spec(env_obj.spec, {**(overrides or {}), "method": m}) for m in methods}
+    # --group: checked against the spec (a SpecError, one line) and recorded in the spec's order of generators
+    configs = {m: c.replace(group=resolve_group(env_obj.spec, c.group)) for m, c in configs.items()}
     with run_lock(out) if is_writer() else contextlib.nullcontext(), stop_on_signals() as stop:
         return _run_compare(task, methods, configs, seeds=seeds, out=out, overrides=overrides, env=env_obj,
                             env_overrides=env_overrides, seed=seed, progress=progress, command=command,

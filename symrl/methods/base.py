@@ -7,9 +7,16 @@ normalisers, optimiser), so the five methods differ only where the paper says th
 Terms used throughout:
 - *sample*: the vector the policy actually draws, and the one stored in the rollout and scored
   by the PPO ratio. For `ppo`, `aug`, `emlp` it is the action a [n]; for `sym` and `marl` it is
-  the pair of virtual left-half actions (a_l, a'_r) [2h] of eqs. 5-6.
-- *log-prob parts*: log-density of the sample split the way the objective needs it: [1] (one
-  ratio) or [2] (left, right).
+  the pair of virtual left-half actions (a_l, a'_r) [2h] of eqs. 5-6, and over a group G of several
+  generators the |G| virtual samples, one per element, [|G| h].
+- *log-prob parts*: log-density of the sample split the way the objective needs it: [K], K =
+  `Method.num_parts`: [1] (one ratio) or, for `sym` and `marl`, [|G|] (one per element: [2] left and
+  right for one mirror).
+
+Over a group (docs/methods.md, "Groups of several generators"): with one mirror (|G| = 2, every spec
+without ``[[generators]]``) every method runs the code of one mirror, unchanged; with |G| > 2 it takes
+the group path (`Method.group_path`), whose formulas are the same ones over every element of G and give
+the same numbers, bit for bit, when run on a group of two (tests/methods/test_group_methods.py).
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from symrl.methods.networks import Gaussian, normalize_obs
-from symrl.symmetry import Operators, mirror_act, mirror_obs
+from symrl.symmetry import Operators, mirror_act, mirror_obs, transform_act, transform_obs
 
 Params = Any
 
@@ -58,16 +65,19 @@ class Method(abc.ABC):
         activation: hidden activation (``"elu"``).
         init_log_std: initial value of the state-independent log-std parameter.
         obs_clip: normalised observations are clipped to ±obs_clip.
-        fuse_mirror: how `on_both` evaluates a network on s and M_s s: ``"on"`` one call on the
-            two stacked, ``"off"`` two calls, ``"auto"`` on except on CPU (where two calls
-            measured faster, bench/records/toy_cpu.md).
+        fuse_mirror: how `on_both` (`on_group`) evaluates a network on s and M_s s (on the |G|
+            images M_s(g_b) s): ``"on"`` one call on them stacked, ``"off"`` one call each, ``"auto"``
+            on except on CPU (where two calls measured faster, bench/records/toy_cpu.md).
     """
 
     name: ClassVar[str]
-    num_parts: ClassVar[int] = 1
-    """K: log-prob parts per sample (1: one ratio; 2: left and right)."""
     symmetric_stats: ClassVar[bool] = True
-    """The observation normaliser is updated with s and M_s s and kept symmetric."""
+    """The observation normaliser is updated with every image M_s(g) s of s (s and M_s s for one mirror)
+    and kept invariant under every element."""
+    group_path: bool = False
+    """Whether the group path runs: set from the operators, for |G| > 2. With one mirror the code of one
+    mirror runs; setting this True there runs the group path instead, which gives the same numbers (the
+    tests' check)."""
 
     def __init__(self, ops: Operators, actor_hidden: Sequence[int] = (64, 64), critic_hidden: Sequence[int] = (64, 64),
                  activation: str = "elu", init_log_std: float = 0.0, obs_clip: float = 5.0,
@@ -81,11 +91,22 @@ class Method(abc.ABC):
         self.activation = activation
         self.init_log_std = init_log_std
         self.obs_clip = obs_clip
+        self.group_path = ops.group_size > 2
 
     @property
     def act_dim(self) -> int:
         """n: the env's action size."""
         return self.ops.act_dim
+
+    @property
+    def group_size(self) -> int:
+        """|G|: the order of the group of the operators (2 for one mirror)."""
+        return self.ops.group_size
+
+    @property
+    def num_parts(self) -> int:
+        """K: log-prob parts per sample (1: one ratio; |G| for `sym` and `marl`: one per element)."""
+        return 1
 
     @property
     @abc.abstractmethod
@@ -130,14 +151,26 @@ class Method(abc.ABC):
         return self.env_action(self.policy(params, obs_stats, obs).mean)
 
     def symmetry_error(self, params: Params, obs_stats, obs):
-        """mean over `obs` of ‖μ(M_s s) − M_a μ(s)‖₂, how far the policy mean is from equivariance.
+        """mean over `obs` of ‖μ(M_s s) − M_a μ(s)‖₂, how far the policy mean is from equivariance;
+        over a group, the mean of that over the non-identity elements g (M_s(g), M_a(g)).
 
         Logged for every method, as rsl_rl logs its mirror loss when it does not train on it: zero
         up to float rounding for `sym`, `marl` and `emlp` (equivariant by construction), whatever
         `ppo`, `aug` and `mirror` learnt. [..., obs_dim] -> scalar."""
+        if self.group_path:
+            return self.group_symmetry_error(params, obs_stats, obs)
         err = (self.action_mean(params, obs_stats, mirror_obs(obs, self.ops))
                - mirror_act(self.action_mean(params, obs_stats, obs), self.ops))
         return jnp.mean(jnp.linalg.norm(err, axis=-1))
+
+    def group_symmetry_error(self, params: Params, obs_stats, obs):
+        """(1/(|G| − 1)) Σ_{b≠0} mean over `obs` of ‖μ(M_s(g_b) s) − M_a(g_b) μ(s)‖₂ (`symmetry_error`
+        over G). [..., obs_dim] -> scalar."""
+        mu = self.action_mean(params, obs_stats, obs)
+        errs = [jnp.mean(jnp.linalg.norm(self.action_mean(params, obs_stats, transform_obs(obs, self.ops, b))
+                                         - transform_act(mu, self.ops, b), axis=-1))
+                for b in range(1, self.group_size)]
+        return sum(errs[1:], errs[0]) / (self.group_size - 1)
 
     # --- helpers ---------------------------------------------------------------------------------
 
@@ -152,3 +185,18 @@ class Method(abc.ABC):
             both = fn(self.normalize(obs_stats, jnp.stack([obs, mirror_obs(obs, self.ops)])))
             return both[0], both[1]
         return fn(self.normalize(obs_stats, obs)), fn(self.normalize(obs_stats, mirror_obs(obs, self.ops)))
+
+    def group_images(self, obs) -> list:
+        """[M_s(g_b) s for b < |G|]: s itself first (b = 0), then M_s s (b = 1), ... [..., obs_dim] each."""
+        return [obs] + [transform_obs(obs, self.ops, b) for b in range(1, self.group_size)]
+
+    def on_group(self, fn, obs_stats, obs) -> tuple:
+        """(fn(n(M_s(g_b) s)) for b < |G|), n the observation normaliser: `on_both` over the group (for one
+        mirror, the same two values). obs: [..., obs_dim].
+
+        One call on the |G| images stacked [|G|, ..., obs_dim] or |G| calls (`fuse_mirror`)."""
+        images = self.group_images(obs)
+        if self.fuse_mirror:
+            out = fn(self.normalize(obs_stats, jnp.stack(images)))
+            return tuple(out[b] for b in range(len(images)))
+        return tuple(fn(self.normalize(obs_stats, x)) for x in images)

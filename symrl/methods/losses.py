@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from symrl.methods.group import group_mean, group_sum
+
 
 def clipped_surrogate(ratio, advantage, clip: float):
     """min(ρ A, clip(ρ, 1-ε, 1+ε) A). Any matching shapes."""
@@ -34,6 +36,28 @@ def j_marl(logp_l, logp_r, old_logp_l, old_logp_r, advantage, clip: float):
     rho_l = jnp.exp(logp_l - old_logp_l)
     rho_r = jnp.exp(logp_r - old_logp_r)
     return 0.5 * (clipped_surrogate(rho_l, advantage, clip) + clipped_surrogate(rho_r, advantage, clip))
+
+
+def group_coupled_ratio(logp, old_logp):
+    """ρ_G = Π_b ρ_b over the |G| parts (docs/methods.md, "Groups of several generators"), as one
+    exponential of the summed log-ratios, summed pairwise (`symrl.methods.group.group_sum`) so that the
+    permutation b ↦ b ⊕ c of the parts that an element makes leaves it unchanged bit for bit.
+    logp, old_logp: [B, |G|] -> [B]; for |G| = 2, `coupled_ratio`."""
+    d = logp - old_logp
+    return jnp.exp(group_sum([d[..., b] for b in range(d.shape[-1])]))
+
+
+def j_sym_group(logp, old_logp, advantage, clip: float):
+    """J_G per sample: ONE clip on the coupled ratio ρ_G of the |G| parts (`group_coupled_ratio`).
+    logp, old_logp: [B, |G|]; advantage [B] -> [B]; for |G| = 2, `j_sym`."""
+    return clipped_surrogate(group_coupled_ratio(logp, old_logp), advantage, clip)
+
+
+def j_marl_group(logp, old_logp, advantage, clip: float):
+    """J_MARL over G per sample: (1/|G|) Σ_b min(ρ_b A, clip(ρ_b) A), one clip per part (one agent per
+    element). logp, old_logp: [B, |G|]; advantage [B] -> [B]; for |G| = 2, `j_marl`."""
+    rho = jnp.exp(logp - old_logp)
+    return group_mean([clipped_surrogate(rho[..., b], advantage, clip) for b in range(rho.shape[-1])])
 
 
 def clipped_value_loss(value, old_value, target, clip: float):

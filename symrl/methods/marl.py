@@ -11,11 +11,15 @@ Critic: V_sym, the same symmetric critic as `sym`. §2.4 defines J_MARL with per
 A_i and then argues that in a symmetric MDP they coincide, A = A_l = A_r; a centralised critic is
 what MAPPO uses, and taking V_sym makes `marl` and `sym` differ *only* in the objective (per-side
 vs coupled clipping), which is the comparison §2.4 is about.
+
+Over a group G of several generators: one agent per element (for a quadruped's K4, one per leg), each
+clipped on its own ratio, J = (1/|G|) Σ_b min(ρ_b A, clip(ρ_b, 1-ε, 1+ε) A) (`j_marl_group`), with
+`sym`'s V_G.
 """
 
 from __future__ import annotations
 
-from symrl.methods.losses import j_marl
+from symrl.methods.losses import j_marl, j_marl_group
 from symrl.methods.sym import Sym
 
 
@@ -23,4 +27,7 @@ class MARL(Sym):
     name = "marl"
 
     def objective(self, logp, old_logp, advantage, clip: float):
+        """J_MARL; over a group (1/|G|) Σ_b of each part's clipped surrogate (`j_marl_group`)."""
+        if self.group_path:
+            return j_marl_group(logp, old_logp, advantage, clip)
         return j_marl(logp[..., 0], logp[..., 1], old_logp[..., 0], old_logp[..., 1], advantage, clip)

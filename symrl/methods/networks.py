@@ -11,7 +11,8 @@ import jax.numpy as jnp
 from brax.training.acme import running_statistics
 from flax import struct
 
-from symrl.symmetry import Operators, mirror_obs
+from symrl.methods.group import group_mean
+from symrl.symmetry import Operators, mirror_obs, transform_obs
 
 ACTIVATIONS = {"elu": nn.elu, "relu": nn.relu, "tanh": nn.tanh, "silu": nn.silu}
 _LOG_2PI = math.log(2.0 * math.pi)
@@ -77,16 +78,39 @@ def update_obs_stats(stats, obs, ops: Operators | None):
     exactly onto the symmetric subspace, mean ← (mean + M_s mean)/2, std ← (std + P std)/2, which
     only removes float rounding (the update already is symmetric up to summation order). Without
     the projection an entry that M_s maps to itself with a sign flip could keep a tiny non-zero mean.
+
+    Over a group of several generators (|G| > 2), `update_obs_stats_over_group`: the same with all
+    |G| images of s and the projection onto what every element leaves unchanged.
     """
     obs = obs.reshape(-1, obs.shape[-1])
     if ops is None:
         return running_statistics.update(stats, obs)
+    if ops.group_size > 2:
+        return update_obs_stats_over_group(stats, obs, ops)
     stats = running_statistics.update(stats, jnp.concatenate([obs, mirror_obs(obs, ops)]))
     return stats.replace(
         mean=0.5 * (stats.mean + mirror_obs(stats.mean, ops)),
         std=0.5 * (stats.std + stats.std[ops.obs_perm]),
         summed_variance=0.5 * (stats.summed_variance + stats.summed_variance[ops.obs_perm]),
     )
+
+
+def update_obs_stats_over_group(stats, obs, ops: Operators):
+    """`update_obs_stats` over the group G: the Welford update with the |G| images M_s(g_b) s of every
+    observation (in element order, s first), then the Reynolds projection, mean ← (1/|G|) Σ_b M_s(g_b)
+    mean, std ← (1/|G|) Σ_b std[P_b] (and the summed variance as std), summed pairwise (`group_sum`) so
+    that the result is invariant under every element bit for bit: ``normalize(M_s(g) s) = M_s(g)
+    normalize(s)`` for all g ∈ G. For one mirror, the same numbers as `update_obs_stats`.
+    obs: [..., obs_dim]."""
+    obs = obs.reshape(-1, obs.shape[-1])
+    g = ops.group_size
+    stats = running_statistics.update(stats, jnp.concatenate([obs] + [transform_obs(obs, ops, b) for b in range(1, g)]))
+
+    def average(x, signed: bool):
+        return group_mean([x] + [transform_obs(x, ops, b) if signed else x[ops.group_obs_perm[b]] for b in range(1, g)])
+
+    return stats.replace(mean=average(stats.mean, True), std=average(stats.std, False),
+                         summed_variance=average(stats.summed_variance, False))
 
 
 def normalize_obs(stats, obs, clip: float):

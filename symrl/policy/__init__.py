@@ -147,9 +147,9 @@ def load(path, seed: int = 0, checkpoint: str = "last", spec=None, allow_spec_ch
     import jax.numpy as jnp
     from flax import serialization
 
-    from symrl.methods import make_method
+    from symrl.methods import group_operators, make_method
     from symrl.methods.networks import init_obs_stats
-    from symrl.symmetry import load_spec, spec_hash
+    from symrl.symmetry import SpecError, load_spec, spec_hash
     from symrl.train.checkpoint import CheckpointError, read_checkpoint
 
     ckpt = _checkpoint_path(Path(path), checkpoint)
@@ -175,7 +175,10 @@ def load(path, seed: int = 0, checkpoint: str = "last", spec=None, allow_spec_ch
     if not 0 <= seed < seeds:
         raise PolicyError(f"{ckpt}: seed index {seed} out of range: the run has {seeds} seed(s)")
     config = run["config"]
-    ops = spec.operators()
+    try:  # the (sub)group the run trained with (--group)
+        ops = group_operators(spec, config.get("group"))
+    except SpecError as e:
+        raise PolicyError(f"{ckpt}: trained with --group {','.join(config['group'])}: {e}") from None
     method = make_method(run["method"], ops, **net_kwargs(config), mirror_coef=config.get("mirror_coef", 0.1))
 
     def one(template, sd, what):

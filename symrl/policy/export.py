@@ -123,8 +123,10 @@ def sidecar(policy, env) -> dict:
                        **({"mirror_of": spec.obs[b.to].name} if b.to != i else {})})
         start += b.dim
     if spec.side_onehot:
-        blocks.append({"name": "side_onehot", "start": start, "dim": 2, "kind": "constant", "quantity": "constant",
-                       "value": [1.0, 0.0], "note": "always (1, 0) on the robot (paper §2.5)"})
+        value = [1.0] + [0.0] * (spec.onehot_dim - 1)
+        blocks.append({"name": "side_onehot", "start": start, "dim": spec.onehot_dim, "kind": "constant",
+                       "quantity": "constant", "value": value,
+                       "note": f"always ({', '.join(f'{x:g}' for x in value)}) on the robot (paper §2.5)"})
     stats = policy.obs_stats
     config = policy.run["config"]
     out = {
@@ -136,7 +138,7 @@ def sidecar(policy, env) -> dict:
         "iteration": policy.iteration,
         "checkpoint": str(Path(policy.checkpoint).resolve()),
         "env": dict(policy.run.get("env") or {}),
-        "input": {"name": "obs", "shape": ["B", int(start + (2 if spec.side_onehot else 0))], "dtype": "float32",
+        "input": {"name": "obs", "shape": ["B", int(start + spec.onehot_dim)], "dtype": "float32",
                   "blocks": blocks},
         "normalizer": {"applied": "inside the model: clip((obs - mean) / std, -clip, clip)",
                        "mean": np.asarray(stats.mean).tolist(), "std": np.asarray(stats.std).tolist(),
@@ -208,15 +210,14 @@ def check(path, policy, n: int = 1000, seed: int = 0, equivariant: bool | None =
         import onnxruntime as ort
     except ModuleNotFoundError:
         raise ExportError("the export check needs onnxruntime: pip install 'symrl[export]'") from None
-    from symrl.symmetry import mirror_act, mirror_obs
+    from symrl.symmetry import transform_act, transform_obs
 
     ops = policy.method.ops
     stats = policy.obs_stats
     z = jax.random.normal(jax.random.PRNGKey(seed), (n, ops.obs_dim))
     obs = np.array(stats.mean + jnp.maximum(stats.std, 1e-3) * z, np.float32)
     if policy.spec.side_onehot:
-        i, j = ops.onehot
-        obs[:, i], obs[:, j] = 1.0, 0.0
+        obs[:, list(ops.onehot)] = np.eye(len(ops.onehot), dtype=np.float32)[0]
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
 
     def run(x):
@@ -225,9 +226,11 @@ def check(path, policy, n: int = 1000, seed: int = 0, equivariant: bool | None =
     got = run(obs)
     want = np.asarray(jax.jit(policy.__call__)(obs))
     out = {"observations": n, "onnx_vs_jax": float(np.abs(got - want).max()), "equivariance": None}
-    if policy.method_name in EQUIVARIANT if equivariant is None else equivariant:
-        mirrored = run(np.asarray(mirror_obs(jnp.asarray(obs), ops)))
-        out["equivariance"] = float(np.abs(mirrored - np.asarray(mirror_act(jnp.asarray(got), ops))).max())
+    if policy.method_name in EQUIVARIANT if equivariant is None else equivariant:  # under every element of G
+        out["equivariance"] = max(
+            float(np.abs(run(np.asarray(transform_obs(jnp.asarray(obs), ops, e)))
+                         - np.asarray(transform_act(jnp.asarray(got), ops, e))).max())
+            for e in range(1, ops.group_size))
     out["passed"] = out["onnx_vs_jax"] <= TOLERANCE and (out["equivariance"] is None
                                                         or out["equivariance"] <= TOLERANCE)
     return out

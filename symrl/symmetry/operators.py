@@ -263,8 +263,9 @@ def right_to_left(a_r, ops: Operators):
 
 
 def swap_onehot(s, ops: Operators):
-    """Swap the §2.5 side one-hot, (1, 0) <-> (0, 1), leaving the rest of s unchanged."""
+    """Swap the §2.5 side one-hot as `mirror_obs` does, (1, 0) <-> (0, 1) (of |G| entries: entry b with
+    b xor 1), leaving the rest of s unchanged: undoes `mirror_obs` on the one-hot."""
     if ops.onehot is None:
         return s
-    i, j = ops.onehot
-    return s.at[..., i].set(s[..., j]).at[..., j].set(s[..., i])
+    idx = np.asarray(ops.onehot)
+    return s.at[..., idx].set(s[..., idx[np.arange(len(idx)) ^ 1]])

@@ -37,6 +37,9 @@ def register(sub) -> None:
                    help="override an env parameter of the spec's [env] (repeatable), e.g. --env episode_length=200")
     p.add_argument("--devices", type=int, metavar="D",
                    help="split the envs over the first D devices (default: all; num_envs must divide by D)")
+    p.add_argument("--group", metavar="NAME[,NAME...]",
+                   help="use the subgroup of the symmetry group that these generators of the spec generate "
+                        "(default: the whole group), e.g. --group left-right on a spec with a second mirror")
     p.add_argument("--out", metavar="DIR", help="run folder (default runs/<TASK>-<METHOD>)")
     p.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
     p.add_argument("--no-audit", action="store_true", help="skip the static symmetry audit")
@@ -114,7 +117,8 @@ def _rollout_audit(task: str) -> int | None:
 def run(args) -> int:
     from symrl.envs import EnvParamError, UnknownEnvError, load, names
     from symrl.errors import UsageError
-    from symrl.train.config import ConfigError, TrainConfig, cli_overrides, env_overrides
+    from symrl.symmetry import SpecError
+    from symrl.train.config import ConfigError, TrainConfig, cli_overrides, env_overrides, resolve_group
 
     if args.task not in names():
         raise UsageError(f"symrl train: unknown task {args.task!r}; valid: {', '.join(names())}")
@@ -130,11 +134,15 @@ def run(args) -> int:
         raise UsageError(f"symrl train: {e}") from None
     try:
         overrides = cli_overrides(args.set, method=args.method, iterations=args.iterations, num_envs=args.num_envs,
-                                  devices=args.devices)
+                                  devices=args.devices, group=args.group)
         env = load(args.task, **env_overrides(args.env))
         config = TrainConfig.from_spec(env.spec, overrides)
     except (ConfigError, EnvParamError, UnknownEnvError) as e:
         raise UsageError(f"symrl train: {e}") from None
+    try:
+        config = config.replace(group=resolve_group(env.spec, config.group))
+    except SpecError as e:  # --group names a generator the spec does not have
+        raise UsageError(f"symrl train: --group: {e}") from None
     from symrl.train.loop import env_params
 
     for k, v in (env_params(env) or {}).items():  # the env's own checks cover types; these, values

@@ -83,8 +83,14 @@ class TrainConfig:
     obs_clip: float = 5.0
     """Normalised observations are clipped to ±obs_clip."""
     fuse_mirror: str = "auto"
-    """Symmetric methods evaluate their networks on s and M_s s in one call on the stacked pair
-    ("on"), in two calls ("off"), or "auto": on, except on CPU."""
+    """Symmetric methods evaluate their networks on s and M_s s (over a group of several generators, on
+    the |G| images of s) in one call on them stacked ("on"), in one call each ("off"), or "auto": on,
+    except on CPU."""
+    group: tuple[str, ...] | None = None
+    """The generators whose group the methods use (``--group left-right``): None, the spec's whole group;
+    a subset of its generators' names, the subgroup they generate (`symrl.symmetry.Spec.subgroup`,
+    `symrl.methods.group_operators`). Recorded in the run's config, so that loading it rebuilds the same
+    operators."""
     init_log_std: float = 0.0
     """Initial state-independent log-std of the policy."""
     eval_every: int = 0
@@ -138,6 +144,9 @@ class TrainConfig:
             v = getattr(self, name)
             if (v <= lo if lo_open else v < lo) or v > hi:
                 raise ConfigError(f"{name}: must be in {'(' if lo_open else '['}{lo}, {hi}], got {v}")
+        if self.group is not None and (not self.group or len(set(self.group)) != len(self.group)
+                                       or not all(isinstance(n, str) and n for n in self.group)):
+            raise ConfigError(f"group: expected one or more distinct generator names, got {list(self.group)!r}")
         if self.fuse_mirror not in ("auto", "on", "off"):
             raise ConfigError(f"fuse_mirror: expected auto, on or off, got {self.fuse_mirror!r}")
         from symrl.methods.networks import ACTIVATIONS
@@ -167,6 +176,19 @@ class TrainConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
+
+
+def resolve_group(spec, group) -> tuple[str, ...] | None:
+    """`group` (a `TrainConfig.group`) checked against `spec` and in the spec's order of its generators
+    (None stays None), so that one subgroup is recorded one way however it was named.
+
+    Raises:
+        SpecError: a name that is not one of the spec's generators (one line naming them).
+    """
+    if group is None:
+        return None
+    kept = {g.name for g in spec.subgroup(group).generators}
+    return tuple(g.name for g in spec.generators if g.name in kept)
 
 
 def _parse_assignment(item: str, flag: str) -> tuple[str, Any]:
@@ -229,6 +251,14 @@ def _coerce(key: str, value: Any, where: str):
         raise ConfigError(f"{where}: unknown key {key!r}; valid: {', '.join(TrainConfig.keys())}")
     hint = _HINTS[key]
     bad = ConfigError(f"{where}: {key}: expected {getattr(hint, '__name__', str(hint))}, got {value!r}")
+    if key == "group":  # generator names: "a,b" (as --group takes them) or a list of strings; None: all
+        if value is None:
+            return None
+        if isinstance(value, str):
+            value = [n.strip() for n in value.split(",")]
+        if not isinstance(value, (list, tuple)) or not all(isinstance(n, str) for n in value):
+            raise ConfigError(f"{where}: group: expected generator names (a,b or a list of strings), got {value!r}")
+        return tuple(value)
     if hint is bool:
         if not isinstance(value, bool):
             raise bad

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from symrl.envs.base import REWARD_PREFIX, Env
-from symrl.methods import Method, make_method
+from symrl.methods import Method, group_operators, make_method
 from symrl.methods.base import Batch
 from symrl.methods.networks import (denormalize_value, init_obs_stats, init_value_stats, update_obs_stats,
                                     update_value_stats)
@@ -68,7 +68,8 @@ class Metrics:
     logged as ``reward/<term>`` (empty for an env without them); they add up to `reward`."""
     symmetry_error: jax.Array
     """Mean ‖μ(M_s s) − M_a μ(s)‖₂ over the rollout's last observation of each env, for the policy that
-    collected it (`Method.symmetry_error`): ~0 for sym, marl and emlp, learnt for the others."""
+    collected it (`Method.symmetry_error`; over a group, its mean over the non-identity elements): ~0 for
+    sym, marl and emlp, learnt for the others."""
 
     def __getattr__(self, name):  # metrics.policy_loss, ... : the fields of `loss`
         if name in _LOSS_FIELDS:
@@ -209,16 +210,19 @@ def make_train(config: TrainConfig, env: Env, spec=None) -> Trainer:
     Args:
         config: the hyper-parameters (`TrainConfig.from_spec(spec)` for a task's defaults).
         env: a brax-compatible environment (`symrl.envs.load(name)`).
-        spec: the task's `Spec` (default: ``env.spec``); its operators define the symmetry.
+        spec: the task's `Spec` (default: ``env.spec``); its operators define the symmetry: those of its
+            whole group, or of the subgroup of the generators `config.group` names
+            (`symrl.methods.group_operators`).
 
     Returns:
         a `Trainer`: call it as ``train(key)`` for the pure, fully-jitted run.
 
     Raises:
-        SpecError: the spec's observation or action size is not the env's (one line naming the file).
+        SpecError: the spec's observation or action size is not the env's, or `config.group` names a
+            generator the spec does not have (one line naming the file).
     """
     spec = env.spec if spec is None else spec
-    ops = spec.operators()
+    ops = group_operators(spec, config.group)
     if env.observation_size != ops.obs_dim or env.action_size != ops.act_dim:
         raise SpecError(spec.path, "obs", f"the spec has {ops.obs_dim} observation and {ops.act_dim} action entries, "
                                           f"the env {env.observation_size} and {env.action_size}")
