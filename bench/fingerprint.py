@@ -49,6 +49,8 @@ def spec_fingerprints() -> dict[str, str]:
                         spec.task))
         ops = spec.operators()
         dense = ops.dense()
+        if ops.group_size == 2:  # a spec of one mirror: its group's matrices follow from these five
+            dense = {k: dense[k] for k in ("M_s", "M_a", "M_split", "M_split_inv", "Mhat_a")}
         out[f"{path.parent.name}/{path.stem}"] = hashlib.sha256(content.encode()).hexdigest()[:16] + ":" + digest(
             (dense, ops.merge_weight, np.asarray(ops.onehot or (-1, -1))))
     return out

@@ -448,7 +448,8 @@ def _batch(name, n=12, seed=1):
     k = G if name in ("sym", "marl") else 1
     f32 = np.float32
     return Batch(
-        obs=jnp.asarray(2.0 * rng.normal(size=(n, OBS_DIM)), f32), sample=jnp.asarray(1.5 * rng.normal(size=(n, d)), f32),
+        obs=jnp.asarray(2.0 * rng.normal(size=(n, OBS_DIM)), f32),
+        sample=jnp.asarray(1.5 * rng.normal(size=(n, d)), f32),
         old_logp=jnp.asarray(rng.normal(-4.0, 1.5, size=(n, k)), f32),
         old_mean=jnp.asarray(rng.normal(size=(n, d)), f32), old_log_std=jnp.asarray(rng.normal(0, 0.3, (n, d)), f32),
         advantage=jnp.asarray(rng.normal(size=n), f32), returns=jnp.asarray(3.0 * rng.normal(size=n), f32),
@@ -617,7 +618,9 @@ def test_with_one_generator_the_group_path_gives_todays_numbers(name, fuse, c2):
     _equal_trees(today.on_both(fn, stats, obs), group.on_group(fn, stats, obs), "on_group")
     # the whole loss and its gradient, jitted as the trainer runs them
     values = init_value_stats()
-    grad = lambda m: jax.jit(jax.value_and_grad(lambda p: ppo_loss(p, m, CONFIG, stats, values, batch)[0]))(params)  # noqa
+
+    def grad(m):
+        return jax.jit(jax.value_and_grad(lambda p: ppo_loss(p, m, CONFIG, stats, values, batch)[0]))(params)
     _equal_trees(grad(today), grad(group), "ppo_loss and its gradient")
     if name == "sym":
         a = jnp.asarray(np.random.default_rng(4).normal(size=(24, c2.act_dim)), jnp.float32)
