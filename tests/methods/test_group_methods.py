@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from k4_toy import ACT, K4, OBS
 
 from symrl.methods import Batch, make_method
 from symrl.methods.group import group_mean, group_sum
@@ -34,97 +35,6 @@ TOL = dict(rtol=1e-5, atol=1e-5)
 METHOD_NAMES = ["ppo", "aug", "emlp", "marl", "sym", "mirror"]
 CENTRAL_SPEC = Path(__file__).resolve().parents[1] / "data" / "central.toml"
 
-# The K4 toy of tests/symmetry/test_generators.py (a copy): legs fl, fr, hl, hr (one joint each) and a waist.
-K4 = '''
-[task]
-name = "k4-toy"
-mode = "symmetric"
-generator = "left-right"
-group_order = 4
-
-[[joints]]
-name = "fl"
-side = "L"
-flip = 1
-to = "fr"
-[[joints]]
-name = "fr"
-side = "R"
-flip = 1
-to = "fl"
-[[joints]]
-name = "hl"
-side = "L"
-flip = 1
-to = "hr"
-[[joints]]
-name = "hr"
-side = "R"
-flip = 1
-to = "hl"
-[[joints]]
-name = "waist"
-side = "L+R"
-flip = -1
-to = "waist"
-
-[[obs]]
-name = "v"
-dim = 3
-kind = "intrinsic"
-flip = [1]
-[[obs]]
-name = "q"
-dim = 5
-kind = "intrinsic"
-joints = true
-[[obs]]
-name = "target_l"
-dim = 2
-kind = "extrinsic"
-flip = [1]
-to = "target_r"
-[[obs]]
-name = "target_r"
-dim = 2
-kind = "extrinsic"
-flip = [1]
-to = "target_l"
-
-[[generators]]
-name = "front-hind"
-joints = [
-  { name = "fl", side = "L", flip = -1, to = "hl" },
-  { name = "hl", side = "R", flip = -1, to = "fl" },
-  { name = "fr", side = "L", flip = -1, to = "hr" },
-  { name = "hr", side = "R", flip = -1, to = "fr" },
-  { name = "waist", side = "L+R", flip = -1, to = "waist" },
-]
-obs = [
-  { name = "target_r", flip = [0] },
-  { name = "v", flip = [0] },
-  { name = "target_l", flip = [0] },
-]
-'''
-
-# By hand from the toy's geometry (as tests/symmetry/test_generators.py): x'[i] = sign[i] x[perm[i]].
-# Obs layout: v 0-2, q 3-7 (fl, fr, hl, hr, waist), target_l 8-9, target_r 10-11, one-hot 12-15.
-# e = 1 left-right, e = 2 front-hind, e = 3 both (a half-turn: diagonal legs swap, the waist turns twice).
-ACT = [
-    ([0, 1, 2, 3, 4], [1, 1, 1, 1, 1]),
-    ([1, 0, 3, 2, 4], [1, 1, 1, 1, -1]),
-    ([2, 3, 0, 1, 4], [-1, -1, -1, -1, -1]),
-    ([3, 2, 1, 0, 4], [-1, -1, -1, -1, 1]),
-]
-OBS = [
-    (list(range(16)), [1] * 16),
-    ([0, 1, 2] + [4, 3, 6, 5, 7] + [10, 11, 8, 9] + [13, 12, 15, 14],
-     [1, -1, 1] + [1, 1, 1, 1, -1] + [1, -1, 1, -1] + [1] * 4),
-    ([0, 1, 2] + [5, 6, 3, 4, 7] + [8, 9, 10, 11] + [14, 15, 12, 13],
-     [-1, 1, 1] + [-1, -1, -1, -1, -1] + [-1, 1, -1, 1] + [1] * 4),
-    ([0, 1, 2] + [6, 5, 4, 3, 7] + [10, 11, 8, 9] + [15, 14, 13, 12],
-     [-1, -1, 1] + [-1, -1, -1, -1, 1] + [-1, -1, -1, -1] + [1] * 4),
-]
 G = 4
 D = [0, 4]  # the base policy's joints: L or L+R under both mirrors, fl and the waist (h = 2)
 H = len(D)

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from brax.envs.base import Env, State
-from test_group_methods import ACT, K4, OBS
+from k4_toy import ACT, K4, OBS
 
 from symrl.cli import main
 from symrl.methods import group_operators

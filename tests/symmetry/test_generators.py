@@ -1,105 +1,14 @@
-"""Specs with several generators (docs/spec.md, "Several generators"): a K4 toy of four one-joint legs
-and a waist, its group's operators against matrices written out by hand, the base policy's parts, the
-subgroup of one mirror, and the one-line errors of both readers."""
+"""Specs with several generators (docs/spec.md, "Several generators"): the K4 toy of tests/helpers/k4_toy.py
+(four one-joint legs and a waist), its group's operators against the matrices written out there by hand,
+the base policy's parts, the subgroup of one mirror, and the one-line errors of both readers."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from k4_toy import ACT, K4, OBS
 
 from symrl.symmetry import SpecError, load_spec, merge_parts, spec_hash, transform_act, transform_obs
-
-K4 = '''
-[task]
-name = "k4-toy"
-mode = "symmetric"
-generator = "left-right"
-group_order = 4
-
-[[joints]]
-name = "fl"
-side = "L"
-flip = 1
-to = "fr"
-[[joints]]
-name = "fr"
-side = "R"
-flip = 1
-to = "fl"
-[[joints]]
-name = "hl"
-side = "L"
-flip = 1
-to = "hr"
-[[joints]]
-name = "hr"
-side = "R"
-flip = 1
-to = "hl"
-[[joints]]
-name = "waist"
-side = "L+R"
-flip = -1
-to = "waist"
-
-[[obs]]
-name = "v"
-dim = 3
-kind = "intrinsic"
-flip = [1]
-[[obs]]
-name = "q"
-dim = 5
-kind = "intrinsic"
-joints = true
-[[obs]]
-name = "target_l"
-dim = 2
-kind = "extrinsic"
-flip = [1]
-to = "target_r"
-[[obs]]
-name = "target_r"
-dim = 2
-kind = "extrinsic"
-flip = [1]
-to = "target_l"
-
-[[generators]]
-name = "front-hind"
-joints = [
-  { name = "fl", side = "L", flip = -1, to = "hl" },
-  { name = "hl", side = "R", flip = -1, to = "fl" },
-  { name = "fr", side = "L", flip = -1, to = "hr" },
-  { name = "hr", side = "R", flip = -1, to = "fr" },
-  { name = "waist", side = "L+R", flip = -1, to = "waist" },
-]
-obs = [
-  { name = "target_r", flip = [0] },
-  { name = "v", flip = [0] },
-  { name = "target_l", flip = [0] },
-]
-'''
-
-# Written out by hand from the toy's geometry, not from the reader: (perm, sign) with x'[i] = sign[i] x[perm[i]].
-# Layout: v 0-2, q 3-7 (fl, fr, hl, hr, waist), target_l 8-9, target_r 10-11, one-hot 12-15.
-# e = 1 left-right: y flips, l <-> r, the waist (a yaw) flips; e = 2 front-hind: x flips, legs f <-> h with
-# F = -1, the waist flips; e = 3 both: diagonal legs swap (F = -1), the waist turns twice (+1).
-ACT = {
-    0: ([0, 1, 2, 3, 4], [1, 1, 1, 1, 1]),
-    1: ([1, 0, 3, 2, 4], [1, 1, 1, 1, -1]),
-    2: ([2, 3, 0, 1, 4], [-1, -1, -1, -1, -1]),
-    3: ([3, 2, 1, 0, 4], [-1, -1, -1, -1, 1]),
-}
-OBS = {
-    1: ([0, 1, 2] + [4, 3, 6, 5, 7] + [10, 11, 8, 9] + [13, 12, 15, 14],
-        [1, -1, 1] + [1, 1, 1, 1, -1] + [1, -1, 1, -1] + [1] * 4),
-    2: ([0, 1, 2] + [5, 6, 3, 4, 7] + [8, 9, 10, 11] + [14, 15, 12, 13],
-        [-1, 1, 1] + [-1, -1, -1, -1, -1] + [-1, 1, -1, 1] + [1] * 4),
-    3: ([0, 1, 2] + [6, 5, 4, 3, 7] + [10, 11, 8, 9] + [15, 14, 13, 12],
-        [-1, -1, 1] + [-1, -1, -1, -1, 1] + [-1, -1, -1, -1] + [1] * 4),
-}
-
 
 @pytest.fixture
 def k4(tmp_path):
@@ -113,11 +22,10 @@ def test_the_group_of_two_mirrors_is_the_hand_written_k4(k4):
     assert [g.name for g in spec.generators] == ["left-right", "front-hind"]
     assert spec.group_size == 4 and spec.obs_dim == 16
     ops = spec.operators()
-    for e, (perm, sign) in ACT.items():
+    for e, (perm, sign) in enumerate(ACT):
         np.testing.assert_array_equal(ops.group_act_perm[e], perm, err_msg=f"M_a(g_{e})")
         np.testing.assert_array_equal(ops.group_act_sign[e], sign, err_msg=f"M_a(g_{e})")
-    np.testing.assert_array_equal(ops.group_obs_perm[0], np.arange(16))
-    for e, (perm, sign) in OBS.items():
+    for e, (perm, sign) in enumerate(OBS):
         np.testing.assert_array_equal(ops.group_obs_perm[e], perm, err_msg=f"M_s(g_{e})")
         np.testing.assert_array_equal(ops.group_obs_sign[e], sign, err_msg=f"M_s(g_{e})")
     # generator 0's operators are the ones a spec of one mirror has
