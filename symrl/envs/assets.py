@@ -219,10 +219,19 @@ def menagerie_spec(name: str, entry: str = "scene") -> mujoco.MjSpec:
     the full model and a mesh-free copy give the same MJX model: every body of the robots used
     here has an explicit inertial, so masses do not change; contact geoms are primitives the
     task adds or keeps.
+
+    Raises:
+        FileNotFoundError: naming ``<name>/<entry>.xml`` and ``MENAGERIE_ROOT``, when the package can
+            neither read the model there nor download it (it raises its own ``MenagerieError``).
     """
     import mujoco_menagerie
 
-    spec = mjcf_spec(mujoco_menagerie.get(name).xml(entry))  # the package's .spec(entry), read by mjcf_spec
+    try:
+        xml = mujoco_menagerie.get(name).xml(entry)
+    except mujoco_menagerie.MenagerieError as e:
+        raise FileNotFoundError(f"{name}/{entry}.xml: not found ({e}); set MENAGERIE_ROOT to a MuJoCo Menagerie "
+                                "folder (or let mujoco-menagerie download it)") from e
+    spec = mjcf_spec(xml)  # the package's .spec(entry), read by mjcf_spec
     strip_meshes(spec)
     return spec
 

@@ -72,16 +72,9 @@ def load_spec() -> mujoco.MjSpec:
     """Menagerie's ``anybotics_anymal_c/scene_mjx.xml`` without meshes (`assets.menagerie_spec`).
 
     Raises:
-        FileNotFoundError: naming ``MENAGERIE_ROOT``, when the package can neither read the model
-            there nor download it (it raises its own ``MenagerieError``).
+        FileNotFoundError: naming ``MENAGERIE_ROOT`` (`assets.menagerie_spec`).
     """
-    from mujoco_menagerie import MenagerieError
-
-    try:
-        return assets.menagerie_spec(MENAGERIE, ENTRY)
-    except MenagerieError as e:
-        raise FileNotFoundError(f"{MENAGERIE}/{ENTRY}.xml: not found ({e}); set MENAGERIE_ROOT to a MuJoCo "
-                                "Menagerie folder (or let mujoco-menagerie download it)") from e
+    return assets.menagerie_spec(MENAGERIE, ENTRY)
 
 
 def _name_feet(spec: mujoco.MjSpec) -> None:

@@ -99,14 +99,8 @@ def action_names() -> list[str]:
 def _hand(side: str) -> mujoco.MjSpec:
     """Menagerie's ``<side>_hand.xml`` without meshes, its grasp site (the right hand has one)
     renamed ``<side>_grasp``."""
-    from mujoco_menagerie import MenagerieError
-
     name = {"lh": "left_hand", "rh": "right_hand"}[side]
-    try:
-        spec = assets.menagerie_spec("shadow_hand", name)
-    except MenagerieError as e:
-        raise FileNotFoundError(f"shadow_hand/{name}.xml: not found ({e}); set MENAGERIE_ROOT to a MuJoCo "
-                                "Menagerie folder (or let mujoco-menagerie download it)") from e
+    spec = assets.menagerie_spec("shadow_hand", name)
     for s in spec.sites:
         s.name = f"{side}_grasp"
     for m in list(spec.materials):  # the two files define the same material names

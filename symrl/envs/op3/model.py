@@ -111,8 +111,6 @@ def make_model(task: str = "locomotion", contacts: str = "feet", solver_iteratio
         ValueError: an unknown task, contact set or cone.
         FileNotFoundError: naming MENAGERIE_ROOT, where Menagerie's files can be neither read nor fetched.
     """
-    import mujoco_menagerie
-
     if task not in ("locomotion", "pickup"):
         raise ValueError(f"op3: task must be 'locomotion' or 'pickup', got {task!r}")
     if contacts != "feet":
@@ -120,11 +118,7 @@ def make_model(task: str = "locomotion", contacts: str = "feet", solver_iteratio
                          f"got {contacts!r}")
     if cone not in ("pyramidal", "elliptic"):
         raise ValueError(f"op3: cone must be 'pyramidal' or 'elliptic', got {cone!r}")
-    try:
-        spec = assets.menagerie_spec("robotis_op3", "scene")
-    except mujoco_menagerie.MenagerieError as e:
-        raise FileNotFoundError(f"robotis_op3: MuJoCo Menagerie's model is not at hand ({e}); set MENAGERIE_ROOT "
-                                "to a Menagerie folder holding robotis_op3/ (its text files suffice)") from e
+    spec = assets.menagerie_spec("robotis_op3", "scene")
     tilt = spec.body("head_tilt_link")
     shift = np.array([0.0, tilt.pos[1], 0.0])  # along its hinge axis (0, -1, 0), onto y = 0
     tilt.pos = tilt.pos - shift
