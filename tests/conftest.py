@@ -45,10 +45,11 @@ if _CACHE:
 # minutes per file on 2 cores); a single slow test elsewhere carries ``@pytest.mark.slow``. The full
 # suite stays CI's.
 SLOW_FILES = frozenset({
-    "test_a1.py", "test_audit_cli.py", "test_audit_fix.py", "test_audit_rollout.py", "test_bidex.py",
-    "test_bimanual.py", "test_compare_runner.py", "test_mjx_envs.py", "test_multihost.py", "test_notebooks.py",
-    "test_op3.py", "test_paper_robots.py", "test_playground.py", "test_policy.py", "test_reliability.py",
-    "test_sharding.py", "test_sim2sim.py", "test_train.py", "test_xla_cpu.py",
+    "test_a1.py", "test_anymal.py", "test_anymal_train.py", "test_audit_cli.py", "test_audit_fix.py",
+    "test_audit_rollout.py", "test_bidex.py", "test_bimanual.py", "test_compare_runner.py", "test_group_training.py",
+    "test_mjx_envs.py", "test_multihost.py", "test_notebooks.py", "test_op3.py", "test_paper_robots.py",
+    "test_playground.py", "test_policy.py", "test_reliability.py", "test_sharding.py", "test_sim2sim.py",
+    "test_train.py", "test_xla_cpu.py",
 })
 
 
