@@ -25,6 +25,9 @@ from symrl.symmetry import load_spec, standalone_text  # noqa: E402
 ROBOT_TASKS = {"symrl.envs.humanoid": "humanoid-run", "symrl.envs.quadruped": "quadruped-locomotion",
                "symrl.envs.bimanual": "bimanual-lift", "symrl.envs.a1": "a1-locomotion",
                "symrl.envs.op3": "op3-locomotion", "symrl.envs.bidex": "bidex-lift-underarm"}
+# robots whose planted errors are tested elsewhere: ANYmal C's spec has two generators, and `--fix` writes the
+# joint table's own rows only (a wrong sign in either generator: tests/envs/test_anymal_train.py)
+ELSEWHERE = {"symrl.envs.anymal": "tests/envs/test_anymal_train.py"}
 N = 64
 # audit seed 1: at seed 0 the shipped quadruped-locomotion spec fails initial_symmetry at 64 samples
 # (p = 1/201, the smallest p of 200 permutations; it passes at seeds 1-3 and at 256 samples): the
@@ -36,7 +39,7 @@ def test_every_robot_has_a_task_in_the_property_test():
     # the robot folder (symrl.envs.<robot>) of each lazily registered task module
     modules = {".".join(f.__qualname__[5:].split(".")[:3]) for f in REGISTRY.values()
                if f.__qualname__.startswith("lazy(")}
-    assert modules - {"symrl.envs.toy"} == set(ROBOT_TASKS), "add the new robot's task to ROBOT_TASKS"
+    assert modules - {"symrl.envs.toy"} - set(ELSEWHERE) == set(ROBOT_TASKS), "add the new robot's task to ROBOT_TASKS"
 
 
 def _ops_equal(a, b):
