@@ -99,6 +99,7 @@ def test_a_model_file_mujoco_cannot_parse_is_one_line_naming_file_and_line(tmp_p
     own message names only scene.xml's include, over four lines)."""
     import shutil
 
+    from symrl.audit.rollout import _env_of_spec_text
     from symrl.envs import a1
 
     root = tmp_path / "menagerie"
@@ -107,7 +108,9 @@ def test_a_model_file_mujoco_cannot_parse_is_one_line_naming_file_and_line(tmp_p
     xml.write_text(xml.read_text()[:3000])
     assert xml.read_text().count("\n") == 76
     monkeypatch.setenv("MENAGERIE_ROOT", str(root))
-    a1.make_model.cache_clear()  # built from the shipped files by an earlier test of this process
+    # built from the shipped files by an earlier test of this process: the model, and the audit's env of the spec
+    a1.make_model.cache_clear()
+    _env_of_spec_text.cache_clear()
     try:
         want = (f"error: {xml}: line 77: MuJoCo cannot parse it: XML syntax error XML_ERROR_PARSING_ATTRIBUTE in "
                 f"element 'geom' (included from {root / 'unitree_a1' / 'scene.xml'} line 2)")
@@ -115,6 +118,7 @@ def test_a_model_file_mujoco_cannot_parse_is_one_line_naming_file_and_line(tmp_p
         assert one_line_exit_2([*TRAIN_A1, "--out", str(tmp_path / "run")], capsys) == want
     finally:
         a1.make_model.cache_clear()
+        _env_of_spec_text.cache_clear()
 
 
 def test_parse_errors_in_an_included_file_name_it_and_its_line(tmp_path):
