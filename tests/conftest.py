@@ -57,3 +57,67 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.path.name in SLOW_FILES:
             item.add_marker(pytest.mark.slow)
+
+
+# --- the README's `-n 2 --dist loadfile`: which worker runs what, in which order ------------------------------
+#
+# xdist hands each worker one file at a time, by default in order of decreasing test count, which left the heavy
+# files of a few tests (test_playground, test_paper_robots) for the end, one worker computing while the other had
+# nothing left. Here the files go out heaviest first (COST), and the files of each SHARED group go to one worker,
+# one after the other: they build the same XLA programs, which the later files then read from the compilation
+# cache (or from an lru_cache) instead of compiling them again, as happened when both workers compiled one
+# program at the same time. A file not in COST counts half a second a test.
+
+SHARED = (
+    # toy-reach at tests/helpers/toy_small.py's size (ppo and sym, 2 seeds: notebook 02 too), and
+    # a1-locomotion's ppo trainer at 64 envs, one seed (test_paper_robots, test_sim2sim's run, notebook 04)
+    ("tests/compare/test_compare_runner.py", "tests/envs/test_paper_robots.py", "tests/policy/test_policy.py",
+     "tests/policy/test_sim2sim.py", "tests/test_notebooks.py"),
+    # test_a1 takes the two A1 tasks' rollouts from test_mjx_envs.rollouts (an lru_cache)
+    ("tests/envs/test_a1.py", "tests/envs/test_mjx_envs.py"),
+    # bimanual-lift's rollout-audit sampling program at 64 samples
+    ("tests/audit/test_audit_fix.py", "tests/audit/test_audit_rollout.py"),
+)
+COST = {  # seconds of one file on the 2-core CPU with an empty compilation cache, roughly
+    "tests/audit/test_audit_fix.py": 450, "tests/test_notebooks.py": 250, "tests/interop/test_playground.py": 225,
+    "tests/envs/test_mjx_envs.py": 210, "tests/envs/test_paper_robots.py": 205, "tests/envs/test_bimanual.py": 185,
+    "tests/compare/test_compare_runner.py": 180, "tests/train/test_reliability.py": 155,
+    "tests/policy/test_sim2sim.py": 150, "tests/train/test_train.py": 140, "tests/policy/test_policy.py": 120,
+    "tests/train/test_multihost.py": 120, "tests/audit/test_audit_cli.py": 85, "tests/envs/test_op3.py": 75,
+    "tests/audit/test_audit_rollout.py": 60, "tests/envs/test_a1.py": 60, "tests/methods/test_methods.py": 45,
+    "tests/train/test_sharding.py": 45, "tests/test_cli.py": 40, "tests/methods/test_core_values.py": 40,
+    "tests/envs/test_toy_env.py": 35, "tests/policy/test_policy_guards.py": 30, "tests/envs/test_anymal_train.py": 200,
+    "tests/methods/test_group_methods.py": 60, "tests/methods/test_group_training.py": 45,
+    "tests/envs/test_anymal.py": 30,
+}
+_GROUP = {path: group[0] for group in SHARED for path in group}
+
+
+def pytest_xdist_make_scheduler(config, log):
+    if config.getvalue("dist") != "loadfile":
+        return None
+    from xdist.scheduler import LoadFileScheduling
+
+    class SharedHeaviestFirst(LoadFileScheduling):
+        ordered = False
+
+        def _split_scope(self, nodeid):
+            path = super()._split_scope(nodeid)
+            return _GROUP.get(path, path)
+
+        def _assign_work_unit(self, node):
+            if not self.ordered:  # the queue is complete when the first unit goes out
+                def cost(unit):
+                    files = {}
+                    for nodeid in unit[1]:
+                        path = nodeid.split("::", 1)[0]
+                        files[path] = files.get(path, 0) + 1
+                    return sum(COST.get(path, 0.5 * n) for path, n in files.items())
+
+                units = sorted(self.workqueue.items(), key=cost, reverse=True)
+                self.workqueue.clear()
+                self.workqueue.update(units)
+                self.ordered = True
+            super()._assign_work_unit(node)
+
+    return SharedHeaviestFirst(config, log)

@@ -43,3 +43,14 @@ def test_the_readme_fits_a_newcomer_and_its_images_exist():
     assert len(text) <= 8000, f"README.md has {len(text)} characters, more than 8,000"
     for path in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text):
         assert (ROOT / path).is_file(), path
+
+
+def test_the_test_schedule_names_test_files_that_exist():
+    """tests/conftest.py's SHARED groups and COST table (the order and workers of `-n 2 --dist loadfile`) name
+    test files: a renamed file would lose its group, or its place in the queue, without a failure."""
+    import conftest
+
+    named = {path for group in conftest.SHARED for path in group} | set(conftest.COST)
+    assert all(path.startswith("tests/") and path.endswith(".py") for path in named), named
+    assert not [path for path in named if not (ROOT / path).is_file()]
+    assert len(conftest._GROUP) == sum(len(group) for group in conftest.SHARED)  # a file in one group only

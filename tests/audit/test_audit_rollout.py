@@ -114,7 +114,9 @@ def test_bimanual_eq8_claim_fails_on_the_asymmetric_task_and_lift_passes(tmp_pat
     assert real.passed, real.render()
     assert rows["reward_symmetry"].info and not rows["reward_symmetry"].passed
 
-    lift = rollout_audit("bimanual-lift", MJX_N, qp=False)
+    # at test_audit_fix.py's 64 samples: its compiled sampling program of bimanual-lift serves this audit too
+    # (tests/conftest.py runs the two files in one worker)
+    lift = rollout_audit("bimanual-lift", N, qp=False)
     rows = {r.name: r for r in lift.rows}
     assert lift.passed, lift.render()
     assert all(rows[n].passed and not rows[n].info for n in PHYSICAL)

@@ -39,12 +39,11 @@ B = 4
 T = 100
 OBS_TOL = 1e-5
 STEP_TOL = 1e-3
-FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
-"""These programs run 100 steps once: compile for speed of compilation, except where the unoptimised
-program runs longer than optimising it takes. Measured on the 2-core CPU with an empty compilation
-cache (test_smoke, fast / optimised): lift 33 / 47 s, handover 43 / 44 s, place 84 / 48 s (its eight
-capsule-box pairs run 16x slower unoptimised: 53 s against 3 s)."""
-COMPILE_OPTIONS = {"bimanual-lift": FAST_COMPILE, "bimanual-handover": FAST_COMPILE, "bimanual-place": {}}
+COMPILE_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+"""The rollout audit's XLA options (`symrl.audit.rollout.MJX_COMPILER_OPTIONS`): no CPU fusion emitters. Measured
+on the 2-core CPU with an empty compilation cache, test_smoke (before: optimisation level 0 for lift and handover,
+XLA's defaults for place, whose eight capsule-box pairs ran 16x slower unoptimised / these options): lift 22 / 21 s,
+handover 23 / 19 s, place 31 / 20 s."""
 
 
 def _free_z(mj):
@@ -78,7 +77,7 @@ def rollout(task: str) -> dict:
     keys = jax.random.split(jax.random.PRNGKey(0), B)
     acts = jax.random.uniform(jax.random.PRNGKey(1), (T, B, env.action_size), minval=-1.0, maxval=1.0)
     acts = acts.at[:, B // 2:].set(0.0)
-    out = jax.tree.map(np.asarray, jax.jit(run, compiler_options=COMPILE_OPTIONS[task])(keys, acts))
+    out = jax.tree.map(np.asarray, jax.jit(run, compiler_options=COMPILE_OPTIONS)(keys, acts))
     out["z0"] = env.mj_model.qpos0[z_idx]
     out["env"] = env
     out["M_s"] = lambda x: np.asarray(swap_onehot(mirror_obs(jnp.asarray(x), ops), ops))

@@ -50,8 +50,11 @@ TASKS = {
     "bidex-lift-underarm": ("symrl.envs.bidex.lift_underarm", "LiftUnderarm"),
 }
 T = 100
-# Compile for speed of compilation: these programs run 100 steps once or twice.
-FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
+# XLA options of these programs: the rollout audit's (`symrl.audit.rollout.MJX_COMPILER_OPTIONS`), no CPU fusion
+# emitters. Measured on the 2-core CPU, empty cache, compile + one run (optimisation level 0 and no expensive LLVM
+# passes, as before / these): bidex-lift-underarm 31 + 14.7 s / 33 + 0.8 s (the three runs took 44 s unoptimised),
+# op3-pickup-box 20 + 1.3 s / 18 + 0.2 s, the other tasks 8-16 s either way and 0.1-0.6 s a run.
+COMPILE_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
 def make_env(task, **kw):
@@ -86,7 +89,7 @@ def _program(env):
 
         return jax.lax.scan(one, state, actions)[1]
 
-    return jax.jit(run, compiler_options=FAST_COMPILE)
+    return jax.jit(run, compiler_options=COMPILE_OPTIONS)
 
 
 def assert_mirror_close(actual, desired, atol, rtol, labels=None, what="mirror check"):

@@ -2,8 +2,10 @@
 the observation and the PD mapping a controller builds from the sidecar alone against the MJX env's
 own `_obs` and `_ctrl`, `symrl sim2sim` end to end on a short CPU-trained policy, and its bad inputs.
 
-One run is trained for all tests (ppo, 32 envs, 2 iterations: about 2 min on 2 cores with an empty
-compilation cache); what is tested is the deployment path, not learning.
+One run is trained for all tests (ppo, 64 envs, 2 iterations: about 2 min on 2 cores with an empty
+compilation cache); what is tested is the deployment path, not learning. Its trainer is test_paper_robots.py's
+a1-locomotion one and notebook 04 trains this run again: tests/conftest.py runs the three files in one worker, so
+that they compile these programs once.
 """
 
 import json
@@ -38,7 +40,7 @@ def exported(tmp_path_factory):
     except envs.registry.ModelFilesError as e:
         pytest.skip(f"{TASK}: model files not found ({e})")
     root = tmp_path_factory.mktemp("a1")
-    cfg = TrainConfig.from_spec(env.spec, {"method": "ppo", "num_envs": 32, "iterations": 2, "eval_envs": 4})
+    cfg = TrainConfig.from_spec(env.spec, {"method": "ppo", "num_envs": 64, "iterations": 2, "eval_envs": 4})
     run_training(cfg, env, root / "run", seeds=1, progress=False)
     import symrl.policy
 
