@@ -16,6 +16,15 @@ import os
 import sys
 from pathlib import Path
 
+# what several test folders import (planted specs, bad-input probes, child processes, XLA options): tests/helpers/
+sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
+
+from xla_options import TEST_XLA_FLAGS
+
+# before jax starts its CPU client (tests/helpers/xla_options.py says why)
+if not os.environ.get("SYMRL_TEST_XLA_DEFAULTS"):
+    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {TEST_XLA_FLAGS}".strip()
+
 import jax
 import pytest
 
@@ -25,9 +34,6 @@ _SHARED = Path(__file__).resolve().parents[2] / "shared"
 for _var, _dir in (("MENAGERIE_ROOT", _SHARED / "menagerie"), ("SYMRL_ISAACGYMENVS", _SHARED / "isaacgymenvs")):
     if _var not in os.environ and _dir.is_dir():
         os.environ[_var] = str(_dir)
-
-# what several test folders import (planted specs, bad-input probes, child processes): tests/helpers/
-sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
 
 from symrl.cli import cache_dir
 
@@ -86,7 +92,7 @@ COST = {  # seconds of one file on the 2-core CPU with an empty compilation cach
     "tests/train/test_multihost.py": 120, "tests/audit/test_audit_cli.py": 85, "tests/envs/test_op3.py": 75,
     "tests/audit/test_audit_rollout.py": 60, "tests/envs/test_a1.py": 60, "tests/methods/test_methods.py": 45,
     "tests/train/test_sharding.py": 45, "tests/test_cli.py": 40, "tests/methods/test_core_values.py": 40,
-    "tests/envs/test_toy_env.py": 35, "tests/policy/test_policy_guards.py": 30, "tests/envs/test_anymal_train.py": 200,
+    "tests/envs/test_toy_env.py": 35, "tests/policy/test_policy_guards.py": 30, "tests/envs/test_anymal_train.py": 100,
     "tests/methods/test_group_methods.py": 60, "tests/methods/test_group_training.py": 45,
     "tests/envs/test_anymal.py": 30,
 }

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from symrl.train import distributed
+from symrl.train.config import add_override_arguments
 
 
 def register(sub) -> None:
@@ -29,15 +30,7 @@ def register(sub) -> None:
                         "--out holds it already: methods trained there before stay in the report")
     p.add_argument("--seeds", type=int, default=5, metavar="N")
     p.add_argument("--seed", type=int, default=0, help="seed i uses PRNGKey(seed + i)")
-    p.add_argument("--iterations", type=int, metavar="K", help="override [train].iterations")
-    p.add_argument("--num-envs", type=int, metavar="E", help="override [train].num_envs")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a training parameter")
-    p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
-                   help="override an env parameter of the spec's [env] (repeatable), e.g. --env episode_length=200")
-    p.add_argument("--devices", type=int, metavar="D", help="split the envs over the first D devices (default: all)")
-    p.add_argument("--group", metavar="NAME[,NAME...]",
-                   help="train every method with the subgroup of the symmetry group that these generators of the "
-                        "spec generate (default: the whole group)")
+    add_override_arguments(p)
     p.add_argument("--out", metavar="DIR", help="output folder (default results/<TASK>)")
     p.add_argument("--time-limit", type=float, metavar="SECONDS",
                    help="stop after this much wall time (checkpointed; exit 3); the same command resumes")

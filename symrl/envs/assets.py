@@ -167,6 +167,22 @@ def floor_pairs_only(spec: mujoco.MjSpec, floor: str, geoms: Sequence[str]) -> N
         )
 
 
+def floor_contact_geoms(spec: mujoco.MjSpec, contacts: str, feet: Sequence[str], robot: str,
+                        feet_word: str = "feet") -> Sequence[str]:
+    """The geoms a robot's ``contacts`` setting pairs with the plane ``floor`` (`floor_pairs_only`):
+    `feet` for `feet_word` ("feet"; dm_control's quadruped: "toes"), every geom but the floor for
+    "body".
+
+    Raises:
+        ValueError: naming `robot`, for any other setting.
+    """
+    if contacts == feet_word:
+        return feet
+    if contacts == "body":
+        return [g.name for g in spec.geoms if g.name != "floor"]
+    raise ValueError(f"{robot}: contacts must be '{feet_word}' or 'body', got {contacts!r}")
+
+
 def pairs_by_priority(spec: mujoco.MjSpec, floor: str, condim: int) -> None:
     """Give every ``floor``–geom pair (`floor_pairs_only`) MuJoCo's mixing for unequal priorities:
     the parameters (friction, solref, solimp) of the geom of higher priority (a Menagerie robot's

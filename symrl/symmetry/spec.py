@@ -561,6 +561,27 @@ def _parse_flip(file: str, where: str, r: dict, dim: int, period: int | None) ->
     return flip
 
 
+def _rows_by_name(file: str, rows: list, where: str, fields, kind: str, known: dict[str, int],
+                  allowed: dict[str, int] | None = None, not_allowed: str = "") -> dict[str, int]:
+    """{name: row index} of a generator's `rows` (tables of `fields`), each naming a `known` joint or block
+    (`kind`) once; a known name not in `allowed` (default: every known one) fails with `not_allowed`."""
+    row_of: dict[str, int] = {}
+    for i, row in enumerate(rows):
+        w = f"{where}[{i}]"
+        if not isinstance(row, dict):
+            raise SpecError(file, w, "expected a table")
+        _check_unknown(row, fields, w, file)
+        n = _get(row, "name", str, f"{w}.name", file)
+        if n not in known:
+            raise SpecError(file, f"{w}.name", f"unknown {kind} {n!r}")
+        if allowed is not None and n not in allowed:
+            raise SpecError(file, f"{w}.name", f"{n!r} {not_allowed}")
+        if n in row_of:
+            raise SpecError(file, f"{w}.name", f"{kind} {n!r} is already {where}[{row_of[n]}]")
+        row_of[n] = i
+    return row_of
+
+
 def _parse_generators(file: str, rows: list, joints: tuple[Joint, ...], blocks: list[ObsBlock],
                       base: str) -> tuple[Generator, ...]:
     """The ``[[generators]]`` rows: each lists every joint once (side, flip, partner) and every block that
@@ -581,18 +602,7 @@ def _parse_generators(file: str, rows: list, joints: tuple[Joint, ...], blocks: 
             raise SpecError(file, f"{where}.name", f"duplicate generator name {name!r} (also {seen[name]})")
         seen[name] = where
         jrows = _get(r, "joints", list, f"{where}.joints", file)
-        row_of: dict[str, int] = {}
-        for i, jr in enumerate(jrows):
-            w = f"{where}.joints[{i}]"
-            if not isinstance(jr, dict):
-                raise SpecError(file, w, "expected a table")
-            _check_unknown(jr, _JOINT_FIELDS, w, file)
-            n = _get(jr, "name", str, f"{w}.name", file)
-            if n not in jindex:
-                raise SpecError(file, f"{w}.name", f"unknown joint {n!r}")
-            if n in row_of:
-                raise SpecError(file, f"{w}.name", f"joint {n!r} is already {where}.joints[{row_of[n]}]")
-            row_of[n] = i
+        row_of = _rows_by_name(file, jrows, f"{where}.joints", _JOINT_FIELDS, "joint", jindex)
         missing = [j.name for j in joints if j.name not in row_of]
         if missing:
             raise SpecError(file, f"{where}.joints", f"no row for joint {missing[0]!r} (a generator lists every "
@@ -603,21 +613,9 @@ def _parse_generators(file: str, rows: list, joints: tuple[Joint, ...], blocks: 
             row = parsed[row_of[j.name]]
             gjoints.append(Joint(j.name, row.side, row.flip, jindex[parsed[row.to].name]))
         orows = _get(r, "obs", list, f"{where}.obs", file, [])
-        brow_of: dict[str, int] = {}
-        for i, orow in enumerate(orows):
-            w = f"{where}.obs[{i}]"
-            if not isinstance(orow, dict):
-                raise SpecError(file, w, "expected a table")
-            _check_unknown(orow, _GENERATOR_OBS_FIELDS, w, file)
-            n = _get(orow, "name", str, f"{w}.name", file)
-            if n not in bindex:
-                raise SpecError(file, f"{w}.name", f"unknown block {n!r}")
-            if blocks[bindex[n]].joints:
-                raise SpecError(file, f"{w}.name", f"{n!r} is joint-indexed: it follows the generator's joint rows "
-                                                   "and is not listed")
-            if n in brow_of:
-                raise SpecError(file, f"{w}.name", f"block {n!r} is already {where}.obs[{brow_of[n]}]")
-            brow_of[n] = i
+        listable = {n: i for n, i in bindex.items() if not blocks[i].joints}
+        brow_of = _rows_by_name(file, orows, f"{where}.obs", _GENERATOR_OBS_FIELDS, "block", bindex, listable,
+                                "is joint-indexed: it follows the generator's joint rows and is not listed")
         missing = [b.name for b in blocks if not b.joints and b.name not in brow_of]
         if missing:
             raise SpecError(file, f"{where}.obs", f"no row for block {missing[0]!r} (a generator lists every block "

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from symrl.methods import METHOD_NAMES
 from symrl.train import distributed
+from symrl.train.config import add_override_arguments
 
 
 def register(sub) -> None:
@@ -29,17 +30,7 @@ def register(sub) -> None:
     p.add_argument("--method", required=True, choices=METHOD_NAMES)
     p.add_argument("--seeds", type=int, default=1, metavar="N", help="train N seeds in one process (vmapped)")
     p.add_argument("--seed", type=int, default=0, help="seed i uses PRNGKey(seed + i) (default 0)")
-    p.add_argument("--iterations", type=int, metavar="K", help="override [train].iterations")
-    p.add_argument("--num-envs", type=int, metavar="E", help="override [train].num_envs")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override any training parameter (repeatable), e.g. --set learning_rate=1e-3")
-    p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
-                   help="override an env parameter of the spec's [env] (repeatable), e.g. --env episode_length=200")
-    p.add_argument("--devices", type=int, metavar="D",
-                   help="split the envs over the first D devices (default: all; num_envs must divide by D)")
-    p.add_argument("--group", metavar="NAME[,NAME...]",
-                   help="use the subgroup of the symmetry group that these generators of the spec generate "
-                        "(default: the whole group), e.g. --group left-right on a spec with a second mirror")
+    add_override_arguments(p)
     p.add_argument("--out", metavar="DIR", help="run folder (default runs/<TASK>-<METHOD>)")
     p.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
     p.add_argument("--no-audit", action="store_true", help="skip the static symmetry audit")

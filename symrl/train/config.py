@@ -225,6 +225,23 @@ def env_overrides(items) -> dict[str, Any]:
     return dict(_parse_assignment(s, "--env") for s in items)
 
 
+def add_override_arguments(parser) -> None:
+    """The options of `symrl train` and `symrl compare` that override the spec's [train] and [env] tables
+    (read back by `cli_overrides` and `env_overrides`)."""
+    parser.add_argument("--iterations", type=int, metavar="K", help="override [train].iterations")
+    parser.add_argument("--num-envs", type=int, metavar="E", help="override [train].num_envs")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override any training parameter (repeatable), e.g. --set learning_rate=1e-3")
+    parser.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
+                        help="override an env parameter of the spec's [env] (repeatable), e.g. --env "
+                             "episode_length=200")
+    parser.add_argument("--devices", type=int, metavar="D",
+                        help="split the envs over the first D devices (default: all; num_envs must divide by D)")
+    parser.add_argument("--group", metavar="NAME[,NAME...]",
+                        help="use the subgroup of the symmetry group that these generators of the spec generate "
+                             "(default: the whole group), e.g. --group left-right on a spec with a second mirror")
+
+
 def cli_overrides(sets, **flags) -> dict[str, Any]:
     """The overrides a command line gives: its ``--set key=value`` items, then the flags that
     name a field directly (``iterations=args.iterations``), those left unset (None) skipped.

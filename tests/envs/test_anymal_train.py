@@ -1,6 +1,8 @@
 """ANYmal C under K4 end to end on CPU: the rollout audit of the shipped spec passes, a sign planted wrong
-in either generator fails that generator's row and names the entry, and every method trains on the task
-(a few iterations, a small batch: each method compiles one trainer with the MJX step inside).
+in either generator fails that generator's row and names the entry, and ppo and sym train on the task (a few
+iterations, a small batch: each compiles one trainer with the MJX step inside, about 40 s on 2 cores). The other
+methods' group paths are the same code on any env: tests/methods/test_group_training.py trains each under K4 on
+a toy.
 
 The shipped spec passes the audit at the CLI's 256 samples too (bench/records/audit_anymal_cpu.md); here
 64 samples keep the sampling programs small (the planted specs share them with the shipped one)."""
@@ -57,8 +59,8 @@ def test_a_sign_planted_wrong_in_either_generator_fails_its_row(env, generator, 
     assert failed[f"obs_symmetry[{generator}]"].failing_summary.startswith("omega[2]"), audit.render()
 
 
-@pytest.mark.parametrize("method", ["ppo", "aug", "emlp", "mirror", "marl", "sym"])
-def test_every_method_trains_under_k4(env, method):
+@pytest.mark.parametrize("method", ["ppo", "sym"])
+def test_ppo_and_sym_train_under_k4(env, method):
     cfg = TrainConfig.from_spec(env.spec, {"method": method, **SMALL})
     tr = make_train(cfg, env)
     state = tr.init(jax.random.PRNGKey(0))
@@ -67,5 +69,5 @@ def test_every_method_trains_under_k4(env, method):
     assert np.isfinite(float(metrics.reward))  # no episode ends in so few steps: episode_return is nan
     leaves = jax.tree_util.tree_leaves((state.params, state.obs_stats))
     assert all(np.isfinite(np.asarray(x)).all() for x in leaves)
-    if method in ("sym", "marl"):  # the base policy drives one leg: |G| = 4 parts of h = 3
+    if method == "sym":  # the base policy drives one leg: |G| = 4 parts of h = 3
         assert tr.method.sample_dim == 12 and tr.method.num_parts == 4

@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from xla_options import XLA_DEFAULTS
 
 from symrl.envs import bimanual
 from symrl.envs.mirror import derive_actuator_table, joint_table_disagreements
@@ -39,9 +40,10 @@ B = 4
 T = 100
 OBS_TOL = 1e-5
 STEP_TOL = 1e-3
-COMPILE_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
-"""The rollout audit's XLA options (`symrl.audit.rollout.MJX_COMPILER_OPTIONS`): no CPU fusion emitters. Measured
-on the 2-core CPU with an empty compilation cache, test_smoke (before: optimisation level 0 for lift and handover,
+COMPILE_OPTIONS = {**XLA_DEFAULTS, "xla_cpu_use_fusion_emitters": False}
+"""The rollout audit's XLA options (`symrl.audit.rollout.MJX_COMPILER_OPTIONS`, no CPU fusion emitters), XLA's
+defaults otherwise: unoptimised, a mirrored bimanual-place rollout leaves STEP_TOL within 100 steps. Measured on
+the 2-core CPU with an empty compilation cache, test_smoke (before: optimisation level 0 for lift and handover,
 XLA's defaults for place, whose eight capsule-box pairs ran 16x slower unoptimised / these options): lift 22 / 21 s,
 handover 23 / 19 s, place 31 / 20 s."""
 

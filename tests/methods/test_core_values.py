@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from np_ref import clipped, np_logp, np_loss_terms, np_mlp
 
 from symrl.methods import Batch, make_method
 from symrl.methods.networks import init_obs_stats, init_value_stats, update_obs_stats
@@ -32,7 +33,6 @@ P_A = np.array([2, 3, 0, 1])
 S_A = np.array([-1.0, -1.0, -1.0, -1.0])
 LEFT = np.array([0, 1])  # the left half A_l: left_shoulder, left_elbow; A_r = (right_shoulder, right_elbow)
 OBS_CLIP = 5.0
-LOG_2PI = math.log(2 * math.pi)
 CONFIG = SimpleNamespace(clip=0.2, normalize_value=True, value_coef=2.0, entropy_coef=0.03, bounds_coef=0.05,
                          bounds_soft=0.4)
 
@@ -45,23 +45,6 @@ def ma(a):
     return a[..., P_A] * S_A
 
 
-def np_mlp(p, x):
-    """flax Dense layers (x @ kernel + bias), ELU between them."""
-    layers = sorted(p, key=lambda k: int(k.split("_")[1]))
-    x = np.asarray(x, np.float64)
-    for i, name in enumerate(layers):
-        x = x @ np.asarray(p[name]["kernel"], np.float64) + np.asarray(p[name]["bias"], np.float64)
-        if i < len(layers) - 1:
-            x = np.where(x > 0, x, np.expm1(np.minimum(x, 0)))
-    return x
-
-
-def np_logp(x, mean, log_std):
-    return np.sum(-0.5 * ((x - mean) / np.exp(log_std)) ** 2 - log_std - 0.5 * LOG_2PI, axis=-1)
-
-
-def clipped(ratio, adv, eps):
-    return np.minimum(ratio * adv, np.clip(ratio, 1 - eps, 1 + eps) * adv)
 
 
 @pytest.fixture(scope="module")
@@ -157,26 +140,13 @@ def np_ppo_loss(name, params, obs_stats, value_stats, b, c=CONFIG, mirror_coef=0
         j = 0.5 * (clipped(rho[:, 0], adv, c.clip) + clipped(rho[:, 1], adv, c.clip))
     else:
         j = clipped(rho[:, 0], adv, c.clip)
-    policy_loss = -np.mean(j)
-    vm, vs = float(value_stats.mean[0]), float(value_stats.std[0])
     v = _np_value(name, params, obs_stats, b["obs"])
-    target, old_v = (b["returns"] - vm) / vs, (b["old_value"] - vm) / vs
-    v_clipped = old_v + np.clip(v - old_v, -c.clip, c.clip)
-    value_loss = np.mean(np.maximum((v - target) ** 2, (v_clipped - target) ** 2))
-    entropy = np.sum(0.5 + 0.5 * LOG_2PI + ls)
-    bounds = np.mean(np.sum(np.maximum(mean - c.bounds_soft, 0) ** 2 + np.minimum(mean + c.bounds_soft, 0) ** 2, -1))
     extra = 0.0
     if name == "mirror":
         on_s = _np_policy("ppo", params, obs_stats, b["obs"])[0]
         on_ms = _np_policy("ppo", params, obs_stats, ms(b["obs"]))[0]
         extra = mirror_coef * np.mean((on_ms - ma(on_s)) ** 2)
-    loss = policy_loss + c.value_coef * value_loss - c.entropy_coef * entropy + c.bounds_coef * bounds + extra
-    old_ls = b["old_log_std"][:n]
-    kl = np.mean(np.sum((old_ls - ls) + (np.exp(2 * ls) + (mean[:n] - b["old_mean"][:n]) ** 2)
-                        / (2 * np.exp(2 * old_ls)) - 0.5, -1))
-    clip_frac = np.mean(np.abs(np.prod(rho, -1) - 1) > c.clip)
-    return dict(loss=loss, policy_loss=policy_loss, value_loss=value_loss, entropy=entropy, bounds_loss=bounds,
-                extra_loss=extra, kl=kl, clip_frac=clip_frac, rho=np.prod(rho, -1))
+    return {**np_loss_terms(j, v, mean, ls, rho, b, n, value_stats, c, extra), "rho": np.prod(rho, -1)}
 
 
 # --- the loss ---------------------------------------------------------------------------------------

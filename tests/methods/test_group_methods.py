@@ -14,7 +14,6 @@ Tolerance: float32 networks of a few units against float64 numpy, rtol = atol = 
 tests/methods/test_core_values.py); the C2 comparisons are exact (`assert_array_equal`).
 """
 
-import math
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -23,6 +22,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from k4_toy import ACT, K4, OBS
+from np_ref import clipped, np_logp, np_loss_terms, np_mlp
+from xla_options import XLA_DEFAULTS
 
 from symrl.methods import Batch, make_method
 from symrl.methods.group import group_mean, group_sum
@@ -40,7 +41,6 @@ D = [0, 4]  # the base policy's joints: L or L+R under both mirrors, fl and the 
 H = len(D)
 OBS_DIM, ACT_DIM = 16, 5
 OBS_CLIP = 5.0
-LOG_2PI = math.log(2 * math.pi)
 CONFIG = SimpleNamespace(clip=0.2, normalize_value=True, value_coef=2.0, entropy_coef=0.03, bounds_coef=0.05,
                          bounds_soft=0.4)
 
@@ -67,23 +67,6 @@ def np_merge(parts):
     return out / count
 
 
-def np_mlp(p, x):
-    """flax Dense layers (x @ kernel + bias), ELU between them, in float64."""
-    layers = sorted(p, key=lambda k: int(k.split("_")[1]))
-    x = np.asarray(x, np.float64)
-    for i, name in enumerate(layers):
-        x = x @ np.asarray(p[name]["kernel"], np.float64) + np.asarray(p[name]["bias"], np.float64)
-        if i < len(layers) - 1:
-            x = np.where(x > 0, x, np.expm1(np.minimum(x, 0)))
-    return x
-
-
-def np_logp(x, mean, log_std):
-    return np.sum(-0.5 * ((x - mean) / np.exp(log_std)) ** 2 - log_std - 0.5 * LOG_2PI, axis=-1)
-
-
-def clipped(ratio, adv, eps):
-    return np.minimum(ratio * adv, np.clip(ratio, 1 - eps, 1 + eps) * adv)
 
 
 @pytest.fixture(scope="module")
@@ -436,26 +419,13 @@ def np_ppo_loss(name, params, obs_stats, value_stats, b, c=CONFIG, mirror_coef=0
         j = np.mean([clipped(rho[:, i], adv, c.clip) for i in range(G)], axis=0)
     else:
         j = clipped(rho[:, 0], adv, c.clip)
-    policy_loss = -np.mean(j)
-    vm, vs = float(value_stats.mean[0]), float(value_stats.std[0])
     v = _np_value(name, params, obs_stats, b["obs"])
-    target, old_v = (b["returns"] - vm) / vs, (b["old_value"] - vm) / vs
-    v_clipped = old_v + np.clip(v - old_v, -c.clip, c.clip)
-    value_loss = np.mean(np.maximum((v - target) ** 2, (v_clipped - target) ** 2))
-    entropy = np.sum(0.5 + 0.5 * LOG_2PI + ls)
-    bounds = np.mean(np.sum(np.maximum(mean - c.bounds_soft, 0) ** 2 + np.minimum(mean + c.bounds_soft, 0) ** 2, -1))
     extra = 0.0
     if name == "mirror":
         on_s = _np_policy("ppo", params, obs_stats, b["obs"])[0]
         extra = mirror_coef * np.mean([np.mean((_np_policy("ppo", params, obs_stats, ms(b["obs"], e))[0]
                                                 - ma(on_s, e)) ** 2) for e in range(1, G)])
-    loss = policy_loss + c.value_coef * value_loss - c.entropy_coef * entropy + c.bounds_coef * bounds + extra
-    old_ls = b["old_log_std"][:n]
-    kl = np.mean(np.sum((old_ls - ls) + (np.exp(2 * ls) + (mean[:n] - b["old_mean"][:n]) ** 2)
-                        / (2 * np.exp(2 * old_ls)) - 0.5, -1))
-    clip_frac = np.mean(np.abs(np.prod(rho, -1) - 1) > c.clip)
-    return dict(loss=loss, policy_loss=policy_loss, value_loss=value_loss, entropy=entropy, bounds_loss=bounds,
-                extra_loss=extra, kl=kl, clip_frac=clip_frac)
+    return np_loss_terms(j, v, mean, ls, rho, b, n, value_stats, c, extra)
 
 
 @pytest.mark.parametrize("name", METHOD_NAMES)
@@ -561,7 +531,9 @@ def test_with_one_generator_training_on_the_group_path_gives_todays_parameters(m
     env = envs.load("toy-reach")
     config = TrainConfig.from_spec(env.spec, {**toy_small.SMALL, "method": "sym", "iterations": 2})
     today = make_train(config, env)
-    s_t, m_t = today(jax.random.PRNGKey(0))  # traced before the normaliser is patched below
+    # compiled at XLA's defaults (unoptimised, the two programs differ in their last bits); traced before the
+    # normaliser is patched below
+    s_t, m_t = jax.jit(today._train_impl, compiler_options=XLA_DEFAULTS)(jax.random.PRNGKey(0))
     method = make_method("sym", today.ops, actor_hidden=config.actor_hidden, critic_hidden=config.critic_hidden,
                          activation=config.activation, init_log_std=config.init_log_std, obs_clip=config.obs_clip,
                          fuse_mirror=config.fuse_mirror)
@@ -569,7 +541,8 @@ def test_with_one_generator_training_on_the_group_path_gives_todays_parameters(m
     monkeypatch.setattr(trainer_module, "update_obs_stats",
                         lambda s, x, ops: update_obs_stats(s, x, None) if ops is None
                         else update_obs_stats_over_group(s, x, ops))
-    s_g, m_g = Trainer(config, env, env.spec, method)(jax.random.PRNGKey(0))
+    group = Trainer(config, env, env.spec, method)
+    s_g, m_g = jax.jit(group._train_impl, compiler_options=XLA_DEFAULTS)(jax.random.PRNGKey(0))
     _equal_trees((s_t.params, s_t.obs_stats, s_t.value_stats), (s_g.params, s_g.obs_stats, s_g.value_stats), "state")
     _equal_trees(m_t, m_g, "metrics")
     assert float(jnp.max(jnp.abs(s_t.obs_stats.mean))) > 0  # the normaliser was updated

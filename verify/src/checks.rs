@@ -844,15 +844,16 @@ fn parts_cover_check(group: &Group) -> Check {
         }
     }
     let missing: Vec<usize> = (0..n).filter(|&j| !placed[j]).collect();
-    let base_names = |limit: usize| {
-        let mut s = base
+    // up to MAX_NAMED joints by name, then "and N more"
+    let joint_names = |joints: &[usize]| {
+        let mut s = joints
             .iter()
-            .take(limit)
+            .take(MAX_NAMED)
             .map(|&j| g0.joint_name(j))
             .collect::<Vec<_>>()
             .join(", ");
-        if base.len() > limit {
-            s.push_str(&format!(" and {} more", base.len() - limit));
+        if joints.len() > MAX_NAMED {
+            s.push_str(&format!(" and {} more", joints.len() - MAX_NAMED));
         }
         s
     };
@@ -863,19 +864,11 @@ fn parts_cover_check(group: &Group) -> Check {
             group.order()
         )
     } else {
-        let mut names = missing
-            .iter()
-            .take(MAX_NAMED)
-            .map(|&j| g0.joint_name(j))
-            .collect::<Vec<_>>()
-            .join(", ");
-        if missing.len() > MAX_NAMED {
-            names.push_str(&format!(" and {} more", missing.len() - MAX_NAMED));
-        }
+        let names = joint_names(&missing);
         let base = if base.is_empty() {
             "no joint is L or L+R under every generator".to_owned()
         } else {
-            format!("base joints: {}", base_names(MAX_NAMED))
+            format!("base joints: {}", joint_names(&base))
         };
         format!(
             "{} of the {n} joints placed by no part: {names} ({base})",

@@ -485,6 +485,22 @@ impl<'a> Row<'a> {
         VerifyError::spec(self.file, self.field(key), problem)
     }
 
+    /// Marks `slot` (which row lists, or maps to, one joint or block) as taken by this row, `k` of
+    /// its list; where row `prev` took it first, the error `taken(prev)` on `key`.
+    fn claim(
+        &self,
+        key: &str,
+        slot: &mut Option<usize>,
+        k: usize,
+        taken: impl FnOnce(usize) -> String,
+    ) -> Result<()> {
+        if let Some(prev) = *slot {
+            return Err(self.err(key, taken(prev)));
+        }
+        *slot = Some(k);
+        Ok(())
+    }
+
     fn deny_unknown(&self, allowed: &[&str]) -> Result<()> {
         for key in self.t.keys() {
             if !allowed.contains(&key.as_str()) {
@@ -1403,13 +1419,9 @@ fn generator_joints(
         let Some(&j) = index.get(name.as_str()) else {
             return Err(row.err("name", format!("unknown joint '{name}'")));
         };
-        if let Some(prev) = listed[j] {
-            return Err(row.err(
-                "name",
-                format!("joint '{name}' is already listed in {list}[{prev}]"),
-            ));
-        }
-        listed[j] = Some(k);
+        row.claim("name", &mut listed[j], k, |prev| {
+            format!("joint '{name}' is already listed in {list}[{prev}]")
+        })?;
         let side = row.choice("side", &[("L", Side::L), ("R", Side::R), ("L+R", Side::LR)])?;
         let flip = match row.required("flip", row.int("flip")?)? {
             1 => 1,
@@ -1420,13 +1432,9 @@ fn generator_joints(
         let Some(&to) = index.get(to_name.as_str()) else {
             return Err(row.err("to", format!("unknown joint '{to_name}'")));
         };
-        if let Some(prev) = target_of[to] {
-            return Err(row.err(
-                "to",
-                format!("'{to_name}' is already the target of {list}[{prev}]"),
-            ));
-        }
-        target_of[to] = Some(k);
+        row.claim("to", &mut target_of[to], k, |prev| {
+            format!("'{to_name}' is already the target of {list}[{prev}]")
+        })?;
         joints[j] = Some(Joint {
             name,
             side,
@@ -1478,13 +1486,9 @@ fn generator_obs(
                 ),
             ));
         }
-        if let Some(prev) = listed[b] {
-            return Err(row.err(
-                "name",
-                format!("block '{name}' is already listed in {list}[{prev}]"),
-            ));
-        }
-        listed[b] = Some(k);
+        row.claim("name", &mut listed[b], k, |prev| {
+            format!("block '{name}' is already listed in {list}[{prev}]")
+        })?;
         let flip = row.index_list("flip")?.unwrap_or_default();
         check_flips(generator.file, &row.field("flip"), &blocks[b], &flip)?;
         let to = match row.string("to")? {
@@ -1517,16 +1521,12 @@ fn generator_obs(
         };
         // As in [[obs]]: two blocks may not map to the same block (no `to` maps to itself).
         let target = to.unwrap_or(b);
-        if let Some(prev) = target_of[target] {
-            return Err(row.err(
-                "to",
-                format!(
-                    "'{}' is already the target of {list}[{prev}]",
-                    blocks[target].name
-                ),
-            ));
-        }
-        target_of[target] = Some(k);
+        row.claim("to", &mut target_of[target], k, |prev| {
+            format!(
+                "'{}' is already the target of {list}[{prev}]",
+                blocks[target].name
+            )
+        })?;
         out[b] = Some(GeneratorBlock { flip, to });
     }
     if let Some(b) = (0..blocks.len()).find(|&b| !blocks[b].joints && listed[b].is_none()) {

@@ -5,20 +5,8 @@ mod common;
 
 use std::path::Path;
 
+use common::{joint, obs, obs_joints};
 use verify::VerifyError;
-
-fn joint(name: &str, side: &str, flip: i64, to: &str) -> String {
-    format!("[[joints]]\nname = \"{name}\"\nside = \"{side}\"\nflip = {flip}\nto = \"{to}\"\n\n")
-}
-
-fn obs_joints(name: &str, dim: usize) -> String {
-    format!("[[obs]]\nname = \"{name}\"\ndim = {dim}\nkind = \"intrinsic\"\njoints = true\n\n")
-}
-
-fn obs(name: &str, dim: usize, kind: &str, flip: &str, to: Option<&str>) -> String {
-    let to = to.map(|t| format!("to = \"{t}\"\n")).unwrap_or_default();
-    format!("[[obs]]\nname = \"{name}\"\ndim = {dim}\nkind = \"{kind}\"\nflip = {flip}\n{to}\n")
-}
 
 const TASK: &str = "[task]\nname = \"x\"\nmode = \"symmetric\"\ntotal_obs = 13\ntotal_act = 5\n\n";
 
@@ -49,6 +37,30 @@ fn render(task: &str, joints: &[String], blocks: &[String], extra: &str) -> Stri
     )
 }
 
+/// The base spec with joint row `k` replaced by `row`.
+fn with_joint(k: usize, row: String) -> String {
+    let mut j = joints();
+    j[k] = row;
+    render(TASK, &j, &blocks(), "")
+}
+
+/// The base spec with block `k` replaced by `row`.
+fn with_block(k: usize, row: String) -> String {
+    let mut b = blocks();
+    b[k] = row;
+    render(TASK, &joints(), &b, "")
+}
+
+/// The base spec with `from` replaced by `to` in joint row `k`.
+fn edit_joint(k: usize, from: &str, to: &str) -> String {
+    with_joint(k, joints()[k].replace(from, to))
+}
+
+/// The base spec with `from` replaced by `to` in block `k`.
+fn edit_block(k: usize, from: &str, to: &str) -> String {
+    with_block(k, blocks()[k].replace(from, to))
+}
+
 /// Writes the spec to a temp `tasks/x.toml` and returns (path, result).
 fn load(text: &str) -> (String, Result<verify::Report, VerifyError>) {
     let path = common::write_spec("x.toml", text);
@@ -57,13 +69,9 @@ fn load(text: &str) -> (String, Result<verify::Report, VerifyError>) {
 }
 
 /// Asserts that loading fails with exactly `<path>: <field>: <problem>`.
+#[track_caller]
 fn expect_error(text: &str, field: &str, problem: &str) {
-    let (path, r) = load(text);
-    let err = r.expect_err("spec should be rejected");
-    let msg = err.to_string();
-    assert_eq!(msg, format!("{path}: {field}: {problem}"));
-    assert!(!msg.contains('\n'), "not one line: {msg:?}");
-    assert!(matches!(err, VerifyError::Spec { .. }));
+    common::expect_spec_error("x.toml", text, field, problem);
 }
 
 #[test]
@@ -76,10 +84,8 @@ fn the_base_spec_is_valid() {
 
 #[test]
 fn unknown_joint() {
-    let mut j = joints();
-    j[3] = joint("right_knee", "R", 1, "left_hipp");
     expect_error(
-        &render(TASK, &j, &blocks(), ""),
+        &with_joint(3, joint("right_knee", "R", 1, "left_hipp")),
         "joints[3].to",
         "unknown joint 'left_hipp'",
     );
@@ -87,10 +93,8 @@ fn unknown_joint() {
 
 #[test]
 fn flip_index_out_of_range() {
-    let mut b = blocks();
-    b[2] = obs("f_R", 3, "intrinsic", "[1, 4]", Some("f_L"));
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &with_block(2, obs("f_R", 3, "intrinsic", "[1, 4]", Some("f_L"))),
         "obs[2].flip",
         "index 4 out of range for dim 3",
     );
@@ -98,10 +102,8 @@ fn flip_index_out_of_range() {
 
 #[test]
 fn joint_flip_not_unit() {
-    let mut j = joints();
-    j[4] = joint("waist", "L+R", 2, "waist");
     expect_error(
-        &render(TASK, &j, &blocks(), ""),
+        &with_joint(4, joint("waist", "L+R", 2, "waist")),
         "joints[4].flip",
         "must be 1 or -1, got 2",
     );
@@ -109,10 +111,8 @@ fn joint_flip_not_unit() {
 
 #[test]
 fn duplicated_target() {
-    let mut j = joints();
-    j[3] = joint("right_knee", "R", 1, "left_hip");
     expect_error(
-        &render(TASK, &j, &blocks(), ""),
+        &with_joint(3, joint("right_knee", "R", 1, "left_hip")),
         "joints[3].to",
         "'left_hip' is already the target of joints[2]",
     );
@@ -120,10 +120,8 @@ fn duplicated_target() {
 
 #[test]
 fn to_between_blocks_of_different_dim() {
-    let mut b = blocks();
-    b[2] = obs("f_R", 2, "intrinsic", "[1]", Some("f_L"));
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &with_block(2, obs("f_R", 2, "intrinsic", "[1]", Some("f_L"))),
         "obs[1].to",
         "block 'f_R' has dim 2, 'f_L' has dim 3",
     );
@@ -131,10 +129,8 @@ fn to_between_blocks_of_different_dim() {
 
 #[test]
 fn joint_indexed_dim_not_joint_count() {
-    let mut b = blocks();
-    b[0] = obs_joints("q", 4);
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &with_block(0, obs_joints("q", 4)),
         "obs[0].dim",
         "joint-indexed block has dim 4 but the joint list has 5 entries (not listed in known_inconsistencies)",
     );
@@ -175,50 +171,38 @@ fn malformed_toml_is_one_line() {
 
 #[test]
 fn missing_and_mistyped_fields() {
-    let mut j = joints();
-    j[1] = "[[joints]]\nname = \"left_knee\"\nflip = 1\nto = \"right_knee\"\n\n".into();
     expect_error(
-        &render(TASK, &j, &blocks(), ""),
+        &edit_joint(1, "side = \"L\"\n", ""),
         "joints[1].side",
         "missing field",
     );
 
-    let mut j = joints();
-    j[0] = j[0].replace("flip = -1", "flip = \"-1\"");
     expect_error(
-        &render(TASK, &j, &blocks(), ""),
+        &edit_joint(0, "flip = -1", "flip = \"-1\""),
         "joints[0].flip",
         "expected an integer, got string \"-1\"",
     );
 
-    let mut b = blocks();
-    b[3] = b[3].replace("dim = 2", "dim = 2.0");
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &edit_block(3, "dim = 2", "dim = 2.0"),
         "obs[3].dim",
         "expected an integer, got float 2",
     );
 
-    let mut b = blocks();
-    b[3] = b[3].replace("dim = 2\n", "");
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &edit_block(3, "dim = 2\n", ""),
         "obs[3].dim",
         "missing field",
     );
 
-    let mut b = blocks();
-    b[3] = b[3].replace("flip = [0]", "flip = [\"x\"]");
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &edit_block(3, "flip = [0]", "flip = [\"x\"]"),
         "obs[3].flip",
         "entry 0: expected a non-negative integer, got string \"x\"",
     );
 
-    let mut b = blocks();
-    b[0] = b[0].replace("joints = true", "joints = \"yes\"");
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &edit_block(0, "joints = true", "joints = \"yes\""),
         "obs[0].joints",
         "expected a boolean, got string \"yes\"",
     );
@@ -256,17 +240,13 @@ fn missing_and_mistyped_fields() {
 
 #[test]
 fn bad_side_kind_and_mode_strings() {
-    let mut j = joints();
-    j[1] = joint("left_knee", "M", 1, "right_knee");
     expect_error(
-        &render(TASK, &j, &blocks(), ""),
+        &with_joint(1, joint("left_knee", "M", 1, "right_knee")),
         "joints[1].side",
         "unknown side 'M' (expected \"L\", \"R\" or \"L+R\")",
     );
-    let mut b = blocks();
-    b[3] = obs("ball", 2, "inner", "[0]", None);
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &with_block(3, obs("ball", 2, "inner", "[0]", None)),
         "obs[3].kind",
         "unknown kind 'inner' (expected \"intrinsic\" or \"extrinsic\")",
     );
@@ -280,17 +260,13 @@ fn bad_side_kind_and_mode_strings() {
 
 #[test]
 fn duplicate_names() {
-    let mut j = joints();
-    j[4] = joint("left_hip", "L+R", -1, "left_hip");
     expect_error(
-        &render(TASK, &j, &blocks(), ""),
+        &with_joint(4, joint("left_hip", "L+R", -1, "left_hip")),
         "joints[4].name",
         "duplicate name 'left_hip' (also joints[0])",
     );
-    let mut b = blocks();
-    b[3] = obs("f_L", 2, "extrinsic", "[0]", None);
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &with_block(3, obs("f_L", 2, "extrinsic", "[0]", None)),
         "obs[3].name",
         "duplicate name 'f_L' (also obs[1])",
     );
@@ -304,10 +280,8 @@ fn flip_or_to_on_a_joint_block() {
         ("to", "to = \"f_L\""),
         ("flip_period", "flip_period = 5"),
     ] {
-        let mut b = blocks();
-        b[0] = b[0].replace("joints = true\n", &format!("joints = true\n{line}\n"));
         expect_error(
-            &render(TASK, &joints(), &b, ""),
+            &edit_block(0, "joints = true\n", &format!("joints = true\n{line}\n")),
             &format!("obs[0].{key}"),
             not_allowed,
         );
@@ -316,24 +290,18 @@ fn flip_or_to_on_a_joint_block() {
 
 #[test]
 fn flip_period_problems() {
-    let mut b = blocks();
-    b[1] = b[1].replace("flip = [1]", "flip = [1]\nflip_period = 2");
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &edit_block(1, "flip = [1]", "flip = [1]\nflip_period = 2"),
         "obs[1].flip_period",
         "dim 3 is not a multiple of flip_period 2",
     );
-    let mut b = blocks();
-    b[1] = b[1].replace("flip = [1]", "flip = [3]\nflip_period = 3");
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &edit_block(1, "flip = [1]", "flip = [3]\nflip_period = 3"),
         "obs[1].flip",
         "index 3 out of range for flip_period 3",
     );
-    let mut b = blocks();
-    b[1] = b[1].replace("flip = [1]", "flip = [0]\nflip_period = 0");
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &edit_block(1, "flip = [1]", "flip = [0]\nflip_period = 0"),
         "obs[1].flip_period",
         "must be at least 1, got 0",
     );
@@ -341,10 +309,8 @@ fn flip_period_problems() {
 
 #[test]
 fn duplicate_flip_index() {
-    let mut b = blocks();
-    b[1] = obs("f_L", 3, "intrinsic", "[1, 2, 1]", Some("f_R"));
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &with_block(1, obs("f_L", 3, "intrinsic", "[1, 2, 1]", Some("f_R"))),
         "obs[1].flip",
         "index 1 listed twice",
     );
@@ -367,24 +333,18 @@ fn flip_period_repeats_the_flips() {
 
 #[test]
 fn unknown_fields_in_rows_and_unknown_blocks() {
-    let mut j = joints();
-    j[2] = j[2].replace("flip = -1", "flp = -1");
     expect_error(
-        &render(TASK, &j, &blocks(), ""),
+        &edit_joint(2, "flip = -1", "flp = -1"),
         "joints[2].flp",
         "unknown field (expected one of: name, side, flip, to)",
     );
-    let mut b = blocks();
-    b[3] = b[3].replace("flip = [0]", "flips = [0]");
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &edit_block(3, "flip = [0]", "flips = [0]"),
         "obs[3].flips",
         "unknown field (expected one of: name, dim, kind, joints, flip, flip_period, to)",
     );
-    let mut b = blocks();
-    b[1] = obs("f_L", 3, "intrinsic", "[1]", Some("f_X"));
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &with_block(1, obs("f_L", 3, "intrinsic", "[1]", Some("f_X"))),
         "obs[1].to",
         "unknown block 'f_X'",
     );
@@ -504,9 +464,7 @@ fn failing(text: &str) -> verify::Report {
 
 #[test]
 fn partner_with_a_different_flip() {
-    let mut j = joints();
-    j[3] = joint("right_knee", "R", -1, "left_knee");
-    let r = failing(&render(TASK, &j, &blocks(), ""));
+    let r = failing(&with_joint(3, joint("right_knee", "R", -1, "left_knee")));
     let c = r.check("act_involution").unwrap();
     assert!(!c.passed && c.residual == 2.0);
     common::assert_contains(
@@ -556,9 +514,10 @@ fn non_mutual_to() {
 
 #[test]
 fn blocks_with_different_flips() {
-    let mut b = blocks();
-    b[2] = obs("f_R", 3, "intrinsic", "[2]", Some("f_L"));
-    let r = failing(&render(TASK, &joints(), &b, ""));
+    let r = failing(&with_block(
+        2,
+        obs("f_R", 3, "intrinsic", "[2]", Some("f_L")),
+    ));
     let c = r.check("obs_involution").unwrap();
     assert_eq!(c.residual, 2.0);
     assert!(
@@ -573,10 +532,8 @@ fn blocks_with_different_flips() {
 #[test]
 fn one_way_block_to() {
     // f_L -> f_R but f_R (no `to`) maps to itself: f_R is the target of two blocks.
-    let mut b = blocks();
-    b[2] = obs("f_R", 3, "intrinsic", "[1]", None);
     expect_error(
-        &render(TASK, &joints(), &b, ""),
+        &with_block(2, obs("f_R", 3, "intrinsic", "[1]", None)),
         "obs[2].to",
         "'f_R' is already the target of obs[1]",
     );

@@ -1,6 +1,9 @@
 //! The static checks fail where they must, with the residual and tolerance pinned to the values
 //! worked out by hand: toy-reach's operators as literal arrays, each with one planted error.
 
+mod common;
+
+use common::failed;
 use verify::{check_arrays, Operators, Report};
 
 const OBS_PERM: [i64; 18] = [2, 3, 0, 1, 6, 7, 4, 5, 10, 11, 8, 9, 14, 15, 12, 13, 17, 16];
@@ -31,15 +34,6 @@ fn report(
 fn outcome(r: &Report, name: &str) -> (f64, f64, bool) {
     let c = r.check(name).unwrap();
     (c.residual, c.tolerance, c.passed)
-}
-
-/// The names of the checks that failed.
-fn failed(r: &Report) -> Vec<&str> {
-    r.checks
-        .iter()
-        .filter(|c| !c.passed)
-        .map(|c| c.name.as_str())
-        .collect()
 }
 
 #[test]

@@ -11,8 +11,9 @@
 
 mod common;
 
+use common::{detail, failed, joint, obs, obs_joints, only_failure};
 use faer::Mat;
-use verify::{spec, Group, Operators, Report, VerifyError, CHECK_NAMES, GROUP_CHECK_NAMES};
+use verify::{spec, Group, Operators, Report, CHECK_NAMES, GROUP_CHECK_NAMES};
 
 /// The generator's joint rows, in an order other than the table's.
 const FH_JOINTS: [&str; 5] = [
@@ -37,68 +38,30 @@ generator = \"left-right\"
 group_order = 4
 ";
 
-const TABLE: &str = "
-[[joints]]
-name = \"FL\"
-side = \"L\"
-flip = -1
-to = \"FR\"
+/// The toy's joint table and its joint-indexed block q.
+fn joints_and_q() -> String {
+    [
+        joint("FL", "L", -1, "FR"),
+        joint("FR", "R", -1, "FL"),
+        joint("HL", "L", -1, "HR"),
+        joint("HR", "R", -1, "HL"),
+        joint("yaw", "L+R", -1, "yaw"),
+        obs_joints("q", 5),
+    ]
+    .concat()
+}
 
-[[joints]]
-name = \"FR\"
-side = \"R\"
-flip = -1
-to = \"FL\"
-
-[[joints]]
-name = \"HL\"
-side = \"L\"
-flip = -1
-to = \"HR\"
-
-[[joints]]
-name = \"HR\"
-side = \"R\"
-flip = -1
-to = \"HL\"
-
-[[joints]]
-name = \"yaw\"
-side = \"L+R\"
-flip = -1
-to = \"yaw\"
-
-[[obs]]
-name = \"q\"
-dim = 5
-kind = \"intrinsic\"
-joints = true
-
-[[obs]]
-name = \"v\"
-dim = 3
-kind = \"intrinsic\"
-flip = [1]
-
-[[obs]]
-name = \"front\"
-dim = 2
-kind = \"extrinsic\"
-flip = [1]
-
-[[obs]]
-name = \"hind\"
-dim = 2
-kind = \"extrinsic\"
-flip = [1]
-
-[[obs]]
-name = \"h\"
-dim = 4
-kind = \"intrinsic\"
-flip = [1]
-flip_period = 2
-";
+/// The toy's joint table and all its blocks.
+fn table() -> String {
+    [
+        joints_and_q(),
+        obs("v", 3, "intrinsic", "[1]", None),
+        obs("front", 2, "extrinsic", "[1]", None),
+        obs("hind", 2, "extrinsic", "[1]", None),
+        obs("h", 4, "intrinsic", "[1]\nflip_period = 2", None),
+    ]
+    .concat()
+}
 
 /// One `[[generators]]` row.
 fn generator(name: &str, joints: &[&str], obs: &[&str]) -> String {
@@ -111,7 +74,7 @@ fn generator(name: &str, joints: &[&str], obs: &[&str]) -> String {
 
 /// The toy with the front-hind generator's rows as given.
 fn k4_with(joints: &[&str], obs: &[&str]) -> String {
-    format!("{TASK}{TABLE}{}", generator("front-hind", joints, obs))
+    format!("{TASK}{}{}", table(), generator("front-hind", joints, obs))
 }
 
 fn k4() -> String {
@@ -127,20 +90,6 @@ fn audit(text: &str) -> Report {
 fn group(text: &str) -> Group {
     let path = common::write_spec("k4.toml", text);
     verify::group(&path).unwrap_or_else(|e| panic!("{e}"))
-}
-
-fn failed(r: &Report) -> Vec<&str> {
-    r.checks
-        .iter()
-        .filter(|c| !c.passed)
-        .map(|c| c.name.as_str())
-        .collect()
-}
-
-fn detail<'a>(r: &'a Report, name: &str) -> &'a str {
-    &r.check(name)
-        .unwrap_or_else(|| panic!("no check {name}"))
-        .detail
 }
 
 /// `M[i, perm[i]] = sign[i]`, written here independently of the crate.
@@ -340,7 +289,7 @@ fn generators_that_do_not_commute_fail_generators_commute_naming_them() {
     joints[1] = "{ name = \"HL\", side = \"R\", flip = -1, to = \"FL\" }";
     let text = k4_with(&joints, &FH_OBS);
     let r = audit(&text);
-    assert_eq!(failed(&r), ["generators_commute"]);
+    let c = only_failure(&r, "generators_commute");
     // element 3 is left-right · front-hind (front-hind applied first), by hand: FL reads
     // F_lr[FL] · F_fh[FR] · a[HR] = -a[HR], FR reads F_lr[FR] · F_fh[FL] · a[HL] = +a[HL], ...
     let e = group(&text).element(3);
@@ -348,7 +297,6 @@ fn generators_that_do_not_commute_fail_generators_commute_naming_them() {
         (e.act_perm, e.act_sign),
         (vec![3, 2, 1, 0, 4], vec![-1.0, 1.0, -1.0, 1.0, 1.0])
     );
-    let c = r.check("generators_commute").unwrap();
     assert_eq!(c.residual, 2.0);
     assert_eq!(
         c.detail,
@@ -370,9 +318,8 @@ fn generators_commute_names_an_observation_entry_when_the_joints_commute() {
         "name = \"hind\"\ndim = 2\nkind = \"extrinsic\"\nflip = [0]",
     );
     let r = audit(&text);
-    assert_eq!(failed(&r), ["generators_commute"]);
     assert_eq!(
-        detail(&r, "generators_commute"),
+        only_failure(&r, "generators_commute").detail,
         "left-right and front-hind do not commute: obs front[0]: left-right·front-hind gives \
          +hind[0], front-hind·left-right gives -hind[0] (0 of 5 joints and 4 of 20 observation \
          entries differ)"
@@ -382,8 +329,7 @@ fn generators_commute_names_an_observation_entry_when_the_joints_commute() {
 #[test]
 fn a_declared_group_order_that_is_not_2_to_the_k_fails_group_order() {
     let r = audit(&k4().replace("group_order = 4", "group_order = 8"));
-    assert_eq!(failed(&r), ["group_order"]);
-    let c = r.check("group_order").unwrap();
+    let c = only_failure(&r, "group_order");
     assert_eq!((c.residual, c.tolerance), (1.0, 0.0));
     assert_eq!(
         c.detail,
@@ -415,10 +361,9 @@ fn a_generator_equal_to_the_first_fails_group_order_naming_the_coinciding_elemen
         "{ name = \"hind\", flip = [1] }",
         "{ name = \"h\", flip = [1] }",
     ];
-    let text = format!("{TASK}{TABLE}{}", generator("copy", &joints, &obs));
+    let text = format!("{TASK}{}{}", table(), generator("copy", &joints, &obs));
     let r = audit(&text);
-    assert_eq!(failed(&r), ["group_order"]);
-    let c = r.check("group_order").unwrap();
+    let c = only_failure(&r, "group_order");
     assert_eq!(c.residual, 2.0);
     assert_eq!(
         c.detail,
@@ -434,9 +379,8 @@ fn a_wrong_sign_in_the_second_generator_fails_its_own_checks() {
     let mut obs = FH_OBS;
     obs[2] = "{ name = \"hind\", to = \"front\" }";
     let r = audit(&k4_with(&FH_JOINTS, &obs));
-    assert_eq!(failed(&r), ["obs_involution[front-hind]"]);
     assert_eq!(
-        detail(&r, "obs_involution[front-hind]"),
+        only_failure(&r, "obs_involution[front-hind]").detail,
         "obs front[0]: sign=-1 but partner hind[0] has sign=1; obs hind[0]: sign=1 but partner \
          front[0] has sign=-1"
     );
@@ -526,9 +470,8 @@ fn one_generator_is_the_group_of_two_with_the_halves_as_parts() {
     let names: Vec<&str> = r.checks.iter().map(|c| c.name.as_str()).collect();
     assert_eq!(names[..CHECK_NAMES.len()], CHECK_NAMES);
     assert_eq!(names[CHECK_NAMES.len()..], ["group_order"]);
-    assert_eq!(failed(&r), ["group_order"]);
     assert_eq!(
-        detail(&r, "group_order"),
+        only_failure(&r, "group_order").detail,
         "declared group_order 4, actual 2 (2^1 for 1 generator)"
     );
     let r = declared(2);
@@ -605,12 +548,7 @@ fn shipped_specs_of_one_generator_have_their_halves_as_parts() {
 /// Asserts that the spec is rejected with exactly `<path>: <field>: <problem>`.
 #[track_caller]
 fn expect_error(text: &str, field: &str, problem: &str) {
-    let path = common::write_spec("k4.toml", text);
-    let err = verify::static_audit(&path).expect_err("spec should be rejected");
-    let msg = err.to_string();
-    assert_eq!(msg, format!("{}: {field}: {problem}", path.display()));
-    assert!(!msg.contains('\n'), "not one line: {msg:?}");
-    assert!(matches!(err, VerifyError::Spec { .. }));
+    common::expect_spec_error("k4.toml", text, field, problem);
 }
 
 fn with_joint(k: usize, row: &str) -> String {
@@ -679,7 +617,10 @@ fn generator_rows_are_checked_field_by_field() {
         "generators[0].plane",
         "unknown field (expected one of: name, joints, obs)",
     );
-    let no_joints = format!("{TASK}{TABLE}\n[[generators]]\nname = \"front-hind\"\nobs = []\n");
+    let no_joints = format!(
+        "{TASK}{}\n[[generators]]\nname = \"front-hind\"\nobs = []\n",
+        table()
+    );
     expect_error(&no_joints, "generators[0].joints", "missing field");
     expect_error(
         &no_joints.replace("obs = []", "joints = 3"),
@@ -698,14 +639,15 @@ fn generator_rows_are_checked_field_by_field() {
     );
     expect_error(
         &format!(
-            "{TASK}{TABLE}\n[[generators]]\nname = \"front-hind\"\njoints = [\n  {}\n]\nobs = 1\n",
+            "{TASK}{}\n[[generators]]\nname = \"front-hind\"\njoints = [\n  {}\n]\nobs = 1\n",
+            table(),
             FH_JOINTS.join(",\n  ")
         ),
         "generators[0].obs",
         "expected a list of tables, got integer 1",
     );
     expect_error(
-        &format!("generators = 3\n{TASK}{TABLE}"),
+        &format!("generators = 3\n{TASK}{}", table()),
         "generators",
         "expected an array of tables ([[generators]]), got integer 3",
     );
@@ -842,7 +784,7 @@ fn generator_obs_rows_list_every_block_that_is_not_joint_indexed_once() {
     // flip defaults to [] and obs to an empty list: a spec whose blocks are all joint-indexed
     let all_joints = format!(
         "{TASK}{}\n[[generators]]\nname = \"front-hind\"\njoints = [\n  {}\n]\n",
-        &TABLE[..TABLE.find("\n[[obs]]\nname = \"v\"").unwrap()],
+        joints_and_q(),
         FH_JOINTS.join(",\n  ")
     );
     let r = audit(&all_joints);
@@ -873,13 +815,13 @@ fn generators_need_symmetric_mode_their_own_joint_table_and_a_bounded_group() {
         .map(|n| generator(n, &FH_JOINTS, &FH_OBS))
         .collect();
     expect_error(
-        &format!("{TASK}{TABLE}{rows}"),
+        &format!("{TASK}{}{rows}", table()),
         "generators",
         "4 rows, more than the 3 a spec may list (|G| at most 16)",
     );
     // the one-hot's |G| entries count toward the observation's bound
     let big = "[[obs]]\nname = \"big\"\ndim = 4085\nkind = \"intrinsic\"\n";
-    let table = &TABLE[..TABLE.find("\n[[obs]]\nname = \"v\"").unwrap()];
+    let table = joints_and_q();
     let obs = ["{ name = \"big\" }"];
     let text = format!(
         "{TASK}{table}\n{big}{}{}",
@@ -908,7 +850,7 @@ fn generators_need_symmetric_mode_their_own_joint_table_and_a_bounded_group() {
 #[test]
 fn an_empty_generator_list_is_one_generator() {
     let text =
-        format!("generators = []\n{TASK}{TABLE}").replace("group_order = 4", "group_order = 2");
+        format!("generators = []\n{TASK}{}", table()).replace("group_order = 4", "group_order = 2");
     let r = audit(&text);
     assert!(r.passed(), "{:?}", failed(&r));
     let g = group(&text);
@@ -934,8 +876,7 @@ fn raw_arrays_take_a_one_hot_of_four_entries() {
     );
     // the same permutation is not the joint table's mirror (b xor 1)
     let r = verify::static_checks(&raw(&[2, 3, 0, 1], &[0, 1, 2, 3], 1).unwrap()).unwrap();
-    assert_eq!(failed(&r), ["onehot_swap"]);
-    let c = r.check("onehot_swap").unwrap();
+    let c = only_failure(&r, "onehot_swap");
     assert_eq!(c.residual, 1.0);
     assert_eq!(
         c.detail,

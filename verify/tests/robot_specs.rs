@@ -7,7 +7,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use verify::{spec, Operators, VerifyError};
+use verify::{spec, Operators};
 
 fn data() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/data")
@@ -161,6 +161,7 @@ fn same(s: &str) -> String {
 
 /// Loading fails with exactly `<spec or robot file>: <field>: <problem>` (`{robot}` in `problem`
 /// stands for the robot file).
+#[track_caller]
 fn expect(paths: (PathBuf, PathBuf), robot_named: bool, field: &str, problem: &str) {
     let (path, robot) = paths;
     let err = verify::static_audit(&path).expect_err("should be rejected");
@@ -168,10 +169,7 @@ fn expect(paths: (PathBuf, PathBuf), robot_named: bool, field: &str, problem: &s
     let problem = problem
         .replace("{robot}", &robot.display().to_string())
         .replace("{robots}", &robot.parent().unwrap().display().to_string());
-    let msg = err.to_string();
-    assert_eq!(msg, format!("{}: {field}: {problem}", named.display()));
-    assert!(!msg.contains('\n'));
-    assert!(matches!(err, VerifyError::Spec { .. }));
+    common::assert_spec_error(&err, named, field, &problem);
 }
 
 /// An edit of twin-walk.toml or of its robot file, and the `(field, problem)` it is rejected with.

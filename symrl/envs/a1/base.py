@@ -92,6 +92,18 @@ class A1Env(A1Randomization):
     `A1Randomization`)."""
 
     params_cls = A1Params
+    robot = "a1"
+    """The robot's name, in messages."""
+    make_model = staticmethod(make_model)
+    """The robot's MJX model (`build_model`'s, from the parameters)."""
+    make_full_model = staticmethod(make_full_model)
+    """The robot's unpruned model (`deploy_model`)."""
+    actuators = ACTUATORS
+    """The actuators, in the spec's action order."""
+    home = HOME
+    """The keyframe of the default stance q_def, from which the episode starts (`_init_qpos`)."""
+    base_body = "trunk"
+    """The free base body: the episode end's, the pushes' and the deployment's."""
     foot_geoms = {leg: (f"{leg}_foot",) for leg in LEGS}
     """Each foot's collision geoms (the calf's foot sphere)."""
     gait_feet = (("FL", "FR"), ("RL", "RR"))
@@ -100,23 +112,28 @@ class A1Env(A1Randomization):
     @classmethod
     def build_model(cls, params) -> mujoco.MjModel:
         if params.randomize and params.delay_max > 2 * params.n_frames * params.timestep + 1e-9:
-            raise ValueError(f"a1: delay_max = {params.delay_max} s exceeds 2 control steps "
+            raise ValueError(f"{cls.robot}: delay_max = {params.delay_max} s exceeds 2 control steps "
                              f"({2 * params.n_frames * params.timestep} s), the previous actions kept")
-        return make_model(params.contacts, params.solver_iterations, params.ls_iterations, params.timestep,
-                          params.kp, params.kd, params.condim, params.symmetric_trunk,
-                          params.n_frames * len(ACTUATORS) if params.randomize else 0)
+        return cls.make_model(params.contacts, params.solver_iterations, params.ls_iterations, params.timestep,
+                              params.kp, params.kd, params.condim, params.symmetric_trunk,
+                              params.n_frames * len(cls.actuators) if params.randomize else 0)
 
     def __init__(self, params=None, **overrides):
         super().__init__(params, **overrides)
         mj = self.mj_model
-        key = mj.key(HOME).id
+        key = mj.key(self.home).id
         # q_def in actuator order, then in the spec's action order
         act_q = mj.jnt_qposadr[mj.actuator_trnid[:, 0]]
         self._ctrl_def = jnp.asarray(mj.key_qpos[key, act_q], jnp.float32)
         self.q_def = np.asarray(mj.key_qpos[key, self.actuator_qpos_adr], np.float32)
         """[12] the default stance (spec action order) [rad]."""
         self._q_def = jnp.asarray(self.q_def)
-        self._trunk = mj.body("trunk").id
+        self._trunk = mj.body(self.base_body).id
+        self._bind_bodies(mj)
+
+    def _bind_bodies(self, mj: mujoco.MjModel) -> None:
+        """The robot's own bodies and geoms that `_fallen`, `_feet` and `_hind_clearance` read: the hip
+        joints (``_hips``), the knees (``_calves``), the feet's offsets and radius, the trunk's box."""
         self._hips = np.array([mj.body(f"{leg}_{link}").id for leg in LEGS for link in ("hip", "thigh")], np.int32)
         self._trunk_corners = jnp.asarray(self._box_corners(self._trunk), jnp.float32)
         self._calves = np.array([mj.body(f"{leg}_calf").id for leg in LEGS], np.int32)
@@ -124,10 +141,9 @@ class A1Env(A1Randomization):
         self._foot_offset = jnp.asarray(mj.geom_pos[foot], jnp.float32)  # in the calf frame
         self._foot_radius = float(mj.geom_size[foot, 0])
 
-    @staticmethod
-    def _init_qpos(mj: mujoco.MjModel) -> np.ndarray:
-        """The ``home`` keyframe, lowered until the lowest foot sphere rests on the floor."""
-        return keyframe_on_floor(mj, HOME, FEET)
+    def _init_qpos(self, mj: mujoco.MjModel) -> np.ndarray:
+        """The `home` keyframe, lowered until the lowest foot sphere rests on the floor."""
+        return keyframe_on_floor(mj, self.home, [g for geoms in self.foot_geoms.values() for g in geoms])
 
     # --- control ----------------------------------------------------------------------------------
 
@@ -145,7 +161,7 @@ class A1Env(A1Randomization):
         7 has no observation noise)."""
         p = self.params
         info = super().deploy_info()
-        info["base_body"] = "trunk"
+        info["base_body"] = self.base_body
         info["blocks"] = {
             "v": {"quantity": "base_linear_velocity", "frame": "base", "unit": "m/s"},
             "omega": {"quantity": "base_angular_velocity", "frame": "base", "unit": "rad/s"},
@@ -164,13 +180,13 @@ class A1Env(A1Randomization):
             "trained_with": bool(p.randomize), "delay_s": [p.delay_min, p.delay_max],
             "delay_resolution": "physics_step",
             "observation_noise": None,
-            "push": {"kind": "force", "body": "trunk", "force_n": [0.0, p.push_force], "direction": "horizontal",
+            "push": {"kind": "force", "body": self.base_body, "force_n": [0.0, p.push_force], "direction": "horizontal",
                      "duration_s": round(p.push_steps * T, 6),
                      "interval_s": [round(p.push_interval_min * T, 6), round(p.push_interval_max * T, 6)]}}
         return info
 
     def deploy_model(self) -> mujoco.MjModel:
-        return make_full_model(self.control_dt)
+        return self.make_full_model(self.control_dt)
 
     # --- observation ------------------------------------------------------------------------------
 

@@ -67,14 +67,26 @@ def load_spec() -> mujoco.MjSpec:
     return assets.menagerie_spec("unitree_a1", "scene")
 
 
-def _name_feet(spec: mujoco.MjSpec) -> None:
-    """Name each calf's foot sphere ``<leg>_foot`` (a1.xml leaves them unnamed)."""
-    for leg in LEGS:
-        calf = spec.body(f"{leg}_calf")
-        spheres = [g for g in calf.geoms if g.type == mujoco.mjtGeom.mjGEOM_SPHERE]
+def name_feet(spec: mujoco.MjSpec, legs, link: str, source: str) -> None:
+    """Name the foot sphere of each leg's body ``<leg>_<link>`` ``<leg>_foot`` (`source`, the robot's
+    file, leaves them unnamed): the A1's calves, ANYmal C's shanks.
+
+    Raises:
+        ValueError: naming `source` and the body, for a body without exactly one sphere geom.
+    """
+    for leg in legs:
+        body = spec.body(f"{leg}_{link}")
+        spheres = [g for g in body.geoms if g.type == mujoco.mjtGeom.mjGEOM_SPHERE]
         if len(spheres) != 1:
-            raise ValueError(f"unitree_a1/a1.xml: body {leg}_calf has {len(spheres)} sphere geoms (need one foot)")
+            raise ValueError(f"{source}: body {leg}_{link} has {len(spheres)} sphere geoms (need one foot)")
         spheres[0].name = f"{leg}_foot"
+
+
+def _named_spec() -> mujoco.MjSpec:
+    """`load_spec` with each calf's foot sphere named ``<leg>_foot`` (a1.xml leaves them unnamed)."""
+    spec = load_spec()
+    name_feet(spec, LEGS, "calf", "unitree_a1/a1.xml")
+    return spec
 
 
 def _drop_duplicate_geoms(spec: mujoco.MjSpec) -> None:
@@ -105,9 +117,7 @@ def make_full_model(control_dt: float) -> mujoco.MjModel:
     controller sets the PD gains from the policy's sidecar."""
     from symrl.envs.mjx_env import full_model
 
-    spec = load_spec()
-    _name_feet(spec)
-    return full_model(spec, control_dt)
+    return full_model(_named_spec(), control_dt)
 
 
 @functools.lru_cache(maxsize=8)
@@ -120,22 +130,25 @@ def make_model(contacts: str = "feet", solver_iterations: int = 2, ls_iterations
     `userdata`: size of ``mjData.userdata`` (the env's per-step buffer of delayed PD targets
     when randomising, see `A1Randomization.step`).
     """
-    spec = load_spec()
-    _name_feet(spec)
+    spec = _named_spec()
     if symmetric_trunk:
         _symmetrise_trunk(spec)
     assets.keep_sensors(spec, [])
-    if contacts == "feet":
-        geoms = list(FEET)
-    elif contacts == "body":
+    if contacts == "body":
         _drop_duplicate_geoms(spec)
-        geoms = []
         for i, g in enumerate(spec.geoms):
             if g.name != "floor":
                 g.name = g.name or f"{g.parent.name}_geom{i}"
-                geoms.append(g.name)
-    else:
-        raise ValueError(f"a1: contacts must be 'feet' or 'body', got {contacts!r}")
+    geoms = assets.floor_contact_geoms(spec, contacts, FEET, "a1")
+    return compile_pd_model(spec, geoms, condim, kp, kd, userdata, solver_iterations, ls_iterations, timestep)
+
+
+def compile_pd_model(spec: mujoco.MjSpec, geoms, condim: int, kp: float, kd: float, userdata: int,
+                     solver_iterations: int, ls_iterations: int, timestep: float) -> mujoco.MjModel:
+    """Compile a Menagerie quadruped's edited `spec` as `make_model` does the A1's (ANYmal C's too):
+    floor pairs for `geoms` only, each with the parameters of its geom of higher priority and
+    `condim`; the PD gains `kp`, `kd` on every position actuator; a pyramidal cone; `userdata`
+    entries of ``mjData.userdata``; the Newton solver without Euler's implicit damping."""
     assets.floor_pairs_only(spec, "floor", geoms)
     assets.pairs_by_priority(spec, "floor", condim)
     for a in spec.actuators:

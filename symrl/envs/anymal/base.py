@@ -32,9 +32,7 @@ import mujoco
 import numpy as np
 
 from symrl.envs.a1.base import A1Env, A1Params
-from symrl.envs.a1.randomize import A1Randomization
 from symrl.envs.anymal.model import ACTUATORS, BASE, FEET, HOME, LEGS, make_full_model, make_model
-from symrl.envs.legged import keyframe_on_floor
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,36 +68,26 @@ class AnymalParams(A1Params):
 
 
 class AnymalEnv(A1Env):
-    """ANYmal C's model, PD control and intrinsic observation (the A1's `A1Env` methods on its bodies),
-    its episode end, and the A1's randomisation (`A1Randomization`) over both mirrors."""
+    """ANYmal C's model, PD control and intrinsic observation (the A1's `A1Env` methods on its model,
+    keyframe and bodies: the class attributes and `_bind_bodies`), its episode end, and the A1's
+    randomisation (`A1Randomization`) over both mirrors."""
 
     params_cls = AnymalParams
+    robot = "anymal"
+    make_model = staticmethod(make_model)
+    make_full_model = staticmethod(make_full_model)
+    actuators = ACTUATORS
+    home = HOME
+    base_body = BASE
     mirror_axes = {"left-right": 1, "front-hind": 0}
     """The spec's generators: the reflections of the robot's y (left-right) and x (front-hind)."""
     foot_geoms = {leg: (f"{leg}_foot",) for leg in LEGS}
     gait_feet = (("LF", "RF"), ("LH", "RH"))
     """The feet in (left, right) mirror pairs: `foot_contact`'s order, pairs flattened."""
 
-    @classmethod
-    def build_model(cls, params) -> mujoco.MjModel:
-        if params.randomize and params.delay_max > 2 * params.n_frames * params.timestep + 1e-9:
-            raise ValueError(f"anymal: delay_max = {params.delay_max} s exceeds 2 control steps "
-                             f"({2 * params.n_frames * params.timestep} s), the previous actions kept")
-        return make_model(params.contacts, params.solver_iterations, params.ls_iterations, params.timestep,
-                          params.kp, params.kd, params.condim, params.symmetric_trunk,
-                          params.n_frames * len(ACTUATORS) if params.randomize else 0)
-
-    def __init__(self, params=None, **overrides):
-        # A1Env's own __init__ reads the A1's body names; its methods read only what is set here
-        A1Randomization.__init__(self, params, **overrides)
-        mj = self.mj_model
-        key = mj.key(HOME).id
-        act_q = mj.jnt_qposadr[mj.actuator_trnid[:, 0]]
-        self._ctrl_def = jnp.asarray(mj.key_qpos[key, act_q], jnp.float32)
-        self.q_def = np.asarray(mj.key_qpos[key, self.actuator_qpos_adr], np.float32)
-        """[12] the default stance (spec action order) [rad]."""
-        self._q_def = jnp.asarray(self.q_def)
-        self._trunk = mj.body(BASE).id
+    def _bind_bodies(self, mj: mujoco.MjModel) -> None:
+        """The hip and thigh bodies (``_hips``), the shanks (``_calves``), each foot's offset in its shank's
+        frame and the foot radius."""
         self._hips = np.array([mj.body(f"{leg}_{link}").id for leg in LEGS for link in ("HIP", "THIGH")], np.int32)
         self._calves = np.array([mj.body(f"{leg}_SHANK").id for leg in LEGS], np.int32)
         feet = [mj.geom(f).id for f in FEET]
@@ -111,11 +99,6 @@ class AnymalEnv(A1Env):
         """Table 7's link of an ANYmal body: its ``base``, ``<leg>_HIP``, ``_THIGH``, ``_SHANK`` (the
         A1's calf, carrying the foot)."""
         return "base" if body == BASE else {"HIP": "hip", "THIGH": "thigh", "SHANK": "calf"}[body.split("_", 1)[1]]
-
-    @staticmethod
-    def _init_qpos(mj: mujoco.MjModel) -> np.ndarray:
-        """The ``standing`` keyframe, lowered until the lowest foot sphere rests on the floor."""
-        return keyframe_on_floor(mj, HOME, FEET)
 
     def _feet(self, data):
         """[4, 3] world positions of the foot centres (LF, RF, LH, RH), from the shank poses."""
@@ -131,13 +114,3 @@ class AnymalEnv(A1Env):
 
     def _height_metric(self, data):
         return {"base_height": data.xpos[self._trunk, 2]}
-
-    def deploy_info(self) -> dict:
-        """The A1's description (blocks, PD target, delay and pushes) on ANYmal C's base."""
-        info = super().deploy_info()
-        info["base_body"] = BASE
-        info["randomization"]["push"]["body"] = BASE
-        return info
-
-    def deploy_model(self) -> mujoco.MjModel:
-        return make_full_model(self.control_dt)

@@ -54,6 +54,7 @@ import mujoco
 import numpy as np
 
 from symrl.envs import assets
+from symrl.envs.a1.model import compile_pd_model, name_feet
 
 MENAGERIE = "anybotics_anymal_c"
 ENTRY = "scene_mjx"
@@ -77,14 +78,11 @@ def load_spec() -> mujoco.MjSpec:
     return assets.menagerie_spec(MENAGERIE, ENTRY)
 
 
-def _name_feet(spec: mujoco.MjSpec) -> None:
-    """Name each shank's foot sphere ``<leg>_foot`` (the file leaves them unnamed)."""
-    for leg in LEGS:
-        shank = spec.body(f"{leg}_SHANK")
-        spheres = [g for g in shank.geoms if g.type == mujoco.mjtGeom.mjGEOM_SPHERE]
-        if len(spheres) != 1:
-            raise ValueError(f"{MENAGERIE}: body {leg}_SHANK has {len(spheres)} sphere geoms (need one foot)")
-        spheres[0].name = f"{leg}_foot"
+def _named_spec() -> mujoco.MjSpec:
+    """`load_spec` with each shank's foot sphere named ``<leg>_foot`` (the file leaves them unnamed)."""
+    spec = load_spec()
+    name_feet(spec, LEGS, "SHANK", MENAGERIE)
+    return spec
 
 
 def make_full_model(control_dt: float) -> mujoco.MjModel:
@@ -92,9 +90,7 @@ def make_full_model(control_dt: float) -> mujoco.MjModel:
     and servos), the feet named: the robot-side model of `symrl.policy.sim2sim`."""
     from symrl.envs.mjx_env import full_model
 
-    spec = load_spec()
-    _name_feet(spec)
-    return full_model(spec, control_dt)
+    return full_model(_named_spec(), control_dt)
 
 
 @functools.lru_cache(maxsize=8)
@@ -110,22 +106,12 @@ def make_model(contacts: str = "feet", solver_iterations: int = 2, ls_iterations
     """
     if contacts != "feet":
         raise ValueError(f"anymal: contacts must be 'feet' (the model's only collision geoms), got {contacts!r}")
-    spec = load_spec()
-    _name_feet(spec)
+    spec = _named_spec()
     if symmetric:
         base = spec.body(BASE)
         base.ipos = np.asarray(base.ipos) * np.array([0.0, 0.0, 1.0])  # on both planes
     assets.keep_sensors(spec, [])
-    assets.floor_pairs_only(spec, "floor", FEET)
-    assets.pairs_by_priority(spec, "floor", condim)
-    for a in spec.actuators:
-        a.gainprm[0] = kp
-        a.biasprm[1] = -kp
-        a.biasprm[2] = -kd
-    spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
-    spec.nuserdata = userdata
-    assets.set_solver(spec, solver_iterations, ls_iterations, timestep, implicit_damping=False)
-    model = spec.compile()
+    model = compile_pd_model(spec, FEET, condim, kp, kd, userdata, solver_iterations, ls_iterations, timestep)
     if symmetric:
         from symrl.envs.symmetrize import symmetrize
 

@@ -54,12 +54,6 @@ def make_model(contacts: str = "feet", solver_iterations: int = 1, ls_iterations
     module docstring)."""
     spec = MODELS[source]()
     assets.keep_sensors(spec, FT_SENSORS)
-    if contacts == "feet":
-        geoms = FEET
-    elif contacts == "body":
-        geoms = [g.name for g in spec.geoms if g.name != "floor"]
-    else:
-        raise ValueError(f"humanoid: contacts must be 'feet' or 'body', got {contacts!r}")
-    assets.floor_pairs_only(spec, "floor", geoms)
+    assets.floor_pairs_only(spec, "floor", assets.floor_contact_geoms(spec, contacts, FEET, "humanoid"))
     assets.set_solver(spec, solver_iterations, ls_iterations, timestep)
     return spec.compile()

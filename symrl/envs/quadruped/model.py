@@ -43,12 +43,6 @@ def make_model(contacts: str = "toes", solver_iterations: int = 2, ls_iterations
     assets.delete_named(spec, "geom", ["terrain", "wall_px", "wall_py", "wall_nx", "wall_ny"])
     assets.delete_named(spec, "hfield", ["terrain"])
     assets.keep_sensors(spec, [])
-    if contacts == "toes":
-        geoms = TOES
-    elif contacts == "body":
-        geoms = [g.name for g in spec.geoms if g.name != "floor"]
-    else:
-        raise ValueError(f"quadruped: contacts must be 'toes' or 'body', got {contacts!r}")
-    assets.floor_pairs_only(spec, "floor", geoms)
+    assets.floor_pairs_only(spec, "floor", assets.floor_contact_geoms(spec, contacts, TOES, "quadruped", "toes"))
     assets.set_solver(spec, solver_iterations, ls_iterations, timestep, implicit_damping=True)
     return spec.compile()

@@ -1,10 +1,11 @@
 //! Shared helpers for the integration tests.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use faer::MatRef;
+use verify::{Check, Report, VerifyError};
 
 /// `<repo>/tasks`.
 pub fn tasks_dir() -> PathBuf {
@@ -26,6 +27,64 @@ pub fn write_spec(name: &str, text: &str) -> PathBuf {
     let path = dir.join(name);
     std::fs::write(&path, text).unwrap();
     path
+}
+
+/// One `[[joints]]` row of a spec.
+pub fn joint(name: &str, side: &str, flip: i64, to: &str) -> String {
+    format!("[[joints]]\nname = \"{name}\"\nside = \"{side}\"\nflip = {flip}\nto = \"{to}\"\n\n")
+}
+
+/// A joint-indexed `[[obs]]` block of a spec.
+pub fn obs_joints(name: &str, dim: usize) -> String {
+    format!("[[obs]]\nname = \"{name}\"\ndim = {dim}\nkind = \"intrinsic\"\njoints = true\n\n")
+}
+
+/// An `[[obs]]` block of a spec: `flip` is the value of its `flip` line (and any lines after it),
+/// `to` its partner block.
+pub fn obs(name: &str, dim: usize, kind: &str, flip: &str, to: Option<&str>) -> String {
+    let to = to.map(|t| format!("to = \"{t}\"\n")).unwrap_or_default();
+    format!("[[obs]]\nname = \"{name}\"\ndim = {dim}\nkind = \"{kind}\"\nflip = {flip}\n{to}\n")
+}
+
+/// Asserts that `err` is exactly the one-line spec error `<file>: <field>: <problem>`.
+#[track_caller]
+pub fn assert_spec_error(err: &VerifyError, file: &Path, field: &str, problem: &str) {
+    let msg = err.to_string();
+    assert_eq!(msg, format!("{}: {field}: {problem}", file.display()));
+    assert!(!msg.contains('\n'), "not one line: {msg:?}");
+    assert!(matches!(err, VerifyError::Spec { .. }));
+}
+
+/// Writes `text` as [`write_spec`] does and asserts that the static audit rejects it with exactly
+/// `<path>: <field>: <problem>`.
+#[track_caller]
+pub fn expect_spec_error(name: &str, text: &str, field: &str, problem: &str) {
+    let path = write_spec(name, text);
+    let err = verify::static_audit(&path).expect_err("spec should be rejected");
+    assert_spec_error(&err, &path, field, problem);
+}
+
+/// The names of the checks that failed.
+pub fn failed(r: &Report) -> Vec<&str> {
+    r.checks
+        .iter()
+        .filter(|c| !c.passed)
+        .map(|c| c.name.as_str())
+        .collect()
+}
+
+/// The detail of check `name`.
+pub fn detail<'a>(r: &'a Report, name: &str) -> &'a str {
+    &r.check(name)
+        .unwrap_or_else(|| panic!("no check {name}"))
+        .detail
+}
+
+/// Asserts that check `name` is the only one of `r` that fails, and returns it.
+#[track_caller]
+pub fn only_failure<'a>(r: &'a Report, name: &str) -> &'a Check {
+    assert_eq!(failed(r), [name]);
+    r.check(name).unwrap()
 }
 
 /// `|a - b|_max` of two vectors.
