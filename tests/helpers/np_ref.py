@@ -48,3 +48,16 @@ def np_loss_terms(j, v, mean, ls, rho, b, n, value_stats, c, extra=0.0):
     clip_frac = np.mean(np.abs(np.prod(rho, -1) - 1) > c.clip)
     return dict(loss=loss, policy_loss=policy_loss, value_loss=value_loss, entropy=entropy, bounds_loss=bounds,
                 extra_loss=extra, kl=kl, clip_frac=clip_frac)
+
+
+def near_the_policy(b, mean, ls, logp_parts, seed=2):
+    """Batch `b` with samples drawn from the current policy (`mean`, `ls`: log-densities of a few units, so
+    float32 ratios stay accurate) and old log-probs near the current ones (`logp_parts` of the samples plus
+    N(0, 0.4) noise: ratios in about [0.5, 2]), so that both sides of the clip are taken."""
+    import jax.numpy as jnp
+
+    rng = np.random.default_rng(seed)
+    sample = mean + np.exp(ls) * rng.normal(size=mean.shape)
+    near = logp_parts(sample)
+    return b.replace(sample=jnp.asarray(sample, jnp.float32),
+                     old_logp=jnp.asarray(near + rng.normal(0, 0.4, near.shape), jnp.float32))

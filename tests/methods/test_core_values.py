@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from np_ref import clipped, np_logp, np_loss_terms, np_mlp
+from np_ref import clipped, near_the_policy, np_logp, np_loss_terms, np_mlp
 
 from symrl.methods import Batch, make_method
 from symrl.methods.networks import init_obs_stats, init_value_stats, update_obs_stats
@@ -155,14 +155,8 @@ def np_ppo_loss(name, params, obs_stats, value_stats, b, c=CONFIG, mirror_coef=0
 def test_ppo_loss_and_its_diagnostics_match_numpy(name, ops, stats):
     m, params = _method(name, ops)
     b = _batch(name, ops)
-    # old log-probs near the current ones (ratios in about [0.5, 2]), so both sides of the clip are taken
-    # and samples drawn from the current policy (log-densities of a few units: float32 ratios stay accurate)
-    rng = np.random.default_rng(2)
     mean, ls = _np_policy(name, params, stats[0], np.asarray(b.obs, np.float64))
-    sample = mean + np.exp(ls) * rng.normal(size=mean.shape)
-    near = _np_logp_parts(name, mean, ls, sample)
-    b = b.replace(sample=jnp.asarray(sample, jnp.float32),
-                  old_logp=jnp.asarray(near + rng.normal(0, 0.4, near.shape), jnp.float32))
+    b = near_the_policy(b, mean, ls, lambda x: _np_logp_parts(name, mean, ls, x))
     ref = np_ppo_loss(name, params, *stats, b)
     assert 0.1 < ref["clip_frac"] < 0.9 and ref["bounds_loss"] > 0.1 and ref["extra_loss"] >= 0
     assert np.isfinite(ref["loss"])

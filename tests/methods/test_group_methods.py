@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from k4_toy import ACT, K4, OBS
-from np_ref import clipped, np_logp, np_loss_terms, np_mlp
+from np_ref import clipped, near_the_policy, np_logp, np_loss_terms, np_mlp
 from xla_options import XLA_DEFAULTS
 
 from symrl.methods import Batch, make_method
@@ -432,12 +432,8 @@ def np_ppo_loss(name, params, obs_stats, value_stats, b, c=CONFIG, mirror_coef=0
 def test_ppo_loss_over_the_group_matches_numpy(name, k4, stats):
     m, params = _method(name, k4)
     b = _batch(name)
-    rng = np.random.default_rng(2)
     mean, ls = _np_policy(name, params, stats[0], np.asarray(b.obs, np.float64))
-    sample = mean + np.exp(ls) * rng.normal(size=mean.shape)
-    near = _np_logp_parts(name, mean, ls, sample)
-    b = b.replace(sample=jnp.asarray(sample, jnp.float32),
-                  old_logp=jnp.asarray(near + rng.normal(0, 0.4, near.shape), jnp.float32))
+    b = near_the_policy(b, mean, ls, lambda x: _np_logp_parts(name, mean, ls, x))
     ref = np_ppo_loss(name, params, *stats, b)
     assert 0.05 < ref["clip_frac"] < 0.95 and np.isfinite(ref["loss"])
     loss, aux = jax.jit(lambda p, bb: ppo_loss(p, m, CONFIG, *stats, bb))(params, b)
